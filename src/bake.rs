@@ -1,0 +1,107 @@
+//! The frame loop: scene → world → render → output, for every requested frame, with
+//! progress, `--skip-existing` resume, and atomic frame writes.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::output::{self, DisplaySettings};
+use crate::render::{RenderSettings, Renderer};
+use crate::scene::{ImageFormat, Scene};
+use crate::world::World;
+
+pub struct BakeOptions {
+    pub frames: Vec<i64>,
+    pub skip_existing: bool,
+    pub quiet: bool,
+    /// Set by a signal handler: the frame in flight is abandoned, nothing partial is written.
+    pub cancel: Arc<AtomicBool>,
+}
+
+#[derive(Debug, Default)]
+pub struct BakeSummary {
+    pub rendered: usize,
+    pub skipped: usize,
+    pub written: Vec<PathBuf>,
+    pub samples: u64,
+    pub elapsed: Duration,
+    pub invalid_samples: u64,
+    pub cancelled: bool,
+}
+
+/// The files frame `f` produces, one per format.
+pub fn frame_files(scene: &Scene, f: i64) -> Vec<(ImageFormat, PathBuf)> {
+    scene.output.formats.iter().map(|&fmt| (fmt, output::frame_path(&scene.output.pattern, f, fmt))).collect()
+}
+
+pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
+    let start = Instant::now();
+    let mut summary = BakeSummary::default();
+    if opts.frames.len() > 1 && !output::pattern::has_frame(&scene.output.pattern) {
+        return Err(format!(
+            "output path \"{}\" has no {{frame}} placeholder, so {} frames would overwrite each other",
+            scene.output.pattern,
+            opts.frames.len()
+        ));
+    }
+    let todo: Vec<i64> = opts
+        .frames
+        .iter()
+        .copied()
+        .filter(|&f| !(opts.skip_existing && frame_files(scene, f).iter().all(|(_, p)| p.is_file())))
+        .collect();
+    summary.skipped = opts.frames.len() - todo.len();
+
+    let settings = RenderSettings::from_scene(scene);
+    let samples_per_frame = settings.width as u64 * settings.height as u64 * settings.spp as u64;
+    let multi = MultiProgress::with_draw_target(if opts.quiet { ProgressDrawTarget::hidden() } else { ProgressDrawTarget::stderr() });
+    let all = multi.add(ProgressBar::new(todo.len() as u64));
+    all.set_style(ProgressStyle::with_template("{prefix:>6} [{bar:30}] {pos}/{len} frames  {elapsed} elapsed, ETA {eta}").unwrap().progress_chars("=> "));
+    all.set_prefix("bake");
+    let one = multi.add(ProgressBar::new(samples_per_frame));
+    one.set_style(ProgressStyle::with_template("{prefix:>6} [{bar:30}] {percent:>3}%  {msg}").unwrap().progress_chars("=> "));
+
+    let display = DisplaySettings { tonemap: scene.render.tonemap, exposure: scene.render.exposure };
+    // The scene is static: one world and one BVH serve every frame.
+    let mut renderer: Option<Renderer> = None;
+    for &f in &todo {
+        if opts.cancel.load(Ordering::Relaxed) {
+            summary.cancelled = true;
+            break;
+        }
+        let r = renderer.get_or_insert_with(|| Renderer::new(World::from_scene(scene), settings));
+        one.set_prefix(format!("f{f}"));
+        one.reset();
+        let done = AtomicU64::new(0);
+        let frame_start = Instant::now();
+        let on_tile = |n: u64| {
+            let d = done.fetch_add(n, Ordering::Relaxed) + n;
+            one.set_position(d);
+            let secs = frame_start.elapsed().as_secs_f64().max(1e-9);
+            one.set_message(format!("{:.2} Msamples/s", d as f64 / secs / 1e6));
+        };
+        let Some((img, stats)) = r.render(f, &on_tile, &opts.cancel) else {
+            summary.cancelled = true;
+            break;
+        };
+        summary.samples += samples_per_frame;
+        summary.invalid_samples += stats.invalid_samples;
+        for (fmt, path) in frame_files(scene, f) {
+            let bytes = match fmt {
+                ImageFormat::Png => output::encode_png(&img, scene.output.png_depth, display)?,
+                ImageFormat::Exr => output::encode_exr(&img, scene.output.exr_precision)?,
+            };
+            output::write_atomic(&path, &bytes)?;
+            summary.written.push(path);
+        }
+        summary.rendered += 1;
+        all.inc(1);
+    }
+    one.finish_and_clear();
+    all.finish_and_clear();
+    summary.elapsed = start.elapsed();
+    Ok(summary)
+}

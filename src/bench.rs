@@ -1,0 +1,246 @@
+//! `bake bench <area>`: benchmark procedures that print their figures (text or `--json`).
+//! Timings are for comparing ratios against peers measured in the same run; build with
+//! `--release`.
+//!
+//! - `rays`: the ray-traversal procedure of `docs/bench-rays.md` (bunny, bunny-1m; primary
+//!   and incoherent rays), identical to the Embree peer script so the numbers compare.
+//! - `render`: samples/s and wall time of a scene, optionally RMSE against a reference EXR.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use glam::{DVec3, Vec3};
+use obvhs::BvhBuildParams;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::render::bvh::Bvh;
+use crate::render::{RenderSettings, Renderer};
+use crate::scene::{self, TriMesh};
+use crate::world::World;
+
+/// SplitMix64: the k-th output (k = 0, 1, ...) for `seed`.
+fn splitmix(seed: u64, k: u64) -> u64 {
+    crate::render::sampler::mix64(seed.wrapping_add((k + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)))
+}
+
+fn unit_f64(x: u64) -> f64 {
+    (x >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// Splits every triangle 1-to-4 at its edge midpoints, sharing midpoints between neighbours.
+pub fn subdivide(mesh: &TriMesh) -> TriMesh {
+    let mut positions = mesh.positions.clone();
+    let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut indices = Vec::with_capacity(mesh.indices.len() * 4);
+    let mut m = |a: u32, b: u32, positions: &mut Vec<Vec3>| -> u32 {
+        *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+            positions.push((positions[a as usize] + positions[b as usize]) * 0.5);
+            positions.len() as u32 - 1
+        })
+    };
+    for &[a, b, c] in &mesh.indices {
+        let ab = m(a, b, &mut positions);
+        let bc = m(b, c, &mut positions);
+        let ca = m(c, a, &mut positions);
+        indices.extend_from_slice(&[[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+    }
+    TriMesh { positions, normals: None, indices }
+}
+
+/// The two ray sets of the procedure, as (origin, direction) in f32.
+pub fn make_rays(bmin: Vec3, bmax: Vec3, seed: u64) -> (Vec<(Vec3, Vec3)>, Vec<(Vec3, Vec3)>) {
+    let (lo, hi) = (bmin.as_dvec3(), bmax.as_dvec3());
+    let c = (lo + hi) * 0.5;
+    let d = (hi - lo).length();
+    let (w, h) = (1024usize, 1024usize);
+    let eye = c + DVec3::new(0.0, 0.0, 1.5 * d);
+    let f = DVec3::new(0.0, 0.0, -1.0);
+    let r = f.cross(DVec3::Y);
+    let u = r.cross(f);
+    let tan = 20f64.to_radians().tan();
+    let aspect = w as f64 / h as f64;
+    let mut primary = Vec::with_capacity(w * h);
+    for py in 0..h {
+        for px in 0..w {
+            let sx = (2.0 * (px as f64 + 0.5) / w as f64 - 1.0) * tan * aspect;
+            let sy = (1.0 - 2.0 * (py as f64 + 0.5) / h as f64) * tan;
+            primary.push((eye.as_vec3(), (f + sx * r + sy * u).normalize().as_vec3()));
+        }
+    }
+    let n = w * h;
+    let incoherent = (0..n as u64)
+        .map(|i| {
+            let uu: Vec<f64> = (0..5).map(|j| unit_f64(splitmix(seed, 5 * i + j))).collect();
+            let zc = 1.0 - 2.0 * uu[0];
+            let phi = 2.0 * std::f64::consts::PI * uu[1];
+            let rc = (1.0 - zc * zc).max(0.0).sqrt();
+            let origin = c + d * DVec3::new(rc * phi.cos(), rc * phi.sin(), zc);
+            let target = lo + DVec3::new(uu[2], uu[3], uu[4]) * (hi - lo);
+            (origin.as_vec3(), (target - origin).normalize().as_vec3())
+        })
+        .collect();
+    (primary, incoherent)
+}
+
+#[derive(Debug, Serialize)]
+pub struct RaysReport {
+    pub mesh: String,
+    pub triangles: usize,
+    pub threads: usize,
+    pub build_s: f64,
+    pub primary_mrays_s: f64,
+    pub incoherent_mrays_s: f64,
+    pub primary_hits: u64,
+    pub incoherent_hits: u64,
+    pub primary_t_sum: f64,
+    pub incoherent_t_sum: f64,
+}
+
+fn trace_all(bvh: &Bvh, rays: &[(Vec3, Vec3)]) -> (u64, f64) {
+    rays.par_chunks(4096)
+        .map(|chunk| {
+            let mut hits = 0u64;
+            let mut tsum = 0.0f64;
+            for &(o, d) in chunk {
+                if let Some(h) = bvh.intersect(o, d, 1e37) {
+                    hits += 1;
+                    tsum += h.t as f64;
+                }
+            }
+            (hits, tsum)
+        })
+        .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
+}
+
+/// Runs the ray procedure on the current rayon pool.
+pub fn rays(mesh_path: &Path, subdivisions: u32, reps: u32, seed: u64) -> Result<RaysReport, String> {
+    let mut mesh = scene::obj::load_obj(mesh_path, false)?;
+    for _ in 0..subdivisions {
+        mesh = subdivide(&mesh);
+    }
+    let tris: Vec<[Vec3; 3]> = mesh.indices.iter().map(|t| t.map(|i| mesh.positions[i as usize])).collect();
+    let (bmin, bmax) = mesh.positions.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    let (primary, incoherent) = make_rays(bmin, bmax, seed);
+
+    let t0 = Instant::now();
+    let bvh = Bvh::build(&tris, BvhBuildParams::very_fast_build());
+    let build_s = t0.elapsed().as_secs_f64();
+
+    let mut best = [f64::INFINITY; 2];
+    let mut counts = [(0u64, 0.0f64); 2];
+    for _ in 0..reps.max(1) {
+        for (k, set) in [&primary, &incoherent].into_iter().enumerate() {
+            let t = Instant::now();
+            counts[k] = trace_all(&bvh, set);
+            best[k] = best[k].min(t.elapsed().as_secs_f64());
+        }
+    }
+    Ok(RaysReport {
+        mesh: mesh_path.display().to_string() + &if subdivisions > 0 { format!(" (subdivided x{subdivisions})") } else { String::new() },
+        triangles: tris.len(),
+        threads: rayon::current_num_threads(),
+        build_s,
+        primary_mrays_s: primary.len() as f64 / best[0] / 1e6,
+        incoherent_mrays_s: incoherent.len() as f64 / best[1] / 1e6,
+        primary_hits: counts[0].0,
+        incoherent_hits: counts[1].0,
+        primary_t_sum: counts[0].1,
+        incoherent_t_sum: counts[1].1,
+    })
+}
+
+/// Default bench mesh: the shipped bunny, found from the current folder or the source tree.
+pub fn default_bunny() -> PathBuf {
+    let rel = Path::new("scenes/assets/stanford-bunny.obj.gz");
+    if rel.is_file() { rel.to_path_buf() } else { Path::new(env!("CARGO_MANIFEST_DIR")).join(rel) }
+}
+
+#[derive(Debug, Serialize)]
+pub struct RenderRun {
+    pub spp: u32,
+    pub wall_s: f64,
+    pub samples_per_s: f64,
+    pub rmse: Option<f64>,
+    pub mean: [f32; 3],
+}
+
+#[derive(Debug, Serialize)]
+pub struct RenderReport {
+    pub scene: String,
+    pub width: u32,
+    pub height: u32,
+    pub threads: usize,
+    pub triangles: usize,
+    pub build_s: f64,
+    /// Of the first run.
+    pub samples_per_s: f64,
+    pub wall_s: f64,
+    pub runs: Vec<RenderRun>,
+}
+
+/// Renders frame 0 of a scene at each spp; RMSE against `reference` (a linear EXR) if given.
+pub fn render(scene: &scene::Scene, spps: &[u32], reference: Option<&Path>, save: Option<&Path>) -> Result<RenderReport, String> {
+    let reference = reference.map(crate::output::read_exr).transpose()?;
+    let t0 = Instant::now();
+    let mut settings = RenderSettings::from_scene(scene);
+    let mut renderer = Renderer::new(World::from_scene(scene), settings);
+    let build_s = t0.elapsed().as_secs_f64();
+    let cancel = AtomicBool::new(false);
+    let mut runs = Vec::new();
+    for &spp in spps {
+        settings.spp = spp;
+        renderer.settings = settings;
+        let t = Instant::now();
+        let (img, _) = renderer.render(0, &|_| {}, &cancel).ok_or("cancelled")?;
+        let wall_s = t.elapsed().as_secs_f64();
+        let samples = settings.width as f64 * settings.height as f64 * spp as f64;
+        let rmse = reference.as_ref().map(|r| crate::compare::rmse(&img, r)).transpose()?;
+        if let Some(dir) = save {
+            let bytes = crate::output::encode_exr(&img, crate::scene::ExrPrecision::F32)?;
+            crate::output::write_atomic(&dir.join(format!("render-{spp}spp.exr")), &bytes)?;
+        }
+        runs.push(RenderRun { spp, wall_s, samples_per_s: samples / wall_s, rmse, mean: img.mean().to_array() });
+    }
+    Ok(RenderReport {
+        scene: scene.source.display().to_string(),
+        width: settings.width,
+        height: settings.height,
+        threads: rayon::current_num_threads(),
+        triangles: renderer.bvh.len(),
+        build_s,
+        samples_per_s: runs.first().map_or(0.0, |r| r.samples_per_s),
+        wall_s: runs.first().map_or(0.0, |r| r.wall_s),
+        runs,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rays_match_the_published_first_rays() {
+        let bmin = Vec3::new(-0.09469, 0.032987, -0.061874);
+        let bmax = Vec3::new(0.061009, 0.187321, 0.0588);
+        let (p, i) = make_rays(bmin, bmax, 1);
+        assert!((p[0].1 - Vec3::new(-0.323366, 0.323366, -0.889308)).abs().max_element() < 1e-5, "{:?}", p[0]);
+        assert!((p[0].0 - Vec3::new(-0.0168405, 0.110154, 0.373833)).abs().max_element() < 1e-5);
+        assert!((i[0].0 - Vec3::new(-0.023413, -0.137778, -0.034851)).abs().max_element() < 1e-5, "{:?}", i[0]);
+        assert!((i[0].1 - Vec3::new(0.314933, 0.943312, 0.104789)).abs().max_element() < 1e-5);
+    }
+
+    #[test]
+    fn subdivision_shares_midpoints() {
+        let m = TriMesh {
+            positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::ONE],
+            normals: None,
+            indices: vec![[0, 1, 2], [1, 3, 2]],
+        };
+        let s = subdivide(&m);
+        assert_eq!(s.indices.len(), 8);
+        assert_eq!(s.positions.len(), 4 + 5); // 5 distinct edges
+    }
+}

@@ -1,0 +1,343 @@
+//! Command line: clap definitions, option overrides on the scene, and dispatch to the
+//! bake loop, `check` and `bench`. Exit codes: 0 success, 1 render/IO error, 2 usage or
+//! scene error, 130 interrupted.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::bake::{self, BakeOptions};
+use crate::scene::{self, Scene, SceneError};
+
+#[derive(Parser, Debug)]
+#[command(name = "bake", version, about = "Render a TOML scene to a PNG/EXR frame sequence with a path tracer")]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub bake: BakeArgs,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct RenderOverrides {
+    /// Samples per pixel (overrides render.spp).
+    #[arg(long)]
+    pub spp: Option<u32>,
+    /// Image size as WIDTHxHEIGHT (overrides output.resolution).
+    #[arg(long, value_parser = parse_resolution)]
+    pub resolution: Option<(u32, u32)>,
+    /// Random seed (overrides render.seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+#[derive(Args, Debug)]
+pub struct BakeArgs {
+    /// The scene file (TOML).
+    #[arg(required = true)]
+    pub scene: Option<PathBuf>,
+    /// Frames: N, A..B (half-open), A..=B (inclusive), or a comma list. Default: output.frames.
+    #[arg(long, short = 'f', allow_hyphen_values = true)]
+    pub frames: Option<String>,
+    /// Keep every K-th frame of each range.
+    #[arg(long, default_value_t = 1)]
+    pub step: u32,
+    /// Output path pattern (relative to the current folder); its extension (.png or .exr) picks the format.
+    #[arg(long, short = 'o')]
+    pub output: Option<String>,
+    /// Do not render frames whose files already exist (resume a bake).
+    #[arg(long)]
+    pub skip_existing: bool,
+    /// No progress bars and no summary.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub overrides: RenderOverrides,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Validate a scene without rendering.
+    Check {
+        scene: PathBuf,
+        /// Also check a frame list.
+        #[arg(long, allow_hyphen_values = true)]
+        frames: Option<String>,
+    },
+    /// Benchmarks; build with --release.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+    /// Compare two images (PNG or EXR) with the golden-test metric.
+    Diff {
+        a: PathBuf,
+        b: PathBuf,
+        /// Per-pixel threshold on any channel.
+        #[arg(long, default_value_t = 0.016)]
+        threshold: f32,
+        /// Write a diff image (|a-b| x 16) here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+pub enum BenchCommand {
+    /// BVH build and closest-hit traversal on the bunny (docs/bench-rays.md).
+    Rays {
+        /// OBJ mesh (default: the shipped Stanford bunny).
+        #[arg(long)]
+        mesh: Option<PathBuf>,
+        /// Split each triangle 1-to-4 this many times (2 = bunny-1m).
+        #[arg(long, default_value_t = 0)]
+        subdivide: u32,
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Best of this many runs.
+        #[arg(long, default_value_t = 3)]
+        reps: u32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Render a scene's frame 0 and report samples/s (and RMSE against --reference).
+    Render {
+        scene: PathBuf,
+        /// Samples per pixel; a comma list runs each.
+        #[arg(long, value_delimiter = ',')]
+        spp: Vec<u32>,
+        #[arg(long, value_parser = parse_resolution)]
+        resolution: Option<(u32, u32)>,
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Linear EXR to compute the RMSE against.
+        #[arg(long)]
+        reference: Option<PathBuf>,
+        /// Save each render as EXR in this folder.
+        #[arg(long)]
+        save: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or("expected WIDTHxHEIGHT, e.g. 640x360")?;
+    let w: u32 = w.trim().parse().map_err(|_| format!("bad width \"{w}\""))?;
+    let h: u32 = h.trim().parse().map_err(|_| format!("bad height \"{h}\""))?;
+    if w == 0 || h == 0 {
+        return Err("width and height must be at least 1".into());
+    }
+    Ok((w, h))
+}
+
+/// An error with its exit code.
+#[derive(Debug)]
+pub enum CliError {
+    Usage(String),
+    Scene(SceneError),
+    Render(String),
+    Interrupted(String),
+}
+
+impl CliError {
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            CliError::Usage(_) | CliError::Scene(_) => 2,
+            CliError::Render(_) => 1,
+            CliError::Interrupted(_) => 130,
+        }
+    }
+}
+
+impl std::fmt::Display for CliError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CliError::Usage(m) => write!(f, "error: {m}"),
+            CliError::Scene(e) => write!(f, "error: {e}"),
+            CliError::Render(m) => write!(f, "error: {m}"),
+            CliError::Interrupted(m) => write!(f, "interrupted: {m}"),
+        }
+    }
+}
+
+fn load(path: &Path) -> Result<Scene, CliError> {
+    scene::load_scene(path).map_err(CliError::Scene)
+}
+
+fn apply_overrides(scene: &mut Scene, o: &RenderOverrides) -> Result<(), CliError> {
+    if let Some(spp) = o.spp {
+        if spp == 0 {
+            return Err(CliError::Usage("--spp must be at least 1".into()));
+        }
+        scene.render.spp = spp;
+    }
+    if let Some((w, h)) = o.resolution {
+        scene.output.width = w;
+        scene.output.height = h;
+    }
+    if let Some(seed) = o.seed {
+        scene.render.seed = seed;
+    }
+    Ok(())
+}
+
+/// Runs `f` on a rayon pool with `threads` workers (all cores when `None`).
+fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T, CliError> {
+    match threads {
+        None => Ok(f()),
+        Some(0) => Err(CliError::Usage("--threads must be at least 1".into())),
+        Some(n) => {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| CliError::Render(e.to_string()))?;
+            Ok(pool.install(f))
+        }
+    }
+}
+
+pub fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Some(Command::Check { scene, frames }) => {
+            let s = load(&scene)?;
+            if let Some(fr) = frames {
+                crate::frames::parse(&fr, 1).map_err(CliError::Usage)?;
+            }
+            let tris: usize = s.objects.iter().map(|o| o.mesh.indices.len()).sum();
+            let emitters = s.objects.iter().filter(|o| s.materials[o.material as usize].emission.max_element() > 0.0).count();
+            println!(
+                "ok: {}: {} objects, {} triangles, {} emissive objects, {}x{}, {} spp, {} frames from output.frames",
+                scene.display(),
+                s.objects.len(),
+                tris,
+                emitters,
+                s.output.width,
+                s.output.height,
+                s.render.spp,
+                s.output.frames.len()
+            );
+            Ok(())
+        }
+        Some(Command::Bench(b)) => bench(b),
+        Some(Command::Diff { a, b, threshold, out }) => {
+            let read = |p: &Path| -> Result<_, CliError> {
+                match crate::output::format_from_extension(&p.to_string_lossy()) {
+                    Some(scene::ImageFormat::Exr) => crate::output::read_exr(p),
+                    _ => crate::output::read_png(p),
+                }
+                .map_err(CliError::Usage)
+            };
+            let (ia, ib) = (read(&a)?, read(&b)?);
+            let d = crate::compare::diff(&ia, &ib, threshold).map_err(CliError::Usage)?;
+            println!(
+                "{:.3}% of pixels differ by more than {threshold}; max {:.5}, mean {:.6}, RMSE {:.6}",
+                d.failing_fraction * 100.0,
+                d.max_abs,
+                d.mean_abs,
+                d.rmse
+            );
+            if let Some(out) = out {
+                let img = crate::compare::diff_image(&ia, &ib);
+                let disp = crate::output::DisplaySettings { tonemap: scene::ToneMap::Clamp, exposure: 0.0 };
+                let bytes = crate::output::encode_png(&img, 8, disp).map_err(CliError::Render)?;
+                crate::output::write_atomic(&out, &bytes).map_err(CliError::Render)?;
+            }
+            Ok(())
+        }
+        None => bake_command(cli.bake),
+    }
+}
+
+fn bake_command(args: BakeArgs) -> Result<(), CliError> {
+    let path = args.scene.clone().ok_or_else(|| CliError::Usage("no scene file given (bake SCENE.toml --frames 0..120)".into()))?;
+    let mut s = load(&path)?;
+    apply_overrides(&mut s, &args.overrides)?;
+    if let Some(out) = &args.output {
+        crate::output::pattern::check(out).map_err(|e| CliError::Usage(format!("--output: {e}")))?;
+        let fmt = crate::output::format_from_extension(out).ok_or_else(|| CliError::Usage(format!("--output \"{out}\": expected a path ending in .png or .exr")))?;
+        s.output.pattern = out.clone();
+        s.output.formats = vec![fmt];
+    }
+    let frames = match &args.frames {
+        Some(f) => crate::frames::parse(f, args.step).map_err(|e| CliError::Usage(format!("--frames: {e}")))?,
+        None if args.step != 1 => {
+            let all = s.output.frames.clone();
+            all.into_iter().step_by(args.step as usize).collect()
+        }
+        None => s.output.frames.clone(),
+    };
+    let cancel = Arc::new(AtomicBool::new(false));
+    {
+        let c = cancel.clone();
+        // A second Ctrl-C while the first is being honoured ends the process at once.
+        let _ = ctrlc::set_handler(move || {
+            if c.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        });
+    }
+    let opts = BakeOptions { frames, skip_existing: args.skip_existing, quiet: args.quiet, cancel };
+    let summary = with_threads(args.overrides.threads, || bake::run(&s, &opts))?.map_err(CliError::Render)?;
+    let secs = summary.elapsed.as_secs_f64();
+    if !args.quiet {
+        eprintln!(
+            "baked {} frame{} ({} skipped as existing) in {:.2} s, {:.2} Msamples/s; {} file{} written{}",
+            summary.rendered,
+            if summary.rendered == 1 { "" } else { "s" },
+            summary.skipped,
+            secs,
+            summary.samples as f64 / secs.max(1e-9) / 1e6,
+            summary.written.len(),
+            if summary.written.len() == 1 { "" } else { "s" },
+            summary.written.last().map(|p| format!(", last: {}", p.display())).unwrap_or_default()
+        );
+        if summary.invalid_samples > 0 {
+            eprintln!("warning: {} samples had NaN/infinite radiance and were dropped", summary.invalid_samples);
+        }
+    }
+    if summary.cancelled {
+        return Err(CliError::Interrupted(format!("{} frames finished before the interrupt; re-run with --skip-existing to resume", summary.rendered)));
+    }
+    Ok(())
+}
+
+fn bench(b: BenchCommand) -> Result<(), CliError> {
+    match b {
+        BenchCommand::Rays { mesh, subdivide, threads, reps, seed, json } => {
+            let mesh = mesh.unwrap_or_else(crate::bench::default_bunny);
+            let r = with_threads(Some(threads), || crate::bench::rays(&mesh, subdivide, reps, seed))?.map_err(CliError::Usage)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r).unwrap());
+            } else {
+                println!("mesh {} ({} triangles), {} thread(s), best of {reps}", r.mesh, r.triangles, r.threads);
+                println!("  BVH build (CWBVH, very_fast_build): {:.3} s", r.build_s);
+                println!("  primary:    {:7.2} Mrays/s  {} hits  sum t {:.2}", r.primary_mrays_s, r.primary_hits, r.primary_t_sum);
+                println!("  incoherent: {:7.2} Mrays/s  {} hits  sum t {:.2}", r.incoherent_mrays_s, r.incoherent_hits, r.incoherent_t_sum);
+            }
+            Ok(())
+        }
+        BenchCommand::Render { scene, spp, resolution, threads, reference, save, json } => {
+            let mut s = load(&scene)?;
+            apply_overrides(&mut s, &RenderOverrides { spp: None, resolution, seed: None, threads: None })?;
+            let spps = if spp.is_empty() { vec![s.render.spp] } else { spp };
+            if spps.contains(&0) {
+                return Err(CliError::Usage("--spp must be at least 1".into()));
+            }
+            let r = with_threads(threads, || crate::bench::render(&s, &spps, reference.as_deref(), save.as_deref()))?.map_err(CliError::Render)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r).unwrap());
+            } else {
+                println!("{} at {}x{}, {} triangles, {} thread(s); BVH + lights {:.3} s", r.scene, r.width, r.height, r.triangles, r.threads, r.build_s);
+                for run in &r.runs {
+                    let rmse = run.rmse.map(|e| format!("  RMSE {e:.5}")).unwrap_or_default();
+                    println!("  {:5} spp: {:8.3} s  {:6.2} Msamples/s  mean ({:.5}, {:.5}, {:.5}){rmse}", run.spp, run.wall_s, run.samples_per_s / 1e6, run.mean[0], run.mean[1], run.mean[2]);
+                }
+            }
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,17 @@
+//! bake: an offline batch renderer and animation baker.
+//!
+//! Data flows one way, one module per stage:
+//! `scene` (parse, validate, import) → `world` (flatten to world-space triangles for a
+//! frame) → `render` (BVH, camera, lights, integrator, film) → `output` (PNG / EXR).
+//! `bake` drives the frame loop, `cli` the command line, `bench` the benchmarks,
+//! `compare` the image metrics used by golden tests.
+
+pub mod bake;
+pub mod bench;
+pub mod cli;
+pub mod compare;
+pub mod frames;
+pub mod output;
+pub mod render;
+pub mod scene;
+pub mod world;

@@ -1,0 +1,480 @@
+//! Parse and validate a scene file. Every error names the file, line and column.
+//!
+//! Two passes over the text: `toml::de::DeTable` keeps the span of every key and value
+//! (used to locate validation errors), and serde fills the typed `schema` structs (whose
+//! own errors already carry spans). Validation then checks ranges and cross-references
+//! and turns the schema into the plain [`Scene`].
+
+use std::collections::HashMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use glam::{DMat4, DQuat, DVec3, EulerRot, Vec3};
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
+
+use super::error::{SceneError, closest_key, explain_serde_message};
+use super::schema::*;
+use super::{Camera, Material, Object, OutputSettings, RenderSettings, Scene, TriMesh, obj, shapes};
+
+/// A step in a key path: a table key or an array index.
+#[derive(Clone, Copy, Debug)]
+pub enum Seg<'a> {
+    K(&'a str),
+    I(usize),
+}
+use Seg::{I, K};
+
+/// Finds the span of the value at `path` (falling back to the nearest existing parent).
+fn locate(doc: &Spanned<DeTable<'_>>, path: &[Seg]) -> Option<Range<usize>> {
+    let mut span = None;
+    let mut table: Option<&DeTable> = Some(doc.get_ref());
+    let mut array: Option<&[Spanned<DeValue>]> = None;
+    for seg in path {
+        let value: &Spanned<DeValue> = match (seg, table, array) {
+            (K(k), Some(t), _) => match t.iter().find(|(key, _)| key.get_ref() == k) {
+                Some((_, v)) => v,
+                None => return span,
+            },
+            (I(i), _, Some(a)) => match a.get(*i) {
+                Some(v) => v,
+                None => return span,
+            },
+            _ => return span,
+        };
+        span = Some(value.span());
+        table = None;
+        array = None;
+        match value.get_ref() {
+            DeValue::Table(t) => table = Some(t),
+            DeValue::Array(a) => array = Some(a.as_ref()),
+            _ => {}
+        }
+    }
+    span
+}
+
+/// Context for validation: the file, its text and its span index.
+struct Ctx<'a> {
+    file: &'a Path,
+    text: &'a str,
+    doc: &'a Spanned<DeTable<'a>>,
+}
+
+impl Ctx<'_> {
+    fn err(&self, path: &[Seg], msg: impl Into<String>) -> SceneError {
+        let key: Vec<String> = path
+            .iter()
+            .map(|s| match s {
+                K(k) => k.to_string(),
+                I(i) => format!("[{i}]"),
+            })
+            .collect();
+        let key = key.join(".").replace(".[", "[");
+        SceneError::at(self.file, self.text, locate(self.doc, path), format!("{key}: {}", msg.into()))
+    }
+
+    fn finite(&self, path: &[Seg], v: &[f64]) -> Result<(), SceneError> {
+        if v.iter().all(|x| x.is_finite()) {
+            Ok(())
+        } else {
+            Err(self.err(path, format!("expected finite numbers, found {v:?}")))
+        }
+    }
+
+    fn non_negative(&self, path: &[Seg], v: &[f64]) -> Result<(), SceneError> {
+        self.finite(path, v)?;
+        if v.iter().all(|x| *x >= 0.0) {
+            Ok(())
+        } else {
+            Err(self.err(path, format!("expected values >= 0, found {v:?}")))
+        }
+    }
+}
+
+/// Reads and validates the scene at `path`.
+pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|e| SceneError::whole_file(path, format!("cannot read scene file: {e}")))?;
+    load_scene_str(path, &text)
+}
+
+/// Validates scene text as if read from `path` (relative paths resolve against its folder).
+pub fn load_scene_str(path: &Path, text: &str) -> Result<Scene, SceneError> {
+    let doc = DeTable::parse(text).map_err(|e| SceneError::at(path, text, e.span(), format!("invalid TOML: {}", e.message().trim())))?;
+    // Unknown top-level tables, with a suggestion (serde's message lists them too, but the
+    // span is better here: it points at the key).
+    for (key, _) in doc.get_ref().iter() {
+        let k: &str = key.get_ref();
+        if !TOP_LEVEL_KEYS.contains(&k) {
+            let hint = closest_key(k, TOP_LEVEL_KEYS).map(|s| format!("; did you mean `{s}`?")).unwrap_or_default();
+            return Err(SceneError::at(path, text, Some(key.span()), format!("unknown table `{k}`{hint} (valid: {})", TOP_LEVEL_KEYS.join(", "))));
+        }
+    }
+    let file: SceneFile = toml::from_str(text).map_err(|e| {
+        let msg = explain_serde_message(e.message());
+        let msg = if msg.contains("untagged enum ScaleSpec") { "expected a number or an array of 3 numbers".to_string() } else { msg };
+        SceneError::at(path, text, e.span(), msg)
+    })?;
+    let ctx = Ctx { file: path, text, doc: &doc };
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    build(&ctx, &dir, file)
+}
+
+fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
+    let output = output(ctx, dir, &f.output)?;
+    let render = render(ctx, &f.render)?;
+    let camera = camera(ctx, &f.camera)?;
+
+    let mut materials = Vec::new();
+    let mut by_name: HashMap<String, u32> = HashMap::new();
+    for (i, m) in f.materials.iter().enumerate() {
+        let p = |k| [K("material"), I(i), K(k)];
+        if m.name.is_empty() {
+            return Err(ctx.err(&p("name"), "expected a non-empty name"));
+        }
+        if by_name.insert(m.name.clone(), i as u32).is_some() {
+            return Err(ctx.err(&p("name"), format!("material \"{}\" is defined twice", m.name)));
+        }
+        ctx.non_negative(&p("albedo"), &m.albedo)?;
+        if m.albedo.iter().any(|&a| a > 1.0) {
+            return Err(ctx.err(&p("albedo"), format!("expected values in 0..1 (a Lambertian surface cannot reflect more than it receives), found {:?}", m.albedo)));
+        }
+        ctx.non_negative(&p("emission"), &m.emission)?;
+        ctx.non_negative(&p("emission_strength"), &[m.emission_strength])?;
+        materials.push(Material {
+            name: m.name.clone(),
+            albedo: v3(m.albedo),
+            emission: v3(m.emission) * m.emission_strength as f32,
+        });
+    }
+
+    let mut objects = Vec::new();
+    let mut cache: HashMap<(PathBuf, bool), Arc<TriMesh>> = HashMap::new();
+    for (i, m) in f.meshes.iter().enumerate() {
+        let p = |k| [K("mesh"), I(i), K(k)];
+        let material = match by_name.get(&m.material) {
+            Some(&id) => id,
+            None => {
+                let names: Vec<&str> = f.materials.iter().map(|m| m.name.as_str()).collect();
+                let hint = closest_key(&m.material, &names).map(|s| format!("; did you mean \"{s}\"?")).unwrap_or_default();
+                let known = if names.is_empty() { "no [[material]] is defined".to_string() } else { format!("defined: {}", names.join(", ")) };
+                return Err(ctx.err(&p("material"), format!("unknown material \"{}\"{hint} ({known})", m.material)));
+            }
+        };
+        let mesh = match (&m.file, m.shape) {
+            (Some(_), Some(_)) => return Err(ctx.err(&p("shape"), "give either `file` or `shape`, not both")),
+            (None, None) => return Err(ctx.err(&[K("mesh"), I(i)], "expected `file = \"...obj\"` or `shape = \"sphere\" | \"plane\"`")),
+            (Some(file), None) => {
+                let full = dir.join(file);
+                let key = (full.clone(), m.smooth);
+                match cache.get(&key) {
+                    Some(mesh) => mesh.clone(),
+                    None => {
+                        if !full.is_file() {
+                            return Err(ctx.err(&p("file"), format!("mesh file not found: {} (paths are relative to the scene file)", full.display())));
+                        }
+                        let mesh = Arc::new(obj::load_obj(&full, m.smooth).map_err(|e| ctx.err(&p("file"), e))?);
+                        cache.insert(key, mesh.clone());
+                        mesh
+                    }
+                }
+            }
+            (None, Some(Shape::Sphere)) => {
+                if m.subdivisions > 7 {
+                    return Err(ctx.err(&p("subdivisions"), format!("expected 0..=7, found {}", m.subdivisions)));
+                }
+                Arc::new(shapes::icosphere(m.subdivisions))
+            }
+            (None, Some(Shape::Plane)) => Arc::new(shapes::plane()),
+        };
+        let object_to_world = transform(ctx, &[K("mesh"), I(i), K("transform")], &m.transform)?;
+        if object_to_world.determinant().abs() < 1e-12 {
+            return Err(ctx.err(&p("transform"), "the transform is singular (a scale of zero?)"));
+        }
+        let name = m.name.clone().unwrap_or_else(|| match &m.file {
+            Some(f) => Path::new(f).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| format!("mesh{i}")),
+            None => format!("mesh{i}"),
+        });
+        objects.push(Object { name, mesh, material, object_to_world: object_to_world.as_mat4(), flip_normals: m.flip_normals });
+    }
+
+    ctx.non_negative(&[K("environment"), K("radiance")], &f.environment.radiance)?;
+    Ok(Scene {
+        source: ctx.file.to_path_buf(),
+        output,
+        render,
+        camera,
+        materials,
+        objects,
+        environment: v3(f.environment.radiance),
+    })
+}
+
+fn v3(a: [f64; 3]) -> Vec3 {
+    Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32)
+}
+
+fn output(ctx: &Ctx, dir: &Path, o: &OutputSpec) -> Result<OutputSettings, SceneError> {
+    let p = |k| [K("output"), K(k)];
+    let [w, h] = o.resolution;
+    if w == 0 || h == 0 {
+        return Err(ctx.err(&p("resolution"), format!("expected a width and height of at least 1, found [{w}, {h}]")));
+    }
+    if !(o.fps.is_finite() && o.fps > 0.0) {
+        return Err(ctx.err(&p("fps"), format!("expected a positive number of frames per second, found {}", o.fps)));
+    }
+    if o.png_depth != 8 && o.png_depth != 16 {
+        return Err(ctx.err(&p("png_depth"), format!("expected 8 or 16, found {}", o.png_depth)));
+    }
+    crate::output::pattern::check(&o.path).map_err(|e| ctx.err(&p("path"), e))?;
+    let formats = match &o.formats {
+        Some(list) if list.is_empty() => return Err(ctx.err(&p("formats"), "expected at least one of \"png\", \"exr\"")),
+        Some(list) => {
+            let mut v = list.clone();
+            v.dedup();
+            v
+        }
+        None => match crate::output::format_from_extension(&o.path) {
+            Some(f) => vec![f],
+            None => return Err(ctx.err(&p("path"), "expected a path ending in .png or .exr, or an explicit `formats` list")),
+        },
+    };
+    let frames = crate::frames::parse(&o.frames, 1).map_err(|e| ctx.err(&p("frames"), e))?;
+    let pattern = normalize_lexically(&dir.join(&o.path)).to_string_lossy().into_owned();
+    Ok(OutputSettings { pattern, formats, width: w, height: h, frames, fps: o.fps, png_depth: o.png_depth, exr_precision: o.exr_precision })
+}
+
+/// Removes `.` and `dir/..` pairs without touching the file system (the folder may not exist yet).
+fn normalize_lexically(p: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in p.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir if matches!(out.components().next_back(), Some(Component::Normal(_))) => {
+                out.pop();
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneError> {
+    let p = |k| [K("render"), K(k)];
+    if r.spp < 1 || r.spp > u32::MAX as i64 {
+        return Err(ctx.err(&p("spp"), format!("expected a number of samples per pixel >= 1, found {}", r.spp)));
+    }
+    let max_depth = match r.max_depth {
+        -1 => None,
+        d if d >= 1 && d <= 1_000_000 => Some(d as u32),
+        d => return Err(ctx.err(&p("max_depth"), format!("expected -1 (no limit) or a depth >= 1 (path segments including the camera ray), found {d}"))),
+    };
+    if r.rr_depth < 1 || r.rr_depth > 1_000_000 {
+        return Err(ctx.err(&p("rr_depth"), format!("expected a depth >= 1, found {}", r.rr_depth)));
+    }
+    ctx.finite(&p("exposure"), &[r.exposure])?;
+    Ok(RenderSettings {
+        spp: r.spp as u32,
+        max_depth,
+        rr_depth: r.rr_depth as u32,
+        seed: r.seed,
+        tonemap: r.tonemap,
+        exposure: r.exposure as f32,
+        light_sampling: r.light_sampling,
+        sampler: r.sampler,
+    })
+}
+
+fn camera(ctx: &Ctx, c: &CameraSpec) -> Result<Camera, SceneError> {
+    let p = |k| [K("camera"), K(k)];
+    if !(c.vfov.is_finite() && c.vfov > 0.0 && c.vfov < 180.0) {
+        return Err(ctx.err(&p("vfov"), format!("expected a vertical field of view in degrees, 0 < vfov < 180, found {}", c.vfov)));
+    }
+    let camera_to_world = match (&c.transform, c.position, c.look_at) {
+        (Some(_), Some(_), _) | (Some(_), _, Some(_)) => {
+            return Err(ctx.err(&p("transform"), "give either `transform` or `position` + `look_at`, not both"));
+        }
+        (Some(t), None, None) => {
+            let m = transform(ctx, &p("transform"), t)?;
+            let (scale, rot, trans) = m.to_scale_rotation_translation();
+            if (scale - DVec3::ONE).abs().max_element() > 1e-4 {
+                return Err(ctx.err(&p("transform"), format!("a camera transform must be rigid (no scale), found scale {scale}")));
+            }
+            DMat4::from_rotation_translation(rot, trans)
+        }
+        (None, Some(pos), Some(at)) => {
+            ctx.finite(&p("position"), &pos)?;
+            ctx.finite(&p("look_at"), &at)?;
+            let up = c.up.unwrap_or([0.0, 1.0, 0.0]);
+            ctx.finite(&p("up"), &up)?;
+            let (pos, at, up) = (DVec3::from(pos), DVec3::from(at), DVec3::from(up));
+            let fwd = at - pos;
+            if fwd.length() < 1e-12 {
+                return Err(ctx.err(&p("look_at"), "look_at equals position: the camera has no direction"));
+            }
+            let fwd = fwd.normalize();
+            let right = fwd.cross(up);
+            if right.length() < 1e-9 * up.length().max(1e-300) || up.length() == 0.0 {
+                return Err(ctx.err(&p("up"), "up is zero or parallel to the viewing direction"));
+            }
+            let right = right.normalize();
+            let true_up = right.cross(fwd);
+            DMat4::from_cols(right.extend(0.0), true_up.extend(0.0), (-fwd).extend(0.0), pos.extend(1.0))
+        }
+        (None, _, _) => return Err(ctx.err(&[K("camera")], "expected `position` and `look_at` (and optionally `up`), or `transform`")),
+    };
+    Ok(Camera { camera_to_world: camera_to_world.as_mat4(), vfov_deg: c.vfov as f32 })
+}
+
+/// Builds the object-to-world matrix of a transform table (in f64; callers narrow to f32).
+fn transform(ctx: &Ctx, at: &[Seg], t: &TransformSpec) -> Result<DMat4, SceneError> {
+    let sub = |k: &'static str| {
+        let mut v = at.to_vec();
+        v.push(K(k));
+        v
+    };
+    if let Some(m) = t.matrix {
+        if t.translation.is_some() || t.rotation.is_some() || t.scale.is_some() {
+            return Err(ctx.err(&sub("matrix"), "`matrix` excludes `translation`, `rotation` and `scale`"));
+        }
+        let flat: Vec<f64> = m.iter().flatten().copied().collect();
+        ctx.finite(&sub("matrix"), &flat)?;
+        if m[3] != [0.0, 0.0, 0.0, 1.0] {
+            return Err(ctx.err(&sub("matrix"), "expected an affine matrix: the last row must be [0, 0, 0, 1] (rows act on column vectors)"));
+        }
+        // Rows in the file, glam stores columns.
+        return Ok(DMat4::from_cols_array_2d(&m).transpose());
+    }
+    let translation = DVec3::from(t.translation.unwrap_or([0.0; 3]));
+    ctx.finite(&sub("translation"), &translation.to_array())?;
+    let scale = match t.scale {
+        None => DVec3::ONE,
+        Some(ScaleSpec::Uniform(s)) => DVec3::splat(s),
+        Some(ScaleSpec::PerAxis(s)) => DVec3::from(s),
+    };
+    ctx.finite(&sub("scale"), &scale.to_array())?;
+    let rotation = match &t.rotation {
+        None => DQuat::IDENTITY,
+        Some(r) => rotation(ctx, &sub("rotation"), r)?,
+    };
+    Ok(DMat4::from_scale_rotation_translation(scale, rotation, translation))
+}
+
+/// Parses an Euler order name. Orders are intrinsic: `XYZ` turns about X, then the new Y,
+/// then the newest Z, so R = Rx(a) Ry(b) Rz(c) acting on column vectors.
+pub fn euler_order(name: &str) -> Option<EulerRot> {
+    Some(match name {
+        "XYZ" => EulerRot::XYZ,
+        "XZY" => EulerRot::XZY,
+        "YXZ" => EulerRot::YXZ,
+        "YZX" => EulerRot::YZX,
+        "ZXY" => EulerRot::ZXY,
+        "ZYX" => EulerRot::ZYX,
+        _ => return None,
+    })
+}
+
+fn rotation(ctx: &Ctx, at: &[Seg], r: &RotationSpec) -> Result<DQuat, SceneError> {
+    let sub = |k: &'static str| {
+        let mut v = at.to_vec();
+        v.push(K(k));
+        v
+    };
+    let forms = r.euler.is_some() as u8 + r.quaternion.is_some() as u8 + (r.axis.is_some() || r.angle.is_some()) as u8;
+    if forms != 1 {
+        return Err(ctx.err(at, "expected exactly one of `euler` (+ `order`), `quaternion` ([w, x, y, z]), or `axis` + `angle`"));
+    }
+    if r.order.is_some() && r.euler.is_none() {
+        return Err(ctx.err(&sub("order"), "`order` goes with `euler`"));
+    }
+    if let Some(e) = r.euler {
+        ctx.finite(&sub("euler"), &e)?;
+        let order_name = r.order.as_deref().unwrap_or("XYZ");
+        let order = euler_order(order_name).ok_or_else(|| {
+            let all = ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"];
+            let upper = order_name.to_ascii_uppercase();
+            let hint = if all.contains(&upper.as_str()) { format!("; did you mean \"{upper}\"? (orders are upper case: intrinsic)") } else { String::new() };
+            ctx.err(&sub("order"), format!("unknown Euler order \"{order_name}\"{hint}; expected one of {}", all.join(", ")))
+        })?;
+        let [a, b, c] = e.map(f64::to_radians);
+        return Ok(DQuat::from_euler(order, a, b, c));
+    }
+    if let Some(q) = r.quaternion {
+        ctx.finite(&sub("quaternion"), &q)?;
+        let q = DQuat::from_xyzw(q[1], q[2], q[3], q[0]);
+        if q.length() < 1e-12 {
+            return Err(ctx.err(&sub("quaternion"), "a zero quaternion is not a rotation"));
+        }
+        return Ok(q.normalize());
+    }
+    let (Some(axis), Some(angle)) = (r.axis, r.angle) else {
+        let missing = if r.axis.is_none() { "axis" } else { "angle" };
+        return Err(ctx.err(at, format!("axis-angle rotation needs both `axis` and `angle`; `{missing}` is missing")));
+    };
+    ctx.finite(&sub("axis"), &axis)?;
+    ctx.finite(&sub("angle"), &[angle])?;
+    let axis = DVec3::from(axis);
+    if axis.length() < 1e-12 {
+        return Err(ctx.err(&sub("axis"), "the rotation axis is zero"));
+    }
+    Ok(DQuat::from_axis_angle(axis.normalize(), angle.to_radians()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(text: &str) -> String {
+        load_scene_str(Path::new("t.toml"), text).unwrap_err().to_string()
+    }
+
+    const CAM: &str = "[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n";
+
+    #[test]
+    fn unknown_key_names_line_column_and_suggestion() {
+        let e = err(&format!("{CAM}[render]\nsppp = 4\n"));
+        assert!(e.starts_with("t.toml:5:1:"), "{e}");
+        assert!(e.contains("did you mean `spp`"), "{e}");
+    }
+
+    #[test]
+    fn negative_spp_is_located() {
+        let e = err(&format!("{CAM}[render]\nspp = -3\n"));
+        assert!(e.starts_with("t.toml:5:7:"), "{e}");
+        assert!(e.contains("render.spp"), "{e}");
+    }
+
+    #[test]
+    fn nan_is_refused() {
+        let e = err(&format!("{CAM}[environment]\nradiance = [nan, 0, 0]\n"));
+        assert!(e.contains("environment.radiance") && e.contains("finite"), "{e}");
+        assert!(e.starts_with("t.toml:5:"), "{e}");
+    }
+
+    #[test]
+    fn unknown_material_is_suggested() {
+        let e = err(&format!("{CAM}[[material]]\nname = \"white\"\n[[mesh]]\nshape = \"sphere\"\nmaterial = \"whte\"\n"));
+        assert!(e.contains("did you mean \"white\""), "{e}");
+        assert!(e.starts_with("t.toml:8:12:"), "{e}");
+    }
+
+    #[test]
+    fn second_mesh_error_points_at_second_mesh() {
+        let e = err(&format!(
+            "{CAM}[[material]]\nname = \"w\"\n[[mesh]]\nshape = \"plane\"\nmaterial = \"w\"\n[[mesh]]\nshape = \"plane\"\nmaterial = \"w\"\ntransform = {{ scale = [1, nan, 1] }}\n"
+        ));
+        assert!(e.contains("mesh[1].transform.scale"), "{e}");
+        assert!(e.starts_with("t.toml:12:"), "{e}");
+    }
+
+    #[test]
+    fn euler_order_is_intrinsic() {
+        // Intrinsic XYZ = Rx * Ry * Rz on column vectors.
+        let q = DQuat::from_euler(euler_order("XYZ").unwrap(), 0.3, -0.7, 1.1);
+        let m = glam::DMat3::from_rotation_x(0.3) * glam::DMat3::from_rotation_y(-0.7) * glam::DMat3::from_rotation_z(1.1);
+        let d = glam::DMat3::from_quat(q) - m;
+        assert!(d.to_cols_array().iter().all(|x| x.abs() < 1e-12));
+    }
+}

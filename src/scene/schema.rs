@@ -1,0 +1,307 @@
+//! The scene file as written: one serde struct per TOML table, documented key by key.
+//!
+//! These types mirror `docs/scene-format.md`. They accept only what the format defines
+//! (`deny_unknown_fields`), and hold raw values; range checks and references between
+//! tables (a mesh's material name, say) are done in `load.rs`, which knows where each
+//! value sits in the file.
+
+use serde::Deserialize;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    #[serde(default)]
+    pub output: OutputSpec,
+    #[serde(default)]
+    pub render: RenderSpec,
+    pub camera: CameraSpec,
+    #[serde(default, rename = "material")]
+    pub materials: Vec<MaterialSpec>,
+    #[serde(default, rename = "mesh")]
+    pub meshes: Vec<MeshSpec>,
+    #[serde(default)]
+    pub environment: EnvironmentSpec,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ImageFormat {
+    Png,
+    Exr,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ExrPrecision {
+    F32,
+    F16,
+}
+
+/// `[output]`: where frames go and how large they are.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Path pattern, relative to the scene file; `{frame}` or `{frame:04}` is the frame number.
+    #[serde(default = "default_output_path")]
+    pub path: String,
+    /// Formats to write; the pattern's extension is replaced per format. Default: from the extension.
+    pub formats: Option<Vec<ImageFormat>>,
+    /// `[width, height]` in pixels.
+    #[serde(default = "default_resolution")]
+    pub resolution: [u32; 2],
+    /// Frames baked when the command line gives no `--frames` (same syntax). Default "0".
+    #[serde(default = "default_frames")]
+    pub frames: String,
+    /// Frames per second: frame f is evaluated at time f / fps.
+    #[serde(default = "default_fps")]
+    pub fps: f64,
+    /// 8 or 16 bits per channel for PNG.
+    #[serde(default = "default_png_depth")]
+    pub png_depth: u32,
+    /// Sample type of EXR channels.
+    #[serde(default = "default_exr_precision")]
+    pub exr_precision: ExrPrecision,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec {
+            path: default_output_path(),
+            formats: None,
+            resolution: default_resolution(),
+            frames: default_frames(),
+            fps: default_fps(),
+            png_depth: default_png_depth(),
+            exr_precision: default_exr_precision(),
+        }
+    }
+}
+
+fn default_output_path() -> String {
+    "out/frame_{frame:04}.png".into()
+}
+fn default_resolution() -> [u32; 2] {
+    [640, 360]
+}
+fn default_frames() -> String {
+    "0".into()
+}
+fn default_fps() -> f64 {
+    24.0
+}
+fn default_png_depth() -> u32 {
+    8
+}
+fn default_exr_precision() -> ExrPrecision {
+    ExrPrecision::F32
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ToneMap {
+    /// Clamp to [0, 1] then sRGB encode (Blender's "Standard").
+    Clamp,
+    /// Narkowicz's fit of the ACES filmic curve, then sRGB encode.
+    Aces,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LightSampling {
+    /// Pick an emissive triangle in proportion to its area.
+    Area,
+    /// Pick in proportion to emitted power (area x mean radiance).
+    Power,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SamplerKind {
+    /// A hashed random number per dimension (Mitsuba's `independent`).
+    Independent,
+    /// Owen-scrambled Sobol pairs with shuffled indices (pbrt-v4's `paddedsobol`).
+    Sobol,
+}
+
+/// `[render]`: integrator settings.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderSpec {
+    #[serde(default = "default_spp")]
+    pub spp: i64,
+    /// Path segments including the camera ray (Mitsuba's convention); -1 = no limit.
+    #[serde(default = "default_max_depth")]
+    pub max_depth: i64,
+    /// Depth (in segments) from which Russian roulette may end a path.
+    #[serde(default = "default_rr_depth")]
+    pub rr_depth: i64,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default = "default_tonemap")]
+    pub tonemap: ToneMap,
+    /// Exposure in stops applied before tone mapping (PNG only; EXR stays linear and unscaled).
+    #[serde(default)]
+    pub exposure: f64,
+    #[serde(default = "default_light_sampling")]
+    pub light_sampling: LightSampling,
+    #[serde(default = "default_sampler")]
+    pub sampler: SamplerKind,
+}
+
+impl Default for RenderSpec {
+    fn default() -> Self {
+        RenderSpec {
+            spp: default_spp(),
+            max_depth: default_max_depth(),
+            rr_depth: default_rr_depth(),
+            seed: 0,
+            tonemap: default_tonemap(),
+            exposure: 0.0,
+            light_sampling: default_light_sampling(),
+            sampler: default_sampler(),
+        }
+    }
+}
+
+fn default_spp() -> i64 {
+    16
+}
+fn default_max_depth() -> i64 {
+    8
+}
+fn default_rr_depth() -> i64 {
+    5
+}
+fn default_tonemap() -> ToneMap {
+    ToneMap::Clamp
+}
+fn default_sampler() -> SamplerKind {
+    SamplerKind::Sobol
+}
+fn default_light_sampling() -> LightSampling {
+    LightSampling::Power
+}
+
+/// `[camera]`: a pinhole camera, given by look-at or by a full transform.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    pub position: Option<[f64; 3]>,
+    pub look_at: Option<[f64; 3]>,
+    pub up: Option<[f64; 3]>,
+    /// Vertical field of view in degrees.
+    #[serde(default = "default_vfov")]
+    pub vfov: f64,
+    /// Camera-to-world transform; the camera looks down its local -Z with +Y up.
+    pub transform: Option<TransformSpec>,
+}
+
+fn default_vfov() -> f64 {
+    40.0
+}
+
+/// `[[material]]`: a two-sided Lambertian surface, optionally emitting on its front side.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    pub name: String,
+    #[serde(default = "default_albedo")]
+    pub albedo: [f64; 3],
+    /// Emitted radiance (W sr^-1 m^-2 per channel), on the side the triangle normal faces.
+    #[serde(default)]
+    pub emission: [f64; 3],
+    /// Multiplier on `emission` (Blender's "Strength").
+    #[serde(default = "one")]
+    pub emission_strength: f64,
+}
+
+fn default_albedo() -> [f64; 3] {
+    [0.8, 0.8, 0.8]
+}
+fn one() -> f64 {
+    1.0
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Shape {
+    /// An icosphere of radius 1 centred on the origin.
+    Sphere,
+    /// A 2 x 2 square in the XZ plane, centred on the origin, facing +Y.
+    Plane,
+}
+
+/// `[[mesh]]`: geometry placed in the world.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshSpec {
+    pub name: Option<String>,
+    /// Wavefront OBJ file, relative to the scene file.
+    pub file: Option<String>,
+    /// A built-in shape instead of a file.
+    pub shape: Option<Shape>,
+    /// Icosphere subdivision level for `shape = "sphere"`.
+    #[serde(default = "default_subdivisions")]
+    pub subdivisions: u32,
+    pub material: String,
+    /// Reverse the triangles' orientation (which side emits).
+    #[serde(default)]
+    pub flip_normals: bool,
+    /// Use the OBJ's vertex normals for shading when it has them.
+    #[serde(default = "yes")]
+    pub smooth: bool,
+    #[serde(default)]
+    pub transform: TransformSpec,
+}
+
+fn default_subdivisions() -> u32 {
+    3
+}
+fn yes() -> bool {
+    true
+}
+
+/// A transform: either TRS (applied scale, then rotation, then translation) or a matrix.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransformSpec {
+    pub translation: Option<[f64; 3]>,
+    pub rotation: Option<RotationSpec>,
+    pub scale: Option<ScaleSpec>,
+    /// 4x4 row-major matrix acting on column vectors; excludes the TRS keys.
+    pub matrix: Option<[[f64; 4]; 4]>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(untagged)]
+pub enum ScaleSpec {
+    Uniform(f64),
+    PerAxis([f64; 3]),
+}
+
+/// A rotation: exactly one of `euler` (+ `order`), `quaternion`, or `axis` + `angle`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotationSpec {
+    /// Angles in degrees about the axes named by `order`, in that order.
+    pub euler: Option<[f64; 3]>,
+    /// Intrinsic order of the Euler angles: XYZ (default), XZY, YXZ, YZX, ZXY, ZYX.
+    pub order: Option<String>,
+    /// `[w, x, y, z]`, normalised on load.
+    pub quaternion: Option<[f64; 4]>,
+    pub axis: Option<[f64; 3]>,
+    /// Degrees about `axis`.
+    pub angle: Option<f64>,
+}
+
+/// `[environment]`: light arriving from infinitely far away.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentSpec {
+    /// Constant radiance from every direction.
+    #[serde(default)]
+    pub radiance: [f64; 3],
+}
+
+/// Keys of each table, for suggestions where serde has no list (the top level).
+pub const TOP_LEVEL_KEYS: &[&str] = &["output", "render", "camera", "material", "mesh", "environment"];
