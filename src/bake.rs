@@ -34,7 +34,12 @@ pub struct BakeSummary {
 
 /// The files frame `f` produces, one per format.
 pub fn frame_files(scene: &Scene, f: i64) -> Vec<(ImageFormat, PathBuf)> {
-    scene.output.formats.iter().map(|&fmt| (fmt, output::frame_path(&scene.output.pattern, f, fmt))).collect()
+    scene
+        .output
+        .formats
+        .iter()
+        .map(|&fmt| (fmt, output::frame_path(&scene.output.pattern, f, fmt)))
+        .collect()
 }
 
 pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
@@ -51,20 +56,39 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
         .frames
         .iter()
         .copied()
-        .filter(|&f| !(opts.skip_existing && frame_files(scene, f).iter().all(|(_, p)| p.is_file())))
+        .filter(|&f| {
+            !(opts.skip_existing && frame_files(scene, f).iter().all(|(_, p)| p.is_file()))
+        })
         .collect();
     summary.skipped = opts.frames.len() - todo.len();
 
     let settings = RenderSettings::from_scene(scene);
     let samples_per_frame = settings.width as u64 * settings.height as u64 * settings.spp as u64;
-    let multi = MultiProgress::with_draw_target(if opts.quiet { ProgressDrawTarget::hidden() } else { ProgressDrawTarget::stderr() });
+    let multi = MultiProgress::with_draw_target(if opts.quiet {
+        ProgressDrawTarget::hidden()
+    } else {
+        ProgressDrawTarget::stderr()
+    });
     let all = multi.add(ProgressBar::new(todo.len() as u64));
-    all.set_style(ProgressStyle::with_template("{prefix:>6} [{bar:30}] {pos}/{len} frames  {elapsed} elapsed, ETA {eta}").unwrap().progress_chars("=> "));
+    all.set_style(
+        ProgressStyle::with_template(
+            "{prefix:>6} [{bar:30}] {pos}/{len} frames  {elapsed} elapsed, ETA {eta}",
+        )
+        .unwrap()
+        .progress_chars("=> "),
+    );
     all.set_prefix("bake");
     let one = multi.add(ProgressBar::new(samples_per_frame));
-    one.set_style(ProgressStyle::with_template("{prefix:>6} [{bar:30}] {percent:>3}%  {msg}").unwrap().progress_chars("=> "));
+    one.set_style(
+        ProgressStyle::with_template("{prefix:>6} [{bar:30}] {percent:>3}%  {msg}")
+            .unwrap()
+            .progress_chars("=> "),
+    );
 
-    let display = DisplaySettings { tonemap: scene.render.tonemap, exposure: scene.render.exposure };
+    let display = DisplaySettings {
+        tonemap: scene.render.tonemap,
+        exposure: scene.render.exposure,
+    };
     // The scene is static: one world and one BVH serve every frame.
     let mut renderer: Option<Renderer> = None;
     for &f in &todo {

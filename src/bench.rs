@@ -47,11 +47,18 @@ pub fn subdivide(mesh: &TriMesh) -> TriMesh {
         let ca = m(c, a, &mut positions);
         indices.extend_from_slice(&[[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
     }
-    TriMesh { positions, normals: None, indices }
+    TriMesh {
+        positions,
+        normals: None,
+        indices,
+    }
 }
 
-/// The two ray sets of the procedure, as (origin, direction) in f32.
-pub fn make_rays(bmin: Vec3, bmax: Vec3, seed: u64) -> (Vec<(Vec3, Vec3)>, Vec<(Vec3, Vec3)>) {
+/// Rays as (origin, direction).
+pub type Rays = Vec<(Vec3, Vec3)>;
+
+/// The two ray sets of the procedure (primary, incoherent), in f32.
+pub fn make_rays(bmin: Vec3, bmax: Vec3, seed: u64) -> (Rays, Rays) {
     let (lo, hi) = (bmin.as_dvec3(), bmax.as_dvec3());
     let c = (lo + hi) * 0.5;
     let d = (hi - lo).length();
@@ -73,7 +80,9 @@ pub fn make_rays(bmin: Vec3, bmax: Vec3, seed: u64) -> (Vec<(Vec3, Vec3)>, Vec<(
     let n = w * h;
     let incoherent = (0..n as u64)
         .map(|i| {
-            let uu: Vec<f64> = (0..5).map(|j| unit_f64(splitmix(seed, 5 * i + j))).collect();
+            let uu: Vec<f64> = (0..5)
+                .map(|j| unit_f64(splitmix(seed, 5 * i + j)))
+                .collect();
             let zc = 1.0 - 2.0 * uu[0];
             let phi = 2.0 * std::f64::consts::PI * uu[1];
             let rc = (1.0 - zc * zc).max(0.0).sqrt();
@@ -116,13 +125,25 @@ fn trace_all(bvh: &Bvh, rays: &[(Vec3, Vec3)]) -> (u64, f64) {
 }
 
 /// Runs the ray procedure on the current rayon pool.
-pub fn rays(mesh_path: &Path, subdivisions: u32, reps: u32, seed: u64) -> Result<RaysReport, String> {
+pub fn rays(
+    mesh_path: &Path,
+    subdivisions: u32,
+    reps: u32,
+    seed: u64,
+) -> Result<RaysReport, String> {
     let mut mesh = scene::obj::load_obj(mesh_path, false)?;
     for _ in 0..subdivisions {
         mesh = subdivide(&mesh);
     }
-    let tris: Vec<[Vec3; 3]> = mesh.indices.iter().map(|t| t.map(|i| mesh.positions[i as usize])).collect();
-    let (bmin, bmax) = mesh.positions.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    let tris: Vec<[Vec3; 3]> = mesh
+        .indices
+        .iter()
+        .map(|t| t.map(|i| mesh.positions[i as usize]))
+        .collect();
+    let (bmin, bmax) = mesh.positions.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
     let (primary, incoherent) = make_rays(bmin, bmax, seed);
 
     let t0 = Instant::now();
@@ -139,7 +160,12 @@ pub fn rays(mesh_path: &Path, subdivisions: u32, reps: u32, seed: u64) -> Result
         }
     }
     Ok(RaysReport {
-        mesh: mesh_path.display().to_string() + &if subdivisions > 0 { format!(" (subdivided x{subdivisions})") } else { String::new() },
+        mesh: mesh_path.display().to_string()
+            + &if subdivisions > 0 {
+                format!(" (subdivided x{subdivisions})")
+            } else {
+                String::new()
+            },
         triangles: tris.len(),
         threads: rayon::current_num_threads(),
         build_s,
@@ -155,7 +181,11 @@ pub fn rays(mesh_path: &Path, subdivisions: u32, reps: u32, seed: u64) -> Result
 /// Default bench mesh: the shipped bunny, found from the current folder or the source tree.
 pub fn default_bunny() -> PathBuf {
     let rel = Path::new("scenes/assets/stanford-bunny.obj.gz");
-    if rel.is_file() { rel.to_path_buf() } else { Path::new(env!("CARGO_MANIFEST_DIR")).join(rel) }
+    if rel.is_file() {
+        rel.to_path_buf()
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+    }
 }
 
 #[derive(Debug, Serialize)]
@@ -182,7 +212,12 @@ pub struct RenderReport {
 }
 
 /// Renders frame 0 of a scene at each spp; RMSE against `reference` (a linear EXR) if given.
-pub fn render(scene: &scene::Scene, spps: &[u32], reference: Option<&Path>, save: Option<&Path>) -> Result<RenderReport, String> {
+pub fn render(
+    scene: &scene::Scene,
+    spps: &[u32],
+    reference: Option<&Path>,
+    save: Option<&Path>,
+) -> Result<RenderReport, String> {
     let reference = reference.map(crate::output::read_exr).transpose()?;
     let t0 = Instant::now();
     let mut settings = RenderSettings::from_scene(scene);
@@ -197,12 +232,21 @@ pub fn render(scene: &scene::Scene, spps: &[u32], reference: Option<&Path>, save
         let (img, _) = renderer.render(0, &|_| {}, &cancel).ok_or("cancelled")?;
         let wall_s = t.elapsed().as_secs_f64();
         let samples = settings.width as f64 * settings.height as f64 * spp as f64;
-        let rmse = reference.as_ref().map(|r| crate::compare::rmse(&img, r)).transpose()?;
+        let rmse = reference
+            .as_ref()
+            .map(|r| crate::compare::rmse(&img, r))
+            .transpose()?;
         if let Some(dir) = save {
             let bytes = crate::output::encode_exr(&img, crate::scene::ExrPrecision::F32)?;
             crate::output::write_atomic(&dir.join(format!("render-{spp}spp.exr")), &bytes)?;
         }
-        runs.push(RenderRun { spp, wall_s, samples_per_s: samples / wall_s, rmse, mean: img.mean().to_array() });
+        runs.push(RenderRun {
+            spp,
+            wall_s,
+            samples_per_s: samples / wall_s,
+            rmse,
+            mean: img.mean().to_array(),
+        });
     }
     Ok(RenderReport {
         scene: scene.source.display().to_string(),
@@ -226,10 +270,34 @@ mod tests {
         let bmin = Vec3::new(-0.09469, 0.032987, -0.061874);
         let bmax = Vec3::new(0.061009, 0.187321, 0.0588);
         let (p, i) = make_rays(bmin, bmax, 1);
-        assert!((p[0].1 - Vec3::new(-0.323366, 0.323366, -0.889308)).abs().max_element() < 1e-5, "{:?}", p[0]);
-        assert!((p[0].0 - Vec3::new(-0.0168405, 0.110154, 0.373833)).abs().max_element() < 1e-5);
-        assert!((i[0].0 - Vec3::new(-0.023413, -0.137778, -0.034851)).abs().max_element() < 1e-5, "{:?}", i[0]);
-        assert!((i[0].1 - Vec3::new(0.314933, 0.943312, 0.104789)).abs().max_element() < 1e-5);
+        assert!(
+            (p[0].1 - Vec3::new(-0.323366, 0.323366, -0.889308))
+                .abs()
+                .max_element()
+                < 1e-5,
+            "{:?}",
+            p[0]
+        );
+        assert!(
+            (p[0].0 - Vec3::new(-0.0168405, 0.110154, 0.373833))
+                .abs()
+                .max_element()
+                < 1e-5
+        );
+        assert!(
+            (i[0].0 - Vec3::new(-0.023413, -0.137778, -0.034851))
+                .abs()
+                .max_element()
+                < 1e-5,
+            "{:?}",
+            i[0]
+        );
+        assert!(
+            (i[0].1 - Vec3::new(0.314933, 0.943312, 0.104789))
+                .abs()
+                .max_element()
+                < 1e-5
+        );
     }
 
     #[test]

@@ -20,7 +20,10 @@ pub struct Diff {
 /// Per-pixel comparison; the images must have the same size.
 pub fn diff(a: &Image, b: &Image, threshold: f32) -> Result<Diff, String> {
     if (a.width, a.height) != (b.width, b.height) {
-        return Err(format!("image sizes differ: {}x{} vs {}x{}", a.width, a.height, b.width, b.height));
+        return Err(format!(
+            "image sizes differ: {}x{} vs {}x{}",
+            a.width, a.height, b.width, b.height
+        ));
     }
     let mut failing = 0usize;
     let mut max_abs = 0.0f32;
@@ -36,7 +39,12 @@ pub fn diff(a: &Image, b: &Image, threshold: f32) -> Result<Diff, String> {
         sum_sq += (d * d).to_array().iter().map(|&x| x as f64).sum::<f64>();
     }
     let n = a.pixels.len().max(1) as f64;
-    Ok(Diff { failing_fraction: failing as f64 / n, max_abs, mean_abs: sum_abs / (3.0 * n), rmse: (sum_sq / (3.0 * n)).sqrt() })
+    Ok(Diff {
+        failing_fraction: failing as f64 / n,
+        max_abs,
+        mean_abs: sum_abs / (3.0 * n),
+        rmse: (sum_sq / (3.0 * n)).sqrt(),
+    })
 }
 
 /// RMSE over all pixels and channels (the Mitsuba table's metric on linear radiance).

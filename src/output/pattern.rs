@@ -29,7 +29,9 @@ pub fn expand(pattern: &str, frame: i64) -> Result<String, String> {
             }
             '{' => {
                 let rest = &pattern[i + 1..];
-                let end = rest.find('}').ok_or_else(|| format!("unclosed `{{` at byte {i} in \"{pattern}\""))?;
+                let end = rest
+                    .find('}')
+                    .ok_or_else(|| format!("unclosed `{{` at byte {i} in \"{pattern}\""))?;
                 let spec = &rest[..end];
                 for _ in 0..spec.chars().count() + 1 {
                     chars.next();
@@ -43,15 +45,27 @@ pub fn expand(pattern: &str, frame: i64) -> Result<String, String> {
                             format!("bad placeholder `{{{spec}}}`: expected `{{frame}}` or `{{frame:0N}}` with N a width such as 4")
                         })?
                     }
-                    _ => return Err(format!("unknown placeholder `{{{spec}}}`: the only one is `{{frame}}` (or `{{frame:04}}`)")),
+                    _ => {
+                        return Err(format!(
+                            "unknown placeholder `{{{spec}}}`: the only one is `{{frame}}` (or `{{frame:04}}`)"
+                        ));
+                    }
                 };
                 if frame < 0 {
-                    out.push_str(&format!("-{:0width$}", -frame, width = width.saturating_sub(1)));
+                    out.push_str(&format!(
+                        "-{:0width$}",
+                        -frame,
+                        width = width.saturating_sub(1)
+                    ));
                 } else {
                     out.push_str(&format!("{frame:0width$}"));
                 }
             }
-            '}' => return Err(format!("unmatched `}}` in \"{pattern}\" (write `}}}}` for a literal brace)")),
+            '}' => {
+                return Err(format!(
+                    "unmatched `}}` in \"{pattern}\" (write `}}}}` for a literal brace)"
+                ));
+            }
             c => out.push(c),
         }
     }
@@ -73,7 +87,11 @@ mod tests {
 
     #[test]
     fn rejects_bad_placeholders() {
-        assert!(check("f_{frme}.png").unwrap_err().contains("unknown placeholder"));
+        assert!(
+            check("f_{frme}.png")
+                .unwrap_err()
+                .contains("unknown placeholder")
+        );
         assert!(check("f_{frame.png").is_err());
         assert!(check("f_}.png").is_err());
     }

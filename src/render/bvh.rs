@@ -35,15 +35,33 @@ pub struct Hit {
 
 impl Bvh {
     pub fn build(triangles: &[[Vec3; 3]], params: BvhBuildParams) -> Bvh {
-        let input: Vec<Triangle> =
-            triangles.iter().map(|t| Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() }).collect();
+        let input: Vec<Triangle> = triangles
+            .iter()
+            .map(|t| Triangle {
+                v0: t[0].into(),
+                v1: t[1].into(),
+                v2: t[2].into(),
+            })
+            .collect();
         if input.is_empty() {
-            return Bvh { bvh: CwBvh::default(), tris: Vec::new(), original_index: Vec::new() };
+            return Bvh {
+                bvh: CwBvh::default(),
+                tris: Vec::new(),
+                original_index: Vec::new(),
+            };
         }
         let bvh = build_cwbvh_from_tris(&input, params, &mut Duration::default());
-        let tris = bvh.primitive_indices.iter().map(|&i| RtTriangle::from(&input[i as usize])).collect();
+        let tris = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| RtTriangle::from(&input[i as usize]))
+            .collect();
         let original_index = bvh.primitive_indices.clone();
-        Bvh { bvh, tris, original_index }
+        Bvh {
+            bvh,
+            tris,
+            original_index,
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -63,10 +81,18 @@ impl Bvh {
         let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
         let mut hit = RayHit::none();
         let tris = &self.tris;
-        if self.bvh.ray_traverse(ray, &mut hit, |r, id| tris[id].intersect(r)) {
+        if self
+            .bvh
+            .ray_traverse(ray, &mut hit, |r, id| tris[id].intersect(r))
+        {
             let slot = hit.primitive_id as usize;
             let bary = tris[slot].compute_barycentric(&ray);
-            Some(Hit { t: hit.t, triangle: self.original_index[slot], u: bary.x, v: bary.y })
+            Some(Hit {
+                t: hit.t,
+                triangle: self.original_index[slot],
+                u: bary.x,
+                v: bary.y,
+            })
         } else {
             None
         }
@@ -80,7 +106,9 @@ impl Bvh {
         }
         let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
         let tris = &self.tris;
-        !self.bvh.ray_traverse_miss(ray, |r, id| tris[id].intersect(r))
+        !self
+            .bvh
+            .ray_traverse_miss(ray, |r, id| tris[id].intersect(r))
     }
 }
 
@@ -99,7 +127,11 @@ pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
     for k in 0..3 {
         let bits = pa[k].to_bits() as i32;
         let moved = f32::from_bits((bits + if pa[k] < 0.0 { -of_i[k] } else { of_i[k] }) as u32);
-        out[k] = if pa[k].abs() < ORIGIN { pa[k] + FLOAT_SCALE * na[k] } else { moved };
+        out[k] = if pa[k].abs() < ORIGIN {
+            pa[k] + FLOAT_SCALE * na[k]
+        } else {
+            moved
+        };
     }
     Vec3::from_array(out)
 }
@@ -110,9 +142,19 @@ mod tests {
 
     #[test]
     fn barycentrics_locate_the_hit() {
-        let tri = [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0)];
+        let tri = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+        ];
         let bvh = Bvh::build(&[tri], BvhBuildParams::very_fast_build());
-        let h = bvh.intersect(Vec3::new(0.2, 0.3, 1.0), Vec3::new(0.0, 0.0, -1.0), f32::INFINITY).unwrap();
+        let h = bvh
+            .intersect(
+                Vec3::new(0.2, 0.3, 1.0),
+                Vec3::new(0.0, 0.0, -1.0),
+                f32::INFINITY,
+            )
+            .unwrap();
         let p = (1.0 - h.u - h.v) * tri[0] + h.u * tri[1] + h.v * tri[2];
         assert!((p - Vec3::new(0.2, 0.3, 0.0)).length() < 1e-6, "{p}");
         assert!((h.t - 1.0).abs() < 1e-6);
@@ -122,7 +164,11 @@ mod tests {
 
     #[test]
     fn offset_leaves_the_surface_on_the_normal_side() {
-        for p in [Vec3::new(500.0, 548.8, -3.0), Vec3::new(0.001, -0.02, 0.0), Vec3::new(-1e4, 2.0, 7.0)] {
+        for p in [
+            Vec3::new(500.0, 548.8, -3.0),
+            Vec3::new(0.001, -0.02, 0.0),
+            Vec3::new(-1e4, 2.0, 7.0),
+        ] {
             let n = Vec3::new(0.0, -1.0, 0.0);
             let q = offset_ray_origin(p, n);
             assert!(q.y < p.y && (q - p).length() < 1e-2 * p.length().max(1.0));

@@ -21,7 +21,12 @@ pub struct SceneError {
 }
 
 impl SceneError {
-    pub fn at(file: &Path, source: &str, span: Option<Range<usize>>, message: impl Into<String>) -> Self {
+    pub fn at(
+        file: &Path,
+        source: &str,
+        span: Option<Range<usize>>,
+        message: impl Into<String>,
+    ) -> Self {
         let (line_col, snippet) = match span {
             Some(span) => {
                 let (line, col) = line_col(source, span.start);
@@ -30,11 +35,21 @@ impl SceneError {
             }
             None => (None, None),
         };
-        SceneError { file: file.to_path_buf(), line_col, message: message.into(), snippet }
+        SceneError {
+            file: file.to_path_buf(),
+            line_col,
+            message: message.into(),
+            snippet,
+        }
     }
 
     pub fn whole_file(file: &Path, message: impl Into<String>) -> Self {
-        SceneError { file: file.to_path_buf(), line_col: None, message: message.into(), snippet: None }
+        SceneError {
+            file: file.to_path_buf(),
+            line_col: None,
+            message: message.into(),
+            snippet: None,
+        }
     }
 }
 
@@ -46,7 +61,14 @@ impl fmt::Display for SceneError {
         }
         if let (Some(snippet), Some((l, c))) = (&self.snippet, self.line_col) {
             let gutter = l.to_string();
-            write!(f, "\n{} | {}\n{} | {}^", gutter, snippet, " ".repeat(gutter.len()), " ".repeat(c.saturating_sub(1)))?;
+            write!(
+                f,
+                "\n{} | {}\n{} | {}^",
+                gutter,
+                snippet,
+                " ".repeat(gutter.len()),
+                " ".repeat(c.saturating_sub(1))
+            )?;
         }
         Ok(())
     }
@@ -84,32 +106,49 @@ pub fn closest_key<'a>(wrong: &str, valid: &[&'a str]) -> Option<&'a str> {
 /// suggestion; other messages pass through unchanged.
 pub fn explain_serde_message(msg: &str) -> String {
     let msg = msg.trim();
-    if let Some(rest) = msg.strip_prefix("unknown field `") {
-        if let Some((wrong, tail)) = rest.split_once('`') {
-            let valid: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
-            let mut out = format!("unknown key `{wrong}`");
-            match closest_key(wrong, &valid) {
-                Some(k) => out.push_str(&format!("; did you mean `{k}`?")),
-                None => {}
-            }
-            if !valid.is_empty() {
-                out.push_str(&format!(" (valid keys here: {})", valid.join(", ")));
-            }
-            return out;
+    if let Some((wrong, tail)) = msg
+        .strip_prefix("unknown field `")
+        .and_then(|r| r.split_once('`'))
+    {
+        let valid: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
+        let mut out = format!("unknown key `{wrong}`");
+        if let Some(k) = closest_key(wrong, &valid) {
+            out.push_str(&format!("; did you mean `{k}`?"));
         }
-    }
-    if let Some(rest) = msg.strip_prefix("unknown variant `") {
-        if let Some((wrong, tail)) = rest.split_once('`') {
-            let valid: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
-            let mut out = format!("unknown value \"{wrong}\"");
-            if let Some(k) = closest_key(wrong, &valid) {
-                out.push_str(&format!("; did you mean \"{k}\"?"));
-            }
-            out.push_str(&format!(" (expected one of: {})", valid.join(", ")));
-            return out;
+        if !valid.is_empty() {
+            out.push_str(&format!(" (valid keys here: {})", valid.join(", ")));
         }
+        return out;
     }
-    msg.to_string()
+    if let Some((wrong, tail)) = msg
+        .strip_prefix("unknown variant `")
+        .and_then(|r| r.split_once('`'))
+    {
+        let valid: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
+        let mut out = format!("unknown value \"{wrong}\"");
+        if let Some(k) = closest_key(wrong, &valid) {
+            out.push_str(&format!("; did you mean \"{k}\"?"));
+        }
+        out.push_str(&format!(" (expected one of: {})", valid.join(", ")));
+        return out;
+    }
+    // serde names Rust types; say what a TOML author writes instead.
+    let mut out = msg.to_string();
+    for (rust, toml) in [
+        ("expected i64", "expected an integer"),
+        ("expected u64", "expected a non-negative integer"),
+        ("expected u32", "expected a non-negative integer"),
+        ("expected f64", "expected a number"),
+        ("expected a sequence", "expected an array"),
+        (
+            "expected an array of length 3",
+            "expected an array of 3 numbers",
+        ),
+        ("expected a boolean", "expected true or false"),
+    ] {
+        out = out.replace(rust, toml);
+    }
+    out
 }
 
 #[cfg(test)]
@@ -126,8 +165,14 @@ mod tests {
 
     #[test]
     fn suggests_the_nearest_key() {
-        assert_eq!(closest_key("sppp", &["spp", "seed", "max_depth"]), Some("spp"));
-        assert_eq!(closest_key("resolutoin", &["path", "resolution", "fps"]), Some("resolution"));
+        assert_eq!(
+            closest_key("sppp", &["spp", "seed", "max_depth"]),
+            Some("spp")
+        );
+        assert_eq!(
+            closest_key("resolutoin", &["path", "resolution", "fps"]),
+            Some("resolution")
+        );
         assert_eq!(closest_key("zzzzzz", &["spp", "seed"]), None);
     }
 

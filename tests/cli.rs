@@ -1,0 +1,284 @@
+//! The real binary: error classes with locations and exit codes, determinism across thread
+//! counts and frame subsets, resume, atomic writes, golden images.
+
+mod common;
+use common::*;
+
+use std::fs;
+use std::path::Path;
+
+const CAM: &str = "[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n";
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    fs::write(dir.join(name), text).unwrap();
+    name.to_string()
+}
+
+fn assert_scene_error(text: &str, expect_loc: &str, expect_msg: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), "s.toml", text);
+    for args in [vec!["check", f.as_str()], vec![f.as_str()]] {
+        let o = bake(dir.path(), &args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(
+            err.contains(&format!("s.toml:{expect_loc}")),
+            "{args:?}: expected location {expect_loc} in:\n{err}"
+        );
+        assert!(
+            err.contains(expect_msg),
+            "expected '{expect_msg}' in:\n{err}"
+        );
+    }
+}
+
+#[test]
+fn malformed_toml_is_located() {
+    assert_scene_error(&format!("{CAM}[render]\nspp = = 3\n"), "5:", "invalid TOML");
+}
+
+#[test]
+fn unknown_key_is_located_with_suggestion() {
+    assert_scene_error(
+        &format!("{CAM}[render]\nmax_dpeth = 3\n"),
+        "5:1",
+        "did you mean `max_depth`",
+    );
+    assert_scene_error(
+        &format!("{CAM}[rendr]\nspp = 3\n"),
+        "4:2",
+        "did you mean `render`",
+    );
+}
+
+#[test]
+fn missing_obj_is_located() {
+    assert_scene_error(
+        &format!(
+            "{CAM}[[material]]\nname = \"m\"\n[[mesh]]\nfile = \"nope.obj\"\nmaterial = \"m\"\n"
+        ),
+        "7:8",
+        "mesh file not found",
+    );
+}
+
+#[test]
+fn nan_and_bad_values_are_located() {
+    assert_scene_error(
+        &format!("{CAM}[camera.transform]\n"),
+        "4:1",
+        "either `transform`",
+    );
+    assert_scene_error(&format!("{CAM}vfov = nan\n"), "4:8", "field of view");
+    assert_scene_error(
+        &format!("[output]\nresolution = [0, 10]\n{CAM}"),
+        "2:14",
+        "at least 1",
+    );
+    assert_scene_error(
+        &format!("{CAM}[render]\nspp = -4\n"),
+        "5:7",
+        "samples per pixel",
+    );
+    assert_scene_error(
+        &format!("{CAM}[render]\nspp = \"many\"\n"),
+        "5:7",
+        "integer",
+    );
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = bake(dir.path(), &["--frames", "0..2"]);
+    assert_eq!(o.status.code(), Some(2));
+    let scene = repo().join("scenes/cornell-box/cornell-box.toml");
+    let o = bake(dir.path(), &[scene.to_str().unwrap(), "--frames", "5..2"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("empty"));
+}
+
+#[test]
+fn unwritable_output_is_a_render_error() {
+    let dir = tempfile::tempdir().unwrap();
+    fs::write(
+        dir.path().join("blocker"),
+        "a file where a folder should be",
+    )
+    .unwrap();
+    let scene = repo().join("scenes/cornell-box/cornell-box.toml");
+    let o = bake(
+        dir.path(),
+        &[
+            scene.to_str().unwrap(),
+            "--spp",
+            "1",
+            "--resolution",
+            "8x8",
+            "-o",
+            "blocker/f_{frame}.png",
+            "-q",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("blocker"), "{}", stderr(&o));
+}
+
+fn cbox_args<'a>(scene: &'a str, out: &'a str, threads: &'a str, frames: &'a str) -> Vec<&'a str> {
+    vec![
+        scene,
+        "--spp",
+        "4",
+        "--resolution",
+        "48x48",
+        "--threads",
+        threads,
+        "--frames",
+        frames,
+        "-o",
+        out,
+        "-q",
+    ]
+}
+
+#[test]
+fn frames_are_bit_identical_across_thread_counts_and_subsets() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = repo().join("scenes/cornell-box/cornell-box.toml");
+    let s = scene.to_str().unwrap();
+    for (threads, out, frames) in [
+        ("1", "t1/f_{frame:03}.exr", "0..4"),
+        ("2", "t2/f_{frame:03}.exr", "0..4"),
+        ("2", "sub/f_{frame:03}.exr", "2..=3"),
+    ] {
+        let o = bake(dir.path(), &cbox_args(s, out, threads, frames));
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    for f in 0..4 {
+        let a = fs::read(dir.path().join(format!("t1/f_{f:03}.exr"))).unwrap();
+        let b = fs::read(dir.path().join(format!("t2/f_{f:03}.exr"))).unwrap();
+        assert_eq!(a, b, "frame {f}: 1 thread and 2 threads differ");
+        if f >= 2 {
+            let c = fs::read(dir.path().join(format!("sub/f_{f:03}.exr"))).unwrap();
+            assert_eq!(
+                a, c,
+                "frame {f}: rendering a subset differs from the full run"
+            );
+        }
+    }
+    // Different frames use different random numbers (noise is not frozen across a sequence).
+    assert_ne!(
+        fs::read(dir.path().join("t1/f_000.exr")).unwrap(),
+        fs::read(dir.path().join("t1/f_001.exr")).unwrap()
+    );
+    // No temporary files are left behind.
+    for entry in fs::read_dir(dir.path().join("t1")).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.contains(".tmp"), "leftover {name}");
+    }
+}
+
+#[test]
+fn skip_existing_resumes_a_bake() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = repo().join("scenes/cornell-box/cornell-box.toml");
+    let s = scene.to_str().unwrap();
+    let args = [
+        "--spp",
+        "1",
+        "--resolution",
+        "8x8",
+        "-o",
+        "r/f_{frame}.png",
+        "--frames",
+        "0..3",
+    ];
+    let mut first = vec![s, "--frames", "1"];
+    first.extend_from_slice(&args[..6]);
+    assert!(bake(dir.path(), &first).status.success());
+    let before = fs::metadata(dir.path().join("r/f_1.png"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    let mut resume = vec![s, "--skip-existing"];
+    resume.extend_from_slice(&args);
+    let o = bake(dir.path(), &resume);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("baked 2 frames (1 skipped"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        fs::metadata(dir.path().join("r/f_1.png"))
+            .unwrap()
+            .modified()
+            .unwrap(),
+        before
+    );
+    for f in 0..3 {
+        assert!(dir.path().join(format!("r/f_{f}.png")).is_file());
+    }
+}
+
+#[test]
+fn golden_cornell_box() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = repo().join("scenes/cornell-box/cornell-box.toml");
+    let o = bake(
+        dir.path(),
+        &[
+            scene.to_str().unwrap(),
+            "--spp",
+            "16",
+            "--resolution",
+            "64x64",
+            "-o",
+            "g.png",
+            "-q",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    check_golden("cornell-box-64-16spp", &dir.path().join("g.png"));
+}
+
+#[test]
+fn golden_bunny() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = repo().join("scenes/bunny/bunny.toml");
+    let o = bake(
+        dir.path(),
+        &[
+            scene.to_str().unwrap(),
+            "--spp",
+            "16",
+            "--resolution",
+            "128x72",
+            "-o",
+            "g.png",
+            "-q",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    check_golden("bunny-128x72-16spp", &dir.path().join("g.png"));
+}
+
+#[test]
+fn png_16_bit_and_exr_half_are_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(
+        dir.path(),
+        "s.toml",
+        &format!(
+            "[output]\npath = \"o/x_{{frame}}.png\"\nformats = [\"png\", \"exr\"]\npng_depth = 16\nexr_precision = \"f16\"\nresolution = [8, 4]\n{CAM}[environment]\nradiance = [0.25, 0.5, 1.0]\n"
+        ),
+    );
+    let o = bake(dir.path(), &[&f, "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let png = image::open(dir.path().join("o/x_0.png")).unwrap();
+    assert!(matches!(png, image::DynamicImage::ImageRgb16(_)));
+    let exr = bake::output::read_exr(&dir.path().join("o/x_0.exr")).unwrap();
+    assert_eq!((exr.width, exr.height), (8, 4));
+    assert_eq!(exr.get(3, 2), glam::Vec3::new(0.25, 0.5, 1.0)); // exact in f16
+}
