@@ -3,7 +3,7 @@
 mod common;
 use common::*;
 
-fn sphere_in_furnace(albedo: f32, sampler: &str) -> String {
+fn sphere_in_furnace(albedo: f32, sampler: &str, smooth: bool) -> String {
     format!(
         r#"
 [output]
@@ -26,6 +26,7 @@ albedo = [{albedo}, {albedo}, {albedo}]
 shape = "sphere"
 subdivisions = 3
 material = "m"
+smooth = {smooth}
 "#
     )
 }
@@ -33,7 +34,8 @@ material = "m"
 #[test]
 fn albedo_one_sphere_is_invisible_in_a_white_furnace() {
     for sampler in ["sobol", "independent"] {
-        let img = render_scene(&scene_from_str(&sphere_in_furnace(1.0, sampler)), 0);
+        // Flat facets: the tessellated sphere is exactly convex, so the answer is exact.
+        let img = render_scene(&scene_from_str(&sphere_in_furnace(1.0, sampler, false)), 0);
         for p in &img.pixels {
             assert!(
                 (*p - glam::Vec3::ONE).abs().max_element() < 1e-4,
@@ -45,7 +47,7 @@ fn albedo_one_sphere_is_invisible_in_a_white_furnace() {
 
 #[test]
 fn albedo_08_sphere_reflects_08_of_a_white_furnace() {
-    let img = render_scene(&scene_from_str(&sphere_in_furnace(0.8, "sobol")), 0);
+    let img = render_scene(&scene_from_str(&sphere_in_furnace(0.8, "sobol", false)), 0);
     // The sphere covers the centre of the image; a convex diffuse object under uniform
     // radiance 1 sends back exactly its albedo.
     for y in 12..20 {
@@ -59,6 +61,20 @@ fn albedo_08_sphere_reflects_08_of_a_white_furnace() {
     }
     // Corners see the environment.
     assert!((img.get(0, 0) - glam::Vec3::ONE).abs().max_element() < 1e-4);
+}
+
+#[test]
+fn smooth_shading_normals_lose_little_energy_in_a_furnace() {
+    // Interpolated normals disagree with the facets near the silhouette; directions sampled
+    // about the shading normal that fall below the facet are lost (as in pbrt). The loss
+    // must stay small.
+    let img = render_scene(&scene_from_str(&sphere_in_furnace(1.0, "sobol", true)), 0);
+    let m = img.mean();
+    eprintln!("smooth sphere furnace mean {m}");
+    assert!(
+        m.min_element() > 0.99 && m.max_element() <= 1.0 + 1e-5,
+        "{m}"
+    );
 }
 
 fn inside_emitting_sphere(max_depth: i64, light_sampling: &str, sampler: &str) -> String {

@@ -245,6 +245,14 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
             }
             (None, Some(Shape::Plane)) => Arc::new(shapes::plane()),
         };
+        let mesh = if !m.smooth && mesh.normals.is_some() {
+            Arc::new(TriMesh {
+                normals: None,
+                ..(*mesh).clone()
+            })
+        } else {
+            mesh
+        };
         let object_to_world = transform(ctx, &[K("mesh"), I(i), K("transform")], &m.transform)?;
         if object_to_world.determinant().abs() < 1e-12 {
             return Err(ctx.err(
