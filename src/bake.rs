@@ -34,12 +34,7 @@ pub struct BakeSummary {
 
 /// The files frame `f` produces, one per format.
 pub fn frame_files(scene: &Scene, f: i64) -> Vec<(ImageFormat, PathBuf)> {
-    scene
-        .output
-        .formats
-        .iter()
-        .map(|&fmt| (fmt, output::frame_path(&scene.output.pattern, f, fmt)))
-        .collect()
+    scene.output.formats.iter().map(|&fmt| (fmt, output::frame_path(&scene.output.pattern, f, fmt))).collect()
 }
 
 pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
@@ -56,9 +51,7 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
         .frames
         .iter()
         .copied()
-        .filter(|&f| {
-            !(opts.skip_existing && frame_files(scene, f).iter().all(|(_, p)| p.is_file()))
-        })
+        .filter(|&f| !(opts.skip_existing && frame_files(scene, f).iter().all(|(_, p)| p.is_file())))
         .collect();
     summary.skipped = opts.frames.len() - todo.len();
 
@@ -71,24 +64,17 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
     });
     let all = multi.add(ProgressBar::new(todo.len() as u64));
     all.set_style(
-        ProgressStyle::with_template(
-            "{prefix:>6} [{bar:30}] {pos}/{len} frames  {elapsed} elapsed, ETA {eta}",
-        )
-        .unwrap()
-        .progress_chars("=> "),
+        ProgressStyle::with_template("{prefix:>6} [{bar:30}] {pos}/{len} frames  {elapsed} elapsed, ETA {eta}")
+            .unwrap()
+            .progress_chars("=> "),
     );
     all.set_prefix("bake");
     let one = multi.add(ProgressBar::new(samples_per_frame));
     one.set_style(
-        ProgressStyle::with_template("{prefix:>6} [{bar:30}] {percent:>3}%  {msg}")
-            .unwrap()
-            .progress_chars("=> "),
+        ProgressStyle::with_template("{prefix:>6} [{bar:30}] {percent:>3}%  {msg}").unwrap().progress_chars("=> "),
     );
 
-    let display = DisplaySettings {
-        tonemap: scene.render.tonemap,
-        exposure: scene.render.exposure,
-    };
+    let display = DisplaySettings { tonemap: scene.render.tonemap, exposure: scene.render.exposure };
     // The scene is static: one world and one BVH serve every frame.
     let mut renderer: Option<Renderer> = None;
     for &f in &todo {

@@ -12,11 +12,10 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use glam::{DVec3, Vec3};
-use obvhs::BvhBuildParams;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::render::bvh::Bvh;
+use crate::render::bvh::{BuildQuality, Bvh, Layout};
 use crate::render::{RenderSettings, Renderer};
 use crate::scene::{self, TriMesh};
 use crate::world::World;
@@ -47,11 +46,7 @@ pub fn subdivide(mesh: &TriMesh) -> TriMesh {
         let ca = m(c, a, &mut positions);
         indices.extend_from_slice(&[[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
     }
-    TriMesh {
-        positions,
-        normals: None,
-        indices,
-    }
+    TriMesh { positions, normals: None, indices }
 }
 
 /// Rays as (origin, direction).
@@ -80,9 +75,7 @@ pub fn make_rays(bmin: Vec3, bmax: Vec3, seed: u64) -> (Rays, Rays) {
     let n = w * h;
     let incoherent = (0..n as u64)
         .map(|i| {
-            let uu: Vec<f64> = (0..5)
-                .map(|j| unit_f64(splitmix(seed, 5 * i + j)))
-                .collect();
+            let uu: Vec<f64> = (0..5).map(|j| unit_f64(splitmix(seed, 5 * i + j))).collect();
             let zc = 1.0 - 2.0 * uu[0];
             let phi = 2.0 * std::f64::consts::PI * uu[1];
             let rc = (1.0 - zc * zc).max(0.0).sqrt();
@@ -99,6 +92,8 @@ pub struct RaysReport {
     pub mesh: String,
     pub triangles: usize,
     pub threads: usize,
+    pub build: BuildQuality,
+    pub layout: Layout,
     pub build_s: f64,
     pub primary_mrays_s: f64,
     pub incoherent_mrays_s: f64,
@@ -130,24 +125,22 @@ pub fn rays(
     subdivisions: u32,
     reps: u32,
     seed: u64,
+    build: BuildQuality,
+    layout: Layout,
 ) -> Result<RaysReport, String> {
     let mut mesh = scene::obj::load_obj(mesh_path, false)?;
     for _ in 0..subdivisions {
         mesh = subdivide(&mesh);
     }
-    let tris: Vec<[Vec3; 3]> = mesh
-        .indices
+    let tris: Vec<[Vec3; 3]> = mesh.indices.iter().map(|t| t.map(|i| mesh.positions[i as usize])).collect();
+    let (bmin, bmax) = mesh
+        .positions
         .iter()
-        .map(|t| t.map(|i| mesh.positions[i as usize]))
-        .collect();
-    let (bmin, bmax) = mesh.positions.iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-    );
+        .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
     let (primary, incoherent) = make_rays(bmin, bmax, seed);
 
     let t0 = Instant::now();
-    let bvh = Bvh::build(&tris, BvhBuildParams::very_fast_build());
+    let bvh = Bvh::build_with(&tris, build.params(), layout);
     let build_s = t0.elapsed().as_secs_f64();
 
     let mut best = [f64::INFINITY; 2];
@@ -161,13 +154,11 @@ pub fn rays(
     }
     Ok(RaysReport {
         mesh: mesh_path.display().to_string()
-            + &if subdivisions > 0 {
-                format!(" (subdivided x{subdivisions})")
-            } else {
-                String::new()
-            },
+            + &if subdivisions > 0 { format!(" (subdivided x{subdivisions})") } else { String::new() },
         triangles: tris.len(),
         threads: rayon::current_num_threads(),
+        build,
+        layout,
         build_s,
         primary_mrays_s: primary.len() as f64 / best[0] / 1e6,
         incoherent_mrays_s: incoherent.len() as f64 / best[1] / 1e6,
@@ -181,11 +172,7 @@ pub fn rays(
 /// Default bench mesh: the shipped bunny, found from the current folder or the source tree.
 pub fn default_bunny() -> PathBuf {
     let rel = Path::new("scenes/assets/stanford-bunny.obj.gz");
-    if rel.is_file() {
-        rel.to_path_buf()
-    } else {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
-    }
+    if rel.is_file() { rel.to_path_buf() } else { Path::new(env!("CARGO_MANIFEST_DIR")).join(rel) }
 }
 
 #[derive(Debug, Serialize)]
@@ -232,21 +219,12 @@ pub fn render(
         let (img, _) = renderer.render(0, &|_| {}, &cancel).ok_or("cancelled")?;
         let wall_s = t.elapsed().as_secs_f64();
         let samples = settings.width as f64 * settings.height as f64 * spp as f64;
-        let rmse = reference
-            .as_ref()
-            .map(|r| crate::compare::rmse(&img, r))
-            .transpose()?;
+        let rmse = reference.as_ref().map(|r| crate::compare::rmse(&img, r)).transpose()?;
         if let Some(dir) = save {
             let bytes = crate::output::encode_exr(&img, crate::scene::ExrPrecision::F32)?;
             crate::output::write_atomic(&dir.join(format!("render-{spp}spp.exr")), &bytes)?;
         }
-        runs.push(RenderRun {
-            spp,
-            wall_s,
-            samples_per_s: samples / wall_s,
-            rmse,
-            mean: img.mean().to_array(),
-        });
+        runs.push(RenderRun { spp, wall_s, samples_per_s: samples / wall_s, rmse, mean: img.mean().to_array() });
     }
     Ok(RenderReport {
         scene: scene.source.display().to_string(),
@@ -270,34 +248,10 @@ mod tests {
         let bmin = Vec3::new(-0.09469, 0.032987, -0.061874);
         let bmax = Vec3::new(0.061009, 0.187321, 0.0588);
         let (p, i) = make_rays(bmin, bmax, 1);
-        assert!(
-            (p[0].1 - Vec3::new(-0.323366, 0.323366, -0.889308))
-                .abs()
-                .max_element()
-                < 1e-5,
-            "{:?}",
-            p[0]
-        );
-        assert!(
-            (p[0].0 - Vec3::new(-0.0168405, 0.110154, 0.373833))
-                .abs()
-                .max_element()
-                < 1e-5
-        );
-        assert!(
-            (i[0].0 - Vec3::new(-0.023413, -0.137778, -0.034851))
-                .abs()
-                .max_element()
-                < 1e-5,
-            "{:?}",
-            i[0]
-        );
-        assert!(
-            (i[0].1 - Vec3::new(0.314933, 0.943312, 0.104789))
-                .abs()
-                .max_element()
-                < 1e-5
-        );
+        assert!((p[0].1 - Vec3::new(-0.323366, 0.323366, -0.889308)).abs().max_element() < 1e-5, "{:?}", p[0]);
+        assert!((p[0].0 - Vec3::new(-0.0168405, 0.110154, 0.373833)).abs().max_element() < 1e-5);
+        assert!((i[0].0 - Vec3::new(-0.023413, -0.137778, -0.034851)).abs().max_element() < 1e-5, "{:?}", i[0]);
+        assert!((i[0].1 - Vec3::new(0.314933, 0.943312, 0.104789)).abs().max_element() < 1e-5);
     }
 
     #[test]

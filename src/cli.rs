@@ -12,11 +12,7 @@ use crate::bake::{self, BakeOptions};
 use crate::scene::{self, Scene, SceneError};
 
 #[derive(Parser, Debug)]
-#[command(
-    name = "bake",
-    version,
-    about = "Render a TOML scene to a PNG/EXR frame sequence with a path tracer"
-)]
+#[command(name = "bake", version, about = "Render a TOML scene to a PNG/EXR frame sequence with a path tracer")]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct Cli {
     #[command(subcommand)]
@@ -107,6 +103,12 @@ pub enum BenchCommand {
         reps: u32,
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// BVH build preset.
+        #[arg(long, value_enum, default_value = "very-fast")]
+        build: crate::render::bvh::BuildQuality,
+        /// BVH layout.
+        #[arg(long, value_enum, default_value = "cwbvh")]
+        layout: crate::render::bvh::Layout,
         #[arg(long)]
         json: bool,
     },
@@ -132,14 +134,9 @@ pub enum BenchCommand {
 }
 
 fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s
-        .split_once(['x', 'X'])
-        .ok_or("expected WIDTHxHEIGHT, e.g. 640x360")?;
+    let (w, h) = s.split_once(['x', 'X']).ok_or("expected WIDTHxHEIGHT, e.g. 640x360")?;
     let w: u32 = w.trim().parse().map_err(|_| format!("bad width \"{w}\""))?;
-    let h: u32 = h
-        .trim()
-        .parse()
-        .map_err(|_| format!("bad height \"{h}\""))?;
+    let h: u32 = h.trim().parse().map_err(|_| format!("bad height \"{h}\""))?;
     if w == 0 || h == 0 {
         return Err("width and height must be at least 1".into());
     }
@@ -198,18 +195,13 @@ fn apply_overrides(scene: &mut Scene, o: &RenderOverrides) -> Result<(), CliErro
 }
 
 /// Runs `f` on a rayon pool with `threads` workers (all cores when `None`).
-fn with_threads<T: Send>(
-    threads: Option<usize>,
-    f: impl FnOnce() -> T + Send,
-) -> Result<T, CliError> {
+fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T, CliError> {
     match threads {
         None => Ok(f()),
         Some(0) => Err(CliError::Usage("--threads must be at least 1".into())),
         Some(n) => {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
-                .map_err(|e| CliError::Render(e.to_string()))?;
+            let pool =
+                rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| CliError::Render(e.to_string()))?;
             Ok(pool.install(f))
         }
     }
@@ -223,11 +215,8 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
                 crate::frames::parse(&fr, 1).map_err(CliError::Usage)?;
             }
             let tris: usize = s.objects.iter().map(|o| o.mesh.indices.len()).sum();
-            let emitters = s
-                .objects
-                .iter()
-                .filter(|o| s.materials[o.material as usize].emission.max_element() > 0.0)
-                .count();
+            let emitters =
+                s.objects.iter().filter(|o| s.materials[o.material as usize].emission.max_element() > 0.0).count();
             println!(
                 "ok: {}: {} objects, {} triangles, {} emissive objects, {}x{}, {} spp, {} frames from output.frames",
                 scene.display(),
@@ -242,12 +231,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             Ok(())
         }
         Some(Command::Bench(b)) => bench(b),
-        Some(Command::Diff {
-            a,
-            b,
-            threshold,
-            out,
-        }) => {
+        Some(Command::Diff { a, b, threshold, out }) => {
             let read = |p: &Path| -> Result<_, CliError> {
                 match crate::output::format_from_extension(&p.to_string_lossy()) {
                     Some(scene::ImageFormat::Exr) => crate::output::read_exr(p),
@@ -266,10 +250,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             );
             if let Some(out) = out {
                 let img = crate::compare::diff_image(&ia, &ib);
-                let disp = crate::output::DisplaySettings {
-                    tonemap: scene::ToneMap::Clamp,
-                    exposure: 0.0,
-                };
+                let disp = crate::output::DisplaySettings { tonemap: scene::ToneMap::Clamp, exposure: 0.0 };
                 let bytes = crate::output::encode_png(&img, 8, disp).map_err(CliError::Render)?;
                 crate::output::write_atomic(&out, &bytes).map_err(CliError::Render)?;
             }
@@ -280,25 +261,21 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
 }
 
 fn bake_command(args: BakeArgs) -> Result<(), CliError> {
-    let path = args.scene.clone().ok_or_else(|| {
-        CliError::Usage("no scene file given (bake SCENE.toml --frames 0..120)".into())
-    })?;
+    let path = args
+        .scene
+        .clone()
+        .ok_or_else(|| CliError::Usage("no scene file given (bake SCENE.toml --frames 0..120)".into()))?;
     let mut s = load(&path)?;
     apply_overrides(&mut s, &args.overrides)?;
     if let Some(out) = &args.output {
-        crate::output::pattern::check(out)
-            .map_err(|e| CliError::Usage(format!("--output: {e}")))?;
-        let fmt = crate::output::format_from_extension(out).ok_or_else(|| {
-            CliError::Usage(format!(
-                "--output \"{out}\": expected a path ending in .png or .exr"
-            ))
-        })?;
+        crate::output::pattern::check(out).map_err(|e| CliError::Usage(format!("--output: {e}")))?;
+        let fmt = crate::output::format_from_extension(out)
+            .ok_or_else(|| CliError::Usage(format!("--output \"{out}\": expected a path ending in .png or .exr")))?;
         s.output.pattern = out.clone();
         s.output.formats = vec![fmt];
     }
     let frames = match &args.frames {
-        Some(f) => crate::frames::parse(f, args.step)
-            .map_err(|e| CliError::Usage(format!("--frames: {e}")))?,
+        Some(f) => crate::frames::parse(f, args.step).map_err(|e| CliError::Usage(format!("--frames: {e}")))?,
         None if args.step != 1 => {
             let all = s.output.frames.clone();
             all.into_iter().step_by(args.step as usize).collect()
@@ -315,14 +292,8 @@ fn bake_command(args: BakeArgs) -> Result<(), CliError> {
             }
         });
     }
-    let opts = BakeOptions {
-        frames,
-        skip_existing: args.skip_existing,
-        quiet: args.quiet,
-        cancel,
-    };
-    let summary =
-        with_threads(args.overrides.threads, || bake::run(&s, &opts))?.map_err(CliError::Render)?;
+    let opts = BakeOptions { frames, skip_existing: args.skip_existing, quiet: args.quiet, cancel };
+    let summary = with_threads(args.overrides.threads, || bake::run(&s, &opts))?.map_err(CliError::Render)?;
     let secs = summary.elapsed.as_secs_f64();
     if !args.quiet {
         eprintln!(
@@ -334,17 +305,10 @@ fn bake_command(args: BakeArgs) -> Result<(), CliError> {
             summary.samples as f64 / secs.max(1e-9) / 1e6,
             summary.written.len(),
             if summary.written.len() == 1 { "" } else { "s" },
-            summary
-                .written
-                .last()
-                .map(|p| format!(", last: {}", p.display()))
-                .unwrap_or_default()
+            summary.written.last().map(|p| format!(", last: {}", p.display())).unwrap_or_default()
         );
         if summary.invalid_samples > 0 {
-            eprintln!(
-                "warning: {} samples had NaN/infinite radiance and were dropped",
-                summary.invalid_samples
-            );
+            eprintln!("warning: {} samples had NaN/infinite radiance and were dropped", summary.invalid_samples);
         }
     }
     if summary.cancelled {
@@ -358,27 +322,15 @@ fn bake_command(args: BakeArgs) -> Result<(), CliError> {
 
 fn bench(b: BenchCommand) -> Result<(), CliError> {
     match b {
-        BenchCommand::Rays {
-            mesh,
-            subdivide,
-            threads,
-            reps,
-            seed,
-            json,
-        } => {
+        BenchCommand::Rays { mesh, subdivide, threads, reps, seed, build, layout, json } => {
             let mesh = mesh.unwrap_or_else(crate::bench::default_bunny);
-            let r = with_threads(Some(threads), || {
-                crate::bench::rays(&mesh, subdivide, reps, seed)
-            })?
-            .map_err(CliError::Usage)?;
+            let r = with_threads(Some(threads), || crate::bench::rays(&mesh, subdivide, reps, seed, build, layout))?
+                .map_err(CliError::Usage)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&r).unwrap());
             } else {
-                println!(
-                    "mesh {} ({} triangles), {} thread(s), best of {reps}",
-                    r.mesh, r.triangles, r.threads
-                );
-                println!("  BVH build (CWBVH, very_fast_build): {:.3} s", r.build_s);
+                println!("mesh {} ({} triangles), {} thread(s), best of {reps}", r.mesh, r.triangles, r.threads);
+                println!("  BVH build ({:?}, {:?}): {:.3} s", r.layout, r.build, r.build_s);
                 println!(
                     "  primary:    {:7.2} Mrays/s  {} hits  sum t {:.2}",
                     r.primary_mrays_s, r.primary_hits, r.primary_t_sum
@@ -390,37 +342,15 @@ fn bench(b: BenchCommand) -> Result<(), CliError> {
             }
             Ok(())
         }
-        BenchCommand::Render {
-            scene,
-            spp,
-            resolution,
-            threads,
-            reference,
-            save,
-            json,
-        } => {
+        BenchCommand::Render { scene, spp, resolution, threads, reference, save, json } => {
             let mut s = load(&scene)?;
-            apply_overrides(
-                &mut s,
-                &RenderOverrides {
-                    spp: None,
-                    resolution,
-                    seed: None,
-                    threads: None,
-                },
-            )?;
-            let spps = if spp.is_empty() {
-                vec![s.render.spp]
-            } else {
-                spp
-            };
+            apply_overrides(&mut s, &RenderOverrides { spp: None, resolution, seed: None, threads: None })?;
+            let spps = if spp.is_empty() { vec![s.render.spp] } else { spp };
             if spps.contains(&0) {
                 return Err(CliError::Usage("--spp must be at least 1".into()));
             }
-            let r = with_threads(threads, || {
-                crate::bench::render(&s, &spps, reference.as_deref(), save.as_deref())
-            })?
-            .map_err(CliError::Render)?;
+            let r = with_threads(threads, || crate::bench::render(&s, &spps, reference.as_deref(), save.as_deref()))?
+                .map_err(CliError::Render)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&r).unwrap());
             } else {
@@ -429,10 +359,7 @@ fn bench(b: BenchCommand) -> Result<(), CliError> {
                     r.scene, r.width, r.height, r.triangles, r.threads, r.build_s
                 );
                 for run in &r.runs {
-                    let rmse = run
-                        .rmse
-                        .map(|e| format!("  RMSE {e:.5}"))
-                        .unwrap_or_default();
+                    let rmse = run.rmse.map(|e| format!("  RMSE {e:.5}")).unwrap_or_default();
                     println!(
                         "  {:5} spp: {:8.3} s  {:6.2} Msamples/s  mean ({:.5}, {:.5}, {:.5}){rmse}",
                         run.spp,

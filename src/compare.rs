@@ -20,10 +20,7 @@ pub struct Diff {
 /// Per-pixel comparison; the images must have the same size.
 pub fn diff(a: &Image, b: &Image, threshold: f32) -> Result<Diff, String> {
     if (a.width, a.height) != (b.width, b.height) {
-        return Err(format!(
-            "image sizes differ: {}x{} vs {}x{}",
-            a.width, a.height, b.width, b.height
-        ));
+        return Err(format!("image sizes differ: {}x{} vs {}x{}", a.width, a.height, b.width, b.height));
     }
     let mut failing = 0usize;
     let mut max_abs = 0.0f32;

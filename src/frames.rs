@@ -21,12 +21,7 @@ pub fn parse(spec: &str, step: u32) -> Result<Vec<i64>, String> {
             return Err(format!("empty item in frame list \"{spec}\""));
         }
         let (a, b) = if let Some((a, b)) = part.split_once("..=") {
-            (
-                num(a, part)?,
-                num(b, part)?
-                    .checked_add(1)
-                    .ok_or("frame number too large")?,
-            )
+            (num(a, part)?, num(b, part)?.checked_add(1).ok_or("frame number too large")?)
         } else if let Some((a, b)) = part.split_once("..") {
             (num(a, part)?, num(b, part)?)
         } else {
@@ -39,9 +34,7 @@ pub fn parse(spec: &str, step: u32) -> Result<Vec<i64>, String> {
             ));
         }
         if (b - a) as u64 > 10_000_000 {
-            return Err(format!(
-                "frame range \"{part}\" has more than 10 million frames"
-            ));
+            return Err(format!("frame range \"{part}\" has more than 10 million frames"));
         }
         let mut f = a;
         while f < b {

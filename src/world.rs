@@ -34,11 +34,7 @@ impl World {
             let m = obj.object_to_world;
             let normal_matrix = Mat3::from_mat4(m).inverse().transpose();
             for &[a, b, c] in &obj.mesh.indices {
-                let idx = if obj.flip_normals {
-                    [a, c, b]
-                } else {
-                    [a, b, c]
-                };
+                let idx = if obj.flip_normals { [a, c, b] } else { [a, b, c] };
                 let p = idx.map(|i| m.transform_point3(obj.mesh.positions[i as usize]));
                 let ng = (p[1] - p[0]).cross(p[2] - p[0]);
                 if ng.length_squared() <= 0.0 || !ng.is_finite() {
@@ -50,18 +46,9 @@ impl World {
                         if n.dot(ng) < 0.0 { -n } else { n }
                     })
                 });
-                triangles.push(WorldTriangle {
-                    p,
-                    n,
-                    material: obj.material,
-                });
+                triangles.push(WorldTriangle { p, n, material: obj.material });
             }
         }
-        World {
-            triangles,
-            materials: scene.materials.clone(),
-            camera: scene.camera,
-            environment: scene.environment,
-        }
+        World { triangles, materials: scene.materials.clone(), camera: scene.camera, environment: scene.environment }
     }
 }

@@ -22,14 +22,8 @@ fn assert_scene_error(text: &str, expect_loc: &str, expect_msg: &str) {
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(!err.contains("panicked"), "{err}");
-        assert!(
-            err.contains(&format!("s.toml:{expect_loc}")),
-            "{args:?}: expected location {expect_loc} in:\n{err}"
-        );
-        assert!(
-            err.contains(expect_msg),
-            "expected '{expect_msg}' in:\n{err}"
-        );
+        assert!(err.contains(&format!("s.toml:{expect_loc}")), "{args:?}: expected location {expect_loc} in:\n{err}");
+        assert!(err.contains(expect_msg), "expected '{expect_msg}' in:\n{err}");
     }
 }
 
@@ -40,24 +34,14 @@ fn malformed_toml_is_located() {
 
 #[test]
 fn unknown_key_is_located_with_suggestion() {
-    assert_scene_error(
-        &format!("{CAM}[render]\nmax_dpeth = 3\n"),
-        "5:1",
-        "did you mean `max_depth`",
-    );
-    assert_scene_error(
-        &format!("{CAM}[rendr]\nspp = 3\n"),
-        "4:2",
-        "did you mean `render`",
-    );
+    assert_scene_error(&format!("{CAM}[render]\nmax_dpeth = 3\n"), "5:1", "did you mean `max_depth`");
+    assert_scene_error(&format!("{CAM}[rendr]\nspp = 3\n"), "4:2", "did you mean `render`");
 }
 
 #[test]
 fn missing_obj_is_located() {
     assert_scene_error(
-        &format!(
-            "{CAM}[[material]]\nname = \"m\"\n[[mesh]]\nfile = \"nope.obj\"\nmaterial = \"m\"\n"
-        ),
+        &format!("{CAM}[[material]]\nname = \"m\"\n[[mesh]]\nfile = \"nope.obj\"\nmaterial = \"m\"\n"),
         "7:8",
         "mesh file not found",
     );
@@ -65,27 +49,11 @@ fn missing_obj_is_located() {
 
 #[test]
 fn nan_and_bad_values_are_located() {
-    assert_scene_error(
-        &format!("{CAM}[camera.transform]\n"),
-        "4:1",
-        "either `transform`",
-    );
+    assert_scene_error(&format!("{CAM}[camera.transform]\n"), "4:1", "either `transform`");
     assert_scene_error(&format!("{CAM}vfov = nan\n"), "4:8", "field of view");
-    assert_scene_error(
-        &format!("[output]\nresolution = [0, 10]\n{CAM}"),
-        "2:14",
-        "at least 1",
-    );
-    assert_scene_error(
-        &format!("{CAM}[render]\nspp = -4\n"),
-        "5:7",
-        "samples per pixel",
-    );
-    assert_scene_error(
-        &format!("{CAM}[render]\nspp = \"many\"\n"),
-        "5:7",
-        "integer",
-    );
+    assert_scene_error(&format!("[output]\nresolution = [0, 10]\n{CAM}"), "2:14", "at least 1");
+    assert_scene_error(&format!("{CAM}[render]\nspp = -4\n"), "5:7", "samples per pixel");
+    assert_scene_error(&format!("{CAM}[render]\nspp = \"many\"\n"), "5:7", "integer");
 }
 
 #[test]
@@ -102,44 +70,18 @@ fn usage_errors_exit_2() {
 #[test]
 fn unwritable_output_is_a_render_error() {
     let dir = tempfile::tempdir().unwrap();
-    fs::write(
-        dir.path().join("blocker"),
-        "a file where a folder should be",
-    )
-    .unwrap();
+    fs::write(dir.path().join("blocker"), "a file where a folder should be").unwrap();
     let scene = repo().join("scenes/cornell-box/cornell-box.toml");
     let o = bake(
         dir.path(),
-        &[
-            scene.to_str().unwrap(),
-            "--spp",
-            "1",
-            "--resolution",
-            "8x8",
-            "-o",
-            "blocker/f_{frame}.png",
-            "-q",
-        ],
+        &[scene.to_str().unwrap(), "--spp", "1", "--resolution", "8x8", "-o", "blocker/f_{frame}.png", "-q"],
     );
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("blocker"), "{}", stderr(&o));
 }
 
 fn cbox_args<'a>(scene: &'a str, out: &'a str, threads: &'a str, frames: &'a str) -> Vec<&'a str> {
-    vec![
-        scene,
-        "--spp",
-        "4",
-        "--resolution",
-        "48x48",
-        "--threads",
-        threads,
-        "--frames",
-        frames,
-        "-o",
-        out,
-        "-q",
-    ]
+    vec![scene, "--spp", "4", "--resolution", "48x48", "--threads", threads, "--frames", frames, "-o", out, "-q"]
 }
 
 #[test]
@@ -161,17 +103,11 @@ fn frames_are_bit_identical_across_thread_counts_and_subsets() {
         assert_eq!(a, b, "frame {f}: 1 thread and 2 threads differ");
         if f >= 2 {
             let c = fs::read(dir.path().join(format!("sub/f_{f:03}.exr"))).unwrap();
-            assert_eq!(
-                a, c,
-                "frame {f}: rendering a subset differs from the full run"
-            );
+            assert_eq!(a, c, "frame {f}: rendering a subset differs from the full run");
         }
     }
     // Different frames use different random numbers (noise is not frozen across a sequence).
-    assert_ne!(
-        fs::read(dir.path().join("t1/f_000.exr")).unwrap(),
-        fs::read(dir.path().join("t1/f_001.exr")).unwrap()
-    );
+    assert_ne!(fs::read(dir.path().join("t1/f_000.exr")).unwrap(), fs::read(dir.path().join("t1/f_001.exr")).unwrap());
     // No temporary files are left behind.
     for entry in fs::read_dir(dir.path().join("t1")).unwrap() {
         let name = entry.unwrap().file_name().to_string_lossy().into_owned();
@@ -184,39 +120,17 @@ fn skip_existing_resumes_a_bake() {
     let dir = tempfile::tempdir().unwrap();
     let scene = repo().join("scenes/cornell-box/cornell-box.toml");
     let s = scene.to_str().unwrap();
-    let args = [
-        "--spp",
-        "1",
-        "--resolution",
-        "8x8",
-        "-o",
-        "r/f_{frame}.png",
-        "--frames",
-        "0..3",
-    ];
+    let args = ["--spp", "1", "--resolution", "8x8", "-o", "r/f_{frame}.png", "--frames", "0..3"];
     let mut first = vec![s, "--frames", "1"];
     first.extend_from_slice(&args[..6]);
     assert!(bake(dir.path(), &first).status.success());
-    let before = fs::metadata(dir.path().join("r/f_1.png"))
-        .unwrap()
-        .modified()
-        .unwrap();
+    let before = fs::metadata(dir.path().join("r/f_1.png")).unwrap().modified().unwrap();
     let mut resume = vec![s, "--skip-existing"];
     resume.extend_from_slice(&args);
     let o = bake(dir.path(), &resume);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("baked 2 frames (1 skipped"),
-        "{}",
-        stderr(&o)
-    );
-    assert_eq!(
-        fs::metadata(dir.path().join("r/f_1.png"))
-            .unwrap()
-            .modified()
-            .unwrap(),
-        before
-    );
+    assert!(stderr(&o).contains("baked 2 frames (1 skipped"), "{}", stderr(&o));
+    assert_eq!(fs::metadata(dir.path().join("r/f_1.png")).unwrap().modified().unwrap(), before);
     for f in 0..3 {
         assert!(dir.path().join(format!("r/f_{f}.png")).is_file());
     }
@@ -226,19 +140,7 @@ fn skip_existing_resumes_a_bake() {
 fn golden_cornell_box() {
     let dir = tempfile::tempdir().unwrap();
     let scene = repo().join("scenes/cornell-box/cornell-box.toml");
-    let o = bake(
-        dir.path(),
-        &[
-            scene.to_str().unwrap(),
-            "--spp",
-            "16",
-            "--resolution",
-            "64x64",
-            "-o",
-            "g.png",
-            "-q",
-        ],
-    );
+    let o = bake(dir.path(), &[scene.to_str().unwrap(), "--spp", "16", "--resolution", "64x64", "-o", "g.png", "-q"]);
     assert!(o.status.success(), "{}", stderr(&o));
     check_golden("cornell-box-64-16spp", &dir.path().join("g.png"));
 }
@@ -247,19 +149,7 @@ fn golden_cornell_box() {
 fn golden_bunny() {
     let dir = tempfile::tempdir().unwrap();
     let scene = repo().join("scenes/bunny/bunny.toml");
-    let o = bake(
-        dir.path(),
-        &[
-            scene.to_str().unwrap(),
-            "--spp",
-            "16",
-            "--resolution",
-            "128x72",
-            "-o",
-            "g.png",
-            "-q",
-        ],
-    );
+    let o = bake(dir.path(), &[scene.to_str().unwrap(), "--spp", "16", "--resolution", "128x72", "-o", "g.png", "-q"]);
     assert!(o.status.success(), "{}", stderr(&o));
     check_golden("bunny-128x72-16spp", &dir.path().join("g.png"));
 }

@@ -27,25 +27,15 @@ fn python() -> String {
 }
 
 fn reader_available() -> Result<(), String> {
-    let o = Command::new(python())
-        .args(["-c", "import OpenEXR, numpy"])
-        .output()
-        .map_err(|e| e.to_string())?;
-    if o.status.success() {
-        Ok(())
-    } else {
-        Err(String::from_utf8_lossy(&o.stderr).into_owned())
-    }
+    let o = Command::new(python()).args(["-c", "import OpenEXR, numpy"]).output().map_err(|e| e.to_string())?;
+    if o.status.success() { Ok(()) } else { Err(String::from_utf8_lossy(&o.stderr).into_owned()) }
 }
 
 #[test]
 fn openexr_reads_our_files() {
     if let Err(why) = reader_available() {
         if std::env::var("BAKE_REQUIRE_PEERS").is_ok_and(|v| v == "1") {
-            panic!(
-                "BAKE_REQUIRE_PEERS=1 but the OpenEXR Python module is missing ({}): {why}",
-                python()
-            );
+            panic!("BAKE_REQUIRE_PEERS=1 but the OpenEXR Python module is missing ({}): {why}", python());
         }
         eprintln!(
             "SKIPPED openexr_reads_our_files: no OpenEXR Python module for {} ({why}); pip install OpenEXR numpy",
@@ -57,21 +47,14 @@ fn openexr_reads_our_files() {
     let mut img = Image::new(w, h);
     for y in 0..h {
         for x in 0..w {
-            img.pixels[(y * w + x) as usize] =
-                Vec3::new(x as f32 * 0.5, y as f32 * 0.25, 100.0 + (x * y) as f32);
+            img.pixels[(y * w + x) as usize] = Vec3::new(x as f32 * 0.5, y as f32 * 0.25, 100.0 + (x * y) as f32);
         }
     }
     let dir = tempfile::tempdir().unwrap();
-    for (prec, dtype) in [
-        (ExrPrecision::F32, "float32"),
-        (ExrPrecision::F16, "float16"),
-    ] {
+    for (prec, dtype) in [(ExrPrecision::F32, "float32"), (ExrPrecision::F16, "float16")] {
         let path = dir.path().join(format!("{prec:?}.exr"));
         std::fs::write(&path, bake::output::encode_exr(&img, prec).unwrap()).unwrap();
-        let o = Command::new(python())
-            .args(["-c", READER, path.to_str().unwrap()])
-            .output()
-            .unwrap();
+        let o = Command::new(python()).args(["-c", READER, path.to_str().unwrap()]).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         assert_eq!(v["names"], serde_json::json!(["B", "G", "R"]));
@@ -81,10 +64,7 @@ fn openexr_reads_our_files() {
             let vals = v[*name].as_array().unwrap();
             for (i, val) in vals.iter().enumerate() {
                 let expect = img.pixels[i][k] as f64;
-                assert!(
-                    (val.as_f64().unwrap() - expect).abs() <= 1e-3 * expect.abs().max(1.0),
-                    "{name}[{i}]"
-                );
+                assert!((val.as_f64().unwrap() - expect).abs() <= 1e-3 * expect.abs().max(1.0), "{name}[{i}]");
             }
         }
     }

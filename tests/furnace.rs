@@ -37,10 +37,7 @@ fn albedo_one_sphere_is_invisible_in_a_white_furnace() {
         // Flat facets: the tessellated sphere is exactly convex, so the answer is exact.
         let img = render_scene(&scene_from_str(&sphere_in_furnace(1.0, sampler, false)), 0);
         for p in &img.pixels {
-            assert!(
-                (*p - glam::Vec3::ONE).abs().max_element() < 1e-4,
-                "{sampler}: pixel {p}"
-            );
+            assert!((*p - glam::Vec3::ONE).abs().max_element() < 1e-4, "{sampler}: pixel {p}");
         }
     }
 }
@@ -53,10 +50,7 @@ fn albedo_08_sphere_reflects_08_of_a_white_furnace() {
     for y in 12..20 {
         for x in 12..20 {
             let p = img.get(x, y);
-            assert!(
-                (p - glam::Vec3::splat(0.8)).abs().max_element() < 1e-4,
-                "pixel ({x},{y}) = {p}"
-            );
+            assert!((p - glam::Vec3::splat(0.8)).abs().max_element() < 1e-4, "pixel ({x},{y}) = {p}");
         }
     }
     // Corners see the environment.
@@ -71,10 +65,7 @@ fn smooth_shading_normals_lose_little_energy_in_a_furnace() {
     let img = render_scene(&scene_from_str(&sphere_in_furnace(1.0, "sobol", true)), 0);
     let m = img.mean();
     eprintln!("smooth sphere furnace mean {m}");
-    assert!(
-        m.min_element() > 0.99 && m.max_element() <= 1.0 + 1e-5,
-        "{m}"
-    );
+    assert!(m.min_element() > 0.99 && m.max_element() <= 1.0 + 1e-5, "{m}");
 }
 
 fn inside_emitting_sphere(max_depth: i64, light_sampling: &str, sampler: &str) -> String {
@@ -121,16 +112,10 @@ fn closed_emitting_sphere_converges_to_geometric_series() {
 fn max_depth_counts_segments_like_mitsuba() {
     // max_depth 1: emitters seen directly (1); 2: + one bounce (0.5); 3: + 0.25.
     for (depth, expect) in [(1, 1.0f32), (2, 1.5), (3, 1.75)] {
-        let img = render_scene(
-            &scene_from_str(&inside_emitting_sphere(depth, "power", "sobol")),
-            0,
-        );
+        let img = render_scene(&scene_from_str(&inside_emitting_sphere(depth, "power", "sobol")), 0);
         let m = img.mean();
         for c in m.to_array() {
-            assert!(
-                (c - expect).abs() < 0.01 * expect,
-                "max_depth {depth}: mean {m}, expected {expect}"
-            );
+            assert!((c - expect).abs() < 0.01 * expect, "max_depth {depth}: mean {m}, expected {expect}");
         }
     }
 }

@@ -45,21 +45,13 @@ pub struct DisplaySettings {
 /// sRGB opto-electronic transfer function (IEC 61966-2-1).
 pub fn srgb_encode(linear: f32) -> f32 {
     let x = linear.clamp(0.0, 1.0);
-    if x <= 0.003_130_8 {
-        12.92 * x
-    } else {
-        1.055 * x.powf(1.0 / 2.4) - 0.055
-    }
+    if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 }
 }
 
 /// Inverse of [`srgb_encode`].
 pub fn srgb_decode(encoded: f32) -> f32 {
     let x = encoded.clamp(0.0, 1.0);
-    if x <= 0.040_45 {
-        x / 12.92
-    } else {
-        ((x + 0.055) / 1.055).powf(2.4)
-    }
+    if x <= 0.040_45 { x / 12.92 } else { ((x + 0.055) / 1.055).powf(2.4) }
 }
 
 /// Maps linear radiance to display-linear [0, 1].
@@ -83,24 +75,14 @@ pub fn encode_png(img: &Image, depth: u32, display: DisplaySettings) -> Result<V
     let h = img.height;
     let to_display = |v: f32| srgb_encode(tonemap(v, display));
     let result = if depth == 16 {
-        let data: Vec<u16> = img
-            .pixels
-            .iter()
-            .flat_map(|p| p.to_array())
-            .map(|v| (to_display(v) * 65535.0 + 0.5) as u16)
-            .collect();
-        let buf = image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(w, h, data)
-            .ok_or("film size mismatch")?;
+        let data: Vec<u16> =
+            img.pixels.iter().flat_map(|p| p.to_array()).map(|v| (to_display(v) * 65535.0 + 0.5) as u16).collect();
+        let buf = image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(w, h, data).ok_or("film size mismatch")?;
         buf.write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
     } else {
-        let data: Vec<u8> = img
-            .pixels
-            .iter()
-            .flat_map(|p| p.to_array())
-            .map(|v| (to_display(v) * 255.0 + 0.5) as u8)
-            .collect();
-        let buf = image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(w, h, data)
-            .ok_or("film size mismatch")?;
+        let data: Vec<u8> =
+            img.pixels.iter().flat_map(|p| p.to_array()).map(|v| (to_display(v) * 255.0 + 0.5) as u8).collect();
+        let buf = image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(w, h, data).ok_or("film size mismatch")?;
         buf.write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
     };
     result.map_err(|e| format!("PNG encoding failed: {e}"))?;
@@ -120,18 +102,14 @@ pub fn encode_exr(img: &Image, precision: ExrPrecision) -> Result<Vec<u8>, Strin
                 let c = px(p);
                 (c.x, c.y, c.z)
             });
-            Image::from_encoded_channels(size, Encoding::SMALL_LOSSLESS, ch)
-                .write()
-                .to_buffered(&mut cursor)
+            Image::from_encoded_channels(size, Encoding::SMALL_LOSSLESS, ch).write().to_buffered(&mut cursor)
         }
         ExrPrecision::F16 => {
             let ch = SpecificChannels::rgb(|p: Vec2<usize>| {
                 let c = px(p);
                 (f16::from_f32(c.x), f16::from_f32(c.y), f16::from_f32(c.z))
             });
-            Image::from_encoded_channels(size, Encoding::SMALL_LOSSLESS, ch)
-                .write()
-                .to_buffered(&mut cursor)
+            Image::from_encoded_channels(size, Encoding::SMALL_LOSSLESS, ch).write().to_buffered(&mut cursor)
         }
     };
     result.map_err(|e| format!("EXR encoding failed: {e}"))?;
@@ -154,8 +132,7 @@ pub fn read_exr(path: &Path) -> Result<Image, String> {
 
 /// Reads a PNG (8 or 16 bit) as display values in [0, 1] per channel (no decoding of sRGB).
 pub fn read_png(path: &Path) -> Result<Image, String> {
-    let dynimg =
-        image::open(path).map_err(|e| format!("cannot read PNG {}: {e}", path.display()))?;
+    let dynimg = image::open(path).map_err(|e| format!("cannot read PNG {}: {e}", path.display()))?;
     let rgb = dynimg.to_rgb32f();
     let mut img = Image::new(rgb.width(), rgb.height());
     for (i, p) in rgb.pixels().enumerate() {
@@ -167,16 +144,9 @@ pub fn read_png(path: &Path) -> Result<Image, String> {
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and
 /// synced, then renamed over the target. The folder is created if missing.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir)
-        .map_err(|e| format!("cannot create output folder {}: {e}", dir.display()))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create output folder {}: {e}", dir.display()))?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let write = || -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
@@ -206,10 +176,7 @@ mod tests {
 
     #[test]
     fn aces_is_monotone_and_bounded() {
-        let s = DisplaySettings {
-            tonemap: ToneMap::Aces,
-            exposure: 0.0,
-        };
+        let s = DisplaySettings { tonemap: ToneMap::Aces, exposure: 0.0 };
         let mut last = -1.0;
         for i in 0..1000 {
             let y = tonemap(i as f32 * 0.05, s);

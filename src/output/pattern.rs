@@ -29,9 +29,7 @@ pub fn expand(pattern: &str, frame: i64) -> Result<String, String> {
             }
             '{' => {
                 let rest = &pattern[i + 1..];
-                let end = rest
-                    .find('}')
-                    .ok_or_else(|| format!("unclosed `{{` at byte {i} in \"{pattern}\""))?;
+                let end = rest.find('}').ok_or_else(|| format!("unclosed `{{` at byte {i} in \"{pattern}\""))?;
                 let spec = &rest[..end];
                 for _ in 0..spec.chars().count() + 1 {
                     chars.next();
@@ -52,19 +50,13 @@ pub fn expand(pattern: &str, frame: i64) -> Result<String, String> {
                     }
                 };
                 if frame < 0 {
-                    out.push_str(&format!(
-                        "-{:0width$}",
-                        -frame,
-                        width = width.saturating_sub(1)
-                    ));
+                    out.push_str(&format!("-{:0width$}", -frame, width = width.saturating_sub(1)));
                 } else {
                     out.push_str(&format!("{frame:0width$}"));
                 }
             }
             '}' => {
-                return Err(format!(
-                    "unmatched `}}` in \"{pattern}\" (write `}}}}` for a literal brace)"
-                ));
+                return Err(format!("unmatched `}}` in \"{pattern}\" (write `}}}}` for a literal brace)"));
             }
             c => out.push(c),
         }
@@ -87,11 +79,7 @@ mod tests {
 
     #[test]
     fn rejects_bad_placeholders() {
-        assert!(
-            check("f_{frme}.png")
-                .unwrap_err()
-                .contains("unknown placeholder")
-        );
+        assert!(check("f_{frme}.png").unwrap_err().contains("unknown placeholder"));
         assert!(check("f_{frame.png").is_err());
         assert!(check("f_}.png").is_err());
     }

@@ -1,22 +1,59 @@
 //! Ray queries over world triangles with obvhs.
 //!
-//! Layout: the compressed wide BVH (CWBVH). Measured here (`bake bench rays`, see README)
-//! against BVH2: CWBVH is faster on incoherent rays, which dominate path tracing; primary
-//! rays are close. Triangles are reordered once after the build so the leaf slot id the
-//! traversal reports indexes our arrays directly (obvhs reports slots, not input indices).
+//! Two layouts, chosen by measurement (`bake bench rays --layout`, numbers in the README):
+//! the compressed wide BVH (CWBVH, default) and the binary BVH2. Triangles are reordered
+//! once after the build so the leaf slot id the traversal reports indexes our arrays
+//! directly (obvhs reports slots, not input indices).
 
 use std::time::Duration;
 
 use glam::{Vec3, Vec3A};
 use obvhs::BvhBuildParams;
+use obvhs::bvh2::Bvh2;
+use obvhs::bvh2::builder::build_bvh2_from_tris;
 use obvhs::cwbvh::CwBvh;
 use obvhs::cwbvh::builder::build_cwbvh_from_tris;
 use obvhs::ray::{Ray, RayHit};
 use obvhs::rt_triangle::RtTriangle;
 use obvhs::triangle::Triangle;
 
+/// Build presets (obvhs's, from fastest build to best tree).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BuildQuality {
+    VeryFast,
+    Fast,
+    Medium,
+    Slow,
+}
+
+impl BuildQuality {
+    pub fn params(self) -> BvhBuildParams {
+        match self {
+            BuildQuality::VeryFast => BvhBuildParams::very_fast_build(),
+            BuildQuality::Fast => BvhBuildParams::fast_build(),
+            BuildQuality::Medium => BvhBuildParams::medium_build(),
+            BuildQuality::Slow => BvhBuildParams::slow_build(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Layout {
+    /// Compressed 8-wide BVH (Ylitie et al. 2017), traversed 4 nodes at a time with SIMD.
+    Cwbvh,
+    /// Binary BVH.
+    Bvh2,
+}
+
+enum Tree {
+    Wide(CwBvh),
+    Binary(Bvh2),
+}
+
 pub struct Bvh {
-    bvh: CwBvh,
+    tree: Tree,
     /// Triangles in BVH leaf order.
     tris: Vec<RtTriangle>,
     /// Input index of each leaf-order triangle.
@@ -35,33 +72,29 @@ pub struct Hit {
 
 impl Bvh {
     pub fn build(triangles: &[[Vec3; 3]], params: BvhBuildParams) -> Bvh {
-        let input: Vec<Triangle> = triangles
-            .iter()
-            .map(|t| Triangle {
-                v0: t[0].into(),
-                v1: t[1].into(),
-                v2: t[2].into(),
-            })
-            .collect();
+        Self::build_with(triangles, params, Layout::Cwbvh)
+    }
+
+    pub fn build_with(triangles: &[[Vec3; 3]], params: BvhBuildParams, layout: Layout) -> Bvh {
+        let input: Vec<Triangle> =
+            triangles.iter().map(|t| Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() }).collect();
         if input.is_empty() {
-            return Bvh {
-                bvh: CwBvh::default(),
-                tris: Vec::new(),
-                original_index: Vec::new(),
-            };
+            return Bvh { tree: Tree::Wide(CwBvh::default()), tris: Vec::new(), original_index: Vec::new() };
         }
-        let bvh = build_cwbvh_from_tris(&input, params, &mut Duration::default());
-        let tris = bvh
-            .primitive_indices
-            .iter()
-            .map(|&i| RtTriangle::from(&input[i as usize]))
-            .collect();
-        let original_index = bvh.primitive_indices.clone();
-        Bvh {
-            bvh,
-            tris,
-            original_index,
-        }
+        let (tree, original_index) = match layout {
+            Layout::Cwbvh => {
+                let b = build_cwbvh_from_tris(&input, params, &mut Duration::default());
+                let idx = b.primitive_indices.clone();
+                (Tree::Wide(b), idx)
+            }
+            Layout::Bvh2 => {
+                let b = build_bvh2_from_tris(&input, params, &mut Duration::default());
+                let idx = b.primitive_indices.clone();
+                (Tree::Binary(b), idx)
+            }
+        };
+        let tris = original_index.iter().map(|&i| RtTriangle::from(&input[i as usize])).collect();
+        Bvh { tree, tris, original_index }
     }
 
     pub fn len(&self) -> usize {
@@ -81,18 +114,14 @@ impl Bvh {
         let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
         let mut hit = RayHit::none();
         let tris = &self.tris;
-        if self
-            .bvh
-            .ray_traverse(ray, &mut hit, |r, id| tris[id].intersect(r))
-        {
+        let found = match &self.tree {
+            Tree::Wide(b) => b.ray_traverse(ray, &mut hit, |r, id| tris[id].intersect(r)),
+            Tree::Binary(b) => b.ray_traverse(ray, &mut hit, |r, id| tris[id].intersect(r)),
+        };
+        if found {
             let slot = hit.primitive_id as usize;
             let bary = tris[slot].compute_barycentric(&ray);
-            Some(Hit {
-                t: hit.t,
-                triangle: self.original_index[slot],
-                u: bary.x,
-                v: bary.y,
-            })
+            Some(Hit { t: hit.t, triangle: self.original_index[slot], u: bary.x, v: bary.y })
         } else {
             None
         }
@@ -106,9 +135,10 @@ impl Bvh {
         }
         let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
         let tris = &self.tris;
-        !self
-            .bvh
-            .ray_traverse_miss(ray, |r, id| tris[id].intersect(r))
+        !match &self.tree {
+            Tree::Wide(b) => b.ray_traverse_miss(ray, |r, id| tris[id].intersect(r)),
+            Tree::Binary(b) => b.ray_traverse_miss(ray, |r, id| tris[id].intersect(r)),
+        }
     }
 }
 
@@ -127,11 +157,7 @@ pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
     for k in 0..3 {
         let bits = pa[k].to_bits() as i32;
         let moved = f32::from_bits((bits + if pa[k] < 0.0 { -of_i[k] } else { of_i[k] }) as u32);
-        out[k] = if pa[k].abs() < ORIGIN {
-            pa[k] + FLOAT_SCALE * na[k]
-        } else {
-            moved
-        };
+        out[k] = if pa[k].abs() < ORIGIN { pa[k] + FLOAT_SCALE * na[k] } else { moved };
     }
     Vec3::from_array(out)
 }
@@ -142,19 +168,9 @@ mod tests {
 
     #[test]
     fn barycentrics_locate_the_hit() {
-        let tri = [
-            Vec3::new(0.0, 0.0, 0.0),
-            Vec3::new(1.0, 0.0, 0.0),
-            Vec3::new(0.0, 1.0, 0.0),
-        ];
+        let tri = [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0)];
         let bvh = Bvh::build(&[tri], BvhBuildParams::very_fast_build());
-        let h = bvh
-            .intersect(
-                Vec3::new(0.2, 0.3, 1.0),
-                Vec3::new(0.0, 0.0, -1.0),
-                f32::INFINITY,
-            )
-            .unwrap();
+        let h = bvh.intersect(Vec3::new(0.2, 0.3, 1.0), Vec3::new(0.0, 0.0, -1.0), f32::INFINITY).unwrap();
         let p = (1.0 - h.u - h.v) * tri[0] + h.u * tri[1] + h.v * tri[2];
         assert!((p - Vec3::new(0.2, 0.3, 0.0)).length() < 1e-6, "{p}");
         assert!((h.t - 1.0).abs() < 1e-6);
@@ -164,11 +180,7 @@ mod tests {
 
     #[test]
     fn offset_leaves_the_surface_on_the_normal_side() {
-        for p in [
-            Vec3::new(500.0, 548.8, -3.0),
-            Vec3::new(0.001, -0.02, 0.0),
-            Vec3::new(-1e4, 2.0, 7.0),
-        ] {
+        for p in [Vec3::new(500.0, 548.8, -3.0), Vec3::new(0.001, -0.02, 0.0), Vec3::new(-1e4, 2.0, 7.0)] {
             let n = Vec3::new(0.0, -1.0, 0.0);
             let q = offset_ray_origin(p, n);
             assert!(q.y < p.y && (q - p).length() < 1e-2 * p.length().max(1.0));

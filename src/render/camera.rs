@@ -36,9 +36,6 @@ impl PinholeCamera {
     pub fn ray(&self, fx: f32, fy: f32) -> (Vec3, Vec3) {
         let sx = (2.0 * fx / self.width - 1.0) * self.tan_half * self.aspect;
         let sy = (1.0 - 2.0 * fy / self.height) * self.tan_half;
-        (
-            self.origin,
-            (self.forward + sx * self.right + sy * self.up).normalize(),
-        )
+        (self.origin, (self.forward + sx * self.right + sy * self.up).normalize())
     }
 }

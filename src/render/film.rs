@@ -11,11 +11,7 @@ pub struct Image {
 
 impl Image {
     pub fn new(width: u32, height: u32) -> Self {
-        Image {
-            width,
-            height,
-            pixels: vec![Vec3::ZERO; width as usize * height as usize],
-        }
+        Image { width, height, pixels: vec![Vec3::ZERO; width as usize * height as usize] }
     }
 
     pub fn get(&self, x: u32, y: u32) -> Vec3 {
@@ -24,10 +20,7 @@ impl Image {
 
     /// Per-channel mean over the image.
     pub fn mean(&self) -> Vec3 {
-        let sum = self
-            .pixels
-            .iter()
-            .fold(glam::DVec3::ZERO, |s, p| s + p.as_dvec3());
+        let sum = self.pixels.iter().fold(glam::DVec3::ZERO, |s, p| s + p.as_dvec3());
         (sum / self.pixels.len().max(1) as f64).as_vec3()
     }
 }

@@ -20,10 +20,7 @@ fn basis(n: Vec3) -> (Vec3, Vec3) {
     let sign = 1f32.copysign(n.z);
     let a = -1.0 / (sign + n.z);
     let b = n.x * n.y * a;
-    (
-        Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
-        Vec3::new(b, sign + n.y * n.y * a, -n.y),
-    )
+    (Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x), Vec3::new(b, sign + n.y * n.y * a, -n.y))
 }
 
 /// Cosine-weighted direction about `n` (Malley's method on a concentric disk).
@@ -157,12 +154,7 @@ mod tests {
 
     #[test]
     fn basis_is_orthonormal() {
-        for n in [
-            Vec3::Z,
-            -Vec3::Z,
-            Vec3::new(0.3, -0.5, 0.81).normalize(),
-            Vec3::X,
-        ] {
+        for n in [Vec3::Z, -Vec3::Z, Vec3::new(0.3, -0.5, 0.81).normalize(), Vec3::X] {
             let (t, b) = basis(n);
             assert!(t.dot(n).abs() < 1e-5 && b.dot(n).abs() < 1e-5 && t.dot(b).abs() < 1e-5);
             assert!((t.length() - 1.0).abs() < 1e-5 && (b.length() - 1.0).abs() < 1e-5);
@@ -177,10 +169,7 @@ mod tests {
         let k = 256;
         for i in 0..k {
             for j in 0..k {
-                let d = cosine_hemisphere(
-                    n,
-                    ((i as f32 + 0.5) / k as f32, (j as f32 + 0.5) / k as f32),
-                );
+                let d = cosine_hemisphere(n, ((i as f32 + 0.5) / k as f32, (j as f32 + 0.5) / k as f32));
                 assert!(d.dot(n) >= -1e-6);
                 sum += d.dot(n);
             }

@@ -57,17 +57,8 @@ impl Lights {
         if let Some(last) = cdf.last_mut() {
             *last = 1.0;
         }
-        let pdf_area = weight
-            .iter()
-            .zip(&areas)
-            .map(|(w, a)| ((w / total) / *a as f64) as f32)
-            .collect();
-        Lights {
-            triangle,
-            cdf,
-            pdf_area,
-            emitter_of,
-        }
+        let pdf_area = weight.iter().zip(&areas).map(|(w, a)| ((w / total) / *a as f64) as f32).collect();
+        Lights { triangle, cdf, pdf_area, emitter_of }
     }
 
     pub fn is_empty(&self) -> bool {
@@ -76,10 +67,7 @@ impl Lights {
 
     /// Picks an emitter with `u` and a uniform point on it with (u1, u2).
     pub fn sample(&self, world: &World, u: f32, (u1, u2): (f32, f32)) -> LightSample {
-        let k = self
-            .cdf
-            .partition_point(|&c| c <= u)
-            .min(self.cdf.len() - 1);
+        let k = self.cdf.partition_point(|&c| c <= u).min(self.cdf.len() - 1);
         let t = &world.triangles[self.triangle[k] as usize];
         // Uniform on the triangle (pbrt-v4's SampleUniformTriangle, area-preserving).
         let (b0, b1) = if u1 < u2 {

@@ -77,12 +77,7 @@ impl Renderer {
         let tris: Vec<[Vec3; 3]> = world.triangles.iter().map(|t| t.p).collect();
         let bvh = Bvh::build(&tris, BvhBuildParams::very_fast_build());
         let lights = Lights::new(&world, settings.light_sampling);
-        Renderer {
-            world,
-            bvh,
-            lights,
-            settings,
-        }
+        Renderer { world, bvh, lights, settings }
     }
 
     /// Renders one frame. `on_tile(samples)` is called after each tile (for progress);
@@ -97,9 +92,7 @@ impl Renderer {
         let cam = PinholeCamera::new(&self.world.camera, s.width, s.height);
         let tiles_x = s.width.div_ceil(TILE);
         let tiles_y = s.height.div_ceil(TILE);
-        let tiles: Vec<(u32, u32)> = (0..tiles_y)
-            .flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty)))
-            .collect();
+        let tiles: Vec<(u32, u32)> = (0..tiles_y).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
         let results: Vec<Option<(Vec<Vec3>, u64)>> = tiles
             .par_iter()
             .map(|&(tx, ty)| {

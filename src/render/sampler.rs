@@ -38,21 +38,8 @@ pub struct Sampler {
 }
 
 impl Sampler {
-    pub fn new(
-        kind: SamplerKind,
-        seed: u64,
-        frame: i64,
-        pixel: u64,
-        sample: u32,
-        spp: u32,
-    ) -> Self {
-        Sampler {
-            kind,
-            pixel_key: hash(&[seed, frame as u64, pixel]),
-            sample,
-            spp,
-            dim: 0,
-        }
+    pub fn new(kind: SamplerKind, seed: u64, frame: i64, pixel: u64, sample: u32, spp: u32) -> Self {
+        Sampler { kind, pixel_key: hash(&[seed, frame as u64, pixel]), sample, spp, dim: 0 }
     }
 
     /// One number in [0, 1).
@@ -193,22 +180,16 @@ mod tests {
     fn samples_are_a_pure_function_of_their_key() {
         let a: Vec<f32> = (0..8)
             .map(|_| 0.0)
-            .scan(Sampler::new(SamplerKind::Sobol, 3, 7, 99, 5, 64), |s, _| {
-                Some(s.next_1d())
-            })
+            .scan(Sampler::new(SamplerKind::Sobol, 3, 7, 99, 5, 64), |s, _| Some(s.next_1d()))
             .collect();
         let b: Vec<f32> = (0..8)
             .map(|_| 0.0)
-            .scan(Sampler::new(SamplerKind::Sobol, 3, 7, 99, 5, 64), |s, _| {
-                Some(s.next_1d())
-            })
+            .scan(Sampler::new(SamplerKind::Sobol, 3, 7, 99, 5, 64), |s, _| Some(s.next_1d()))
             .collect();
         assert_eq!(a, b);
         let c: Vec<f32> = (0..8)
             .map(|_| 0.0)
-            .scan(Sampler::new(SamplerKind::Sobol, 3, 8, 99, 5, 64), |s, _| {
-                Some(s.next_1d())
-            })
+            .scan(Sampler::new(SamplerKind::Sobol, 3, 8, 99, 5, 64), |s, _| Some(s.next_1d()))
             .collect();
         assert_ne!(a, c);
     }

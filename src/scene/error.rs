@@ -21,12 +21,7 @@ pub struct SceneError {
 }
 
 impl SceneError {
-    pub fn at(
-        file: &Path,
-        source: &str,
-        span: Option<Range<usize>>,
-        message: impl Into<String>,
-    ) -> Self {
+    pub fn at(file: &Path, source: &str, span: Option<Range<usize>>, message: impl Into<String>) -> Self {
         let (line_col, snippet) = match span {
             Some(span) => {
                 let (line, col) = line_col(source, span.start);
@@ -35,21 +30,11 @@ impl SceneError {
             }
             None => (None, None),
         };
-        SceneError {
-            file: file.to_path_buf(),
-            line_col,
-            message: message.into(),
-            snippet,
-        }
+        SceneError { file: file.to_path_buf(), line_col, message: message.into(), snippet }
     }
 
     pub fn whole_file(file: &Path, message: impl Into<String>) -> Self {
-        SceneError {
-            file: file.to_path_buf(),
-            line_col: None,
-            message: message.into(),
-            snippet: None,
-        }
+        SceneError { file: file.to_path_buf(), line_col: None, message: message.into(), snippet: None }
     }
 }
 
@@ -106,10 +91,7 @@ pub fn closest_key<'a>(wrong: &str, valid: &[&'a str]) -> Option<&'a str> {
 /// suggestion; other messages pass through unchanged.
 pub fn explain_serde_message(msg: &str) -> String {
     let msg = msg.trim();
-    if let Some((wrong, tail)) = msg
-        .strip_prefix("unknown field `")
-        .and_then(|r| r.split_once('`'))
-    {
+    if let Some((wrong, tail)) = msg.strip_prefix("unknown field `").and_then(|r| r.split_once('`')) {
         let valid: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
         let mut out = format!("unknown key `{wrong}`");
         if let Some(k) = closest_key(wrong, &valid) {
@@ -120,10 +102,7 @@ pub fn explain_serde_message(msg: &str) -> String {
         }
         return out;
     }
-    if let Some((wrong, tail)) = msg
-        .strip_prefix("unknown variant `")
-        .and_then(|r| r.split_once('`'))
-    {
+    if let Some((wrong, tail)) = msg.strip_prefix("unknown variant `").and_then(|r| r.split_once('`')) {
         let valid: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
         let mut out = format!("unknown value \"{wrong}\"");
         if let Some(k) = closest_key(wrong, &valid) {
@@ -140,10 +119,7 @@ pub fn explain_serde_message(msg: &str) -> String {
         ("expected u32", "expected a non-negative integer"),
         ("expected f64", "expected a number"),
         ("expected a sequence", "expected an array"),
-        (
-            "expected an array of length 3",
-            "expected an array of 3 numbers",
-        ),
+        ("expected an array of length 3", "expected an array of 3 numbers"),
         ("expected a boolean", "expected true or false"),
     ] {
         out = out.replace(rust, toml);
@@ -165,14 +141,8 @@ mod tests {
 
     #[test]
     fn suggests_the_nearest_key() {
-        assert_eq!(
-            closest_key("sppp", &["spp", "seed", "max_depth"]),
-            Some("spp")
-        );
-        assert_eq!(
-            closest_key("resolutoin", &["path", "resolution", "fps"]),
-            Some("resolution")
-        );
+        assert_eq!(closest_key("sppp", &["spp", "seed", "max_depth"]), Some("spp"));
+        assert_eq!(closest_key("resolutoin", &["path", "resolution", "fps"]), Some("resolution"));
         assert_eq!(closest_key("zzzzzz", &["spp", "seed"]), None);
     }
 

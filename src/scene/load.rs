@@ -16,9 +16,7 @@ use toml::de::{DeTable, DeValue};
 
 use super::error::{SceneError, closest_key, explain_serde_message};
 use super::schema::*;
-use super::{
-    Camera, Material, Object, OutputSettings, RenderSettings, Scene, TriMesh, obj, shapes,
-};
+use super::{Camera, Material, Object, OutputSettings, RenderSettings, Scene, TriMesh, obj, shapes};
 
 /// A step in a key path: a table key or an array index.
 #[derive(Clone, Copy, Debug)]
@@ -74,12 +72,7 @@ impl Ctx<'_> {
             })
             .collect();
         let key = key.join(".").replace(".[", "[");
-        SceneError::at(
-            self.file,
-            self.text,
-            locate(self.doc, path),
-            format!("{key}: {}", msg.into()),
-        )
+        SceneError::at(self.file, self.text, locate(self.doc, path), format!("{key}: {}", msg.into()))
     }
 
     fn finite(&self, path: &[Seg], v: &[f64]) -> Result<(), SceneError> {
@@ -109,30 +102,19 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
 
 /// Validates scene text as if read from `path` (relative paths resolve against its folder).
 pub fn load_scene_str(path: &Path, text: &str) -> Result<Scene, SceneError> {
-    let doc = DeTable::parse(text).map_err(|e| {
-        SceneError::at(
-            path,
-            text,
-            e.span(),
-            format!("invalid TOML: {}", e.message().trim()),
-        )
-    })?;
+    let doc = DeTable::parse(text)
+        .map_err(|e| SceneError::at(path, text, e.span(), format!("invalid TOML: {}", e.message().trim())))?;
     // Unknown top-level tables, with a suggestion (serde's message lists them too, but the
     // span is better here: it points at the key).
     for (key, _) in doc.get_ref().iter() {
         let k: &str = key.get_ref();
         if !TOP_LEVEL_KEYS.contains(&k) {
-            let hint = closest_key(k, TOP_LEVEL_KEYS)
-                .map(|s| format!("; did you mean `{s}`?"))
-                .unwrap_or_default();
+            let hint = closest_key(k, TOP_LEVEL_KEYS).map(|s| format!("; did you mean `{s}`?")).unwrap_or_default();
             return Err(SceneError::at(
                 path,
                 text,
                 Some(key.span()),
-                format!(
-                    "unknown table `{k}`{hint} (valid: {})",
-                    TOP_LEVEL_KEYS.join(", ")
-                ),
+                format!("unknown table `{k}`{hint} (valid: {})", TOP_LEVEL_KEYS.join(", ")),
             ));
         }
     }
@@ -145,11 +127,7 @@ pub fn load_scene_str(path: &Path, text: &str) -> Result<Scene, SceneError> {
         };
         SceneError::at(path, text, e.span(), msg)
     })?;
-    let ctx = Ctx {
-        file: path,
-        text,
-        doc: &doc,
-    };
+    let ctx = Ctx { file: path, text, doc: &doc };
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     build(&ctx, &dir, file)
 }
@@ -167,14 +145,17 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
             return Err(ctx.err(&p("name"), "expected a non-empty name"));
         }
         if by_name.insert(m.name.clone(), i as u32).is_some() {
-            return Err(ctx.err(
-                &p("name"),
-                format!("material \"{}\" is defined twice", m.name),
-            ));
+            return Err(ctx.err(&p("name"), format!("material \"{}\" is defined twice", m.name)));
         }
         ctx.non_negative(&p("albedo"), &m.albedo)?;
         if m.albedo.iter().any(|&a| a > 1.0) {
-            return Err(ctx.err(&p("albedo"), format!("expected values in 0..1 (a Lambertian surface cannot reflect more than it receives), found {:?}", m.albedo)));
+            return Err(ctx.err(
+                &p("albedo"),
+                format!(
+                    "expected values in 0..1 (a Lambertian surface cannot reflect more than it receives), found {:?}",
+                    m.albedo
+                ),
+            ));
         }
         ctx.non_negative(&p("emission"), &m.emission)?;
         ctx.non_negative(&p("emission_strength"), &[m.emission_strength])?;
@@ -193,18 +174,14 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
             Some(&id) => id,
             None => {
                 let names: Vec<&str> = f.materials.iter().map(|m| m.name.as_str()).collect();
-                let hint = closest_key(&m.material, &names)
-                    .map(|s| format!("; did you mean \"{s}\"?"))
-                    .unwrap_or_default();
+                let hint =
+                    closest_key(&m.material, &names).map(|s| format!("; did you mean \"{s}\"?")).unwrap_or_default();
                 let known = if names.is_empty() {
                     "no [[material]] is defined".to_string()
                 } else {
                     format!("defined: {}", names.join(", "))
                 };
-                return Err(ctx.err(
-                    &p("material"),
-                    format!("unknown material \"{}\"{hint} ({known})", m.material),
-                ));
+                return Err(ctx.err(&p("material"), format!("unknown material \"{}\"{hint} ({known})", m.material)));
             }
         };
         let mesh = match (&m.file, m.shape) {
@@ -212,10 +189,9 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
                 return Err(ctx.err(&p("shape"), "give either `file` or `shape`, not both"));
             }
             (None, None) => {
-                return Err(ctx.err(
-                    &[K("mesh"), I(i)],
-                    "expected `file = \"...obj\"` or `shape = \"sphere\" | \"plane\"`",
-                ));
+                return Err(
+                    ctx.err(&[K("mesh"), I(i)], "expected `file = \"...obj\"` or `shape = \"sphere\" | \"plane\"`")
+                );
             }
             (Some(file), None) => {
                 let full = dir.join(file);
@@ -224,11 +200,15 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
                     Some(mesh) => mesh.clone(),
                     None => {
                         if !full.is_file() {
-                            return Err(ctx.err(&p("file"), format!("mesh file not found: {} (paths are relative to the scene file)", full.display())));
+                            return Err(ctx.err(
+                                &p("file"),
+                                format!(
+                                    "mesh file not found: {} (paths are relative to the scene file)",
+                                    full.display()
+                                ),
+                            ));
                         }
-                        let mesh = Arc::new(
-                            obj::load_obj(&full, m.smooth).map_err(|e| ctx.err(&p("file"), e))?,
-                        );
+                        let mesh = Arc::new(obj::load_obj(&full, m.smooth).map_err(|e| ctx.err(&p("file"), e))?);
                         cache.insert(key, mesh.clone());
                         mesh
                     }
@@ -236,35 +216,25 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
             }
             (None, Some(Shape::Sphere)) => {
                 if m.subdivisions > 7 {
-                    return Err(ctx.err(
-                        &p("subdivisions"),
-                        format!("expected 0..=7, found {}", m.subdivisions),
-                    ));
+                    return Err(ctx.err(&p("subdivisions"), format!("expected 0..=7, found {}", m.subdivisions)));
                 }
                 Arc::new(shapes::icosphere(m.subdivisions))
             }
             (None, Some(Shape::Plane)) => Arc::new(shapes::plane()),
         };
         let mesh = if !m.smooth && mesh.normals.is_some() {
-            Arc::new(TriMesh {
-                normals: None,
-                ..(*mesh).clone()
-            })
+            Arc::new(TriMesh { normals: None, ..(*mesh).clone() })
         } else {
             mesh
         };
         let object_to_world = transform(ctx, &[K("mesh"), I(i), K("transform")], &m.transform)?;
         if object_to_world.determinant().abs() < 1e-12 {
-            return Err(ctx.err(
-                &p("transform"),
-                "the transform is singular (a scale of zero?)",
-            ));
+            return Err(ctx.err(&p("transform"), "the transform is singular (a scale of zero?)"));
         }
         let name = m.name.clone().unwrap_or_else(|| match &m.file {
-            Some(f) => Path::new(f)
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| format!("mesh{i}")),
+            Some(f) => {
+                Path::new(f).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| format!("mesh{i}"))
+            }
             None => format!("mesh{i}"),
         });
         objects.push(Object {
@@ -296,25 +266,13 @@ fn output(ctx: &Ctx, dir: &Path, o: &OutputSpec) -> Result<OutputSettings, Scene
     let p = |k| [K("output"), K(k)];
     let [w, h] = o.resolution;
     if w == 0 || h == 0 {
-        return Err(ctx.err(
-            &p("resolution"),
-            format!("expected a width and height of at least 1, found [{w}, {h}]"),
-        ));
+        return Err(ctx.err(&p("resolution"), format!("expected a width and height of at least 1, found [{w}, {h}]")));
     }
     if !(o.fps.is_finite() && o.fps > 0.0) {
-        return Err(ctx.err(
-            &p("fps"),
-            format!(
-                "expected a positive number of frames per second, found {}",
-                o.fps
-            ),
-        ));
+        return Err(ctx.err(&p("fps"), format!("expected a positive number of frames per second, found {}", o.fps)));
     }
     if o.png_depth != 8 && o.png_depth != 16 {
-        return Err(ctx.err(
-            &p("png_depth"),
-            format!("expected 8 or 16, found {}", o.png_depth),
-        ));
+        return Err(ctx.err(&p("png_depth"), format!("expected 8 or 16, found {}", o.png_depth)));
     }
     crate::output::pattern::check(&o.path).map_err(|e| ctx.err(&p("path"), e))?;
     let formats = match &o.formats {
@@ -329,17 +287,14 @@ fn output(ctx: &Ctx, dir: &Path, o: &OutputSpec) -> Result<OutputSettings, Scene
         None => match crate::output::format_from_extension(&o.path) {
             Some(f) => vec![f],
             None => {
-                return Err(ctx.err(
-                    &p("path"),
-                    "expected a path ending in .png or .exr, or an explicit `formats` list",
-                ));
+                return Err(
+                    ctx.err(&p("path"), "expected a path ending in .png or .exr, or an explicit `formats` list")
+                );
             }
         },
     };
     let frames = crate::frames::parse(&o.frames, 1).map_err(|e| ctx.err(&p("frames"), e))?;
-    let pattern = normalize_lexically(&dir.join(&o.path))
-        .to_string_lossy()
-        .into_owned();
+    let pattern = normalize_lexically(&dir.join(&o.path)).to_string_lossy().into_owned();
     Ok(OutputSettings {
         pattern,
         formats,
@@ -359,9 +314,7 @@ fn normalize_lexically(p: &Path) -> PathBuf {
     for c in p.components() {
         match c {
             Component::CurDir => {}
-            Component::ParentDir
-                if matches!(out.components().next_back(), Some(Component::Normal(_))) =>
-            {
+            Component::ParentDir if matches!(out.components().next_back(), Some(Component::Normal(_))) => {
                 out.pop();
             }
             c => out.push(c),
@@ -373,24 +326,20 @@ fn normalize_lexically(p: &Path) -> PathBuf {
 fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneError> {
     let p = |k| [K("render"), K(k)];
     if r.spp < 1 || r.spp > u32::MAX as i64 {
-        return Err(ctx.err(
-            &p("spp"),
-            format!(
-                "expected a number of samples per pixel >= 1, found {}",
-                r.spp
-            ),
-        ));
+        return Err(ctx.err(&p("spp"), format!("expected a number of samples per pixel >= 1, found {}", r.spp)));
     }
     let max_depth = match r.max_depth {
         -1 => None,
         d if (1..=1_000_000).contains(&d) => Some(d as u32),
-        d => return Err(ctx.err(&p("max_depth"), format!("expected -1 (no limit) or a depth >= 1 (path segments including the camera ray), found {d}"))),
+        d => {
+            return Err(ctx.err(
+                &p("max_depth"),
+                format!("expected -1 (no limit) or a depth >= 1 (path segments including the camera ray), found {d}"),
+            ));
+        }
     };
     if r.rr_depth < 1 || r.rr_depth > 1_000_000 {
-        return Err(ctx.err(
-            &p("rr_depth"),
-            format!("expected a depth >= 1, found {}", r.rr_depth),
-        ));
+        return Err(ctx.err(&p("rr_depth"), format!("expected a depth >= 1, found {}", r.rr_depth)));
     }
     ctx.finite(&p("exposure"), &[r.exposure])?;
     Ok(RenderSettings {
@@ -410,18 +359,12 @@ fn camera(ctx: &Ctx, c: &CameraSpec) -> Result<Camera, SceneError> {
     if !(c.vfov.is_finite() && c.vfov > 0.0 && c.vfov < 180.0) {
         return Err(ctx.err(
             &p("vfov"),
-            format!(
-                "expected a vertical field of view in degrees, 0 < vfov < 180, found {}",
-                c.vfov
-            ),
+            format!("expected a vertical field of view in degrees, 0 < vfov < 180, found {}", c.vfov),
         ));
     }
     let camera_to_world = match (&c.transform, c.position, c.look_at) {
         (Some(_), Some(_), _) | (Some(_), _, Some(_)) => {
-            return Err(ctx.err(
-                &p("transform"),
-                "give either `transform` or `position` + `look_at`, not both",
-            ));
+            return Err(ctx.err(&p("transform"), "give either `transform` or `position` + `look_at`, not both"));
         }
         (Some(t), None, None) => {
             let m = transform(ctx, &p("transform"), t)?;
@@ -442,10 +385,7 @@ fn camera(ctx: &Ctx, c: &CameraSpec) -> Result<Camera, SceneError> {
             let (pos, at, up) = (DVec3::from(pos), DVec3::from(at), DVec3::from(up));
             let fwd = at - pos;
             if fwd.length() < 1e-12 {
-                return Err(ctx.err(
-                    &p("look_at"),
-                    "look_at equals position: the camera has no direction",
-                ));
+                return Err(ctx.err(&p("look_at"), "look_at equals position: the camera has no direction"));
             }
             let fwd = fwd.normalize();
             let right = fwd.cross(up);
@@ -454,24 +394,15 @@ fn camera(ctx: &Ctx, c: &CameraSpec) -> Result<Camera, SceneError> {
             }
             let right = right.normalize();
             let true_up = right.cross(fwd);
-            DMat4::from_cols(
-                right.extend(0.0),
-                true_up.extend(0.0),
-                (-fwd).extend(0.0),
-                pos.extend(1.0),
-            )
+            DMat4::from_cols(right.extend(0.0), true_up.extend(0.0), (-fwd).extend(0.0), pos.extend(1.0))
         }
         (None, _, _) => {
-            return Err(ctx.err(
-                &[K("camera")],
-                "expected `position` and `look_at` (and optionally `up`), or `transform`",
-            ));
+            return Err(
+                ctx.err(&[K("camera")], "expected `position` and `look_at` (and optionally `up`), or `transform`")
+            );
         }
     };
-    Ok(Camera {
-        camera_to_world: camera_to_world.as_mat4(),
-        vfov_deg: c.vfov as f32,
-    })
+    Ok(Camera { camera_to_world: camera_to_world.as_mat4(), vfov_deg: c.vfov as f32 })
 }
 
 /// Builds the object-to-world matrix of a transform table (in f64; callers narrow to f32).
@@ -483,15 +414,15 @@ fn transform(ctx: &Ctx, at: &[Seg], t: &TransformSpec) -> Result<DMat4, SceneErr
     };
     if let Some(m) = t.matrix {
         if t.translation.is_some() || t.rotation.is_some() || t.scale.is_some() {
-            return Err(ctx.err(
-                &sub("matrix"),
-                "`matrix` excludes `translation`, `rotation` and `scale`",
-            ));
+            return Err(ctx.err(&sub("matrix"), "`matrix` excludes `translation`, `rotation` and `scale`"));
         }
         let flat: Vec<f64> = m.iter().flatten().copied().collect();
         ctx.finite(&sub("matrix"), &flat)?;
         if m[3] != [0.0, 0.0, 0.0, 1.0] {
-            return Err(ctx.err(&sub("matrix"), "expected an affine matrix: the last row must be [0, 0, 0, 1] (rows act on column vectors)"));
+            return Err(ctx.err(
+                &sub("matrix"),
+                "expected an affine matrix: the last row must be [0, 0, 0, 1] (rows act on column vectors)",
+            ));
         }
         // Rows in the file, glam stores columns.
         return Ok(DMat4::from_cols_array_2d(&m).transpose());
@@ -508,11 +439,7 @@ fn transform(ctx: &Ctx, at: &[Seg], t: &TransformSpec) -> Result<DMat4, SceneErr
         None => DQuat::IDENTITY,
         Some(r) => rotation(ctx, &sub("rotation"), r)?,
     };
-    Ok(DMat4::from_scale_rotation_translation(
-        scale,
-        rotation,
-        translation,
-    ))
+    Ok(DMat4::from_scale_rotation_translation(scale, rotation, translation))
 }
 
 /// Parses an Euler order name. Orders are intrinsic: `XYZ` turns about X, then the new Y,
@@ -535,11 +462,10 @@ fn rotation(ctx: &Ctx, at: &[Seg], r: &RotationSpec) -> Result<DQuat, SceneError
         v.push(K(k));
         v
     };
-    let forms = r.euler.is_some() as u8
-        + r.quaternion.is_some() as u8
-        + (r.axis.is_some() || r.angle.is_some()) as u8;
+    let forms = r.euler.is_some() as u8 + r.quaternion.is_some() as u8 + (r.axis.is_some() || r.angle.is_some()) as u8;
     if forms != 1 {
-        return Err(ctx.err(at, "expected exactly one of `euler` (+ `order`), `quaternion` ([w, x, y, z]), or `axis` + `angle`"));
+        return Err(ctx
+            .err(at, "expected exactly one of `euler` (+ `order`), `quaternion` ([w, x, y, z]), or `axis` + `angle`"));
     }
     if r.order.is_some() && r.euler.is_none() {
         return Err(ctx.err(&sub("order"), "`order` goes with `euler`"));
@@ -557,10 +483,7 @@ fn rotation(ctx: &Ctx, at: &[Seg], r: &RotationSpec) -> Result<DQuat, SceneError
             };
             ctx.err(
                 &sub("order"),
-                format!(
-                    "unknown Euler order \"{order_name}\"{hint}; expected one of {}",
-                    all.join(", ")
-                ),
+                format!("unknown Euler order \"{order_name}\"{hint}; expected one of {}", all.join(", ")),
             )
         })?;
         let [a, b, c] = e.map(f64::to_radians);
@@ -576,10 +499,7 @@ fn rotation(ctx: &Ctx, at: &[Seg], r: &RotationSpec) -> Result<DQuat, SceneError
     }
     let (Some(axis), Some(angle)) = (r.axis, r.angle) else {
         let missing = if r.axis.is_none() { "axis" } else { "angle" };
-        return Err(ctx.err(
-            at,
-            format!("axis-angle rotation needs both `axis` and `angle`; `{missing}` is missing"),
-        ));
+        return Err(ctx.err(at, format!("axis-angle rotation needs both `axis` and `angle`; `{missing}` is missing")));
     };
     ctx.finite(&sub("axis"), &axis)?;
     ctx.finite(&sub("angle"), &[angle])?;
@@ -595,9 +515,7 @@ mod tests {
     use super::*;
 
     fn err(text: &str) -> String {
-        load_scene_str(Path::new("t.toml"), text)
-            .unwrap_err()
-            .to_string()
+        load_scene_str(Path::new("t.toml"), text).unwrap_err().to_string()
     }
 
     const CAM: &str = "[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n";
@@ -619,18 +537,14 @@ mod tests {
     #[test]
     fn nan_is_refused() {
         let e = err(&format!("{CAM}[environment]\nradiance = [nan, 0, 0]\n"));
-        assert!(
-            e.contains("environment.radiance") && e.contains("finite"),
-            "{e}"
-        );
+        assert!(e.contains("environment.radiance") && e.contains("finite"), "{e}");
         assert!(e.starts_with("t.toml:5:"), "{e}");
     }
 
     #[test]
     fn unknown_material_is_suggested() {
-        let e = err(&format!(
-            "{CAM}[[material]]\nname = \"white\"\n[[mesh]]\nshape = \"sphere\"\nmaterial = \"whte\"\n"
-        ));
+        let e =
+            err(&format!("{CAM}[[material]]\nname = \"white\"\n[[mesh]]\nshape = \"sphere\"\nmaterial = \"whte\"\n"));
         assert!(e.contains("did you mean \"white\""), "{e}");
         assert!(e.starts_with("t.toml:8:12:"), "{e}");
     }
@@ -648,9 +562,8 @@ mod tests {
     fn euler_order_is_intrinsic() {
         // Intrinsic XYZ = Rx * Ry * Rz on column vectors.
         let q = DQuat::from_euler(euler_order("XYZ").unwrap(), 0.3, -0.7, 1.1);
-        let m = glam::DMat3::from_rotation_x(0.3)
-            * glam::DMat3::from_rotation_y(-0.7)
-            * glam::DMat3::from_rotation_z(1.1);
+        let m =
+            glam::DMat3::from_rotation_x(0.3) * glam::DMat3::from_rotation_y(-0.7) * glam::DMat3::from_rotation_z(1.1);
         let d = glam::DMat3::from_quat(q) - m;
         assert!(d.to_cols_array().iter().all(|x| x.abs() < 1e-12));
     }

@@ -10,17 +10,10 @@ use super::TriMesh;
 /// Loads every model of an OBJ file into one triangle mesh. Materials (`.mtl`) are ignored:
 /// the scene file assigns materials.
 pub fn load_obj(path: &Path, smooth: bool) -> Result<TriMesh, String> {
-    let opts = tobj::LoadOptions {
-        triangulate: true,
-        single_index: true,
-        ignore_points: true,
-        ignore_lines: true,
-    };
+    let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
     let bad = |e: &dyn std::fmt::Display| format!("cannot read OBJ {}: {e}", path.display());
     let file = std::fs::File::open(path).map_err(|e| bad(&e))?;
-    let gz = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("gz"));
+    let gz = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("gz"));
     let mut reader: Box<dyn std::io::BufRead> = if gz {
         Box::new(std::io::BufReader::new(flate2::read::GzDecoder::new(file)))
     } else {
@@ -28,8 +21,7 @@ pub fn load_obj(path: &Path, smooth: bool) -> Result<TriMesh, String> {
     };
     // Materials come from the scene file, so `mtllib` lines are answered with nothing.
     let (models, _materials) =
-        tobj::load_obj_buf(&mut reader, &opts, |_| Ok((Vec::new(), Default::default())))
-            .map_err(|e| bad(&e))?;
+        tobj::load_obj_buf(&mut reader, &opts, |_| Ok((Vec::new(), Default::default()))).map_err(|e| bad(&e))?;
     let mut mesh = TriMesh::default();
     let mut normals: Vec<Vec3> = Vec::new();
     let mut all_have_normals = smooth;
@@ -59,18 +51,14 @@ pub fn load_obj(path: &Path, smooth: bool) -> Result<TriMesh, String> {
                     ));
                 }
                 let g = base + i as u64;
-                t[k] = u32::try_from(g)
-                    .map_err(|_| format!("OBJ {}: more than 2^32 vertices", path.display()))?;
+                t[k] = u32::try_from(g).map_err(|_| format!("OBJ {}: more than 2^32 vertices", path.display()))?;
             }
             mesh.indices.push(t);
         }
     }
     for p in &mesh.positions {
         if !p.is_finite() {
-            return Err(format!(
-                "OBJ {}: vertex position is not finite ({p})",
-                path.display()
-            ));
+            return Err(format!("OBJ {}: vertex position is not finite ({p})", path.display()));
         }
     }
     if mesh.indices.is_empty() {

@@ -304,11 +304,4 @@ pub struct EnvironmentSpec {
 }
 
 /// Keys of each table, for suggestions where serde has no list (the top level).
-pub const TOP_LEVEL_KEYS: &[&str] = &[
-    "output",
-    "render",
-    "camera",
-    "material",
-    "mesh",
-    "environment",
-];
+pub const TOP_LEVEL_KEYS: &[&str] = &["output", "render", "camera", "material", "mesh", "environment"];

@@ -69,11 +69,7 @@ pub fn icosphere(subdivisions: u32) -> TriMesh {
         faces = next;
     }
     let normals = positions.clone();
-    TriMesh {
-        positions,
-        normals: Some(normals),
-        indices: faces,
-    }
+    TriMesh { positions, normals: Some(normals), indices: faces }
 }
 
 /// The square [-1, 1]^2 in the XZ plane, normal +Y.
@@ -84,11 +80,7 @@ pub fn plane() -> TriMesh {
         Vec3::new(1.0, 0.0, 1.0),
         Vec3::new(1.0, 0.0, -1.0),
     ];
-    TriMesh {
-        positions,
-        normals: None,
-        indices: vec![[0, 1, 2], [0, 2, 3]],
-    }
+    TriMesh { positions, normals: None, indices: vec![[0, 1, 2], [0, 2, 3]] }
 }
 
 #[cfg(test)]

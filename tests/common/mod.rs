@@ -13,11 +13,7 @@ pub fn repo() -> PathBuf {
 
 /// Runs `bake` with arguments in `dir`.
 pub fn bake(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_bake"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run bake")
+    Command::new(env!("CARGO_BIN_EXE_bake")).args(args).current_dir(dir).output().expect("run bake")
 }
 
 pub fn stderr(o: &Output) -> String {
@@ -39,11 +35,7 @@ pub fn check_golden(name: &str, actual_png: &Path) {
         eprintln!("blessed {}", golden.display());
         return;
     }
-    assert!(
-        golden.is_file(),
-        "missing golden image {}; run BAKE_BLESS=1 cargo test to create it",
-        golden.display()
-    );
+    assert!(golden.is_file(), "missing golden image {}; run BAKE_BLESS=1 cargo test to create it", golden.display());
     let a = bake::output::read_png(actual_png).expect("read actual");
     let g = bake::output::read_png(&golden).expect("read golden");
     let d = compare::diff(&a, &g, GOLDEN_THRESHOLD);
@@ -68,10 +60,7 @@ pub fn check_golden(name: &str, actual_png: &Path) {
 }
 
 pub fn write_png(img: &Image, path: &Path) {
-    let disp = bake::output::DisplaySettings {
-        tonemap: bake::scene::ToneMap::Clamp,
-        exposure: 0.0,
-    };
+    let disp = bake::output::DisplaySettings { tonemap: bake::scene::ToneMap::Clamp, exposure: 0.0 };
     let bytes = bake::output::encode_png(img, 8, disp).unwrap();
     bake::output::write_atomic(path, &bytes).unwrap();
 }
@@ -80,12 +69,9 @@ pub fn write_png(img: &Image, path: &Path) {
 pub fn render_scene(scene: &bake::scene::Scene, frame: i64) -> Image {
     let settings = bake::render::RenderSettings::from_scene(scene);
     let r = bake::render::Renderer::new(bake::world::World::from_scene(scene), settings);
-    r.render(frame, &|_| {}, &std::sync::atomic::AtomicBool::new(false))
-        .unwrap()
-        .0
+    r.render(frame, &|_| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap().0
 }
 
 pub fn scene_from_str(text: &str) -> bake::scene::Scene {
-    bake::scene::load_scene_str(&repo().join("tests/scenes/inline.toml"), text)
-        .unwrap_or_else(|e| panic!("{e}"))
+    bake::scene::load_scene_str(&repo().join("tests/scenes/inline.toml"), text).unwrap_or_else(|e| panic!("{e}"))
 }
