@@ -11,6 +11,7 @@ pub mod bench;
 pub mod cli;
 pub mod compare;
 pub mod frames;
+pub mod math;
 pub mod output;
 pub mod render;
 pub mod scene;
