@@ -75,14 +75,19 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
     );
 
     let display = DisplaySettings { tonemap: scene.render.tonemap, exposure: scene.render.exposure };
-    // The scene is static: one world and one BVH serve every frame.
+    // A static scene builds one world and one BVH for every frame; an animated one is
+    // evaluated and rebuilt per frame (each frame depends only on its own time).
+    let is_static = scene.animation.is_static();
     let mut renderer: Option<Renderer> = None;
     for &f in &todo {
         if opts.cancel.load(Ordering::Relaxed) {
             summary.cancelled = true;
             break;
         }
-        let r = renderer.get_or_insert_with(|| Renderer::new(World::from_scene(scene), settings));
+        if !is_static || renderer.is_none() {
+            renderer = Some(Renderer::new(World::at_frame(scene, f), settings));
+        }
+        let r = renderer.as_ref().unwrap();
         one.set_prefix(format!("f{f}"));
         one.reset();
         let done = AtomicU64::new(0);

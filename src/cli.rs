@@ -57,6 +57,13 @@ pub struct BakeArgs {
     /// No progress bars and no summary.
     #[arg(long, short = 'q')]
     pub quiet: bool,
+    /// Evaluate the animation and print per frame the camera and every node's world
+    /// transform, without rendering.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Write the baked camera and node transforms of every frame to this JSON file.
+    #[arg(long, value_name = "OUT.json")]
+    pub export_transforms: Option<PathBuf>,
     #[command(flatten)]
     pub overrides: RenderOverrides,
 }
@@ -109,6 +116,15 @@ pub enum BenchCommand {
         /// BVH layout.
         #[arg(long, value_enum, default_value = "cwbvh")]
         layout: crate::render::bvh::Layout,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Animation evaluation only (no rendering): frames/s for a rig of animated nodes.
+    Anim {
+        #[arg(long, default_value_t = 1000)]
+        nodes: usize,
+        #[arg(long, default_value_t = 2400)]
+        frames: usize,
         #[arg(long)]
         json: bool,
     },
@@ -282,6 +298,43 @@ fn bake_command(args: BakeArgs) -> Result<(), CliError> {
         }
         None => s.output.frames.clone(),
     };
+    if let Some(out) = &args.export_transforms {
+        let export = crate::output::transforms::bake_transforms(&s, &frames);
+        let json = serde_json::to_vec_pretty(&export).map_err(|e| CliError::Render(e.to_string()))?;
+        crate::output::write_atomic(out, &json).map_err(CliError::Render)?;
+        if !args.quiet {
+            eprintln!("wrote transforms of {} frames to {}", frames.len(), out.display());
+        }
+    }
+    if args.dry_run {
+        for rec in crate::output::transforms::bake_transforms(&s, &frames).frames {
+            let c = &rec.camera;
+            let v = |a: [f64; 3]| format!("({:.4}, {:.4}, {:.4})", a[0], a[1], a[2]);
+            println!(
+                "frame {} t={:.4}s camera pos {} forward {} up {} vfov {:.3}",
+                rec.frame,
+                rec.time,
+                v(c.position),
+                v(c.forward),
+                v(c.up),
+                c.vfov_deg
+            );
+            for (name, n) in &rec.nodes {
+                let m = glam::DMat4::from_cols_array(&n.world);
+                let (sc, r, t) = m.to_scale_rotation_translation();
+                println!(
+                    "  node {name}: translation {} rotation [w,x,y,z] ({:.4}, {:.4}, {:.4}, {:.4}) scale {}",
+                    v(t.to_array()),
+                    r.w,
+                    r.x,
+                    r.y,
+                    r.z,
+                    v(sc.to_array())
+                );
+            }
+        }
+        return Ok(());
+    }
     let cancel = Arc::new(AtomicBool::new(false));
     {
         let c = cancel.clone();
@@ -322,6 +375,26 @@ fn bake_command(args: BakeArgs) -> Result<(), CliError> {
 
 fn bench(b: BenchCommand) -> Result<(), CliError> {
     match b {
+        BenchCommand::Anim { nodes, frames, json } => {
+            if nodes == 0 || frames == 0 {
+                return Err(CliError::Usage("--nodes and --frames must be at least 1".into()));
+            }
+            let r = crate::bench::anim(nodes, frames);
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r).unwrap());
+            } else {
+                println!(
+                    "{} nodes ({} tracks, {} keys each, FK over a 4-ary tree), {} frames in {:.3} s",
+                    r.nodes, r.tracks, r.keys_per_track, r.frames, r.seconds
+                );
+                println!(
+                    "  {:.0} frames/s, {:.2} M node evaluations/s (1 thread)",
+                    r.frames_per_s,
+                    r.node_evals_per_s / 1e6
+                );
+            }
+            Ok(())
+        }
         BenchCommand::Rays { mesh, subdivide, threads, reps, seed, build, layout, json } => {
             let mesh = mesh.unwrap_or_else(crate::bench::default_bunny);
             let r = with_threads(Some(threads), || crate::bench::rays(&mesh, subdivide, reps, seed, build, layout))?

@@ -1,10 +1,12 @@
-//! World geometry: the scene's objects flattened into world-space triangles for one frame.
+//! World geometry: the scene evaluated at one time and flattened into world-space triangles.
 //!
 //! This is the hand-off between the scene/animation stages and the renderer: plain
-//! triangles with a material index, nothing that refers back to the scene file.
+//! triangles with a material index, the camera and the materials of that moment, nothing
+//! that refers back to the scene file.
 
-use glam::{Mat3, Vec3};
+use glam::{DMat4, Mat3, Vec3};
 
+use crate::anim::Pose;
 use crate::scene::{Camera, Material, Scene};
 
 #[derive(Debug, Clone, Copy)]
@@ -25,13 +27,30 @@ pub struct World {
     pub environment: Vec3,
 }
 
+/// Time of a frame: frame / fps.
+pub fn frame_time(scene: &Scene, frame: i64) -> f64 {
+    frame as f64 / scene.output.fps
+}
+
 impl World {
-    /// Flattens a static scene. Degenerate (zero-area) triangles are dropped: they can be
-    /// neither hit nor sampled.
+    /// The world at frame 0 (for static scenes, at every frame).
     pub fn from_scene(scene: &Scene) -> World {
+        World::at_frame(scene, 0)
+    }
+
+    pub fn at_frame(scene: &Scene, frame: i64) -> World {
+        World::from_pose(scene, &scene.animation.evaluate(frame_time(scene, frame)))
+    }
+
+    /// Flattens the scene in a pose. Degenerate (zero-area) triangles are dropped: they can
+    /// be neither hit nor sampled.
+    pub fn from_pose(scene: &Scene, pose: &Pose) -> World {
         let mut triangles = Vec::new();
         for obj in &scene.objects {
-            let m = obj.object_to_world;
+            let m = match obj.node {
+                Some(n) => (pose.node_world[n] * obj.object_to_world.as_dmat4()).as_mat4(),
+                None => obj.object_to_world,
+            };
             let normal_matrix = Mat3::from_mat4(m).inverse().transpose();
             for &[a, b, c] in &obj.mesh.indices {
                 let idx = if obj.flip_normals { [a, c, b] } else { [a, b, c] };
@@ -49,6 +68,19 @@ impl World {
                 triangles.push(WorldTriangle { p, n, material: obj.material });
             }
         }
-        World { triangles, materials: scene.materials.clone(), camera: scene.camera, environment: scene.environment }
+        let mut materials = scene.materials.clone();
+        for (mat, anim) in materials.iter_mut().zip(&pose.materials) {
+            if let Some((albedo, emission, strength)) = anim {
+                if let Some(a) = albedo {
+                    mat.albedo = a.as_vec3();
+                }
+                let color = emission.map(|e| e.as_vec3()).unwrap_or(mat.emission_color);
+                let strength = strength.map(|s| s as f32).unwrap_or(mat.emission_strength);
+                mat.emission = color * strength;
+            }
+        }
+        let c = pose.camera;
+        let camera = Camera { camera_to_world: DMat4::as_mat4(&c.camera_to_world), vfov_deg: c.vfov_deg as f32 };
+        World { triangles, materials, camera, environment: scene.environment }
     }
 }

@@ -92,7 +92,7 @@ impl Composite {
 
     /// From 3n+1 control points (joints shared).
     pub fn from_points(p: &[DVec3]) -> Option<Composite> {
-        if p.len() < 4 || (p.len() - 1) % 3 != 0 {
+        if p.len() < 4 || !(p.len() - 1).is_multiple_of(3) {
             return None;
         }
         Some(Composite::new(p.windows(4).step_by(3).map(|w| [w[0], w[1], w[2], w[3]]).collect()))

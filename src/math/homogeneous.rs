@@ -36,9 +36,12 @@ mod tests {
 
     #[test]
     fn perspective_division() {
-        let m = DMat4::perspective_rh(1.0, 1.0, 0.1, 100.0);
+        // A pinhole projection with w = -z (camera looks down -Z).
+        let m = DMat4::from_cols(DVec4::X, DVec4::Y, DVec4::new(0.0, 0.0, 1.0, -1.0), DVec4::ZERO);
         assert!(project(&m, DVec3::new(0.0, 0.0, 1.0)).is_none());
         let p = project(&m, DVec3::new(0.0, 0.0, -10.0)).unwrap();
-        assert!(p.x.abs() < 1e-12 && p.y.abs() < 1e-12 && p.z > 0.0 && p.z < 1.0);
+        assert!(p.x.abs() < 1e-12 && p.y.abs() < 1e-12 && (p.z + 1.0).abs() < 1e-12);
+        let q = project(&m, DVec3::new(2.0, 1.0, -4.0)).unwrap();
+        assert!((q.x - 0.5).abs() < 1e-12 && (q.y - 0.25).abs() < 1e-12);
     }
 }

@@ -4,6 +4,7 @@
 //! interrupted bake never leaves a truncated frame under the final name).
 
 pub mod pattern;
+pub mod transforms;
 
 use std::io::{Cursor, Write};
 use std::path::{Path, PathBuf};

@@ -10,13 +10,13 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use glam::{DMat4, DQuat, DVec3, EulerRot, Vec3};
+use glam::{DMat4, DQuat, DVec3, Vec3};
 use toml::Spanned;
 use toml::de::{DeTable, DeValue};
 
 use super::error::{SceneError, closest_key, explain_serde_message};
 use super::schema::*;
-use super::{Camera, Material, Object, OutputSettings, RenderSettings, Scene, TriMesh, obj, shapes};
+use super::{Material, Object, OutputSettings, RenderSettings, Scene, TriMesh, obj, shapes};
 
 /// A step in a key path: a table key or an array index.
 #[derive(Clone, Copy, Debug)]
@@ -56,14 +56,14 @@ fn locate(doc: &Spanned<DeTable<'_>>, path: &[Seg]) -> Option<Range<usize>> {
 }
 
 /// Context for validation: the file, its text and its span index.
-struct Ctx<'a> {
+pub(super) struct Ctx<'a> {
     file: &'a Path,
     text: &'a str,
     doc: &'a Spanned<DeTable<'a>>,
 }
 
 impl Ctx<'_> {
-    fn err(&self, path: &[Seg], msg: impl Into<String>) -> SceneError {
+    pub(super) fn err(&self, path: &[Seg], msg: impl Into<String>) -> SceneError {
         let key: Vec<String> = path
             .iter()
             .map(|s| match s {
@@ -75,7 +75,7 @@ impl Ctx<'_> {
         SceneError::at(self.file, self.text, locate(self.doc, path), format!("{key}: {}", msg.into()))
     }
 
-    fn finite(&self, path: &[Seg], v: &[f64]) -> Result<(), SceneError> {
+    pub(super) fn finite(&self, path: &[Seg], v: &[f64]) -> Result<(), SceneError> {
         if v.iter().all(|x| x.is_finite()) {
             Ok(())
         } else {
@@ -83,7 +83,7 @@ impl Ctx<'_> {
         }
     }
 
-    fn non_negative(&self, path: &[Seg], v: &[f64]) -> Result<(), SceneError> {
+    pub(super) fn non_negative(&self, path: &[Seg], v: &[f64]) -> Result<(), SceneError> {
         self.finite(path, v)?;
         if v.iter().all(|x| *x >= 0.0) {
             Ok(())
@@ -135,7 +135,9 @@ pub fn load_scene_str(path: &Path, text: &str) -> Result<Scene, SceneError> {
 fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
     let output = output(ctx, dir, &f.output)?;
     let render = render(ctx, &f.render)?;
-    let camera = camera(ctx, &f.camera)?;
+    let (nodes, node_by_name) = super::animation::nodes(ctx, &f.nodes, output.fps)?;
+    let camera = super::animation::camera(ctx, &f.camera, &node_by_name, output.fps)?;
+    let mut material_tracks = Vec::new();
 
     let mut materials = Vec::new();
     let mut by_name: HashMap<String, u32> = HashMap::new();
@@ -159,10 +161,13 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
         }
         ctx.non_negative(&p("emission"), &m.emission)?;
         ctx.non_negative(&p("emission_strength"), &[m.emission_strength])?;
+        material_tracks.push(super::animation::material(ctx, i, m, output.fps)?);
         materials.push(Material {
             name: m.name.clone(),
             albedo: v3(m.albedo),
             emission: v3(m.emission) * m.emission_strength as f32,
+            emission_color: v3(m.emission),
+            emission_strength: m.emission_strength as f32,
         });
     }
 
@@ -189,9 +194,10 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
                 return Err(ctx.err(&p("shape"), "give either `file` or `shape`, not both"));
             }
             (None, None) => {
-                return Err(
-                    ctx.err(&[K("mesh"), I(i)], "expected `file = \"...obj\"` or `shape = \"sphere\" | \"plane\"`")
-                );
+                return Err(ctx.err(
+                    &[K("mesh"), I(i)],
+                    "expected `file = \"...obj\"` or `shape = \"sphere\" | \"plane\" | \"cube\"`",
+                ));
             }
             (Some(file), None) => {
                 let full = dir.join(file);
@@ -221,6 +227,7 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
                 Arc::new(shapes::icosphere(m.subdivisions))
             }
             (None, Some(Shape::Plane)) => Arc::new(shapes::plane()),
+            (None, Some(Shape::Cube)) => Arc::new(shapes::cube()),
         };
         let mesh = if !m.smooth && mesh.normals.is_some() {
             Arc::new(TriMesh { normals: None, ..(*mesh).clone() })
@@ -237,10 +244,15 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
             }
             None => format!("mesh{i}"),
         });
+        let node = match &m.node {
+            Some(n) => Some(super::animation::node_ref(ctx, &p("node"), n, &node_by_name)?),
+            None => None,
+        };
         objects.push(Object {
             name,
             mesh,
             material,
+            node,
             object_to_world: object_to_world.as_mat4(),
             flip_normals: m.flip_normals,
         });
@@ -251,10 +263,10 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
         source: ctx.file.to_path_buf(),
         output,
         render,
-        camera,
         materials,
         objects,
         environment: v3(f.environment.radiance),
+        animation: crate::anim::Animation { nodes, camera, materials: material_tracks },
     })
 }
 
@@ -354,59 +366,18 @@ fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneError> {
     })
 }
 
-fn camera(ctx: &Ctx, c: &CameraSpec) -> Result<Camera, SceneError> {
-    let p = |k| [K("camera"), K(k)];
-    if !(c.vfov.is_finite() && c.vfov > 0.0 && c.vfov < 180.0) {
-        return Err(ctx.err(
-            &p("vfov"),
-            format!("expected a vertical field of view in degrees, 0 < vfov < 180, found {}", c.vfov),
-        ));
-    }
-    let camera_to_world = match (&c.transform, c.position, c.look_at) {
-        (Some(_), Some(_), _) | (Some(_), _, Some(_)) => {
-            return Err(ctx.err(&p("transform"), "give either `transform` or `position` + `look_at`, not both"));
-        }
-        (Some(t), None, None) => {
-            let m = transform(ctx, &p("transform"), t)?;
-            let (scale, rot, trans) = m.to_scale_rotation_translation();
-            if (scale - DVec3::ONE).abs().max_element() > 1e-4 {
-                return Err(ctx.err(
-                    &p("transform"),
-                    format!("a camera transform must be rigid (no scale), found scale {scale}"),
-                ));
-            }
-            DMat4::from_rotation_translation(rot, trans)
-        }
-        (None, Some(pos), Some(at)) => {
-            ctx.finite(&p("position"), &pos)?;
-            ctx.finite(&p("look_at"), &at)?;
-            let up = c.up.unwrap_or([0.0, 1.0, 0.0]);
-            ctx.finite(&p("up"), &up)?;
-            let (pos, at, up) = (DVec3::from(pos), DVec3::from(at), DVec3::from(up));
-            let fwd = at - pos;
-            if fwd.length() < 1e-12 {
-                return Err(ctx.err(&p("look_at"), "look_at equals position: the camera has no direction"));
-            }
-            let fwd = fwd.normalize();
-            let right = fwd.cross(up);
-            if right.length() < 1e-9 * up.length().max(1e-300) || up.length() == 0.0 {
-                return Err(ctx.err(&p("up"), "up is zero or parallel to the viewing direction"));
-            }
-            let right = right.normalize();
-            let true_up = right.cross(fwd);
-            DMat4::from_cols(right.extend(0.0), true_up.extend(0.0), (-fwd).extend(0.0), pos.extend(1.0))
-        }
-        (None, _, _) => {
-            return Err(
-                ctx.err(&[K("camera")], "expected `position` and `look_at` (and optionally `up`), or `transform`")
-            );
-        }
-    };
-    Ok(Camera { camera_to_world: camera_to_world.as_mat4(), vfov_deg: c.vfov as f32 })
-}
-
 /// Builds the object-to-world matrix of a transform table (in f64; callers narrow to f32).
 fn transform(ctx: &Ctx, at: &[Seg], t: &TransformSpec) -> Result<DMat4, SceneError> {
+    let (tr, rot, sc, m) = transform_parts(ctx, at, t)?;
+    Ok(m.unwrap_or_else(|| DMat4::from_scale_rotation_translation(sc, rot, tr)))
+}
+
+/// The parts of a transform table: TRS, or a matrix (then the TRS parts are identity).
+pub(super) fn transform_parts(
+    ctx: &Ctx,
+    at: &[Seg],
+    t: &TransformSpec,
+) -> Result<(DVec3, DQuat, DVec3, Option<DMat4>), SceneError> {
     let sub = |k: &'static str| {
         let mut v = at.to_vec();
         v.push(K(k));
@@ -425,7 +396,7 @@ fn transform(ctx: &Ctx, at: &[Seg], t: &TransformSpec) -> Result<DMat4, SceneErr
             ));
         }
         // Rows in the file, glam stores columns.
-        return Ok(DMat4::from_cols_array_2d(&m).transpose());
+        return Ok((DVec3::ZERO, DQuat::IDENTITY, DVec3::ONE, Some(DMat4::from_cols_array_2d(&m).transpose())));
     }
     let translation = DVec3::from(t.translation.unwrap_or([0.0; 3]));
     ctx.finite(&sub("translation"), &translation.to_array())?;
@@ -439,24 +410,12 @@ fn transform(ctx: &Ctx, at: &[Seg], t: &TransformSpec) -> Result<DMat4, SceneErr
         None => DQuat::IDENTITY,
         Some(r) => rotation(ctx, &sub("rotation"), r)?,
     };
-    Ok(DMat4::from_scale_rotation_translation(scale, rotation, translation))
+    Ok((translation, rotation, scale, None))
 }
 
-/// Parses an Euler order name. Orders are intrinsic: `XYZ` turns about X, then the new Y,
-/// then the newest Z, so R = Rx(a) Ry(b) Rz(c) acting on column vectors.
-pub fn euler_order(name: &str) -> Option<EulerRot> {
-    Some(match name {
-        "XYZ" => EulerRot::XYZ,
-        "XZY" => EulerRot::XZY,
-        "YXZ" => EulerRot::YXZ,
-        "YZX" => EulerRot::YZX,
-        "ZXY" => EulerRot::ZXY,
-        "ZYX" => EulerRot::ZYX,
-        _ => return None,
-    })
-}
+use crate::math::rotation::euler_order;
 
-fn rotation(ctx: &Ctx, at: &[Seg], r: &RotationSpec) -> Result<DQuat, SceneError> {
+pub(super) fn rotation(ctx: &Ctx, at: &[Seg], r: &RotationSpec) -> Result<DQuat, SceneError> {
     let sub = |k: &'static str| {
         let mut v = at.to_vec();
         v.push(K(k));

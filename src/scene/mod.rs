@@ -6,6 +6,7 @@
 //! - `obj.rs`: Wavefront OBJ import through tobj; `shapes.rs`: built-in shapes.
 //! - `error.rs`: the located error type and key suggestions.
 
+mod animation;
 pub mod error;
 mod load;
 pub mod obj;
@@ -28,11 +29,12 @@ pub struct Scene {
     pub source: PathBuf,
     pub output: OutputSettings,
     pub render: RenderSettings,
-    pub camera: Camera,
     pub materials: Vec<Material>,
     pub objects: Vec<Object>,
     /// Constant environment radiance.
     pub environment: Vec3,
+    /// Nodes, camera rig and material tracks: everything evaluated per frame.
+    pub animation: crate::anim::Animation,
 }
 
 #[derive(Debug, Clone)]
@@ -75,6 +77,9 @@ pub struct Material {
     pub albedo: Vec3,
     /// Emitted radiance on the front side (already multiplied by the strength).
     pub emission: Vec3,
+    /// `emission` = `emission_color` × `emission_strength` (kept apart for animation).
+    pub emission_color: Vec3,
+    pub emission_strength: f32,
 }
 
 /// Triangle mesh in its own object space.
@@ -92,6 +97,8 @@ pub struct Object {
     pub name: String,
     pub mesh: Arc<TriMesh>,
     pub material: u32,
+    /// Node the object rides on; its world transform is applied after `object_to_world`.
+    pub node: Option<usize>,
     pub object_to_world: Mat4,
     pub flip_normals: bool,
 }

@@ -19,8 +19,115 @@ pub struct SceneFile {
     pub materials: Vec<MaterialSpec>,
     #[serde(default, rename = "mesh")]
     pub meshes: Vec<MeshSpec>,
+    #[serde(default, rename = "node")]
+    pub nodes: Vec<NodeSpec>,
     #[serde(default)]
     pub environment: EnvironmentSpec,
+}
+
+/// `[[node]]`: a transform in the scene graph; meshes and the camera attach to nodes.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeSpec {
+    pub name: String,
+    /// Name of the parent node; world = parent world × local.
+    pub parent: Option<String>,
+    /// The rest (unanimated) local transform; tracks replace its components.
+    #[serde(default)]
+    pub transform: TransformSpec,
+    /// Animated properties: translation, rotation, scale.
+    #[serde(default, rename = "track")]
+    pub tracks: Vec<TrackSpec>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InterpSpec {
+    Step,
+    Linear,
+    Bezier,
+    Cubic,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RotationInterpSpec {
+    Slerp,
+    Nlerp,
+    Squad,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExtrapolationSpec {
+    Hold,
+    Loop,
+    PingPong,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeUnit {
+    Seconds,
+    Frames,
+}
+
+/// Timing handles of a `bezier` key: a CSS name or `[x1, y1, x2, y2]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum EaseSpec {
+    Named(String),
+    Points([f64; 4]),
+}
+
+/// `[[node.track]]`, `[[camera.track]]`, `[[material.track]]`: keys of one property.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackSpec {
+    pub property: String,
+    pub keys: Vec<KeySpec>,
+    /// Default interpolation of keys that do not set their own.
+    pub interpolation: Option<InterpSpec>,
+    /// Default easing of `bezier` keys.
+    pub ease: Option<EaseSpec>,
+    /// Rotation tracks: slerp (default), nlerp or squad.
+    pub rotation_interpolation: Option<RotationInterpSpec>,
+    pub extrapolation: Option<ExtrapolationSpec>,
+    /// Unit of `time` in the keys (`frame` keys are always frames).
+    pub time_unit: Option<TimeUnit>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KeySpec {
+    /// Key time in the track's `time_unit` (seconds by default).
+    pub time: Option<f64>,
+    /// Key time in frames (time = frame / fps).
+    pub frame: Option<f64>,
+    pub value: toml::Value,
+    pub interpolation: Option<InterpSpec>,
+    pub ease: Option<EaseSpec>,
+    /// `cubic` keys: tangents in value units per second.
+    pub in_tangent: Option<toml::Value>,
+    pub out_tangent: Option<toml::Value>,
+}
+
+/// `[camera.path]`: a composite cubic Bézier the camera travels along.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathSpec {
+    /// Control points: 3n+1 points (P0 P1 P2 P3 P4 P5 P6 ...), or with `through = true`
+    /// points the curve passes through (C1, automatic tangents).
+    pub points: Vec<[f64; 3]>,
+    #[serde(default)]
+    pub through: bool,
+    /// Seconds at which the camera is at the first and the last point.
+    #[serde(default)]
+    pub start: f64,
+    pub end: f64,
+    /// "constant" (default), "parameter", a CSS easing name, or [x1, y1, x2, y2].
+    pub speed: Option<EaseSpec>,
+    pub extrapolation: Option<ExtrapolationSpec>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -194,6 +301,13 @@ pub struct CameraSpec {
     pub vfov: f64,
     /// Camera-to-world transform; the camera looks down its local -Z with +Y up.
     pub transform: Option<TransformSpec>,
+    /// A node the camera rides on (its transform is applied after the camera's own).
+    pub parent: Option<String>,
+    /// Travel along a Bézier path (replaces `position`).
+    pub path: Option<PathSpec>,
+    /// Animated position, look_at, vfov or orientation.
+    #[serde(default, rename = "track")]
+    pub tracks: Vec<TrackSpec>,
 }
 
 fn default_vfov() -> f64 {
@@ -213,6 +327,9 @@ pub struct MaterialSpec {
     /// Multiplier on `emission` (Blender's "Strength").
     #[serde(default = "one")]
     pub emission_strength: f64,
+    /// Animated albedo, emission or emission_strength.
+    #[serde(default, rename = "track")]
+    pub tracks: Vec<TrackSpec>,
 }
 
 fn default_albedo() -> [f64; 3] {
@@ -229,6 +346,8 @@ pub enum Shape {
     Sphere,
     /// A 2 x 2 square in the XZ plane, centred on the origin, facing +Y.
     Plane,
+    /// The cube [-1, 1]^3.
+    Cube,
 }
 
 /// `[[mesh]]`: geometry placed in the world.
@@ -244,6 +363,8 @@ pub struct MeshSpec {
     #[serde(default = "default_subdivisions")]
     pub subdivisions: u32,
     pub material: String,
+    /// The node the mesh is attached to: world = node world × `transform`.
+    pub node: Option<String>,
     /// Reverse the triangles' orientation (which side emits).
     #[serde(default)]
     pub flip_normals: bool,
@@ -304,4 +425,4 @@ pub struct EnvironmentSpec {
 }
 
 /// Keys of each table, for suggestions where serde has no list (the top level).
-pub const TOP_LEVEL_KEYS: &[&str] = &["output", "render", "camera", "material", "mesh", "environment"];
+pub const TOP_LEVEL_KEYS: &[&str] = &["output", "render", "camera", "material", "mesh", "node", "environment"];

@@ -83,6 +83,29 @@ pub fn plane() -> TriMesh {
     TriMesh { positions, normals: None, indices: vec![[0, 1, 2], [0, 2, 3]] }
 }
 
+/// The cube [-1, 1]^3, outward-facing, flat (no shading normals).
+pub fn cube() -> TriMesh {
+    let mut positions = Vec::new();
+    let mut indices = Vec::new();
+    // Each face: normal axis k and sign; corners in counter-clockwise order seen from outside.
+    for k in 0..3 {
+        for sign in [1.0f32, -1.0] {
+            let (u, v) = ((k + 1) % 3, (k + 2) % 3);
+            let base = positions.len() as u32;
+            for (a, b) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+                let mut p = [0.0f32; 3];
+                p[k] = sign;
+                p[u] = a;
+                p[v] = b * sign;
+                positions.push(Vec3::from_array(p));
+            }
+            indices.push([base, base + 1, base + 2]);
+            indices.push([base, base + 2, base + 3]);
+        }
+    }
+    TriMesh { positions, normals: None, indices }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -98,6 +121,16 @@ mod tests {
         }
         for p in &m.positions {
             assert!((p.length() - 1.0).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn cube_faces_outwards() {
+        let m = cube();
+        assert_eq!(m.indices.len(), 12);
+        for t in &m.indices {
+            let [a, b, c] = t.map(|i| m.positions[i as usize]);
+            assert!((b - a).cross(c - a).dot(a + b + c) > 0.0);
         }
     }
 
