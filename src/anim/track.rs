@@ -69,16 +69,24 @@ pub trait Lerp:
 impl Lerp for f64 {}
 impl Lerp for DVec3 {}
 
-/// Finds the segment [k, k+1] containing t (t within the key range) and the local s.
-fn segment(times: impl Fn(usize) -> f64, n: usize, t: f64) -> (usize, f64) {
-    // Binary search on key times; the last key's time maps into the last segment with s = 1.
+/// Where time t falls among the keys: `Err(k)` when the value is exactly key k's (one key,
+/// or t at or past the last key), else `Ok((k, s))` with local s in [0, 1) of segment
+/// [k, k+1]. Extrapolation is applied first.
+fn locate<T>(keys: &[Key<T>], extrapolation: Extrapolation, t: f64) -> Result<(usize, f64), usize> {
+    let n = keys.len();
+    if n == 1 {
+        return Err(0);
+    }
+    let t = extrapolation.wrap(t, keys[0].time, keys[n - 1].time);
+    // Binary search on key times.
     let (mut lo, mut hi) = (0usize, n - 1);
     while hi - lo > 1 {
         let mid = (lo + hi) / 2;
-        if times(mid) <= t { lo = mid } else { hi = mid }
+        if keys[mid].time <= t { lo = mid } else { hi = mid }
     }
-    let (t0, t1) = (times(lo), times(lo + 1));
-    (lo, ((t - t0) / (t1 - t0)).clamp(0.0, 1.0))
+    let (t0, t1) = (keys[lo].time, keys[lo + 1].time);
+    let s = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+    if s >= 1.0 { Err(lo + 1) } else { Ok((lo, s)) }
 }
 
 /// Validates key times: at least one key, finite and strictly increasing.
@@ -123,15 +131,11 @@ impl<T: Lerp> Track<T> {
 
     pub fn sample(&self, t: f64) -> T {
         let k = &self.keys;
-        if k.len() == 1 {
-            return k[0].value;
-        }
-        let t = self.extrapolation.wrap(t, k[0].time, k[k.len() - 1].time);
-        let (i, s) = segment(|i| k[i].time, k.len(), t);
+        let (i, s) = match locate(k, self.extrapolation, t) {
+            Ok(seg) => seg,
+            Err(at) => return k[at].value,
+        };
         let (a, b) = (&k[i], &k[i + 1]);
-        if s >= 1.0 {
-            return b.value;
-        }
         match a.interp {
             Interp::Step => a.value,
             Interp::Linear => a.value + (b.value - a.value) * s,
@@ -193,15 +197,11 @@ impl RotationTrack {
 
     pub fn sample(&self, t: f64) -> DQuat {
         let k = &self.keys;
-        if k.len() == 1 {
-            return k[0].value;
-        }
-        let t = self.extrapolation.wrap(t, k[0].time, k[k.len() - 1].time);
-        let (i, s) = segment(|i| k[i].time, k.len(), t);
+        let (i, s) = match locate(k, self.extrapolation, t) {
+            Ok(seg) => seg,
+            Err(at) => return k[at].value,
+        };
         let (a, b) = (&k[i], &k[i + 1]);
-        if s >= 1.0 {
-            return b.value;
-        }
         let blend = |s: f64| match self.mode {
             RotationMode::Slerp => rotation::slerp(a.value, b.value, s),
             RotationMode::Nlerp => rotation::nlerp(a.value, b.value, s),
