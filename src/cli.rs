@@ -80,6 +80,8 @@ pub enum Command {
     /// Benchmarks; build with --release.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Rigid registration (ICP): find the transform that places SOURCE onto TARGET.
+    Align(AlignArgs),
     /// Compare two images (PNG or EXR) with the golden-test metric.
     Diff {
         a: PathBuf,
@@ -91,6 +93,66 @@ pub enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+#[derive(Args, Debug)]
+pub struct AlignArgs {
+    /// Points to move: OBJ, PLY, glTF/GLB or .npy (N x 3).
+    pub source: PathBuf,
+    /// Points to align to.
+    pub target: PathBuf,
+    #[arg(long, value_enum, default_value = "point-to-point")]
+    pub method: crate::align::Method,
+    #[arg(long, default_value_t = 50)]
+    pub max_iterations: usize,
+    /// Maximum correspondence distance (default: 0.1 x the source's bounding-box diagonal, as in the Open3D reference runs).
+    #[arg(long)]
+    pub max_distance: Option<f64>,
+    /// Initial guess: "tx,ty,tz" or "tx,ty,tz,rx,ry,rz" (Euler XYZ degrees) or 16 numbers (row-major 4x4).
+    #[arg(long, allow_hyphen_values = true)]
+    pub init: Option<String>,
+    /// Trimmed ICP: keep only this fraction of the closest pairs (partial overlap).
+    #[arg(long)]
+    pub trim: Option<f64>,
+    /// Iterate on 1/16 then 1/4 of the source points first.
+    #[arg(long)]
+    pub coarse_to_fine: bool,
+    /// Convergence threshold on the change of inlier fraction and of RMSE.
+    #[arg(long, default_value_t = 1e-6)]
+    pub tolerance: f64,
+    /// Write the transformed source here (OBJ).
+    #[arg(long)]
+    pub apply: Option<PathBuf>,
+    /// One line per iteration.
+    #[arg(long, short = 'v')]
+    pub verbose: bool,
+    #[arg(long)]
+    pub json: bool,
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// Parses `--init`.
+pub fn parse_init(s: &str) -> Result<glam::DMat4, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().map_err(|_| format!("--init: bad number \"{x}\"")))
+        .collect::<Result<_, _>>()?;
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err("--init: numbers must be finite".into());
+    }
+    match v.len() {
+        3 => Ok(glam::DMat4::from_translation(glam::DVec3::new(v[0], v[1], v[2]))),
+        6 => {
+            let q =
+                glam::DQuat::from_euler(glam::EulerRot::XYZ, v[3].to_radians(), v[4].to_radians(), v[5].to_radians());
+            Ok(glam::DMat4::from_rotation_translation(q, glam::DVec3::new(v[0], v[1], v[2])))
+        }
+        16 => Ok(glam::DMat4::from_cols_array(&v.try_into().unwrap()).transpose()),
+        n => Err(format!(
+            "--init: expected 3 (translation), 6 (translation + Euler XYZ degrees) or 16 (row-major 4x4) numbers, found {n}"
+        )),
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -247,6 +309,10 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             Ok(())
         }
         Some(Command::Bench(b)) => bench(b),
+        Some(Command::Align(a)) => {
+            let threads = a.threads;
+            with_threads(threads, move || align_command(a))?
+        }
         Some(Command::Diff { a, b, threshold, out }) => {
             let read = |p: &Path| -> Result<_, CliError> {
                 match crate::output::format_from_extension(&p.to_string_lossy()) {
@@ -369,6 +435,90 @@ fn bake_command(args: BakeArgs) -> Result<(), CliError> {
             "{} frames finished before the interrupt; re-run with --skip-existing to resume",
             summary.rendered
         )));
+    }
+    Ok(())
+}
+
+fn align_command(a: AlignArgs) -> Result<(), CliError> {
+    use crate::align::{IcpOptions, icp, points};
+    let src = points::load(&a.source).map_err(CliError::Usage)?;
+    let dst = points::load(&a.target).map_err(CliError::Usage)?;
+    let init = match &a.init {
+        Some(s) => parse_init(s).map_err(CliError::Usage)?,
+        None => glam::DMat4::IDENTITY,
+    };
+    let opts = IcpOptions {
+        method: a.method,
+        max_iterations: a.max_iterations,
+        max_distance: a.max_distance,
+        init,
+        tolerance: a.tolerance,
+        trim: a.trim,
+        coarse_to_fine: a.coarse_to_fine,
+        ..Default::default()
+    };
+    let verbose = a.verbose && !a.json;
+    let t0 = std::time::Instant::now();
+    let r = icp(&src, &dst, &opts, &|i, s| {
+        if verbose {
+            eprintln!("iteration {i:3}: inlier fraction {:.6}, RMSE {:.6e}", s.fitness, s.rmse);
+        }
+    })
+    .map_err(CliError::Usage)?;
+    let seconds = t0.elapsed().as_secs_f64();
+    let (_, rot, t) = r.transform.to_scale_rotation_translation();
+    let m = glam::DMat3::from_mat4(r.transform);
+    let rows: Vec<[f64; 3]> = (0..3).map(|i| [m.col(0)[i], m.col(1)[i], m.col(2)[i]]).collect();
+    let e = crate::math::rotation::to_euler(&m, glam::EulerRot::XYZ).map(f64::to_degrees);
+    let q = [rot.w, rot.x, rot.y, rot.z];
+    if a.json {
+        let j = serde_json::json!({
+            "rotation": rows, "translation": t.to_array(), "quaternion": q, "euler_xyz_deg": e,
+            "rmse": r.rmse, "inlier_fraction": r.fitness, "iterations": r.iterations, "converged": r.converged,
+            "max_distance": r.max_distance, "seconds": seconds,
+            "source_points": src.points.len(), "target_points": dst.points.len(),
+        });
+        println!("{}", serde_json::to_string_pretty(&j).unwrap());
+    } else {
+        println!(
+            "{} ({} points) -> {} ({} points), {:?}",
+            a.source.display(),
+            src.points.len(),
+            a.target.display(),
+            dst.points.len(),
+            a.method
+        );
+        println!("rotation (rows):");
+        for row in &rows {
+            println!("  [{:+.9}, {:+.9}, {:+.9}]", row[0], row[1], row[2]);
+        }
+        println!("quaternion [w, x, y, z]: [{:.9}, {:.9}, {:.9}, {:.9}]", q[0], q[1], q[2], q[3]);
+        println!("euler XYZ (deg): [{:.6}, {:.6}, {:.6}]", e[0], e[1], e[2]);
+        println!("translation: [{:.9}, {:.9}, {:.9}]", t.x, t.y, t.z);
+        println!(
+            "RMSE {:.6e}, inlier fraction {:.6}, {} iterations, {} ({:.3} s)",
+            r.rmse,
+            r.fitness,
+            r.iterations,
+            if r.converged { "converged" } else { "did not converge (iteration limit)" },
+            seconds
+        );
+        println!("\n# paste into the source's [[mesh]]:");
+        println!(
+            "transform = {{ translation = [{:.9}, {:.9}, {:.9}], rotation = {{ quaternion = [{:.9}, {:.9}, {:.9}, {:.9}] }} }}",
+            t.x, t.y, t.z, q[0], q[1], q[2], q[3]
+        );
+    }
+    if let Some(out) = &a.apply {
+        let mut obj = String::from("# transformed by bake align\n");
+        for p in &src.points {
+            let v = r.transform.transform_point3(glam::DVec3::from_array(*p));
+            obj.push_str(&format!("v {} {} {}\n", v.x, v.y, v.z));
+        }
+        for f in src.faces.iter().flatten() {
+            obj.push_str(&format!("f {} {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1));
+        }
+        crate::output::write_atomic(out, obj.as_bytes()).map_err(CliError::Render)?;
     }
     Ok(())
 }

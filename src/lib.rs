@@ -6,6 +6,7 @@
 //! `bake` drives the frame loop, `cli` the command line, `bench` the benchmarks,
 //! `compare` the image metrics used by golden tests.
 
+pub mod align;
 pub mod anim;
 pub mod bake;
 pub mod bench;
