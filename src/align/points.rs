@@ -178,7 +178,8 @@ pub fn read_ply(path: &Path) -> Result<PointSet, String> {
     }
     let mut format = String::new();
     // (element name, count, properties (name, type; list properties have type "list"))
-    let mut elements: Vec<(String, usize, Vec<(String, String)>)> = Vec::new();
+    type Element = (String, usize, Vec<(String, String)>);
+    let mut elements: Vec<Element> = Vec::new();
     loop {
         line.clear();
         if r.read_line(&mut line).map_err(|e| bad(e.to_string()))? == 0 {
