@@ -4,6 +4,7 @@
 #
 #   bash benches/peers.sh rays      # bake bench rays vs Embree 4.4 (single thread)
 #   bash benches/peers.sh cbox      # Cornell box time-to-RMSE vs Mitsuba 3 (scalar_rgb, llvm_ad_rgb)
+#   bash benches/peers.sh align     # ICP + kd-tree vs Open3D 0.20 and SciPy cKDTree (bunny and 1M points)
 #
 # Needs the project's shared peer scripts beside the repo (../shared/peers; set SHARED=...) with
 # their environments set up: sh ../shared/peers/setup.sh render
@@ -50,5 +51,17 @@ b = json.load(open(f"{sys.argv[1]}/bake-cbox.json"))
 for r in b["runs"]:
     print(f"bake {r['spp']:4} spp: {r['wall_s']:.3f} s, RMSE {r['rmse']:.5f}")
 PY
+    ;;&
+align | all)
+    echo "== align: load $(cut -d' ' -f1-3 /proc/loadavg)"
+    # Open3D and cKDTree on the bunny (1 and 2 OpenMP threads) and on the 1M-point cloud,
+    # which the script also writes for us to run on.
+    (cd "$out" && $run image_icp icp_ref.py --no-big --no-kdtree --omp-threads 1 --out icp-omp1 > icp-omp1.log 2>&1)
+    (cd "$out" && $run image_icp icp_ref.py --big-repeats 1 --out icp > icp.log 2>&1)
+    big="$out/icp/data/surf1000000_source.npy $out/icp/data/surf1000000_target.npy"
+    $bake bench align --json --big $big > "$out/bake-align.json"
+    echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
+    cat "$out/bake-align.json"
+    ls "$out"/icp-omp1/*.json "$out"/icp/*.json
     ;;
 esac

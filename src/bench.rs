@@ -385,8 +385,10 @@ pub struct BigIcp {
     pub point_to_plane_iterations: usize,
 }
 
+type PointList = Vec<[f64; 3]>;
+
 /// `n` points uniform by area on the bunny surface, and `n` queries near them.
-fn surface_points(n: usize) -> Result<(Vec<[f64; 3]>, Vec<[f64; 3]>), String> {
+fn surface_points(n: usize) -> Result<(PointList, PointList), String> {
     let mesh = scene::obj::load_obj(&default_bunny(), false)?;
     let tris: Vec<[DVec3; 3]> = mesh.indices.iter().map(|t| t.map(|i| mesh.positions[i as usize].as_dvec3())).collect();
     let mut cdf = Vec::with_capacity(tris.len());
@@ -403,11 +405,14 @@ fn surface_points(n: usize) -> Result<(Vec<[f64; 3]>, Vec<[f64; 3]>), String> {
         (t[0] * (1.0 - r1) + t[1] * (r1 * (1.0 - r2)) + t[2] * (r1 * r2)).to_array()
     };
     let pts: Vec<[f64; 3]> = (0..n as u64).into_par_iter().map(sample).collect();
-    let queries = (0..n as u64).into_par_iter().map(|k| {
-        let p = sample(k + n as u64);
-        let j = |c: u64| (unit_f64(splitmix(11, 3 * k + c)) - 0.5) * 5e-4;
-        [p[0] + j(0), p[1] + j(1), p[2] + j(2)]
-    }).collect();
+    let queries = (0..n as u64)
+        .into_par_iter()
+        .map(|k| {
+            let p = sample(k + n as u64);
+            let j = |c: u64| (unit_f64(splitmix(11, 3 * k + c)) - 0.5) * 5e-4;
+            [p[0] + j(0), p[1] + j(1), p[2] + j(2)]
+        })
+        .collect();
     Ok((pts, queries))
 }
 
@@ -427,7 +432,10 @@ pub fn align(n: usize, bunny: (&Path, &Path), big: Option<(&Path, &Path)>) -> Re
         Ok(queries.len() as f64 / t.elapsed().as_secs_f64())
     };
     let (q1, q2) = (rate(1)?, rate(2)?);
-    let run = |s: &points::PointSet, d: &points::PointSet, method: Method| -> Result<(f64, crate::align::IcpResult), String> {
+    let run = |s: &points::PointSet,
+               d: &points::PointSet,
+               method: Method|
+     -> Result<(f64, crate::align::IcpResult), String> {
         let t = Instant::now();
         let r = icp(s, d, &IcpOptions { method, ..Default::default() }, &|_, _| {})?;
         Ok((t.elapsed().as_secs_f64(), r))
@@ -441,7 +449,15 @@ pub fn align(n: usize, bunny: (&Path, &Path), big: Option<(&Path, &Path)>) -> Re
             let (s, t) = (points::load(s)?, points::load(t)?);
             let (a_s, a) = run(&s, &t, Method::PointToPoint)?;
             let (b_s, b) = run(&s, &t, Method::PointToPlane)?;
-            Some(BigIcp { source_points: s.points.len(), target_points: t.points.len(), point_to_point_s: a_s, point_to_point_iterations: a.iterations, point_to_point_rmse: a.rmse, point_to_plane_s: b_s, point_to_plane_iterations: b.iterations })
+            Some(BigIcp {
+                source_points: s.points.len(),
+                target_points: t.points.len(),
+                point_to_point_s: a_s,
+                point_to_point_iterations: a.iterations,
+                point_to_point_rmse: a.rmse,
+                point_to_plane_s: b_s,
+                point_to_plane_iterations: b.iterations,
+            })
         }
     };
     Ok(AlignReport {

@@ -539,22 +539,52 @@ fn align_command(a: AlignArgs) -> Result<(), CliError> {
 fn bench(b: BenchCommand) -> Result<(), CliError> {
     match b {
         BenchCommand::Align { points, bunny, big, json } => {
-            let base = if Path::new("tests/data/icp").is_dir() { PathBuf::from("tests/data/icp") } else { Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/icp") };
+            let base = if Path::new("tests/data/icp").is_dir() {
+                PathBuf::from("tests/data/icp")
+            } else {
+                Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/icp")
+            };
             let bunny = bunny.unwrap_or_else(|| vec![base.join("bunny_source.npy"), base.join("bunny_target.npy")]);
             if points < 3 {
                 return Err(CliError::Usage("--points must be at least 3".into()));
             }
-            let r = crate::bench::align(points, (&bunny[0], &bunny[1]), big.as_ref().map(|b| (b[0].as_path(), b[1].as_path()))).map_err(CliError::Usage)?;
+            let r = crate::bench::align(
+                points,
+                (&bunny[0], &bunny[1]),
+                big.as_ref().map(|b| (b[0].as_path(), b[1].as_path())),
+            )
+            .map_err(CliError::Usage)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&r).unwrap());
             } else {
-                println!("kd-tree (kiddo ImmutableKdTree) over {} surface points: build {:.3} s", r.kdtree_points, r.kdtree_build_s);
-                println!("  1-NN queries: {:.0}/s on 1 thread, {:.0}/s on 2 threads", r.nn_queries_per_s_1_thread, r.nn_queries_per_s_2_threads);
+                println!(
+                    "kd-tree (kiddo ImmutableKdTree) over {} surface points: build {:.3} s",
+                    r.kdtree_points, r.kdtree_build_s
+                );
+                println!(
+                    "  1-NN queries: {:.0}/s on 1 thread, {:.0}/s on 2 threads",
+                    r.nn_queries_per_s_1_thread, r.nn_queries_per_s_2_threads
+                );
                 println!("ICP bunny {} -> {} points:", r.bunny_source_points, r.bunny_target_points);
-                println!("  point-to-point {:.3} s ({} iterations, RMSE {:.6e})", r.bunny_point_to_point_s, r.bunny_point_to_point_iterations, r.bunny_point_to_point_rmse);
-                println!("  point-to-plane {:.3} s ({} iterations, normals included)", r.bunny_point_to_plane_s, r.bunny_point_to_plane_iterations);
+                println!(
+                    "  point-to-point {:.3} s ({} iterations, RMSE {:.6e})",
+                    r.bunny_point_to_point_s, r.bunny_point_to_point_iterations, r.bunny_point_to_point_rmse
+                );
+                println!(
+                    "  point-to-plane {:.3} s ({} iterations, normals included)",
+                    r.bunny_point_to_plane_s, r.bunny_point_to_plane_iterations
+                );
                 if let Some(b) = &r.big {
-                    println!("ICP large {} -> {} points: point-to-point {:.3} s ({} it., RMSE {:.4e}); point-to-plane {:.3} s ({} it.)", b.source_points, b.target_points, b.point_to_point_s, b.point_to_point_iterations, b.point_to_point_rmse, b.point_to_plane_s, b.point_to_plane_iterations);
+                    println!(
+                        "ICP large {} -> {} points: point-to-point {:.3} s ({} it., RMSE {:.4e}); point-to-plane {:.3} s ({} it.)",
+                        b.source_points,
+                        b.target_points,
+                        b.point_to_point_s,
+                        b.point_to_point_iterations,
+                        b.point_to_point_rmse,
+                        b.point_to_plane_s,
+                        b.point_to_plane_iterations
+                    );
                 }
             }
             Ok(())

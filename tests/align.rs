@@ -177,3 +177,28 @@ fn bad_inputs_are_clear_errors() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("no target point"), "{}", stderr(&o));
 }
+
+#[test]
+fn scene_mesh_is_placed_by_align_to() {
+    let dir = tempfile::tempdir().unwrap();
+    let bunny = repo().join("scenes/assets/stanford-bunny.obj.gz");
+    let scan = data("bunny_target.npy");
+    let text = format!(
+        "[camera]\nposition = [0, 0.1, 1]\nlook_at = [0, 0.1, 0]\n[[material]]\nname = \"m\"\n[[mesh]]\nfile = \"{}\"\nmaterial = \"m\"\nalign_to = \"{}\"\nalign = {{ method = \"point-to-plane\", max_distance = 0.025 }}\n",
+        bunny.display(),
+        scan.display()
+    );
+    std::fs::write(dir.path().join("s.toml"), &text).unwrap();
+    let o = bake(dir.path(), &["check", "s.toml"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("aligned to") && stderr(&o).contains("transform = { translation"), "{}", stderr(&o));
+    let s = bake::scene::load_scene(&dir.path().join("s.toml")).unwrap();
+    let (truth, diag, _) = truth();
+    let (rot, trans) = errors(&s.objects[0].object_to_world.as_dmat4(), &truth);
+    assert!(rot < 0.05 && trans < 0.0005 * diag, "{rot} deg, {trans}");
+    // A bad scan path is a located scene error.
+    std::fs::write(dir.path().join("bad.toml"), text.replace(&scan.display().to_string(), "nope.ply")).unwrap();
+    let o = bake(dir.path(), &["check", "bad.toml"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("bad.toml:9:12") && stderr(&o).contains("scan not found"), "{}", stderr(&o));
+}

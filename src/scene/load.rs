@@ -234,7 +234,12 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
         } else {
             mesh
         };
-        let object_to_world = transform(ctx, &[K("mesh"), I(i), K("transform")], &m.transform)?;
+        let mut object_to_world = transform(ctx, &[K("mesh"), I(i), K("transform")], &m.transform)?;
+        if let Some(scan) = &m.align_to {
+            object_to_world = align_mesh(ctx, dir, i, m, scan, &mesh, object_to_world)?;
+        } else if m.align.is_some() {
+            return Err(ctx.err(&p("align"), "`align` options need `align_to = \"scan.ply\"`"));
+        }
         if object_to_world.determinant().abs() < 1e-12 {
             return Err(ctx.err(&p("transform"), "the transform is singular (a scale of zero?)"));
         }
@@ -317,6 +322,62 @@ fn output(ctx: &Ctx, dir: &Path, o: &OutputSpec) -> Result<OutputSettings, Scene
         png_depth: o.png_depth,
         exr_precision: o.exr_precision,
     })
+}
+
+/// Places a mesh onto a scan by ICP, starting from its transform; prints the result once.
+fn align_mesh(
+    ctx: &Ctx,
+    dir: &Path,
+    i: usize,
+    m: &MeshSpec,
+    scan: &str,
+    mesh: &TriMesh,
+    init: DMat4,
+) -> Result<DMat4, SceneError> {
+    use crate::align::{IcpOptions, icp, points};
+    let p = |k| [K("mesh"), I(i), K(k)];
+    let full = dir.join(scan);
+    if !full.is_file() {
+        return Err(ctx.err(
+            &p("align_to"),
+            format!("scan not found: {} (paths are relative to the scene file)", full.display()),
+        ));
+    }
+    let target = points::load(&full).map_err(|e| ctx.err(&p("align_to"), e))?;
+    let source = points::PointSet {
+        points: mesh.positions.iter().map(|v| v.as_dvec3().to_array()).collect(),
+        ..Default::default()
+    };
+    let mut opts = IcpOptions { init, ..Default::default() };
+    if let Some(a) = &m.align {
+        if let Some(x) = a.method {
+            opts.method = x;
+        }
+        opts.max_distance = a.max_distance;
+        if let Some(n) = a.max_iterations {
+            opts.max_iterations = n;
+        }
+        opts.trim = a.trim;
+    }
+    let r =
+        icp(&source, &target, &opts, &|_, _| {}).map_err(|e| ctx.err(&p("align_to"), format!("ICP failed: {e}")))?;
+    let (_, q, t) = r.transform.to_scale_rotation_translation();
+    eprintln!(
+        "{}: mesh {i} aligned to {scan}: RMSE {:.4e}, inlier fraction {:.4}, {} iterations{}; transform = {{ translation = [{:.6}, {:.6}, {:.6}], rotation = {{ quaternion = [{:.6}, {:.6}, {:.6}, {:.6}] }} }}",
+        ctx.file.display(),
+        r.rmse,
+        r.fitness,
+        r.iterations,
+        if r.converged { "" } else { " (not converged)" },
+        t.x,
+        t.y,
+        t.z,
+        q.w,
+        q.x,
+        q.y,
+        q.z
+    );
+    Ok(r.transform)
 }
 
 /// Removes `.` and `dir/..` pairs without touching the file system (the folder may not exist yet).

@@ -373,6 +373,21 @@ pub struct MeshSpec {
     pub smooth: bool,
     #[serde(default)]
     pub transform: TransformSpec,
+    /// A scan (OBJ, PLY, glTF, .npy) to place this mesh onto by ICP at load time;
+    /// `transform` is the initial guess and is replaced by the registered transform.
+    pub align_to: Option<String>,
+    /// ICP settings for `align_to`.
+    pub align: Option<AlignSpec>,
+}
+
+/// `align = { ... }` of a mesh: ICP options (as `bake align`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlignSpec {
+    pub method: Option<crate::align::Method>,
+    pub max_distance: Option<f64>,
+    pub max_iterations: Option<usize>,
+    pub trim: Option<f64>,
 }
 
 fn default_subdivisions() -> u32 {
