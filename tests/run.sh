@@ -13,4 +13,9 @@ if ! "$venv/bin/python" -c "import OpenEXR, numpy" 2>/dev/null; then
 fi
 export BAKE_PYTHON="$PWD/$venv/bin/python"
 export BAKE_REQUIRE_PEERS=1
-cargo test "$@"
+log=$(mktemp)
+cargo test "$@" 2>&1 | tee "$log"
+# One plain totals line over all test binaries.
+awk '/^test result:/ { for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }
+     END { printf "totals: %d passed, %d failed\n", p, f }' "$log"
+rm -f "$log"
