@@ -224,17 +224,13 @@ keys = [{ time = 0, value = 1 }, { time = 5, value = 3 }]
     assert!((st.forward() - (-st.position()).normalize()).length() < 1e-9);
 }
 
-fn fly_args<'a>(scene: &'a str, out: &'a str, frames: &'a str, threads: &'a str) -> Vec<&'a str> {
-    vec![scene, "--spp", "4", "--resolution", "40x24", "--threads", threads, "--frames", frames, "-o", out, "-q"]
-}
-
 #[test]
 fn animated_frames_render_the_same_alone_or_in_a_sequence() {
     let dir = tempfile::tempdir().unwrap();
     let scene = repo().join("scenes/flythrough/flythrough.toml");
     let s = scene.to_str().unwrap();
-    assert!(bake(dir.path(), &fly_args(s, "all/f_{frame:02}.exr", "0..6", "2")).status.success());
-    assert!(bake(dir.path(), &fly_args(s, "sub/f_{frame:02}.exr", "3..5", "1")).status.success());
+    assert!(bake(dir.path(), &small_render_args(s, "all/f_{frame:02}.exr", "0..6", "2", "40x24")).status.success());
+    assert!(bake(dir.path(), &small_render_args(s, "sub/f_{frame:02}.exr", "3..5", "1", "40x24")).status.success());
     for f in 3..5 {
         let a = std::fs::read(dir.path().join(format!("all/f_{f:02}.exr"))).unwrap();
         let b = std::fs::read(dir.path().join(format!("sub/f_{f:02}.exr"))).unwrap();

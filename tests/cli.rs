@@ -80,10 +80,6 @@ fn unwritable_output_is_a_render_error() {
     assert!(stderr(&o).contains("blocker"), "{}", stderr(&o));
 }
 
-fn cbox_args<'a>(scene: &'a str, out: &'a str, threads: &'a str, frames: &'a str) -> Vec<&'a str> {
-    vec![scene, "--spp", "4", "--resolution", "48x48", "--threads", threads, "--frames", frames, "-o", out, "-q"]
-}
-
 #[test]
 fn frames_are_bit_identical_across_thread_counts_and_subsets() {
     let dir = tempfile::tempdir().unwrap();
@@ -94,7 +90,7 @@ fn frames_are_bit_identical_across_thread_counts_and_subsets() {
         ("2", "t2/f_{frame:03}.exr", "0..4"),
         ("2", "sub/f_{frame:03}.exr", "2..=3"),
     ] {
-        let o = bake(dir.path(), &cbox_args(s, out, threads, frames));
+        let o = bake(dir.path(), &small_render_args(s, out, frames, threads, "48x48"));
         assert!(o.status.success(), "{}", stderr(&o));
     }
     for f in 0..4 {

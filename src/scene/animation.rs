@@ -177,6 +177,21 @@ fn keys<T: Copy>(
     Ok(out)
 }
 
+/// A validated track of values interpolated linearly (numbers, vectors).
+fn value_track<T: crate::anim::track::Lerp>(
+    ctx: &Ctx,
+    base: &[Seg<'static>],
+    owner: &str,
+    tr: &TrackSpec,
+    fps: f64,
+    zero: T,
+    parse: ValueParser<T>,
+) -> Result<Track<T>, SceneError> {
+    let k = keys(ctx, base, owner, tr, fps, zero, parse)?;
+    Track::new(k, extrapolation(tr.extrapolation))
+        .map_err(|(i, m)| ctx.err(&at(base, &[K("keys"), I(i)]), format!("{}: {m}", track_name(owner, tr))))
+}
+
 fn vec3_track(
     ctx: &Ctx,
     base: &[Seg<'static>],
@@ -185,9 +200,7 @@ fn vec3_track(
     fps: f64,
     parse: ValueParser<DVec3>,
 ) -> Result<Track<DVec3>, SceneError> {
-    let k = keys(ctx, base, owner, tr, fps, DVec3::ZERO, parse)?;
-    Track::new(k, extrapolation(tr.extrapolation))
-        .map_err(|(i, m)| ctx.err(&at(base, &[K("keys"), I(i)]), format!("{}: {m}", track_name(owner, tr))))
+    value_track(ctx, base, owner, tr, fps, DVec3::ZERO, parse)
 }
 
 fn scalar_track(
@@ -197,9 +210,7 @@ fn scalar_track(
     tr: &TrackSpec,
     fps: f64,
 ) -> Result<Track<f64>, SceneError> {
-    let k = keys(ctx, base, owner, tr, fps, 0.0, &scalar)?;
-    Track::new(k, extrapolation(tr.extrapolation))
-        .map_err(|(i, m)| ctx.err(&at(base, &[K("keys"), I(i)]), format!("{}: {m}", track_name(owner, tr))))
+    value_track(ctx, base, owner, tr, fps, 0.0, &scalar)
 }
 
 fn rotation_track(

@@ -75,3 +75,14 @@ pub fn render_scene(scene: &bake::scene::Scene, frame: i64) -> Image {
 pub fn scene_from_str(text: &str) -> bake::scene::Scene {
     bake::scene::load_scene_str(&repo().join("tests/scenes/inline.toml"), text).unwrap_or_else(|e| panic!("{e}"))
 }
+
+/// Arguments of a small, fast render of `scene` to the pattern `out`.
+pub fn small_render_args<'a>(
+    scene: &'a str,
+    out: &'a str,
+    frames: &'a str,
+    threads: &'a str,
+    resolution: &'a str,
+) -> Vec<&'a str> {
+    vec![scene, "--spp", "4", "--resolution", resolution, "--threads", threads, "--frames", frames, "-o", out, "-q"]
+}
