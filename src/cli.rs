@@ -61,6 +61,12 @@ pub struct BakeArgs {
     /// transform, without rendering.
     #[arg(long)]
     pub dry_run: bool,
+    /// Render only shard K of N (0-based) of the frames: contiguous blocks (see docs/farm.md).
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Allow requests beyond the safety limits (resolution, spp; see docs/cli.md).
+    #[arg(long)]
+    pub no_limits: bool,
     /// Write the baked camera and node transforms of every frame to this JSON file.
     #[arg(long, value_name = "OUT.json")]
     pub export_transforms: Option<PathBuf>,
@@ -80,6 +86,9 @@ pub enum Command {
     /// Benchmarks; build with --release.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Render farms: write/submit a Slurm job array, or list frames still missing.
+    #[command(subcommand)]
+    Farm(FarmCommand),
     /// Rigid registration (ICP): find the transform that places SOURCE onto TARGET.
     Align(AlignArgs),
     /// Compare two images (PNG or EXR) with the golden-test metric.
@@ -93,6 +102,58 @@ pub enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+#[derive(Subcommand, Debug)]
+pub enum FarmCommand {
+    /// Write an `sbatch --array` script whose task i renders shard i/TASKS (and submit it).
+    Slurm {
+        #[command(flatten)]
+        job: FarmJobArgs,
+        /// Number of array tasks (shards).
+        #[arg(long, default_value_t = 4)]
+        tasks: usize,
+        #[arg(long)]
+        partition: Option<String>,
+        /// Extra `#SBATCH` line, e.g. --sbatch-arg=--time=01:00:00 (repeatable).
+        #[arg(long = "sbatch-arg", allow_hyphen_values = true)]
+        sbatch_args: Vec<String>,
+        /// Where to write the script (default: LOGS/bake-<scene>.sbatch).
+        #[arg(long)]
+        script: Option<PathBuf>,
+        /// Folder for the per-task logs (%x-%A_%a.out/.err).
+        #[arg(long, default_value = "farm-logs")]
+        logs: PathBuf,
+        /// Submit with sbatch and print the job id.
+        #[arg(long)]
+        submit: bool,
+        /// With --submit: block until the array ends; exit 1 if any task failed.
+        #[arg(long)]
+        wait: bool,
+    },
+    /// List the frames whose files are still missing (to resubmit just those).
+    Status {
+        #[command(flatten)]
+        job: FarmJobArgs,
+    },
+}
+
+/// The scene, frames and render options a farm job passes to every task.
+#[derive(Args, Debug)]
+pub struct FarmJobArgs {
+    pub scene: PathBuf,
+    #[arg(long, short = 'f', allow_hyphen_values = true)]
+    pub frames: Option<String>,
+    #[arg(long, default_value_t = 1)]
+    pub step: u32,
+    #[arg(long, short = 'o')]
+    pub output: Option<String>,
+    #[arg(long)]
+    pub skip_existing: bool,
+    #[arg(long)]
+    pub no_limits: bool,
+    #[command(flatten)]
+    pub overrides: RenderOverrides,
 }
 
 #[derive(Args, Debug)]
@@ -322,6 +383,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             Ok(())
         }
         Some(Command::Bench(b)) => bench(b),
+        Some(Command::Farm(f)) => farm_command(f),
         Some(Command::Align(a)) => {
             let threads = a.threads;
             with_threads(threads, move || align_command(a))?
@@ -355,28 +417,47 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     }
 }
 
-fn bake_command(args: BakeArgs) -> Result<(), CliError> {
-    let path = args
-        .scene
-        .clone()
-        .ok_or_else(|| CliError::Usage("no scene file given (bake SCENE.toml --frames 0..120)".into()))?;
-    let mut s = load(&path)?;
-    apply_overrides(&mut s, &args.overrides)?;
-    if let Some(out) = &args.output {
+/// Loads a scene, applies the command line's overrides and output pattern, checks the
+/// safety limits, and resolves the frame list.
+fn resolve(
+    path: &Path,
+    overrides: &RenderOverrides,
+    output: Option<&String>,
+    frames: Option<&String>,
+    step: u32,
+    no_limits: bool,
+) -> Result<(Scene, Vec<i64>), CliError> {
+    let mut s = load(path)?;
+    apply_overrides(&mut s, overrides)?;
+    if let Some(out) = output {
         crate::output::pattern::check(out).map_err(|e| CliError::Usage(format!("--output: {e}")))?;
         let fmt = crate::output::format_from_extension(out)
             .ok_or_else(|| CliError::Usage(format!("--output \"{out}\": expected a path ending in .png or .exr")))?;
         s.output.pattern = out.clone();
         s.output.formats = vec![fmt];
     }
-    let frames = match &args.frames {
-        Some(f) => crate::frames::parse(f, args.step).map_err(|e| CliError::Usage(format!("--frames: {e}")))?,
-        None if args.step != 1 => {
-            let all = s.output.frames.clone();
-            all.into_iter().step_by(args.step as usize).collect()
-        }
-        None => s.output.frames.clone(),
+    if !no_limits {
+        scene::limits::check(&s).map_err(CliError::Usage)?;
+    }
+    let frames = match frames {
+        Some(f) => crate::frames::parse(f, step).map_err(|e| CliError::Usage(format!("--frames: {e}")))?,
+        None if step == 0 => return Err(CliError::Usage("--step must be at least 1".into())),
+        None => s.output.frames.iter().copied().step_by(step as usize).collect(),
     };
+    Ok((s, frames))
+}
+
+fn bake_command(args: BakeArgs) -> Result<(), CliError> {
+    let path = args
+        .scene
+        .clone()
+        .ok_or_else(|| CliError::Usage("no scene file given (bake SCENE.toml --frames 0..120)".into()))?;
+    let (s, mut frames) =
+        resolve(&path, &args.overrides, args.output.as_ref(), args.frames.as_ref(), args.step, args.no_limits)?;
+    if let Some(sh) = &args.shard {
+        let (k, n) = crate::farm::parse_shard(sh).map_err(CliError::Usage)?;
+        frames = crate::farm::shard(&frames, k, n);
+    }
     if let Some(out) = &args.export_transforms {
         let export = crate::output::transforms::bake_transforms(&s, &frames);
         let json = serde_json::to_vec_pretty(&export).map_err(|e| CliError::Render(e.to_string()))?;
@@ -450,6 +531,121 @@ fn bake_command(args: BakeArgs) -> Result<(), CliError> {
         )));
     }
     Ok(())
+}
+
+fn farm_command(f: FarmCommand) -> Result<(), CliError> {
+    match f {
+        FarmCommand::Status { job } => {
+            let (s, frames) =
+                resolve(&job.scene, &job.overrides, job.output.as_ref(), job.frames.as_ref(), job.step, job.no_limits)?;
+            let missing: Vec<i64> = frames
+                .iter()
+                .copied()
+                .filter(|&fr| !bake::frame_files(&s, fr).iter().all(|(_, p)| p.is_file()))
+                .collect();
+            if missing.is_empty() {
+                println!("all {} frames present", frames.len());
+            } else {
+                println!(
+                    "{} of {} frames missing: {}",
+                    missing.len(),
+                    frames.len(),
+                    crate::farm::format_frames(&missing)
+                );
+            }
+            Ok(())
+        }
+        FarmCommand::Slurm { job, tasks, partition, sbatch_args, script, logs, submit, wait } => {
+            if tasks == 0 {
+                return Err(CliError::Usage("--tasks must be at least 1".into()));
+            }
+            if wait && !submit {
+                return Err(CliError::Usage("--wait goes with --submit".into()));
+            }
+            // Validate everything here, before anything reaches the cluster.
+            let (_, frames) =
+                resolve(&job.scene, &job.overrides, job.output.as_ref(), job.frames.as_ref(), job.step, job.no_limits)?;
+            let cwd = std::env::current_dir().map_err(|e| CliError::Render(e.to_string()))?;
+            let abs = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { cwd.join(p) };
+            let exe = std::env::current_exe().map_err(|e| CliError::Render(e.to_string()))?;
+            let mut a: Vec<String> = vec![exe.display().to_string(), abs(&job.scene).display().to_string()];
+            a.push("--frames".into());
+            a.push(crate::farm::format_frames(&frames));
+            let o = &job.overrides;
+            if let Some(v) = o.spp {
+                a.extend(["--spp".into(), v.to_string()]);
+            }
+            if let Some((w, h)) = o.resolution {
+                a.extend(["--resolution".into(), format!("{w}x{h}")]);
+            }
+            if let Some(v) = o.seed {
+                a.extend(["--seed".into(), v.to_string()]);
+            }
+            if let Some(v) = o.threads {
+                a.extend(["--threads".into(), v.to_string()]);
+            }
+            if let Some(out) = &job.output {
+                a.extend(["--output".into(), abs(Path::new(out)).display().to_string()]);
+            }
+            if job.skip_existing {
+                a.push("--skip-existing".into());
+            }
+            if job.no_limits {
+                a.push("--no-limits".into());
+            }
+            a.push("--quiet".into());
+            let logs = abs(&logs);
+            std::fs::create_dir_all(&logs)
+                .map_err(|e| CliError::Render(format!("cannot create {}: {e}", logs.display())))?;
+            let stem =
+                job.scene.file_stem().map(|x| x.to_string_lossy().into_owned()).unwrap_or_else(|| "scene".into());
+            let name = format!("bake-{stem}");
+            let text = crate::farm::slurm_script(&crate::farm::SlurmJob {
+                name: &name,
+                tasks,
+                partition: partition.as_deref(),
+                extra_sbatch: &sbatch_args,
+                log_dir: &logs.display().to_string(),
+                workdir: &cwd.display().to_string(),
+                bake_args: a,
+            });
+            let script = script.map(|p| abs(&p)).unwrap_or_else(|| logs.join(format!("{name}.sbatch")));
+            crate::output::write_atomic(&script, text.as_bytes()).map_err(CliError::Render)?;
+            eprintln!("wrote {} ({} frames in {tasks} shards)", script.display(), frames.len());
+            if !submit {
+                println!("{}", script.display());
+                return Ok(());
+            }
+            let mut cmd = std::process::Command::new("sbatch");
+            cmd.arg("--parsable");
+            if wait {
+                cmd.arg("--wait");
+            }
+            cmd.arg(&script);
+            let t0 = std::time::Instant::now();
+            let out = cmd.output().map_err(|e| {
+                CliError::Render(format!("cannot run sbatch (is Slurm installed and SLURM_CONF set?): {e}"))
+            })?;
+            let stdout = String::from_utf8_lossy(&out.stdout);
+            let job_id = stdout.lines().next().unwrap_or("").split(';').next().unwrap_or("").trim().to_string();
+            if !job_id.is_empty() {
+                println!("{job_id}");
+            }
+            if !out.status.success() {
+                let why = String::from_utf8_lossy(&out.stderr);
+                let what = if wait && !job_id.is_empty() {
+                    format!("job {job_id}: at least one array task failed (logs in {})", logs.display())
+                } else {
+                    "sbatch failed".to_string()
+                };
+                return Err(CliError::Render(format!("{what}: {}", why.trim())));
+            }
+            if wait {
+                eprintln!("job {job_id}: all {tasks} tasks finished in {:.1} s", t0.elapsed().as_secs_f64());
+            }
+            Ok(())
+        }
+    }
 }
 
 fn align_command(a: AlignArgs) -> Result<(), CliError> {

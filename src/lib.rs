@@ -12,6 +12,7 @@ pub mod bake;
 pub mod bench;
 pub mod cli;
 pub mod compare;
+pub mod farm;
 pub mod frames;
 pub mod math;
 pub mod output;

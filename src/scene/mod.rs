@@ -8,6 +8,7 @@
 
 mod animation;
 pub mod error;
+pub mod limits;
 mod load;
 pub mod obj;
 pub mod schema;
