@@ -8,6 +8,9 @@
 //!
 //! Frames are rendered in the order given; a frame listed twice is rendered once.
 
+/// Most frames one list may name (a bound on memory for absurd requests).
+pub const MAX_FRAMES: u64 = 10_000_000;
+
 /// Parses a frame list. `step` must be at least 1.
 pub fn parse(spec: &str, step: u32) -> Result<Vec<i64>, String> {
     if step == 0 {
@@ -35,6 +38,9 @@ pub fn parse(spec: &str, step: u32) -> Result<Vec<i64>, String> {
         }
         if (b - a) as u64 > 10_000_000 {
             return Err(format!("frame range \"{part}\" has more than 10 million frames"));
+        }
+        if out.len() as u64 + ((b - a) as u64).div_ceil(step as u64) > MAX_FRAMES {
+            return Err(format!("frame list \"{spec}\" has more than {MAX_FRAMES} frames"));
         }
         let mut f = a;
         while f < b {
@@ -79,5 +85,6 @@ mod tests {
         assert!(parse("a..b", 1).unwrap_err().contains("A..B"));
         assert!(parse("1,,2", 1).is_err());
         assert!(parse("0..4", 0).is_err());
+        assert!(parse("0..9000000,9000000..18000000", 1).unwrap_err().contains("more than"));
     }
 }
