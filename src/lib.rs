@@ -16,6 +16,7 @@ pub mod farm;
 pub mod frames;
 pub mod math;
 pub mod output;
+pub mod post;
 pub mod render;
 pub mod scene;
 pub mod world;
