@@ -37,6 +37,29 @@ pub fn frame_files(scene: &Scene, f: i64) -> Vec<(ImageFormat, PathBuf)> {
     scene.output.formats.iter().map(|&fmt| (fmt, output::frame_path(&scene.output.pattern, f, fmt))).collect()
 }
 
+/// Applies the scene's post passes: linear ones to the film (what EXR receives), display
+/// ones to the 8-bit tone-mapped image (what PNG receives, when there are any).
+fn post_process(
+    scene: &Scene,
+    frame: &crate::render::Frame,
+    display: DisplaySettings,
+) -> Result<(crate::render::film::Image, Option<crate::post::ImageU8>), String> {
+    use crate::post::pipeline::{Guides, Stage, apply_display, apply_linear};
+    if scene.post.is_empty() {
+        return Ok((frame.image.clone(), None));
+    }
+    let (a, n) = (frame.albedo.as_ref().map(output::to_f32), frame.normal.as_ref().map(output::to_f32));
+    let lin =
+        apply_linear(&scene.post, &output::to_f32(&frame.image), &Guides { albedo: a.as_ref(), normal: n.as_ref() })?;
+    let img = output::from_f32(&lin);
+    let disp = if scene.post.iter().any(|p| p.stage == Stage::Display) {
+        Some(apply_display(&scene.post, &output::to_display_u8(&img, display)).0)
+    } else {
+        None
+    };
+    Ok((img, disp))
+}
+
 pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
     let start = Instant::now();
     let mut summary = BakeSummary::default();
@@ -74,7 +97,8 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
         ProgressStyle::with_template("{prefix:>6} [{bar:30}] {percent:>3}%  {msg}").unwrap().progress_chars("=> "),
     );
 
-    let display = DisplaySettings { tonemap: scene.render.tonemap, exposure: scene.render.exposure };
+    let display_settings = DisplaySettings { tonemap: scene.render.tonemap, exposure: scene.render.exposure };
+    let display = display_settings;
     // A static scene builds one world and one BVH for every frame; an animated one is
     // evaluated and rebuilt per frame (each frame depends only on its own time).
     let is_static = scene.animation.is_static();
@@ -98,15 +122,22 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
             let secs = frame_start.elapsed().as_secs_f64().max(1e-9);
             one.set_message(format!("{:.2} Msamples/s", d as f64 / secs / 1e6));
         };
-        let Some((img, stats)) = r.render(f, &on_tile, &opts.cancel) else {
+        let needs_guides =
+            scene.post.iter().any(|p| matches!(p.pass, crate::post::pipeline::Pass::JointBilateral { .. }));
+        let Some(frame) = r.render_frame(f, needs_guides, &on_tile, &opts.cancel) else {
             summary.cancelled = true;
             break;
         };
+        let stats = frame.stats;
+        let (img, display) = post_process(scene, &frame, display)?;
         summary.samples += samples_per_frame;
         summary.invalid_samples += stats.invalid_samples;
         for (fmt, path) in frame_files(scene, f) {
             let bytes = match fmt {
-                ImageFormat::Png => output::encode_png(&img, scene.output.png_depth, display)?,
+                ImageFormat::Png => match &display {
+                    Some(d) => output::encode_png_u8(d)?,
+                    None => output::encode_png(&img, scene.output.png_depth, display_settings)?,
+                },
                 ImageFormat::Exr => output::encode_exr(&img, scene.output.exr_precision)?,
             };
             output::write_atomic(&path, &bytes)?;

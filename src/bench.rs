@@ -476,3 +476,148 @@ pub fn align(n: usize, bunny: (&Path, &Path), big: Option<(&Path, &Path)>) -> Re
         big,
     })
 }
+
+#[derive(Debug, Serialize)]
+pub struct PostTiming {
+    pub op: String,
+    pub size: usize,
+    pub ms_1_thread: f64,
+    pub ms_2_threads: f64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct DenoiseRun {
+    pub spp: u32,
+    pub rmse_before: f64,
+    pub rmse_after: f64,
+    pub reduction: f64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct PostReport {
+    pub timings: Vec<PostTiming>,
+    pub denoise: Vec<DenoiseRun>,
+    pub denoise_pass: String,
+}
+
+fn median_ms(f: &dyn Fn()) -> f64 {
+    f();
+    let mut t: Vec<f64> = (0..5)
+        .map(|_| {
+            let s = Instant::now();
+            f();
+            s.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[2]
+}
+
+/// Filter timings on an 8-bit image (grey and RGB) at 512 and 2048 (4 x 4 tiles), 1 and 2
+/// threads (median of 5 after a warm-up, like the OpenCV peer script); and the joint
+/// bilateral denoiser on the Cornell box at 16 and 64 spp against `reference`.
+pub fn post(
+    grey: &crate::post::ImageU8,
+    rgb: &crate::post::ImageU8,
+    cornell: &scene::Scene,
+    reference: &Path,
+    pass: &str,
+) -> Result<PostReport, String> {
+    use crate::post::{ImageU8, features, filters, pipeline};
+    let tile = |img: &ImageU8| {
+        let (w, h, c) = (img.width * 4, img.height * 4, img.channels);
+        let mut d = vec![0u8; w * h * c];
+        for y in 0..h {
+            for x in 0..w {
+                let s = ((y % img.height) * img.width + x % img.width) * c;
+                d[(y * w + x) * c..(y * w + x) * c + c].copy_from_slice(&img.data[s..s + c]);
+            }
+        }
+        ImageU8 { width: w, height: h, channels: c, data: d }
+    };
+    let (grey4, rgb4) = (tile(grey), tile(rgb));
+    let pools = [
+        rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| e.to_string())?,
+        rayon::ThreadPoolBuilder::new().num_threads(2).build().map_err(|e| e.to_string())?,
+    ];
+    let mut timings = Vec::new();
+    for (g, r) in [(grey, rgb), (&grey4, &rgb4)] {
+        let gf = g.to_f32();
+        type Op<'a> = (&'static str, Box<dyn Fn() + Sync + 'a>);
+        let ops: Vec<Op> = vec![
+            (
+                "bilateral grey u8",
+                Box::new(|| {
+                    std::hint::black_box(filters::bilateral_u8(g, 9, 25.0, 3.0));
+                }),
+            ),
+            (
+                "bilateral grey f32",
+                Box::new(|| {
+                    std::hint::black_box(filters::bilateral_f32(&gf, 9, 25.0, 3.0));
+                }),
+            ),
+            (
+                "bilateral RGB u8",
+                Box::new(|| {
+                    std::hint::black_box(filters::bilateral_u8(r, 9, 25.0, 3.0));
+                }),
+            ),
+            (
+                "Gaussian grey u8",
+                Box::new(|| {
+                    std::hint::black_box(filters::gaussian_u8(g, 2.0));
+                }),
+            ),
+            (
+                "Gaussian grey f32",
+                Box::new(|| {
+                    std::hint::black_box(filters::gaussian_f32(&gf, 2.0));
+                }),
+            ),
+            (
+                "Gaussian RGB u8",
+                Box::new(|| {
+                    std::hint::black_box(filters::gaussian_u8(r, 2.0));
+                }),
+            ),
+            (
+                "Harris f32 + corner rule",
+                Box::new(|| {
+                    let h = features::harris(&gf, 3, 0.04, false);
+                    std::hint::black_box(features::harris_corners(&h, gf.width, gf.height, 0.01));
+                }),
+            ),
+            (
+                "Canny u8",
+                Box::new(|| {
+                    std::hint::black_box(features::canny(g, 50.0, 150.0));
+                }),
+            ),
+        ];
+        for (name, op) in &ops {
+            let t1 = pools[0].install(|| median_ms(op.as_ref()));
+            let t2 = pools[1].install(|| median_ms(op.as_ref()));
+            timings.push(PostTiming { op: name.to_string(), size: g.width, ms_1_thread: t1, ms_2_threads: t2 });
+        }
+    }
+    let reference = crate::output::read_exr(reference)?;
+    let p = pipeline::parse(pass)?;
+    let mut denoise = Vec::new();
+    for spp in [16u32, 64] {
+        let mut settings = RenderSettings::from_scene(cornell);
+        settings.spp = spp;
+        let r = Renderer::new(World::from_scene(cornell), settings);
+        let f = r.render_frame(0, true, &|_| {}, &AtomicBool::new(false)).ok_or("cancelled")?;
+        let (a, n) = (f.albedo.as_ref().map(crate::output::to_f32), f.normal.as_ref().map(crate::output::to_f32));
+        let out = pipeline::apply_linear(
+            std::slice::from_ref(&p),
+            &crate::output::to_f32(&f.image),
+            &pipeline::Guides { albedo: a.as_ref(), normal: n.as_ref() },
+        )?;
+        let before = crate::compare::rmse(&f.image, &reference)?;
+        let after = crate::compare::rmse(&crate::output::from_f32(&out), &reference)?;
+        denoise.push(DenoiseRun { spp, rmse_before: before, rmse_after: after, reduction: 1.0 - after / before });
+    }
+    Ok(PostReport { timings, denoise, denoise_pass: pass.to_string() })
+}

@@ -89,6 +89,8 @@ pub enum Command {
     /// Render farms: write/submit a Slurm job array, or list frames still missing.
     #[command(subcommand)]
     Farm(FarmCommand),
+    /// Run a post chain on existing images (PNG or EXR, one file or a numbered sequence).
+    Post(PostArgs),
     /// Rigid registration (ICP): find the transform that places SOURCE onto TARGET.
     Align(AlignArgs),
     /// Compare two images (PNG or EXR) with the golden-test metric.
@@ -102,6 +104,29 @@ pub enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+#[derive(Args, Debug)]
+pub struct PostArgs {
+    /// Input image or pattern with {frame} (PNG or EXR).
+    pub input: String,
+    /// Frames for a pattern input (same syntax as bake --frames).
+    #[arg(long, short = 'f', allow_hyphen_values = true)]
+    pub frames: Option<String>,
+    /// A pass, in order: NAME or NAME:key=value,... (repeatable), e.g. bilateral:d=9,sigma_color=25,sigma_space=3.
+    #[arg(long = "pass")]
+    pub passes: Vec<String>,
+    /// Take the passes from this scene's [[post]] tables (before any --pass).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Output image or pattern (.png or .exr).
+    #[arg(long, short = 'o')]
+    pub output: String,
+    /// Write the Harris corners per frame as JSON (pattern with {frame} for sequences).
+    #[arg(long)]
+    pub corners: Option<String>,
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -255,6 +280,18 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Post filters on the test images (512 and 2048, 1 and 2 threads) and the joint
+    /// bilateral denoiser on the Cornell box at 16 and 64 spp.
+    Post {
+        /// The denoising pass to measure.
+        #[arg(
+            long,
+            default_value = "joint-bilateral:d=9,sigma_color=0.05,sigma_space=3,sigma_value=0.5,guide=albedo-normal"
+        )]
+        denoise: String,
+        #[arg(long)]
+        json: bool,
+    },
     /// Animation evaluation only (no rendering): frames/s for a rig of animated nodes.
     Anim {
         #[arg(long, default_value_t = 1000)]
@@ -384,6 +421,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         }
         Some(Command::Bench(b)) => bench(b),
         Some(Command::Farm(f)) => farm_command(f),
+        Some(Command::Post(p)) => post_command(p),
         Some(Command::Align(a)) => {
             let threads = a.threads;
             with_threads(threads, move || align_command(a))?
@@ -530,6 +568,111 @@ fn bake_command(args: BakeArgs) -> Result<(), CliError> {
             summary.rendered
         )));
     }
+    Ok(())
+}
+
+fn post_command(a: PostArgs) -> Result<(), CliError> {
+    use crate::post::pipeline::{self, Guides, Stage};
+    let mut passes = Vec::new();
+    if let Some(sc) = &a.scene {
+        passes.extend(load(sc)?.post);
+    }
+    for p in &a.passes {
+        passes.push(pipeline::parse(p).map_err(|e| CliError::Usage(format!("--pass: {e}")))?);
+    }
+    if passes.is_empty() {
+        return Err(CliError::Usage("no passes: give --pass NAME:key=value,... or --scene".into()));
+    }
+    let pattern_in = crate::output::pattern::has_frame(&a.input);
+    let frames: Vec<Option<i64>> = match (&a.frames, pattern_in) {
+        (Some(f), true) => crate::frames::parse(f, 1)
+            .map_err(|e| CliError::Usage(format!("--frames: {e}")))?
+            .into_iter()
+            .map(Some)
+            .collect(),
+        (None, false) => vec![None],
+        (Some(_), false) => {
+            return Err(CliError::Usage(format!(
+                "--frames given, but the input \"{}\" has no {{frame}} placeholder",
+                a.input
+            )));
+        }
+        (None, true) => return Err(CliError::Usage(format!("the input \"{}\" is a pattern: give --frames", a.input))),
+    };
+    if frames.len() > 1 && !crate::output::pattern::has_frame(&a.output) {
+        return Err(CliError::Usage("several frames need an output pattern with {frame}".into()));
+    }
+    let out_fmt = crate::output::format_from_extension(&a.output)
+        .ok_or_else(|| CliError::Usage(format!("-o {}: expected .png or .exr", a.output)))?;
+    let bar = indicatif::ProgressBar::new(frames.len() as u64);
+    if a.quiet || frames.len() == 1 {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let expand = |p: &str, f: Option<i64>| -> Result<PathBuf, CliError> {
+        Ok(PathBuf::from(match f {
+            Some(f) => crate::output::pattern::expand(p, f).map_err(CliError::Usage)?,
+            None => p.to_string(),
+        }))
+    };
+    let disp = crate::output::DisplaySettings { tonemap: scene::ToneMap::Clamp, exposure: 0.0 };
+    for f in frames {
+        let input = expand(&a.input, f)?;
+        let output = expand(&a.output, f)?;
+        let is_exr = crate::output::format_from_extension(&input.to_string_lossy()) == Some(scene::ImageFormat::Exr);
+        let (bytes, found) = if is_exr {
+            let film = crate::output::read_exr(&input).map_err(CliError::Usage)?;
+            let lin =
+                pipeline::apply_linear(&passes, &crate::output::to_f32(&film), &Guides { albedo: None, normal: None })
+                    .map_err(CliError::Usage)?;
+            let film = crate::output::from_f32(&lin);
+            match out_fmt {
+                scene::ImageFormat::Exr => {
+                    if passes.iter().any(|p| p.stage == Stage::Display) {
+                        return Err(CliError::Usage(
+                            "display-stage passes (overlays, Harris, Canny) need a PNG output".into(),
+                        ));
+                    }
+                    (
+                        crate::output::encode_exr(&film, scene::ExrPrecision::F32).map_err(CliError::Render)?,
+                        Default::default(),
+                    )
+                }
+                scene::ImageFormat::Png => {
+                    let (img, found) = pipeline::apply_display(&passes, &crate::output::to_display_u8(&film, disp));
+                    (crate::output::encode_png_u8(&img).map_err(CliError::Render)?, found)
+                }
+            }
+        } else {
+            // An 8-bit PNG: every pass runs with OpenCV's 8-bit semantics, grey stays grey.
+            if out_fmt == scene::ImageFormat::Exr {
+                return Err(CliError::Usage("an 8-bit PNG input gives a PNG output".into()));
+            }
+            let img = crate::output::read_png_u8(&input).map_err(CliError::Usage)?;
+            let as_display: Vec<_> = passes
+                .iter()
+                .cloned()
+                .map(|mut p| {
+                    p.stage = Stage::Display;
+                    p
+                })
+                .collect();
+            if passes.iter().any(|p| matches!(p.pass, pipeline::Pass::JointBilateral { .. })) {
+                return Err(CliError::Usage(
+                    "joint-bilateral needs the renderer's albedo/normal buffers; it runs in a bake's [[post]]".into(),
+                ));
+            }
+            let (img, found) = pipeline::apply_display(&as_display, &img);
+            (crate::output::encode_png_u8(&img).map_err(CliError::Render)?, found)
+        };
+        crate::output::write_atomic(&output, &bytes).map_err(CliError::Render)?;
+        if let Some(c) = &a.corners {
+            let json = serde_json::json!({"frame": f, "image": input.display().to_string(), "count": found.corners.len(), "corners": found.corners});
+            crate::output::write_atomic(&expand(c, f)?, serde_json::to_string_pretty(&json).unwrap().as_bytes())
+                .map_err(CliError::Render)?;
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
     Ok(())
 }
 
@@ -780,6 +923,39 @@ fn bench(b: BenchCommand) -> Result<(), CliError> {
                         b.point_to_point_rmse,
                         b.point_to_plane_s,
                         b.point_to_plane_iterations
+                    );
+                }
+            }
+            Ok(())
+        }
+        BenchCommand::Post { denoise, json } => {
+            let root = if Path::new("tests/data/opencv").is_dir() {
+                PathBuf::new()
+            } else {
+                PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            };
+            let grey = crate::output::read_png_u8(&root.join("tests/data/opencv/camera/input_grey.png"))
+                .map_err(CliError::Usage)?;
+            let rgb = crate::output::read_png_u8(&root.join("tests/data/opencv/astronaut/input_rgb.png"))
+                .map_err(CliError::Usage)?;
+            let cornell = load(&root.join("scenes/cornell-box/cornell-box.toml"))?;
+            let r = crate::bench::post(&grey, &rgb, &cornell, &root.join("tests/data/reference.exr"), &denoise)
+                .map_err(CliError::Usage)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r).unwrap());
+            } else {
+                println!("{:28} {:>6} {:>10} {:>10}", "op", "size", "1 thr ms", "2 thr ms");
+                for t in &r.timings {
+                    println!("{:28} {:>6} {:>10.2} {:>10.2}", t.op, t.size, t.ms_1_thread, t.ms_2_threads);
+                }
+                println!("denoise ({}), Cornell box vs Mitsuba reference:", r.denoise_pass);
+                for d in &r.denoise {
+                    println!(
+                        "  {:3} spp: RMSE {:.5} -> {:.5} ({:.1}% lower)",
+                        d.spp,
+                        d.rmse_before,
+                        d.rmse_after,
+                        d.reduction * 100.0
                     );
                 }
             }

@@ -120,5 +120,101 @@ fn canny_is_bit_exact() {
 #[test]
 fn joint_bilateral_with_itself_is_the_bilateral() {
     let img = ImageF32 { width: 4, height: 3, channels: 1, data: (0..12).map(|v| v as f32).collect() };
-    assert_eq!(filters::joint_bilateral(&img, &img, 5, 2.0, 1.0), filters::bilateral_f32(&img, 5, 2.0, 1.0));
+    assert_eq!(filters::joint_bilateral(&img, &img, 5, 2.0, 1.0, None), filters::bilateral_f32(&img, 5, 2.0, 1.0));
+}
+
+mod common;
+use common::{bake, repo, stderr};
+
+#[test]
+fn bake_post_on_8bit_pngs_is_bit_comparable_to_opencv() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = data("camera/input_grey.png");
+    for (pass, want) in [
+        ("gaussian:sigma=2", "camera/cv_gauss_grey_u8.png"),
+        ("bilateral:d=9,sigma_color=25,sigma_space=3", "camera/cv_bilateral_grey_u8.png"),
+        ("canny:low=50,high=150", "camera/cv_canny.png"),
+    ] {
+        let o = bake(dir.path(), &["post", input.to_str().unwrap(), "--pass", pass, "-o", "out.png"]);
+        assert!(o.status.success(), "{pass}: {}", stderr(&o));
+        let got = bake::output::read_png_u8(&dir.path().join("out.png")).unwrap();
+        assert_eq!(count_diff(&got, &png(want)), (0, 0), "{pass}");
+    }
+    let o = bake(
+        dir.path(),
+        &[
+            "post",
+            input.to_str().unwrap(),
+            "--pass",
+            "harris-overlay:block=3,ksize=3,k=0.04,threshold=0.01,mark=circle,size=4,color=yellow",
+            "-o",
+            "h.png",
+            "--corners",
+            "c.json",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("c.json")).unwrap()).unwrap();
+    assert_eq!(v["count"], 318);
+    let h = bake::output::read_png_u8(&dir.path().join("h.png")).unwrap();
+    assert_eq!(h.channels, 3, "the overlay is drawn in colour");
+    let yellow = h.data.chunks_exact(3).filter(|p| p == &[255, 255, 0]).count();
+    assert!(yellow > 318, "{yellow} yellow pixels");
+    let o = bake(dir.path(), &["post", input.to_str().unwrap(), "--pass", "gausian", "-o", "x.png"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("did you mean \"gaussian\""), "{}", stderr(&o));
+}
+
+#[test]
+fn scene_post_chain_runs_in_a_bake_and_on_a_sequence() {
+    let dir = tempfile::tempdir().unwrap();
+    let cbox = repo().join("scenes/cornell-box/cornell-box.toml");
+    let text = std::fs::read_to_string(&cbox)
+        .unwrap()
+        .replace("file = \"", &format!("file = \"{}/", cbox.parent().unwrap().display()))
+        + "\n[[post]]\npass = \"joint-bilateral\"\nd = 9\nsigma_color = 0.05\nsigma_space = 3\nsigma_value = 0.5\n\n[[post]]\npass = \"edges-overlay\"\nlow = 50\nhigh = 150\ncolor = [0, 1, 1]\n";
+    std::fs::write(dir.path().join("s.toml"), &text).unwrap();
+    let o = bake(dir.path(), &["s.toml", "--spp", "8", "--resolution", "64x64", "--frames", "0..2", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // EXR: linear passes only (denoised, no overlay); PNG: with the cyan edges.
+    let exr = bake::output::read_exr(&dir.path().join("out/cornell-box_0000.exr")).unwrap();
+    assert!(exr.pixels.iter().all(|p| p.is_finite()));
+    let pngi = bake::output::read_png_u8(&dir.path().join("out/cornell-box_0000.png")).unwrap();
+    assert!(pngi.data.chunks_exact(3).any(|p| p == [0, 255, 255]), "no edges drawn");
+    // bake post on the EXR sequence: the same chain from the scene file, to PNGs.
+    let o = bake(
+        dir.path(),
+        &[
+            "post",
+            "out/cornell-box_{frame:04}.exr",
+            "--frames",
+            "0..2",
+            "--pass",
+            "gaussian:sigma=1",
+            "--pass",
+            "harris:threshold=0.05",
+            "-o",
+            "post/p_{frame}.png",
+            "--corners",
+            "post/c_{frame}.json",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in 0..2 {
+        assert!(dir.path().join(format!("post/p_{f}.png")).is_file());
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.path().join(format!("post/c_{f}.json"))).unwrap())
+                .unwrap();
+        assert!(v["count"].as_u64().unwrap() > 0, "the box has corners");
+    }
+    // A bad [[post]] table is a located scene error.
+    std::fs::write(
+        dir.path().join("bad.toml"),
+        text.replace("sigma_space = 3\nsigma_value", "sigma_spaec = 3\nsigma_value"),
+    )
+    .unwrap();
+    let o = bake(dir.path(), &["check", "bad.toml"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("did you mean `sigma_space`") && stderr(&o).contains("bad.toml:"), "{}", stderr(&o));
 }

@@ -90,6 +90,66 @@ pub fn encode_png(img: &Image, depth: u32, display: DisplaySettings) -> Result<V
     Ok(bytes)
 }
 
+/// Film to 8-bit display values (tone map, sRGB), RGB, for display-stage post passes.
+pub fn to_display_u8(img: &Image, display: DisplaySettings) -> crate::post::ImageU8 {
+    let data = img
+        .pixels
+        .iter()
+        .flat_map(|p| p.to_array())
+        .map(|v| (srgb_encode(tonemap(v, display)) * 255.0 + 0.5) as u8)
+        .collect();
+    crate::post::ImageU8 { width: img.width as usize, height: img.height as usize, channels: 3, data }
+}
+
+/// Film as a 3-channel float image (and back), for linear-stage post passes.
+pub fn to_f32(img: &Image) -> crate::post::ImageF32 {
+    crate::post::ImageF32 {
+        width: img.width as usize,
+        height: img.height as usize,
+        channels: 3,
+        data: img.pixels.iter().flat_map(|p| p.to_array()).collect(),
+    }
+}
+
+pub fn from_f32(img: &crate::post::ImageF32) -> Image {
+    let c = img.channels;
+    let pixels = img
+        .data
+        .chunks_exact(c)
+        .map(|p| if c == 3 { glam::Vec3::new(p[0], p[1], p[2]) } else { glam::Vec3::splat(p[0]) })
+        .collect();
+    Image { width: img.width as u32, height: img.height as u32, pixels }
+}
+
+/// Encodes an 8-bit grey or RGB image as PNG as is.
+pub fn encode_png_u8(img: &crate::post::ImageU8) -> Result<Vec<u8>, String> {
+    let mut bytes = Vec::new();
+    let (w, h) = (img.width as u32, img.height as u32);
+    let r = if img.channels == 1 {
+        image::ImageBuffer::<image::Luma<u8>, _>::from_raw(w, h, img.data.clone())
+            .ok_or("size mismatch")?
+            .write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
+    } else {
+        image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(w, h, img.data.clone())
+            .ok_or("size mismatch")?
+            .write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
+    };
+    r.map_err(|e| format!("PNG encoding failed: {e}"))?;
+    Ok(bytes)
+}
+
+/// Reads a PNG as 8-bit grey or RGB (16-bit is reduced to 8; alpha dropped).
+pub fn read_png_u8(path: &Path) -> Result<crate::post::ImageU8, String> {
+    let img = image::open(path).map_err(|e| format!("cannot read PNG {}: {e}", path.display()))?;
+    Ok(if img.color().has_color() {
+        let c = img.to_rgb8();
+        crate::post::ImageU8 { width: c.width() as usize, height: c.height() as usize, channels: 3, data: c.into_raw() }
+    } else {
+        let g = img.to_luma8();
+        crate::post::ImageU8 { width: g.width() as usize, height: g.height() as usize, channels: 1, data: g.into_raw() }
+    })
+}
+
 /// Encodes film as a single-part scanline EXR with channels R, G, B (linear, ZIP).
 pub fn encode_exr(img: &Image, precision: ExrPrecision) -> Result<Vec<u8>, String> {
     use exr::prelude::*;

@@ -61,7 +61,7 @@ pub fn harris_corners(resp: &[f32], w: usize, h: usize, threshold: f32) -> Vec<[
     for y in 0..h {
         for x in 0..w {
             let v = resp[y * w + x];
-            if !(v > t) {
+            if v.is_nan() || v <= t {
                 continue;
             }
             let mut keep = true;

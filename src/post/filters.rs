@@ -158,21 +158,32 @@ pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -
 /// Float bilateral filter: as the 8-bit one with the exact colour weight
 /// exp(-D² / (2 σc²)), sigma_color in the image's own units (e.g. 0.1 for linear radiance).
 pub fn bilateral_f32(src: &ImageF32, d: i32, sigma_color: f64, sigma_space: f64) -> ImageF32 {
-    joint_bilateral(src, src, d, sigma_color, sigma_space)
+    joint_bilateral(src, src, d, sigma_color, sigma_space, None)
 }
 
 /// Joint (cross) bilateral: the range weight comes from `guide` (any channel count, same
 /// size), the values from `src`. With guide = src it is the plain bilateral filter. Used as
-/// an edge-preserving denoiser with the renderer's albedo/normal buffers as the guide.
-pub fn joint_bilateral(src: &ImageF32, guide: &ImageF32, d: i32, sigma_color: f64, sigma_space: f64) -> ImageF32 {
+/// an edge-preserving denoiser with the renderer's albedo/normal buffers as the guide;
+/// `sigma_value` adds a second range term on `src` itself (L1 over its channels), which
+/// keeps shading gradients and shadows that the guides do not see.
+pub fn joint_bilateral(
+    src: &ImageF32,
+    guide: &ImageF32,
+    d: i32,
+    sigma_color: f64,
+    sigma_space: f64,
+    sigma_value: Option<f64>,
+) -> ImageF32 {
     let (_, win) = disc(d, sigma_space);
     let (w, h, c) = (src.width, src.height, src.channels);
     let gc = guide.channels;
     let cc = (-0.5 / (sigma_color * sigma_color)) as f32;
+    let cv = sigma_value.map(|s| (-0.5 / (s * s)) as f32);
     let mut out = ImageF32::new(w, h, c);
     out.data.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
         for x in 0..w {
             let gp = &guide.data[(y * w + x) * gc..(y * w + x) * gc + gc];
+            let sp = &src.data[(y * w + x) * c..(y * w + x) * c + c];
             let mut sum = [0f32; 3];
             let mut wsum = 0f32;
             for &(dy, dx, ws) in &win {
@@ -181,7 +192,11 @@ pub fn joint_bilateral(src: &ImageF32, guide: &ImageF32, d: i32, sigma_color: f6
                 let i = yy * w + xx;
                 let gq = &guide.data[i * gc..i * gc + gc];
                 let dist: f32 = (0..gc).map(|k| (gq[k] - gp[k]).abs()).sum();
-                let wt = ws * (dist * dist * cc).exp();
+                let mut wt = ws * (dist * dist * cc).exp();
+                if let Some(cv) = cv {
+                    let dv: f32 = (0..c).map(|k| (src.data[i * c + k] - sp[k]).abs()).sum();
+                    wt *= (dv * dv * cv).exp();
+                }
                 for k in 0..c {
                     sum[k] += src.data[i * c + k] * wt;
                 }

@@ -10,9 +10,13 @@
 //! Images are interleaved channels (1 or 3), row 0 at the top, border REFLECT_101 unless
 //! stated.
 
+// Channel loops index several parallel arrays at once; iterators would obscure them.
+#![allow(clippy::needless_range_loop)]
+
 pub mod features;
 pub mod filters;
 pub mod overlay;
+pub mod pipeline;
 
 /// An 8-bit image with 1 or 3 interleaved channels.
 #[derive(Debug, Clone, PartialEq)]

@@ -13,10 +13,8 @@ pub fn draw_marks(img: &mut ImageF32, points: &[[usize; 2]], mark: Mark, size: u
     let (w, h) = (img.width as isize, img.height as isize);
     let mut put = |x: isize, y: isize| {
         if x >= 0 && y >= 0 && x < w && y < h {
-            let i = (y * w + x) as usize * img.channels;
-            for k in 0..img.channels.min(3) {
-                img.data[i + k] = color[k];
-            }
+            let (i, n) = ((y * w + x) as usize * img.channels, img.channels.min(3));
+            img.data[i..i + n].copy_from_slice(&color[..n]);
         }
     };
     let s = size as isize;
@@ -55,10 +53,8 @@ pub fn draw_marks(img: &mut ImageF32, points: &[[usize; 2]], mark: Mark, size: u
 pub fn paint_mask(img: &mut ImageF32, mask: &[u8], color: [f32; 3]) {
     for (p, &m) in mask.iter().enumerate() {
         if m != 0 {
-            let i = p * img.channels;
-            for k in 0..img.channels.min(3) {
-                img.data[i + k] = color[k];
-            }
+            let (i, n) = (p * img.channels, img.channels.min(3));
+            img.data[i..i + n].copy_from_slice(&color[..n]);
         }
     }
 }

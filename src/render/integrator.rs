@@ -48,7 +48,19 @@ fn power_heuristic(a: f32, b: f32) -> f32 {
 
 impl Renderer {
     /// Radiance arriving at the camera along the ray (origin, dir).
-    pub fn radiance(&self, mut origin: Vec3, mut dir: Vec3, sampler: &mut Sampler) -> Vec3 {
+    pub fn radiance(&self, origin: Vec3, dir: Vec3, sampler: &mut Sampler) -> Vec3 {
+        self.radiance_aov(origin, dir, sampler, &mut None)
+    }
+
+    /// As `radiance`, also reporting the first hit's (albedo, shading normal) in `aov`
+    /// (zero on a miss), for denoising guides.
+    pub fn radiance_aov(
+        &self,
+        mut origin: Vec3,
+        mut dir: Vec3,
+        sampler: &mut Sampler,
+        aov: &mut Option<(Vec3, Vec3)>,
+    ) -> Vec3 {
         let world = &self.world;
         let max_depth = self.settings.max_depth.unwrap_or(u32::MAX);
         let rr_depth = self.settings.rr_depth;
@@ -94,6 +106,9 @@ impl Renderer {
                 }
                 None => ng,
             };
+            if depth == 0 {
+                *aov = Some((mat.albedo, ns));
+            }
             let f = mat.albedo * (1.0 / PI);
             let p_off = offset_ray_origin(p, ng);
 

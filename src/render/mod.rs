@@ -65,6 +65,14 @@ pub struct Renderer {
 /// Tile edge in pixels: small enough to balance two cores, large enough to amortise scheduling.
 pub const TILE: u32 = 16;
 
+/// A rendered frame with its optional guide buffers.
+pub struct Frame {
+    pub image: Image,
+    pub albedo: Option<Image>,
+    pub normal: Option<Image>,
+    pub stats: FrameStats,
+}
+
 /// Counts of what went wrong in a frame without stopping it.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct FrameStats {
@@ -88,12 +96,25 @@ impl Renderer {
         on_tile: &(dyn Fn(u64) + Sync),
         cancel: &AtomicBool,
     ) -> Option<(Image, FrameStats)> {
+        self.render_frame(frame, false, on_tile, cancel).map(|f| (f.image, f.stats))
+    }
+
+    /// Renders a frame; with `aovs`, also the per-pixel mean first-hit albedo and shading
+    /// normal (the guides of the joint bilateral denoiser).
+    pub fn render_frame(
+        &self,
+        frame: i64,
+        aovs: bool,
+        on_tile: &(dyn Fn(u64) + Sync),
+        cancel: &AtomicBool,
+    ) -> Option<Frame> {
         let s = self.settings;
         let cam = PinholeCamera::new(&self.world.camera, s.width, s.height);
         let tiles_x = s.width.div_ceil(TILE);
         let tiles_y = s.height.div_ceil(TILE);
         let tiles: Vec<(u32, u32)> = (0..tiles_y).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
-        let results: Vec<Option<(Vec<Vec3>, u64)>> = tiles
+        type TileOut = (Vec<Vec3>, Vec<(Vec3, Vec3)>, u64);
+        let results: Vec<Option<TileOut>> = tiles
             .par_iter()
             .map(|&(tx, ty)| {
                 if cancel.load(Ordering::Relaxed) {
@@ -104,17 +125,24 @@ impl Renderer {
                 let x1 = (x0 + TILE).min(s.width);
                 let y1 = (y0 + TILE).min(s.height);
                 let mut out = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+                let mut aux = Vec::with_capacity(if aovs { out.capacity() } else { 0 });
                 let mut invalid = 0u64;
                 for y in y0..y1 {
                     for x in x0..x1 {
                         let pixel = y as u64 * s.width as u64 + x as u64;
                         let mut sum = Vec3::ZERO;
+                        let (mut asum, mut nsum) = (Vec3::ZERO, Vec3::ZERO);
                         for i in 0..s.spp {
                             let mut smp = Sampler::new(s.sampler, s.seed, frame, pixel, i, s.spp);
                             // Box filter: a uniform position inside the pixel square.
                             let (jx, jy) = smp.next_2d();
                             let (o, d) = cam.ray(x as f32 + jx, y as f32 + jy);
-                            let li = self.radiance(o, d, &mut smp);
+                            let mut first = None;
+                            let li = self.radiance_aov(o, d, &mut smp, &mut first);
+                            if let Some((a, n)) = first {
+                                asum += a;
+                                nsum += n;
+                            }
                             if li.is_finite() {
                                 sum += li;
                             } else {
@@ -122,16 +150,20 @@ impl Renderer {
                             }
                         }
                         out.push(sum / s.spp as f32);
+                        if aovs {
+                            aux.push((asum / s.spp as f32, nsum.normalize_or_zero()));
+                        }
                     }
                 }
                 on_tile(((x1 - x0) * (y1 - y0)) as u64 * s.spp as u64);
-                Some((out, invalid))
+                Some((out, aux, invalid))
             })
             .collect();
         let mut img = Image::new(s.width, s.height);
+        let (mut albedo, mut normal) = (Image::new(s.width, s.height), Image::new(s.width, s.height));
         let mut stats = FrameStats::default();
         for (&(tx, ty), r) in tiles.iter().zip(results) {
-            let (px, invalid) = r?;
+            let (px, aux, invalid) = r?;
             stats.invalid_samples += invalid;
             let x0 = tx * TILE;
             let y0 = ty * TILE;
@@ -139,9 +171,15 @@ impl Renderer {
             for (k, v) in px.into_iter().enumerate() {
                 let x = x0 + k as u32 % w;
                 let y = y0 + k as u32 / w;
-                img.pixels[(y * s.width + x) as usize] = v;
+                let i = (y * s.width + x) as usize;
+                img.pixels[i] = v;
+                if let Some((a, n)) = aux.get(k) {
+                    albedo.pixels[i] = *a;
+                    normal.pixels[i] = *n;
+                }
             }
         }
-        Some((img, stats))
+        let (albedo, normal) = if aovs { (Some(albedo), Some(normal)) } else { (None, None) };
+        Some(Frame { image: img, albedo, normal, stats })
     }
 }

@@ -34,6 +34,8 @@ pub struct Scene {
     pub objects: Vec<Object>,
     /// Constant environment radiance.
     pub environment: Vec3,
+    /// Post passes, in order.
+    pub post: Vec<crate::post::pipeline::PostPass>,
     /// Nodes, camera rig and material tracks: everything evaluated per frame.
     pub animation: crate::anim::Animation,
 }

@@ -21,6 +21,9 @@ pub struct SceneFile {
     pub meshes: Vec<MeshSpec>,
     #[serde(default, rename = "node")]
     pub nodes: Vec<NodeSpec>,
+    /// Post passes applied in order to every frame: `pass = "NAME"` and its parameters.
+    #[serde(default)]
+    pub post: Vec<toml::Table>,
     #[serde(default)]
     pub environment: EnvironmentSpec,
 }
@@ -440,4 +443,4 @@ pub struct EnvironmentSpec {
 }
 
 /// Keys of each table, for suggestions where serde has no list (the top level).
-pub const TOP_LEVEL_KEYS: &[&str] = &["output", "render", "camera", "material", "mesh", "node", "environment"];
+pub const TOP_LEVEL_KEYS: &[&str] = &["output", "render", "camera", "material", "mesh", "node", "environment", "post"];

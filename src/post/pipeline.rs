@@ -1,0 +1,325 @@
+//! A chain of post passes, from `--pass NAME:key=value,...` or a scene's `[[post]]` tables.
+//!
+//! Filters run on the linear HDR film (stage "linear", the default for `gaussian`,
+//! `bilateral`, `joint-bilateral`; sigma_color in radiance units) or on the 8-bit display
+//! image after tone mapping (stage "display": OpenCV's 8-bit semantics, sigma_color on the
+//! 0..255 scale). Analysis passes (`harris`, `harris-overlay`, `canny`, `edges-overlay`)
+//! always run on the display image: Harris on its grey (0..255 floats), Canny on its 8-bit
+//! grey, grey = OpenCV's 0.299 R + 0.587 G + 0.114 B in fixed point.
+
+use super::overlay::{Mark, draw_marks, paint_mask};
+use super::{ImageF32, ImageU8, features, filters};
+use crate::scene::error::closest_key;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    Linear,
+    Display,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Guide {
+    Albedo,
+    Normal,
+    AlbedoNormal,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Pass {
+    Gaussian { sigma: f64 },
+    Bilateral { d: i32, sigma_color: f64, sigma_space: f64 },
+    JointBilateral { d: i32, sigma_color: f64, sigma_space: f64, guide: Guide, sigma_value: Option<f64> },
+    Harris { block: usize, k: f32, threshold: f32, overlay: Option<(Mark, usize, [f32; 3])> },
+    Canny { low: f64, high: f64, overlay: Option<[f32; 3]> },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct PostPass {
+    pub pass: Pass,
+    pub stage: Stage,
+}
+
+/// Builds a pass from its name and (key, value) parameters.
+pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, String> {
+    let names = ["gaussian", "bilateral", "joint-bilateral", "harris", "harris-overlay", "canny", "edges-overlay"];
+    let allowed: &[&str] = match name {
+        "gaussian" => &["sigma", "stage"],
+        "bilateral" => &["d", "sigma_color", "sigma_space", "stage"],
+        "joint-bilateral" => &["d", "sigma_color", "sigma_space", "guide", "sigma_value"],
+        "harris" => &["block", "ksize", "k", "threshold"],
+        "harris-overlay" => &["block", "ksize", "k", "threshold", "mark", "size", "color"],
+        "canny" => &["low", "high"],
+        "edges-overlay" => &["low", "high", "color"],
+        _ => {
+            let hint = closest_key(name, &names).map(|s| format!("; did you mean \"{s}\"?")).unwrap_or_default();
+            return Err(format!("unknown post pass \"{name}\"{hint} (passes: {})", names.join(", ")));
+        }
+    };
+    for (k, _) in params {
+        if !allowed.contains(&k.as_str()) {
+            let hint = closest_key(k, allowed).map(|s| format!("; did you mean `{s}`?")).unwrap_or_default();
+            return Err(format!("{name}: unknown parameter `{k}`{hint} (parameters: {})", allowed.join(", ")));
+        }
+    }
+    let get = |k: &str| params.iter().rev().find(|(p, _)| p == k).map(|(_, v)| v.as_str());
+    let num = |k: &str, default: f64, ok: &dyn Fn(f64) -> bool, what: &str| -> Result<f64, String> {
+        match get(k) {
+            None => Ok(default),
+            Some(v) => {
+                let x: f64 = v.parse().map_err(|_| format!("{name}: {k}={v} is not a number"))?;
+                if x.is_finite() && ok(x) { Ok(x) } else { Err(format!("{name}: {k}={v}: expected {what}")) }
+            }
+        }
+    };
+    let color = |default: [f32; 3]| -> Result<[f32; 3], String> {
+        match get("color") {
+            None => Ok(default),
+            Some(v) => {
+                let named = match v {
+                    "red" => Some([1.0, 0.0, 0.0]),
+                    "green" => Some([0.0, 1.0, 0.0]),
+                    "blue" => Some([0.0, 0.0, 1.0]),
+                    "yellow" => Some([1.0, 1.0, 0.0]),
+                    "cyan" => Some([0.0, 1.0, 1.0]),
+                    "magenta" => Some([1.0, 0.0, 1.0]),
+                    "white" => Some([1.0, 1.0, 1.0]),
+                    _ => None,
+                };
+                if let Some(c) = named {
+                    return Ok(c);
+                }
+                let c: Vec<f32> = v
+                    .trim_matches(['[', ']'])
+                    .split([';', ' ', '/'])
+                    .filter(|s| !s.is_empty())
+                    .map(|s| s.parse::<f32>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| format!("{name}: color={v}: expected a name (red, green, ...) or r;g;b in 0..1"))?;
+                if c.len() != 3 || c.iter().any(|x| !(0.0..=1.0).contains(x)) {
+                    return Err(format!("{name}: color={v}: expected r;g;b in 0..1"));
+                }
+                Ok([c[0], c[1], c[2]])
+            }
+        }
+    };
+    let stage = match get("stage") {
+        None | Some("linear") => Stage::Linear,
+        Some("display") => Stage::Display,
+        Some(s) => return Err(format!("{name}: stage={s}: expected linear or display")),
+    };
+    let pos = |x: f64| x > 0.0;
+    let pass = match name {
+        "gaussian" => Pass::Gaussian { sigma: num("sigma", 2.0, &pos, "a positive sigma")? },
+        "bilateral" | "joint-bilateral" => {
+            let d = num(
+                "d",
+                9.0,
+                &|x| x.fract() == 0.0 && x <= 101.0,
+                "a whole window diameter <= 101 (<= 0: from sigma_space)",
+            )? as i32;
+            let sigma_color =
+                num("sigma_color", if stage == Stage::Display { 25.0 } else { 0.1 }, &pos, "a positive sigma")?;
+            let sigma_space = num("sigma_space", 3.0, &pos, "a positive sigma")?;
+            if name == "bilateral" {
+                Pass::Bilateral { d, sigma_color, sigma_space }
+            } else {
+                let guide = match get("guide").unwrap_or("albedo-normal") {
+                    "albedo" => Guide::Albedo,
+                    "normal" => Guide::Normal,
+                    "albedo-normal" => Guide::AlbedoNormal,
+                    g => return Err(format!("joint-bilateral: guide={g}: expected albedo, normal or albedo-normal")),
+                };
+                let sigma_value = match get("sigma_value") {
+                    None => None,
+                    Some(_) => Some(num("sigma_value", 1.0, &pos, "a positive sigma in radiance units")?),
+                };
+                Pass::JointBilateral { d, sigma_color, sigma_space, guide, sigma_value }
+            }
+        }
+        "harris" | "harris-overlay" => {
+            if num("ksize", 3.0, &|x| x == 3.0, "3 (the Sobel aperture supported)")? != 3.0 {
+                unreachable!()
+            }
+            let block = num(
+                "block",
+                3.0,
+                &|x| x.fract() == 0.0 && (1.0..=31.0).contains(&x) && x % 2.0 == 1.0,
+                "an odd block size 1..31",
+            )? as usize;
+            let k = num("k", 0.04, &|x| (0.0..=0.25).contains(&x), "k in 0..0.25 (typically 0.04-0.06)")? as f32;
+            let threshold =
+                num("threshold", 0.01, &|x| (0.0..1.0).contains(&x), "a fraction of the maximum response in 0..1")?
+                    as f32;
+            let overlay = if name == "harris-overlay" {
+                let mark = match get("mark").unwrap_or("cross") {
+                    "cross" => Mark::Cross,
+                    "circle" => Mark::Circle,
+                    m => return Err(format!("harris-overlay: mark={m}: expected cross or circle")),
+                };
+                let size = num("size", 3.0, &|x| x.fract() == 0.0 && (1.0..=64.0).contains(&x), "a size 1..64 pixels")?
+                    as usize;
+                Some((mark, size, color([1.0, 0.0, 0.0])?))
+            } else {
+                None
+            };
+            Pass::Harris { block, k, threshold, overlay }
+        }
+        _ => {
+            let low = num("low", 50.0, &|x| x >= 0.0, "a threshold >= 0")?;
+            let high = num("high", 150.0, &|x| x >= low, "a threshold >= low")?;
+            let overlay = if name == "edges-overlay" { Some(color([0.0, 1.0, 0.0])?) } else { None };
+            Pass::Canny { low, high, overlay }
+        }
+    };
+    let stage = match &pass {
+        Pass::Harris { .. } | Pass::Canny { .. } => Stage::Display,
+        Pass::JointBilateral { .. } => Stage::Linear,
+        _ => stage,
+    };
+    Ok(PostPass { pass, stage })
+}
+
+/// Parses `NAME` or `NAME:key=value,key=value` (colours as r;g;b).
+pub fn parse(spec: &str) -> Result<PostPass, String> {
+    let (name, rest) = spec.split_once(':').unwrap_or((spec, ""));
+    let mut params = Vec::new();
+    for kv in rest.split(',').filter(|s| !s.trim().is_empty()) {
+        let (k, v) = kv.split_once('=').ok_or_else(|| format!("--pass {spec}: expected key=value, found \"{kv}\""))?;
+        params.push((k.trim().to_string(), v.trim().to_string()));
+    }
+    build(name.trim(), &params)
+}
+
+/// What analysis passes found in a frame.
+#[derive(Debug, Default, Clone, serde::Serialize)]
+pub struct Findings {
+    pub corners: Vec<[usize; 2]>,
+    pub edge_pixels: usize,
+}
+
+/// Auxiliary buffers a joint bilateral pass may use (3 channels each, film size).
+pub struct Guides<'a> {
+    pub albedo: Option<&'a ImageF32>,
+    pub normal: Option<&'a ImageF32>,
+}
+
+/// Runs the linear-stage passes on film (f32, 1 or 3 channels).
+pub fn apply_linear(passes: &[PostPass], img: &ImageF32, guides: &Guides) -> Result<ImageF32, String> {
+    let mut img = img.clone();
+    for p in passes.iter().filter(|p| p.stage == Stage::Linear) {
+        img = match &p.pass {
+            Pass::Gaussian { sigma } => filters::gaussian_f32(&img, *sigma),
+            Pass::Bilateral { d, sigma_color, sigma_space } => {
+                filters::bilateral_f32(&img, *d, *sigma_color, *sigma_space)
+            }
+            Pass::JointBilateral { d, sigma_color, sigma_space, guide, sigma_value } => {
+                let missing = || {
+                    "joint-bilateral needs the renderer's albedo/normal buffers (it runs in a bake, or on an EXR with Albedo.* / N.* channels)".to_string()
+                };
+                let g = match guide {
+                    Guide::Albedo => guides.albedo.ok_or_else(missing)?.clone(),
+                    Guide::Normal => guides.normal.ok_or_else(missing)?.clone(),
+                    Guide::AlbedoNormal => {
+                        let (a, n) = (guides.albedo.ok_or_else(missing)?, guides.normal.ok_or_else(missing)?);
+                        let mut g = ImageF32::new(a.width, a.height, 6);
+                        for i in 0..a.width * a.height {
+                            g.data[i * 6..i * 6 + 3].copy_from_slice(&a.data[i * 3..i * 3 + 3]);
+                            g.data[i * 6 + 3..i * 6 + 6].copy_from_slice(&n.data[i * 3..i * 3 + 3]);
+                        }
+                        g
+                    }
+                };
+                filters::joint_bilateral(&img, &g, *d, *sigma_color, *sigma_space, *sigma_value)
+            }
+            _ => unreachable!("analysis passes run on the display image"),
+        };
+    }
+    Ok(img)
+}
+
+/// OpenCV's BGR2GRAY / RGB2GRAY in fixed point (coefficients 0.299, 0.587, 0.114 in 1/2^14).
+pub fn grey_u8(img: &ImageU8) -> ImageU8 {
+    if img.channels == 1 {
+        return img.clone();
+    }
+    let data = img
+        .data
+        .chunks_exact(3)
+        .map(|p| ((p[0] as u32 * 4899 + p[1] as u32 * 9617 + p[2] as u32 * 1868 + (1 << 13)) >> 14) as u8)
+        .collect();
+    ImageU8 { width: img.width, height: img.height, channels: 1, data }
+}
+
+/// Runs the display-stage passes on an 8-bit image (grey or RGB), in order.
+pub fn apply_display(passes: &[PostPass], img: &ImageU8) -> (ImageU8, Findings) {
+    let mut img = img.clone();
+    let mut found = Findings::default();
+    for p in passes.iter().filter(|p| p.stage == Stage::Display) {
+        match &p.pass {
+            Pass::Gaussian { sigma } => img = filters::gaussian_u8(&img, *sigma),
+            Pass::Bilateral { d, sigma_color, sigma_space } => {
+                img = filters::bilateral_u8(&img, *d, *sigma_color, *sigma_space)
+            }
+            Pass::JointBilateral { .. } => unreachable!("joint bilateral runs on the linear film"),
+            Pass::Harris { block, k, threshold, overlay } => {
+                let g = grey_u8(&img).to_f32();
+                let r = features::harris(&g, *block, *k, false);
+                found.corners = features::harris_corners(&r, img.width, img.height, *threshold);
+                if let Some((mark, size, color)) = overlay {
+                    img = overlay_u8(&img, |f| draw_marks(f, &found.corners, *mark, *size, *color));
+                }
+            }
+            Pass::Canny { low, high, overlay } => {
+                let e = features::canny(&grey_u8(&img), *low, *high);
+                found.edge_pixels = e.data.iter().filter(|&&v| v != 0).count();
+                match overlay {
+                    Some(color) => img = overlay_u8(&img, |f| paint_mask(f, &e.data, *color)),
+                    None => img = e,
+                }
+            }
+        }
+    }
+    (img, found)
+}
+
+/// Draws on an 8-bit image through a float RGB copy (colours in 0..1); grey becomes RGB.
+fn overlay_u8(img: &ImageU8, draw: impl FnOnce(&mut ImageF32)) -> ImageU8 {
+    let mut f = ImageF32::new(img.width, img.height, 3);
+    for i in 0..img.width * img.height {
+        for k in 0..3 {
+            f.data[i * 3 + k] = img.data[i * img.channels + if img.channels == 3 { k } else { 0 }] as f32 / 255.0;
+        }
+    }
+    draw(&mut f);
+    ImageU8 {
+        width: img.width,
+        height: img.height,
+        channels: 3,
+        data: f.data.iter().map(|v| (v * 255.0 + 0.5) as u8).collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_passes_with_suggestions() {
+        let p = parse("bilateral:d=9,sigma_color=25,sigma_space=3,stage=display").unwrap();
+        assert_eq!(
+            p,
+            PostPass { pass: Pass::Bilateral { d: 9, sigma_color: 25.0, sigma_space: 3.0 }, stage: Stage::Display }
+        );
+        assert!(parse("gausian").unwrap_err().contains("did you mean \"gaussian\""));
+        assert!(parse("canny:lo=3").unwrap_err().contains("did you mean `low`"));
+        assert!(parse("canny:low=200,high=100").unwrap_err().contains(">= low"));
+        assert_eq!(parse("harris-overlay:color=0;1;0").unwrap().stage, Stage::Display);
+    }
+
+    #[test]
+    fn grey_conversion_is_opencvs() {
+        let img = ImageU8 { width: 2, height: 1, channels: 3, data: vec![255, 0, 0, 10, 200, 30] };
+        // cv2.cvtColor(RGB2GRAY): 76 for pure red, 0.299*10+0.587*200+0.114*30 = 123.8 -> 124
+        assert_eq!(grey_u8(&img).data, vec![76, 124]);
+    }
+}
