@@ -37,27 +37,27 @@ pub fn frame_files(scene: &Scene, f: i64) -> Vec<(ImageFormat, PathBuf)> {
     scene.output.formats.iter().map(|&fmt| (fmt, output::frame_path(&scene.output.pattern, f, fmt))).collect()
 }
 
+/// Film for EXR, the display image for PNG (when display passes ran), and what analysis found.
+type PostOutput = (crate::render::film::Image, Option<crate::post::ImageU8>, crate::post::pipeline::Findings);
+
 /// Applies the scene's post passes: linear ones to the film (what EXR receives), display
 /// ones to the 8-bit tone-mapped image (what PNG receives, when there are any).
-fn post_process(
-    scene: &Scene,
-    frame: &crate::render::Frame,
-    display: DisplaySettings,
-) -> Result<(crate::render::film::Image, Option<crate::post::ImageU8>), String> {
+fn post_process(scene: &Scene, frame: &crate::render::Frame, display: DisplaySettings) -> Result<PostOutput, String> {
     use crate::post::pipeline::{Guides, Stage, apply_display, apply_linear};
     if scene.post.is_empty() {
-        return Ok((frame.image.clone(), None));
+        return Ok((frame.image.clone(), None, Default::default()));
     }
     let (a, n) = (frame.albedo.as_ref().map(output::to_f32), frame.normal.as_ref().map(output::to_f32));
     let lin =
         apply_linear(&scene.post, &output::to_f32(&frame.image), &Guides { albedo: a.as_ref(), normal: n.as_ref() })?;
     let img = output::from_f32(&lin);
-    let disp = if scene.post.iter().any(|p| p.stage == Stage::Display) {
-        Some(apply_display(&scene.post, &output::to_display_u8(&img, display)).0)
+    let (disp, found) = if scene.post.iter().any(|p| p.stage == Stage::Display) {
+        let (d, f) = apply_display(&scene.post, &output::to_display_u8(&img, display));
+        (Some(d), f)
     } else {
-        None
+        (None, Default::default())
     };
-    Ok((img, disp))
+    Ok((img, disp, found))
 }
 
 pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
@@ -129,7 +129,12 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
             break;
         };
         let stats = frame.stats;
-        let (img, display) = post_process(scene, &frame, display)?;
+        let (img, display, found) = post_process(scene, &frame, display)?;
+        if let Some(pat) = &scene.output.corners {
+            let json = serde_json::json!({"frame": f, "count": found.corners.len(), "corners": found.corners});
+            let path = output::pattern::expand(pat, f)?;
+            output::write_atomic(std::path::Path::new(&path), serde_json::to_string_pretty(&json).unwrap().as_bytes())?;
+        }
         summary.samples += samples_per_frame;
         summary.invalid_samples += stats.invalid_samples;
         for (fmt, path) in frame_files(scene, f) {

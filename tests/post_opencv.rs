@@ -173,7 +173,8 @@ fn scene_post_chain_runs_in_a_bake_and_on_a_sequence() {
     let text = std::fs::read_to_string(&cbox)
         .unwrap()
         .replace("file = \"", &format!("file = \"{}/", cbox.parent().unwrap().display()))
-        + "\n[[post]]\npass = \"joint-bilateral\"\nd = 9\nsigma_color = 0.05\nsigma_space = 3\nsigma_value = 0.5\n\n[[post]]\npass = \"edges-overlay\"\nlow = 50\nhigh = 150\ncolor = [0, 1, 1]\n";
+        + "\n[[post]]\npass = \"joint-bilateral\"\nd = 9\nsigma_color = 0.05\nsigma_space = 3\nsigma_value = 0.5\n\n[[post]]\npass = \"edges-overlay\"\nlow = 50\nhigh = 150\ncolor = [0, 1, 1]\n\n[[post]]\npass = \"harris\"\nthreshold = 0.05\n";
+    let text = text.replace("[output]\n", "[output]\ncorners = \"out/corners_{frame}.json\"\n");
     std::fs::write(dir.path().join("s.toml"), &text).unwrap();
     let o = bake(dir.path(), &["s.toml", "--spp", "8", "--resolution", "64x64", "--frames", "0..2", "-q"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -182,6 +183,9 @@ fn scene_post_chain_runs_in_a_bake_and_on_a_sequence() {
     assert!(exr.pixels.iter().all(|p| p.is_finite()));
     let pngi = bake::output::read_png_u8(&dir.path().join("out/cornell-box_0000.png")).unwrap();
     assert!(pngi.data.chunks_exact(3).any(|p| p == [0, 255, 255]), "no edges drawn");
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/corners_1.json")).unwrap()).unwrap();
+    assert!(c["count"].as_u64().unwrap() > 0 && c["frame"] == 1);
     // bake post on the EXR sequence: the same chain from the scene file, to PNGs.
     let o = bake(
         dir.path(),
@@ -217,4 +221,24 @@ fn scene_post_chain_runs_in_a_bake_and_on_a_sequence() {
     let o = bake(dir.path(), &["check", "bad.toml"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("did you mean `sigma_space`") && stderr(&o).contains("bad.toml:"), "{}", stderr(&o));
+}
+
+#[test]
+fn golden_rendered_frame_with_each_overlay() {
+    let dir = tempfile::tempdir().unwrap();
+    let cbox = repo().join("scenes/cornell-box/cornell-box.toml");
+    let o = bake(dir.path(), &[cbox.to_str().unwrap(), "--spp", "16", "--resolution", "128x128", "-o", "f.exr", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for (name, pass) in [
+        ("cornell-harris-overlay", "harris-overlay:threshold=0.001,mark=cross,size=2,color=red"),
+        ("cornell-edges-overlay", "edges-overlay:low=40,high=120,color=green"),
+    ] {
+        let out = dir.path().join(format!("{name}.png"));
+        let o = bake(
+            dir.path(),
+            &["post", "f.exr", "--pass", "gaussian:sigma=1", "--pass", pass, "-o", out.to_str().unwrap()],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        common::check_golden(name, &out);
+    }
 }

@@ -313,12 +313,20 @@ fn output(ctx: &Ctx, dir: &Path, o: &OutputSpec) -> Result<OutputSettings, Scene
     };
     let frames = crate::frames::parse(&o.frames, 1).map_err(|e| ctx.err(&p("frames"), e))?;
     let pattern = normalize_lexically(&dir.join(&o.path)).to_string_lossy().into_owned();
+    let corners = match &o.corners {
+        Some(c) => {
+            crate::output::pattern::check(c).map_err(|e| ctx.err(&p("corners"), e))?;
+            Some(normalize_lexically(&dir.join(c)).to_string_lossy().into_owned())
+        }
+        None => None,
+    };
     Ok(OutputSettings {
         pattern,
         formats,
         width: w,
         height: h,
         frames,
+        corners,
         fps: o.fps,
         png_depth: o.png_depth,
         exr_precision: o.exr_precision,

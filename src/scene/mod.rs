@@ -47,6 +47,8 @@ pub struct OutputSettings {
     pub formats: Vec<ImageFormat>,
     pub width: u32,
     pub height: u32,
+    /// Corner-list JSON pattern (resolved), if any.
+    pub corners: Option<String>,
     /// Default frame list (from `output.frames`).
     pub frames: Vec<i64>,
     pub fps: f64,

@@ -168,6 +168,8 @@ pub struct OutputSpec {
     /// 8 or 16 bits per channel for PNG.
     #[serde(default = "default_png_depth")]
     pub png_depth: u32,
+    /// Where a Harris pass's corners go per frame, as JSON (pattern with `{frame}`).
+    pub corners: Option<String>,
     /// Sample type of EXR channels.
     #[serde(default = "default_exr_precision")]
     pub exr_precision: ExrPrecision,
@@ -180,6 +182,7 @@ impl Default for OutputSpec {
             formats: None,
             resolution: default_resolution(),
             frames: default_frames(),
+            corners: None,
             fps: default_fps(),
             png_depth: default_png_depth(),
             exr_precision: default_exr_precision(),
