@@ -16,33 +16,46 @@ pub fn harris(src: &ImageF32, block: usize, k: f32, from_u8: bool) -> Vec<f32> {
         scale /= 255.0;
     }
     let scale = scale as f32;
-    let at = |x: isize, y: isize| src.data[reflect101(y, h) * w + reflect101(x, w)];
+    // Pad by one pixel (REFLECT_101) for the Sobel, then by block/2 for the box sum.
+    let pw = w + 2;
+    let pad: Vec<f32> = (0..(h + 2) * pw)
+        .map(|i| src.data[reflect101((i / pw) as isize - 1, h) * w + reflect101((i % pw) as isize - 1, w)])
+        .collect();
     let mut cov = vec![[0f32; 3]; w * h];
     cov.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        let y = y as isize;
+        let (up, mid, dn) =
+            (&pad[y * pw..(y + 1) * pw], &pad[(y + 1) * pw..(y + 2) * pw], &pad[(y + 2) * pw..(y + 3) * pw]);
         for (x, out) in row.iter_mut().enumerate() {
-            let x = x as isize;
-            let dx = (at(x + 1, y - 1) - at(x - 1, y - 1))
-                + 2.0 * (at(x + 1, y) - at(x - 1, y))
-                + (at(x + 1, y + 1) - at(x - 1, y + 1));
-            let dy = (at(x - 1, y + 1) - at(x - 1, y - 1))
-                + 2.0 * (at(x, y + 1) - at(x, y - 1))
-                + (at(x + 1, y + 1) - at(x + 1, y - 1));
+            let dx = (up[x + 2] - up[x]) + 2.0 * (mid[x + 2] - mid[x]) + (dn[x + 2] - dn[x]);
+            let dy = (dn[x] - up[x]) + 2.0 * (dn[x + 1] - up[x + 1]) + (dn[x + 2] - up[x + 2]);
             let (dx, dy) = (dx * scale, dy * scale);
             *out = [dx * dx, dx * dy, dy * dy];
         }
     });
+    // Box sum: rows then columns (same sums as the direct window, summed in another order;
+    // float differences stay at rounding level).
     let r = (block / 2) as isize;
+    let mut rows = vec![[0f32; 3]; w * h];
+    rows.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x, out) in row.iter_mut().enumerate() {
+            let mut m = [0f32; 3];
+            for dx in -r..=r {
+                let c = cov[y * w + reflect101(x as isize + dx, w)];
+                for i in 0..3 {
+                    m[i] += c[i];
+                }
+            }
+            *out = m;
+        }
+    });
     let mut resp = vec![0f32; w * h];
     resp.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         for (x, out) in row.iter_mut().enumerate() {
             let mut m = [0f32; 3];
             for dy in -r..=r {
-                for dx in -r..=r {
-                    let c = cov[reflect101(y as isize + dy, h) * w + reflect101(x as isize + dx, w)];
-                    for i in 0..3 {
-                        m[i] += c[i];
-                    }
+                let c = rows[reflect101(y as isize + dy, h) * w + x];
+                for i in 0..3 {
+                    m[i] += c[i];
                 }
             }
             let (a, b, c) = (m[0], m[1], m[2]);

@@ -35,77 +35,97 @@ pub fn gaussian_kernel_fixed(n: usize, sigma: f64) -> Vec<i32> {
     fixed
 }
 
+/// Copies rows (w x c interleaved) into a buffer padded by `r` pixels left and right with
+/// REFLECT_101, so convolution loops run without border branches.
+fn pad_row<T: Copy>(src: &[T], w: usize, c: usize, r: usize, out: &mut Vec<T>) {
+    out.clear();
+    for x in 0..w + 2 * r {
+        let xx = reflect101(x as isize - r as isize, w);
+        out.extend_from_slice(&src[xx * c..xx * c + c]);
+    }
+}
+
+/// Separable convolution with the taps outermost and a contiguous inner loop over the row,
+/// which the compiler vectorises. `A` is the accumulator type.
+fn separable<T, A>(
+    src: &[T],
+    w: usize,
+    h: usize,
+    c: usize,
+    k: &[A],
+    to_acc: impl Fn(T) -> A + Sync,
+    finish: impl Fn(A) -> T + Sync,
+) -> Vec<T>
+where
+    T: Copy + Send + Sync + Default,
+    A: Copy + Send + Sync + Default + std::ops::Add<Output = A> + std::ops::Mul<Output = A>,
+{
+    let r = k.len() / 2;
+    let rc = w * c;
+    let mut rows = vec![A::default(); rc * h];
+    rows.par_chunks_mut(rc).enumerate().for_each_init(Vec::new, |pad, (y, row)| {
+        pad_row(&src[y * rc..(y + 1) * rc], w, c, r, pad);
+        let padded: Vec<A> = pad.iter().map(|&v| to_acc(v)).collect();
+        for (t, &kv) in k.iter().enumerate() {
+            let s = &padded[t * c..t * c + rc];
+            for (o, &v) in row.iter_mut().zip(s) {
+                *o = *o + kv * v;
+            }
+        }
+    });
+    let mut out = vec![T::default(); rc * h];
+    out.par_chunks_mut(rc).enumerate().for_each_init(
+        || vec![A::default(); rc],
+        |acc, (y, row)| {
+            acc.iter_mut().for_each(|a| *a = A::default());
+            for (t, &kv) in k.iter().enumerate() {
+                let yy = reflect101(y as isize + t as isize - r as isize, h);
+                for (a, &v) in acc.iter_mut().zip(&rows[yy * rc..(yy + 1) * rc]) {
+                    *a = *a + kv * v;
+                }
+            }
+            for (o, &a) in row.iter_mut().zip(acc.iter()) {
+                *o = finish(a);
+            }
+        },
+    );
+    out
+}
+
 /// 8-bit Gaussian blur, bit-exact with `cv2.GaussianBlur(src, (0, 0), sigma)`: integer row
 /// pass, integer column pass, then (x + 2^15) >> 16.
 pub fn gaussian_u8(src: &ImageU8, sigma: f64) -> ImageU8 {
     let n = gaussian_ksize(sigma, true);
     let k = gaussian_kernel_fixed(n, sigma);
-    let r = (n / 2) as isize;
     let (w, h, c) = (src.width, src.height, src.channels);
-    let mut rows = vec![0i32; w * h * c];
-    rows.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
-        for x in 0..w {
-            for ch in 0..c {
-                let mut s = 0i32;
-                for (t, &kv) in k.iter().enumerate() {
-                    let xx = reflect101(x as isize + t as isize - r, w);
-                    s += kv * src.data[(y * w + xx) * c + ch] as i32;
-                }
-                row[x * c + ch] = s;
-            }
-        }
-    });
-    let mut out = vec![0u8; w * h * c];
-    out.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
-        for x in 0..w {
-            for ch in 0..c {
-                let mut s = 0i32;
-                for (t, &kv) in k.iter().enumerate() {
-                    let yy = reflect101(y as isize + t as isize - r, h);
-                    s += kv * rows[(yy * w + x) * c + ch];
-                }
-                row[x * c + ch] = ((s + (1 << 15)) >> 16).clamp(0, 255) as u8;
-            }
-        }
-    });
-    ImageU8 { width: w, height: h, channels: c, data: out }
+    let data = separable(&src.data, w, h, c, &k, |v| v as i32, |s| ((s + (1 << 15)) >> 16).clamp(0, 255) as u8);
+    ImageU8 { width: w, height: h, channels: c, data }
 }
 
-/// Float Gaussian blur with OpenCV's float tap count (17 for sigma 2), separable, in f64.
+/// Float Gaussian blur with OpenCV's float tap count (17 for sigma 2), separable.
 pub fn gaussian_f32(src: &ImageF32, sigma: f64) -> ImageF32 {
     let n = gaussian_ksize(sigma, false);
-    let k = gaussian_kernel(n, sigma);
-    let r = (n / 2) as isize;
+    let k: Vec<f32> = gaussian_kernel(n, sigma).into_iter().map(|v| v as f32).collect();
     let (w, h, c) = (src.width, src.height, src.channels);
-    let mut rows = vec![0f64; w * h * c];
-    rows.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
-        for x in 0..w {
-            for ch in 0..c {
-                row[x * c + ch] = k
-                    .iter()
-                    .enumerate()
-                    .map(|(t, kv)| kv * src.data[(y * w + reflect101(x as isize + t as isize - r, w)) * c + ch] as f64)
-                    .sum();
-            }
-        }
-    });
-    let mut out = ImageF32::new(w, h, c);
-    out.data.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
-        for x in 0..w {
-            for ch in 0..c {
-                row[x * c + ch] = k
-                    .iter()
-                    .enumerate()
-                    .map(|(t, kv)| kv * rows[(reflect101(y as isize + t as isize - r, h) * w + x) * c + ch])
-                    .sum::<f64>() as f32;
-            }
-        }
-    });
+    let data = separable(&src.data, w, h, c, &k, |v| v, |v| v);
+    ImageF32 { width: w, height: h, channels: c, data }
+}
+
+/// The image padded by `r` on every side with REFLECT_101 (row-major, interleaved).
+fn pad_image<T: Copy>(src: &[T], w: usize, h: usize, c: usize, r: usize) -> Vec<T> {
+    let pw = w + 2 * r;
+    let mut out = Vec::with_capacity(pw * (h + 2 * r) * c);
+    let mut row = Vec::new();
+    for y in 0..h + 2 * r {
+        let yy = reflect101(y as isize - r as isize, h);
+        pad_row(&src[yy * w * c..(yy + 1) * w * c], w, c, r, &mut row);
+        out.extend_from_slice(&row);
+    }
     out
 }
 
 /// The disc of window offsets (dy, dx) with spatial weights, in OpenCV's order.
-fn disc(d: i32, sigma_space: f64) -> (i32, Vec<(isize, isize, f32)>) {
+fn disc(d: i32, sigma_space: f64) -> (usize, Vec<(isize, isize, f32)>) {
     let radius = if d <= 0 { cv_round(sigma_space * 1.5) as i32 } else { d / 2 }.max(1);
     let coeff = -0.5 / (sigma_space * sigma_space);
     let mut v = Vec::new();
@@ -118,7 +138,7 @@ fn disc(d: i32, sigma_space: f64) -> (i32, Vec<(isize, isize, f32)>) {
             v.push((i as isize, j as isize, (r * r * coeff).exp() as f32));
         }
     }
-    (radius, v)
+    (radius as usize, v)
 }
 
 /// 8-bit bilateral filter (Tomasi-Manduchi) as `cv2.bilateralFilter(src, d, sigmaColor,
@@ -126,21 +146,25 @@ fn disc(d: i32, sigma_space: f64) -> (i32, Vec<(isize, isize, f32)>) {
 /// |ΔB| + |ΔG| + |ΔR| (colour, one weight for all channels), weights in f32, REFLECT_101,
 /// sigma_color on the 0..255 scale, rounded to nearest.
 pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -> ImageU8 {
-    let (_, win) = disc(d, sigma_space);
+    let (r, win) = disc(d, sigma_space);
     let (w, h, c) = (src.width, src.height, src.channels);
     let cc = -0.5 / (sigma_color * sigma_color);
     let color: Vec<f32> = (0..256 * c).map(|i| ((i * i) as f64 * cc).exp() as f32).collect();
+    let pad = pad_image(&src.data, w, h, c, r);
+    let pw = w + 2 * r;
+    // Offsets into the padded image, relative to the centre pixel, in OpenCV's order.
+    let offs: Vec<(isize, f32)> = win.iter().map(|&(dy, dx, ws)| ((dy * pw as isize + dx) * c as isize, ws)).collect();
     let mut out = vec![0u8; w * h * c];
     out.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
         for x in 0..w {
-            let p = &src.data[(y * w + x) * c..(y * w + x) * c + c];
+            let centre = (((y + r) * pw + x + r) * c) as isize;
+            let p = &pad[centre as usize..centre as usize + c];
             let mut sum = [0f32; 3];
             let mut wsum = 0f32;
-            for &(dy, dx, ws) in &win {
-                let yy = reflect101(y as isize + dy, h);
-                let xx = reflect101(x as isize + dx, w);
-                let q = &src.data[(yy * w + xx) * c..(yy * w + xx) * c + c];
-                let dist: usize = (0..c).map(|k| (q[k] as i32 - p[k] as i32).unsigned_abs() as usize).sum();
+            for &(o, ws) in &offs {
+                let q = (centre + o) as usize;
+                let q = &pad[q..q + c];
+                let dist: usize = (0..c).map(|k| q[k].abs_diff(p[k]) as usize).sum();
                 let wt = ws * color[dist];
                 for k in 0..c {
                     sum[k] += q[k] as f32 * wt;
@@ -174,31 +198,35 @@ pub fn joint_bilateral(
     sigma_space: f64,
     sigma_value: Option<f64>,
 ) -> ImageF32 {
-    let (_, win) = disc(d, sigma_space);
+    let (r, win) = disc(d, sigma_space);
     let (w, h, c) = (src.width, src.height, src.channels);
     let gc = guide.channels;
-    let cc = (-0.5 / (sigma_color * sigma_color)) as f32;
-    let cv = sigma_value.map(|s| (-0.5 / (s * s)) as f32);
+    let (ps, pg) = (pad_image(&src.data, w, h, c, r), pad_image(&guide.data, w, h, gc, r));
+    let pw = w + 2 * r;
+    let offs: Vec<(isize, f32)> = win.iter().map(|&(dy, dx, ws)| (dy * pw as isize + dx, ws)).collect();
+    let cc = (0.5 / (sigma_color * sigma_color)) as f32;
+    let cv = sigma_value.map(|s| (0.5 / (s * s)) as f32);
+    let lut = ExpLut::new();
     let mut out = ImageF32::new(w, h, c);
     out.data.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
         for x in 0..w {
-            let gp = &guide.data[(y * w + x) * gc..(y * w + x) * gc + gc];
-            let sp = &src.data[(y * w + x) * c..(y * w + x) * c + c];
+            let centre = ((y + r) * pw + x + r) as isize;
+            let gp = &pg[centre as usize * gc..centre as usize * gc + gc];
+            let sp = &ps[centre as usize * c..centre as usize * c + c];
             let mut sum = [0f32; 3];
             let mut wsum = 0f32;
-            for &(dy, dx, ws) in &win {
-                let yy = reflect101(y as isize + dy, h);
-                let xx = reflect101(x as isize + dx, w);
-                let i = yy * w + xx;
-                let gq = &guide.data[i * gc..i * gc + gc];
+            for &(o, ws) in &offs {
+                let i = (centre + o) as usize;
+                let gq = &pg[i * gc..i * gc + gc];
                 let dist: f32 = (0..gc).map(|k| (gq[k] - gp[k]).abs()).sum();
-                let mut wt = ws * (dist * dist * cc).exp();
+                let mut arg = dist * dist * cc;
                 if let Some(cv) = cv {
-                    let dv: f32 = (0..c).map(|k| (src.data[i * c + k] - sp[k]).abs()).sum();
-                    wt *= (dv * dv * cv).exp();
+                    let dv: f32 = (0..c).map(|k| (ps[i * c + k] - sp[k]).abs()).sum();
+                    arg += dv * dv * cv;
                 }
+                let wt = ws * lut.exp_neg(arg);
                 for k in 0..c {
-                    sum[k] += src.data[i * c + k] * wt;
+                    sum[k] += ps[i * c + k] * wt;
                 }
                 wsum += wt;
             }
@@ -208,6 +236,33 @@ pub fn joint_bilateral(
         }
     });
     out
+}
+
+/// exp(-x) by a table with linear interpolation (OpenCV's float bilateral also tabulates
+/// its range weight): 1/256 steps over [0, 32), 0 beyond; error below 2e-6.
+struct ExpLut {
+    table: Vec<f32>,
+}
+
+impl ExpLut {
+    const STEPS: f32 = 256.0;
+    const MAX: f32 = 32.0;
+
+    fn new() -> Self {
+        let n = (Self::MAX * Self::STEPS) as usize + 2;
+        ExpLut { table: (0..n).map(|i| (-(i as f64) / Self::STEPS as f64).exp() as f32).collect() }
+    }
+
+    #[inline]
+    fn exp_neg(&self, x: f32) -> f32 {
+        if !(x < Self::MAX) {
+            return 0.0;
+        }
+        let f = x * Self::STEPS;
+        let i = f as usize;
+        let t = f - i as f32;
+        self.table[i] + (self.table[i + 1] - self.table[i]) * t
+    }
 }
 
 #[cfg(test)]
