@@ -255,7 +255,7 @@ impl ExpLut {
 
     #[inline]
     fn exp_neg(&self, x: f32) -> f32 {
-        if !(x < Self::MAX) {
+        if x.is_nan() || x >= Self::MAX {
             return 0.0;
         }
         let f = x * Self::STEPS;
