@@ -42,6 +42,27 @@ pub struct BakeArgs {
     /// The scene file (TOML).
     #[arg(required = true)]
     pub scene: Option<PathBuf>,
+    #[command(flatten)]
+    pub job: JobArgs,
+    /// No progress bars and no summary.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+    /// Evaluate the animation and print per frame the camera and every node's world
+    /// transform, without rendering.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Render only shard K of N (0-based) of the frames: contiguous blocks (see docs/farm.md).
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Write the baked camera and node transforms of every frame to this JSON file.
+    #[arg(long, value_name = "OUT.json")]
+    pub export_transforms: Option<PathBuf>,
+}
+
+/// Which frames, where to, and with which render settings: shared by a bake and the
+/// farm commands (which pass them on to every task).
+#[derive(Args, Debug)]
+pub struct JobArgs {
     /// Frames: N, A..B (half-open), A..=B (inclusive), or a comma list. Default: output.frames.
     #[arg(long, short = 'f', allow_hyphen_values = true)]
     pub frames: Option<String>,
@@ -54,22 +75,9 @@ pub struct BakeArgs {
     /// Do not render frames whose files already exist (resume a bake).
     #[arg(long)]
     pub skip_existing: bool,
-    /// No progress bars and no summary.
-    #[arg(long, short = 'q')]
-    pub quiet: bool,
-    /// Evaluate the animation and print per frame the camera and every node's world
-    /// transform, without rendering.
-    #[arg(long)]
-    pub dry_run: bool,
-    /// Render only shard K of N (0-based) of the frames: contiguous blocks (see docs/farm.md).
-    #[arg(long, value_name = "K/N")]
-    pub shard: Option<String>,
     /// Allow requests beyond the safety limits (resolution, spp; see docs/cli.md).
     #[arg(long)]
     pub no_limits: bool,
-    /// Write the baked camera and node transforms of every frame to this JSON file.
-    #[arg(long, value_name = "OUT.json")]
-    pub export_transforms: Option<PathBuf>,
     #[command(flatten)]
     pub overrides: RenderOverrides,
 }
@@ -163,22 +171,12 @@ pub enum FarmCommand {
     },
 }
 
-/// The scene, frames and render options a farm job passes to every task.
+/// The scene and the job options a farm job passes to every task.
 #[derive(Args, Debug)]
 pub struct FarmJobArgs {
     pub scene: PathBuf,
-    #[arg(long, short = 'f', allow_hyphen_values = true)]
-    pub frames: Option<String>,
-    #[arg(long, default_value_t = 1)]
-    pub step: u32,
-    #[arg(long, short = 'o')]
-    pub output: Option<String>,
-    #[arg(long)]
-    pub skip_existing: bool,
-    #[arg(long)]
-    pub no_limits: bool,
     #[command(flatten)]
-    pub overrides: RenderOverrides,
+    pub job: JobArgs,
 }
 
 #[derive(Args, Debug)]
@@ -457,14 +455,9 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
 
 /// Loads a scene, applies the command line's overrides and output pattern, checks the
 /// safety limits, and resolves the frame list.
-fn resolve(
-    path: &Path,
-    overrides: &RenderOverrides,
-    output: Option<&String>,
-    frames: Option<&String>,
-    step: u32,
-    no_limits: bool,
-) -> Result<(Scene, Vec<i64>), CliError> {
+fn resolve(path: &Path, job: &JobArgs) -> Result<(Scene, Vec<i64>), CliError> {
+    let (overrides, output, frames, step, no_limits) =
+        (&job.overrides, job.output.as_ref(), job.frames.as_ref(), job.step, job.no_limits);
     let mut s = load(path)?;
     apply_overrides(&mut s, overrides)?;
     if let Some(out) = output {
@@ -490,8 +483,7 @@ fn bake_command(args: BakeArgs) -> Result<(), CliError> {
         .scene
         .clone()
         .ok_or_else(|| CliError::Usage("no scene file given (bake SCENE.toml --frames 0..120)".into()))?;
-    let (s, mut frames) =
-        resolve(&path, &args.overrides, args.output.as_ref(), args.frames.as_ref(), args.step, args.no_limits)?;
+    let (s, mut frames) = resolve(&path, &args.job)?;
     if let Some(sh) = &args.shard {
         let (k, n) = crate::farm::parse_shard(sh).map_err(CliError::Usage)?;
         frames = crate::farm::shard(&frames, k, n);
@@ -543,8 +535,8 @@ fn bake_command(args: BakeArgs) -> Result<(), CliError> {
             }
         });
     }
-    let opts = BakeOptions { frames, skip_existing: args.skip_existing, quiet: args.quiet, cancel };
-    let summary = with_threads(args.overrides.threads, || bake::run(&s, &opts))?.map_err(CliError::Render)?;
+    let opts = BakeOptions { frames, skip_existing: args.job.skip_existing, quiet: args.quiet, cancel };
+    let summary = with_threads(args.job.overrides.threads, || bake::run(&s, &opts))?.map_err(CliError::Render)?;
     let secs = summary.elapsed.as_secs_f64();
     if !args.quiet {
         eprintln!(
@@ -679,8 +671,7 @@ fn post_command(a: PostArgs) -> Result<(), CliError> {
 fn farm_command(f: FarmCommand) -> Result<(), CliError> {
     match f {
         FarmCommand::Status { job } => {
-            let (s, frames) =
-                resolve(&job.scene, &job.overrides, job.output.as_ref(), job.frames.as_ref(), job.step, job.no_limits)?;
+            let (s, frames) = resolve(&job.scene, &job.job)?;
             let missing: Vec<i64> = frames
                 .iter()
                 .copied()
@@ -706,15 +697,14 @@ fn farm_command(f: FarmCommand) -> Result<(), CliError> {
                 return Err(CliError::Usage("--wait goes with --submit".into()));
             }
             // Validate everything here, before anything reaches the cluster.
-            let (_, frames) =
-                resolve(&job.scene, &job.overrides, job.output.as_ref(), job.frames.as_ref(), job.step, job.no_limits)?;
+            let (_, frames) = resolve(&job.scene, &job.job)?;
             let cwd = std::env::current_dir().map_err(|e| CliError::Render(e.to_string()))?;
             let abs = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { cwd.join(p) };
             let exe = std::env::current_exe().map_err(|e| CliError::Render(e.to_string()))?;
             let mut a: Vec<String> = vec![exe.display().to_string(), abs(&job.scene).display().to_string()];
             a.push("--frames".into());
             a.push(crate::farm::format_frames(&frames));
-            let o = &job.overrides;
+            let o = &job.job.overrides;
             if let Some(v) = o.spp {
                 a.extend(["--spp".into(), v.to_string()]);
             }
@@ -727,13 +717,13 @@ fn farm_command(f: FarmCommand) -> Result<(), CliError> {
             if let Some(v) = o.threads {
                 a.extend(["--threads".into(), v.to_string()]);
             }
-            if let Some(out) = &job.output {
+            if let Some(out) = &job.job.output {
                 a.extend(["--output".into(), abs(Path::new(out)).display().to_string()]);
             }
-            if job.skip_existing {
+            if job.job.skip_existing {
                 a.push("--skip-existing".into());
             }
-            if job.no_limits {
+            if job.job.no_limits {
                 a.push("--no-limits".into());
             }
             a.push("--quiet".into());
