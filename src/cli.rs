@@ -57,6 +57,23 @@ pub struct BakeArgs {
     /// Write the baked camera and node transforms of every frame to this JSON file.
     #[arg(long, value_name = "OUT.json")]
     pub export_transforms: Option<PathBuf>,
+    /// Write every deformed mesh of each frame in world space: a pattern with {mesh} and
+    /// {frame}, ending in .ply (binary) or .obj (see docs/cli.md).
+    #[arg(long, value_name = "PATTERN")]
+    pub export_geometry: Option<String>,
+    /// Evaluate at these times in seconds (comma list) instead of frames; {frame} is then
+    /// the index of the time. Needs --no-render.
+    #[arg(long, value_name = "T0,T1,...", allow_hyphen_values = true)]
+    pub times: Option<String>,
+    /// Do not render (with --export-geometry or --export-transforms).
+    #[arg(long)]
+    pub no_render: bool,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RotationInterpolationArg {
+    Slerp,
+    Nlerp,
 }
 
 /// Which frames, where to, and with which render settings: shared by a bake and the
@@ -78,6 +95,12 @@ pub struct JobArgs {
     /// Allow requests beyond the safety limits (resolution, spp; see docs/cli.md).
     #[arg(long)]
     pub no_limits: bool,
+    /// For a .glb/.gltf given in place of a scene: the animation to play (name or index).
+    #[arg(long, value_name = "NAME|INDEX")]
+    pub animation: Option<String>,
+    /// LINEAR glTF rotation keys: slerp (the spec, default) or nlerp (as Blender).
+    #[arg(long, value_enum)]
+    pub rotation_interpolation: Option<RotationInterpolationArg>,
     #[command(flatten)]
     pub overrides: RenderOverrides,
 }
@@ -364,6 +387,53 @@ fn load(path: &Path) -> Result<Scene, CliError> {
     scene::load_scene(path).map_err(CliError::Scene)
 }
 
+/// `0,0.25,1.5`: finite seconds.
+fn parse_times(list: &str) -> Result<Vec<f64>, CliError> {
+    let mut out = Vec::new();
+    for part in list.split(',') {
+        let t: f64 = part
+            .trim()
+            .parse()
+            .map_err(|_| CliError::Usage(format!("--times: \"{part}\" is not a number of seconds")))?;
+        if !t.is_finite() {
+            return Err(CliError::Usage(format!("--times: {t} is not finite")));
+        }
+        out.push(t);
+    }
+    if out.len() as u64 > crate::frames::MAX_FRAMES {
+        return Err(CliError::Usage(format!("--times: more than {} times", crate::frames::MAX_FRAMES)));
+    }
+    Ok(out)
+}
+
+fn is_gltf(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("glb") || e.eq_ignore_ascii_case("gltf"))
+}
+
+/// A scene file, or a .glb/.gltf baked with the default scene; then the glTF options.
+fn load_job(path: &Path, job: &JobArgs) -> Result<Scene, CliError> {
+    let mode = job.rotation_interpolation.map(|r| match r {
+        RotationInterpolationArg::Slerp => crate::anim::RotationMode::Slerp,
+        RotationInterpolationArg::Nlerp => crate::anim::RotationMode::Nlerp,
+    });
+    let mut s = if is_gltf(path) {
+        scene::default_scene::for_gltf(path, job.animation.as_deref()).map_err(CliError::Scene)?
+    } else {
+        if job.animation.is_some() {
+            return Err(CliError::Usage(
+                "--animation chooses the clip of a .glb/.gltf given in place of a scene; in a scene file set `animation` in [[gltf]]".into(),
+            ));
+        }
+        load(path)?
+    };
+    if let Some(mode) = mode {
+        s.set_imported_rotation_mode(mode);
+    }
+    Ok(s)
+}
+
 fn apply_overrides(scene: &mut Scene, o: &RenderOverrides) -> Result<(), CliError> {
     if let Some(spp) = o.spp {
         if spp == 0 {
@@ -458,7 +528,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
 fn resolve(path: &Path, job: &JobArgs) -> Result<(Scene, Vec<i64>), CliError> {
     let (overrides, output, frames, step, no_limits) =
         (&job.overrides, job.output.as_ref(), job.frames.as_ref(), job.step, job.no_limits);
-    let mut s = load(path)?;
+    let mut s = load_job(path, job)?;
     apply_overrides(&mut s, overrides)?;
     if let Some(out) = output {
         crate::output::pattern::check(out).map_err(|e| CliError::Usage(format!("--output: {e}")))?;
@@ -488,6 +558,43 @@ fn bake_command(args: BakeArgs) -> Result<(), CliError> {
         let (k, n) = crate::farm::parse_shard(sh).map_err(CliError::Usage)?;
         frames = crate::farm::shard(&frames, k, n);
     }
+    let samples: Vec<crate::output::geometry::Sample> = match &args.times {
+        Some(list) => {
+            if !args.no_render {
+                return Err(CliError::Usage("--times evaluates at arbitrary times: add --no-render".into()));
+            }
+            if args.job.frames.is_some() {
+                return Err(CliError::Usage("give --frames or --times, not both".into()));
+            }
+            parse_times(list)?
+                .into_iter()
+                .enumerate()
+                .map(|(i, time)| crate::output::geometry::Sample { number: i as i64, time })
+                .collect()
+        }
+        None => frames
+            .iter()
+            .map(|&f| crate::output::geometry::Sample { number: f, time: crate::world::frame_time(&s, f) })
+            .collect(),
+    };
+    if args.no_render && args.export_geometry.is_none() && args.export_transforms.is_none() {
+        return Err(CliError::Usage("--no-render needs --export-geometry or --export-transforms".into()));
+    }
+    if let Some(pat) = &args.export_geometry {
+        crate::output::geometry::check_pattern(pat, s.objects.len(), samples.len())
+            .map_err(|e| CliError::Usage(format!("--export-geometry {e}")))?;
+        let t0 = std::time::Instant::now();
+        let files = crate::output::geometry::export(&s, pat, &samples).map_err(CliError::Render)?;
+        if !args.quiet {
+            eprintln!(
+                "wrote {} mesh files ({} meshes x {} samples) in {:.2} s",
+                files.len(),
+                s.objects.len(),
+                samples.len(),
+                t0.elapsed().as_secs_f64()
+            );
+        }
+    }
     if let Some(out) = &args.export_transforms {
         let export = crate::output::transforms::bake_transforms(&s, &frames);
         let json = serde_json::to_vec_pretty(&export).map_err(|e| CliError::Render(e.to_string()))?;
@@ -495,6 +602,9 @@ fn bake_command(args: BakeArgs) -> Result<(), CliError> {
         if !args.quiet {
             eprintln!("wrote transforms of {} frames to {}", frames.len(), out.display());
         }
+    }
+    if args.no_render {
+        return Ok(());
     }
     if args.dry_run {
         for rec in crate::output::transforms::bake_transforms(&s, &frames).frames {
@@ -725,6 +835,13 @@ fn farm_command(f: FarmCommand) -> Result<(), CliError> {
             }
             if job.job.no_limits {
                 a.push("--no-limits".into());
+            }
+            if let Some(v) = &job.job.animation {
+                a.extend(["--animation".into(), v.clone()]);
+            }
+            if let Some(v) = job.job.rotation_interpolation {
+                let v = if v == RotationInterpolationArg::Nlerp { "nlerp" } else { "slerp" };
+                a.extend(["--rotation-interpolation".into(), v.into()]);
             }
             a.push("--quiet".into());
             let logs = abs(&logs);

@@ -4,7 +4,7 @@
 //! triangles with a material index, the camera and the materials of that moment, nothing
 //! that refers back to the scene file.
 
-use glam::{DMat4, Mat3, Vec3};
+use glam::{DMat4, Vec3};
 
 use crate::anim::Pose;
 use crate::scene::{Camera, Material, Scene};
@@ -15,6 +15,8 @@ pub struct WorldTriangle {
     pub p: [Vec3; 3],
     /// Per-vertex shading normals, oriented to the front side, if the mesh is smooth.
     pub n: Option<[Vec3; 3]>,
+    /// Texture coordinates, for textured materials.
+    pub uv: Option<[glam::Vec2; 3]>,
     pub material: u32,
 }
 
@@ -25,6 +27,8 @@ pub struct World {
     pub materials: Vec<Material>,
     pub camera: Camera,
     pub environment: Vec3,
+    /// (unit direction towards the sun, irradiance).
+    pub sun: Option<(Vec3, Vec3)>,
 }
 
 /// Time of a frame: frame / fps.
@@ -39,7 +43,16 @@ impl World {
     }
 
     pub fn at_frame(scene: &Scene, frame: i64) -> World {
-        World::from_pose(scene, &scene.animation.evaluate(frame_time(scene, frame)))
+        World::from_pose(scene, &World::pose(scene, frame_time(scene, frame)))
+    }
+
+    /// The animation evaluated at time t, then the rig stage (IK) applied to it.
+    pub fn pose(scene: &Scene, t: f64) -> Pose {
+        let mut pose = scene.animation.evaluate(t);
+        if !scene.ik.is_empty() {
+            crate::rig::solve_ik(&scene.animation.nodes, &scene.ik, &mut pose);
+        }
+        pose
     }
 
     /// Flattens the scene in a pose. Degenerate (zero-area) triangles are dropped: they can
@@ -47,25 +60,22 @@ impl World {
     pub fn from_pose(scene: &Scene, pose: &Pose) -> World {
         let mut triangles = Vec::new();
         for obj in &scene.objects {
-            let m = match obj.node {
-                Some(n) => (pose.node_world[n] * obj.object_to_world.as_dmat4()).as_mat4(),
-                None => obj.object_to_world,
-            };
-            let normal_matrix = Mat3::from_mat4(m).inverse().transpose();
+            let d = crate::rig::deform(obj, pose);
             for &[a, b, c] in &obj.mesh.indices {
                 let idx = if obj.flip_normals { [a, c, b] } else { [a, b, c] };
-                let p = idx.map(|i| m.transform_point3(obj.mesh.positions[i as usize]));
+                let p = idx.map(|i| d.positions[i as usize]);
                 let ng = (p[1] - p[0]).cross(p[2] - p[0]);
                 if ng.length_squared() <= 0.0 || !ng.is_finite() {
                     continue;
                 }
-                let n = obj.mesh.normals.as_ref().map(|ns| {
+                let n = d.normals.as_ref().map(|ns| {
                     idx.map(|i| {
-                        let n = (normal_matrix * ns[i as usize]).normalize_or_zero();
+                        let n = ns[i as usize];
                         if n.dot(ng) < 0.0 { -n } else { n }
                     })
                 });
-                triangles.push(WorldTriangle { p, n, material: obj.material });
+                let uv = obj.uvs.as_ref().map(|uv| idx.map(|i| uv[i as usize]));
+                triangles.push(WorldTriangle { p, n, uv, material: obj.material });
             }
         }
         let mut materials = scene.materials.clone();
@@ -81,6 +91,6 @@ impl World {
         }
         let c = pose.camera;
         let camera = Camera { camera_to_world: DMat4::as_mat4(&c.camera_to_world), vfov_deg: c.vfov_deg as f32 };
-        World { triangles, materials, camera, environment: scene.environment }
+        World { triangles, materials, camera, environment: scene.environment, sun: scene.sun }
     }
 }

@@ -3,7 +3,36 @@
 
 use glam::{DMat4, DQuat, DVec3};
 
-use super::track::{RotationTrack, Track};
+use super::track::{Extrapolation, RotationTrack, Track};
+
+/// A node's own clock: an imported clip plays at `(t - offset) × speed`, wrapped over the
+/// clip's key range (glTF instances in a scene: time offset, speed, loop mode).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clock {
+    pub offset: f64,
+    pub speed: f64,
+    /// The clip's first and last key time (over all its channels).
+    pub start: f64,
+    pub end: f64,
+    pub mode: Extrapolation,
+}
+
+impl Clock {
+    pub fn local(&self, t: f64) -> f64 {
+        self.mode.wrap((t - self.offset) * self.speed, self.start, self.end)
+    }
+}
+
+/// Blend-shape weights carried by a node (glTF: the node's or its mesh's default weights,
+/// animated by `weights` channels), one per morph target.
+#[derive(Debug, Clone, Default)]
+pub struct MorphWeights {
+    pub defaults: Vec<f64>,
+    /// Per target, the clip track that animates it (if any), on the node's clock.
+    pub tracks: Vec<Option<Track<f64>>>,
+    /// Per target, a scene-file track on scene time; it takes precedence over the clip.
+    pub scene_tracks: Vec<Option<Track<f64>>>,
+}
 
 #[derive(Debug, Clone)]
 pub struct Node {
@@ -18,6 +47,8 @@ pub struct Node {
     pub translation_track: Option<Track<DVec3>>,
     pub rotation_track: Option<RotationTrack>,
     pub scale_track: Option<Track<DVec3>>,
+    pub clock: Option<Clock>,
+    pub morph: Option<MorphWeights>,
 }
 
 impl Node {
@@ -32,11 +63,29 @@ impl Node {
             translation_track: None,
             rotation_track: None,
             scale_track: None,
+            clock: None,
+            morph: None,
         }
     }
 
     pub fn is_static(&self) -> bool {
-        self.translation_track.is_none() && self.rotation_track.is_none() && self.scale_track.is_none()
+        self.translation_track.is_none()
+            && self.rotation_track.is_none()
+            && self.scale_track.is_none()
+            && self.morph.as_ref().is_none_or(|m| m.tracks.iter().chain(&m.scene_tracks).all(Option::is_none))
+    }
+
+    /// Morph weights at time t (empty when the node has none).
+    pub fn weights(&self, t: f64) -> Vec<f64> {
+        let Some(m) = &self.morph else { return Vec::new() };
+        let local = self.clock.map_or(t, |c| c.local(t));
+        (0..m.defaults.len())
+            .map(|j| match (m.scene_tracks.get(j).and_then(Option::as_ref), &m.tracks[j]) {
+                (Some(s), _) => s.sample(t),
+                (None, Some(k)) => k.sample(local),
+                (None, None) => m.defaults[j],
+            })
+            .collect()
     }
 
     /// Local transform at time t: T · R · S.
@@ -44,6 +93,7 @@ impl Node {
         if let Some(m) = self.matrix {
             return m;
         }
+        let t = self.clock.map_or(t, |c| c.local(t));
         let tr = self.translation_track.as_ref().map_or(self.translation, |k| k.sample(t));
         let rot = self.rotation_track.as_ref().map_or(self.rotation, |k| k.sample(t));
         let sc = self.scale_track.as_ref().map_or(self.scale, |k| k.sample(t));
@@ -53,12 +103,17 @@ impl Node {
 
 /// World transforms of all nodes at time t (nodes in topological order).
 pub fn evaluate_nodes(nodes: &[Node], t: f64) -> Vec<DMat4> {
+    let local: Vec<DMat4> = nodes.iter().map(|n| n.local(t)).collect();
+    world_from_local(nodes, &local)
+}
+
+/// Forward kinematics from given local transforms (also used after IK edits them).
+pub fn world_from_local(nodes: &[Node], local: &[DMat4]) -> Vec<DMat4> {
     let mut world: Vec<DMat4> = Vec::with_capacity(nodes.len());
-    for n in nodes {
-        let local = n.local(t);
+    for (n, &l) in nodes.iter().zip(local) {
         let w = match n.parent {
-            Some(p) => world[p] * local,
-            None => local,
+            Some(p) => world[p] * l,
+            None => l,
         };
         world.push(w);
     }

@@ -15,7 +15,7 @@ pub mod track;
 use glam::{DMat4, DVec3};
 
 pub use camera::{CameraRig, CameraState};
-pub use graph::{Node, evaluate_nodes};
+pub use graph::{Clock, MorphWeights, Node, evaluate_nodes, world_from_local};
 pub use track::{Extrapolation, Interp, Key, RotationMode, RotationTrack, Track};
 
 /// Animated values of one material.
@@ -49,7 +49,11 @@ pub type MaterialPose = (Option<DVec3>, Option<DVec3>, Option<f64>);
 #[derive(Debug, Clone)]
 pub struct Pose {
     pub time: f64,
+    /// Local transforms (parent-relative); the rig stage edits these for IK.
+    pub node_local: Vec<DMat4>,
     pub node_world: Vec<DMat4>,
+    /// Per node, its morph-target weights (empty for nodes without blend shapes).
+    pub weights: Vec<Vec<f64>>,
     pub camera: CameraState,
     /// Per material: (albedo, emission radiance after strength) where animated.
     pub materials: Vec<Option<MaterialPose>>,
@@ -69,7 +73,9 @@ impl Animation {
     }
 
     pub fn evaluate(&self, t: f64) -> Pose {
-        let node_world = evaluate_nodes(&self.nodes, t);
+        let node_local: Vec<DMat4> = self.nodes.iter().map(|n| n.local(t)).collect();
+        let node_world = world_from_local(&self.nodes, &node_local);
+        let weights = self.nodes.iter().map(|n| n.weights(t)).collect();
         let camera = self.camera.evaluate(t, &node_world);
         let materials = self
             .materials
@@ -86,6 +92,6 @@ impl Animation {
                 }
             })
             .collect();
-        Pose { time: t, node_world, camera, materials }
+        Pose { time: t, node_local, node_world, weights, camera, materials }
     }
 }

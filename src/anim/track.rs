@@ -164,6 +164,9 @@ pub struct RotationTrack {
     pub extrapolation: Extrapolation,
     /// Squad control points (a_i, b_i) per segment.
     ctrl: (Vec<DQuat>, Vec<DQuat>),
+    /// The keys as given (sign-continuous, not normalised): nlerp blends these, as Blender
+    /// does with its quaternion f-curves, so files with slightly non-unit keys match it.
+    raw: Vec<DQuat>,
 }
 
 impl RotationTrack {
@@ -174,6 +177,7 @@ impl RotationTrack {
         extrapolation: Extrapolation,
     ) -> Result<Self, (usize, String)> {
         check_times(&keys.iter().map(|k| k.time).collect::<Vec<_>>())?;
+        let mut raw: Vec<DQuat> = keys.iter().map(|k| k.value).collect();
         for (i, k) in keys.iter_mut().enumerate() {
             let n = k.value.length();
             if !(n > 1e-12 && n.is_finite()) {
@@ -182,13 +186,20 @@ impl RotationTrack {
             k.value = k.value.normalize();
         }
         let mut q: Vec<DQuat> = keys.iter().map(|k| k.value).collect();
-        rotation::make_sign_continuous(&mut q);
-        for (k, v) in keys.iter_mut().zip(&q) {
+        // Cubic (glTF CUBICSPLINE) segments are Hermite curves on the stored components with
+        // their own tangents: flipping a key's sign would change the curve, so keep them as given.
+        if !keys.iter().any(|k| k.interp == Interp::Cubic) {
+            rotation::make_sign_continuous(&mut q);
+        }
+        for ((k, v), r) in keys.iter_mut().zip(&q).zip(raw.iter_mut()) {
+            if k.value.dot(*v) < 0.0 {
+                *r = -*r;
+            }
             k.value = *v;
         }
         let times: Vec<f64> = keys.iter().map(|k| k.time).collect();
         let ctrl = rotation::squad_controls(&q, &times);
-        Ok(RotationTrack { keys, mode, extrapolation, ctrl })
+        Ok(RotationTrack { keys, mode, extrapolation, ctrl, raw })
     }
 
     pub fn keys(&self) -> &[Key<DQuat>] {
@@ -204,7 +215,7 @@ impl RotationTrack {
         let (a, b) = (&k[i], &k[i + 1]);
         let blend = |s: f64| match self.mode {
             RotationMode::Slerp => rotation::slerp(a.value, b.value, s),
-            RotationMode::Nlerp => rotation::nlerp(a.value, b.value, s),
+            RotationMode::Nlerp => rotation::nlerp(self.raw[i], self.raw[i + 1], s),
             RotationMode::Squad => rotation::squad(a.value, b.value, self.ctrl.0[i], self.ctrl.1[i], s),
         };
         match a.interp {

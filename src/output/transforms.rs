@@ -45,7 +45,7 @@ pub fn bake_transforms(scene: &Scene, frames: &[i64]) -> TransformsExport {
         .iter()
         .map(|&f| {
             let t = frame_time(scene, f);
-            let pose = scene.animation.evaluate(t);
+            let pose = crate::world::World::pose(scene, t);
             let c = pose.camera;
             let nodes = scene
                 .animation

@@ -91,7 +91,14 @@ impl Renderer {
                 };
                 l += throughput * mat.emission * w;
             }
-            if depth + 1 >= max_depth || mat.albedo.max_element() <= 0.0 {
+            let albedo = match (&mat.texture, tri.uv) {
+                (Some(tex), Some(uv)) => {
+                    let (w0, w1, w2) = (1.0 - hit.u - hit.v, hit.u, hit.v);
+                    mat.albedo * super::texture::sample(tex, uv[0] * w0 + uv[1] * w1 + uv[2] * w2)
+                }
+                _ => mat.albedo,
+            };
+            if depth + 1 >= max_depth || albedo.max_element() <= 0.0 {
                 break;
             }
 
@@ -107,9 +114,9 @@ impl Renderer {
                 None => ng,
             };
             if depth == 0 {
-                *aov = Some((mat.albedo, ns));
+                *aov = Some((albedo, ns));
             }
-            let f = mat.albedo * (1.0 / PI);
+            let f = albedo * (1.0 / PI);
             let p_off = offset_ray_origin(p, ng);
 
             // Next-event estimation: one point on one emitter.
@@ -136,13 +143,21 @@ impl Renderer {
                 sampler.next_2d();
             }
 
+            // The sun is a delta light: only a shadow ray can find it (no random numbers used).
+            if let Some((to_sun, e)) = world.sun {
+                let cos_surf = to_sun.dot(ns);
+                if cos_surf > 0.0 && to_sun.dot(ng) > 0.0 && !self.bvh.occluded(p_off, to_sun, f32::INFINITY) {
+                    l += throughput * f * e * cos_surf;
+                }
+            }
+
             // BSDF sampling: cosine-weighted, so f cos / pdf = albedo.
             let wi = cosine_hemisphere(ns, sampler.next_2d());
             if wi.dot(ng) <= 0.0 {
                 break; // below the geometric surface: a two-sided diffuse surface does not transmit
             }
             prev_bsdf_pdf = wi.dot(ns) / PI;
-            throughput *= mat.albedo;
+            throughput *= albedo;
             depth += 1;
 
             let rr_u = sampler.next_1d();

@@ -11,6 +11,7 @@ pub mod film;
 pub mod integrator;
 pub mod light;
 pub mod sampler;
+pub mod texture;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 

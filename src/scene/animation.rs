@@ -203,7 +203,7 @@ fn vec3_track(
     value_track(ctx, base, owner, tr, fps, DVec3::ZERO, parse)
 }
 
-fn scalar_track(
+pub(super) fn scalar_track(
     ctx: &Ctx,
     base: &[Seg<'static>],
     owner: &str,

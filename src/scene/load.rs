@@ -135,8 +135,7 @@ pub fn load_scene_str(path: &Path, text: &str) -> Result<Scene, SceneError> {
 fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
     let output = output(ctx, dir, &f.output)?;
     let render = render(ctx, &f.render)?;
-    let (nodes, node_by_name) = super::animation::nodes(ctx, &f.nodes, output.fps)?;
-    let camera = super::animation::camera(ctx, &f.camera, &node_by_name, output.fps)?;
+    let (mut nodes, mut node_by_name) = super::animation::nodes(ctx, &f.nodes, output.fps)?;
     let mut material_tracks = Vec::new();
 
     let mut materials = Vec::new();
@@ -168,8 +167,26 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
             emission: v3(m.emission) * m.emission_strength as f32,
             emission_color: v3(m.emission),
             emission_strength: m.emission_strength as f32,
+            texture: None,
         });
     }
+
+    let mut gltf_objects = Vec::new();
+    super::rigging::gltf_instances(
+        ctx,
+        dir,
+        &f.gltf,
+        output.fps,
+        super::rigging::Parts {
+            nodes: &mut nodes,
+            node_by_name: &mut node_by_name,
+            materials: &mut materials,
+            material_tracks: &mut material_tracks,
+            material_by_name: &by_name,
+            objects: &mut gltf_objects,
+        },
+    )?;
+    let camera = super::animation::camera(ctx, &f.camera, &node_by_name, output.fps)?;
 
     let mut objects = Vec::new();
     let mut cache: HashMap<(PathBuf, bool), Arc<TriMesh>> = HashMap::new();
@@ -234,7 +251,7 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
         } else {
             mesh
         };
-        let mut object_to_world = transform(ctx, &[K("mesh"), I(i), K("transform")], &m.transform)?;
+        let mut object_to_world = transform_matrix(ctx, &[K("mesh"), I(i), K("transform")], &m.transform)?;
         if let Some(scan) = &m.align_to {
             object_to_world = align_mesh(ctx, dir, i, m, scan, &mesh, object_to_world)?;
         } else if m.align.is_some() {
@@ -260,11 +277,35 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
             node,
             object_to_world: object_to_world.as_mat4(),
             flip_normals: m.flip_normals,
+            uvs: None,
+            deform: None,
         });
     }
 
+    super::rigging::rigs(ctx, &f.rig, &nodes, &node_by_name, &mut objects)?;
+    objects.extend(gltf_objects);
+    let ik = super::rigging::ik_chains(ctx, &f.ik, &nodes, &node_by_name)?;
     ctx.non_negative(&[K("environment"), K("radiance")], &f.environment.radiance)?;
+    let sun = match (f.environment.sun_direction, f.environment.sun_irradiance) {
+        (None, None) => None,
+        (Some(d), Some(e)) => {
+            ctx.finite(&[K("environment"), K("sun_direction")], &d)?;
+            ctx.non_negative(&[K("environment"), K("sun_irradiance")], &e)?;
+            let d = DVec3::from(d);
+            if d.length() < 1e-12 {
+                return Err(ctx.err(&[K("environment"), K("sun_direction")], "expected a non-zero direction"));
+            }
+            Some((d.normalize().as_vec3(), v3(e)))
+        }
+        (Some(_), None) => {
+            return Err(ctx.err(&[K("environment"), K("sun_direction")], "a sun needs `sun_irradiance` too"));
+        }
+        (None, Some(_)) => {
+            return Err(ctx.err(&[K("environment"), K("sun_irradiance")], "a sun needs `sun_direction` too"));
+        }
+    };
     Ok(Scene {
+        sun,
         source: ctx.file.to_path_buf(),
         output,
         render,
@@ -273,6 +314,7 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
         environment: v3(f.environment.radiance),
         post: post_passes(ctx, &f.post)?,
         animation: crate::anim::Animation { nodes, camera, materials: material_tracks },
+        ik,
     })
 }
 
@@ -467,7 +509,7 @@ fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneError> {
 }
 
 /// Builds the object-to-world matrix of a transform table (in f64; callers narrow to f32).
-fn transform(ctx: &Ctx, at: &[Seg], t: &TransformSpec) -> Result<DMat4, SceneError> {
+pub(super) fn transform_matrix(ctx: &Ctx, at: &[Seg], t: &TransformSpec) -> Result<DMat4, SceneError> {
     let (tr, rot, sc, m) = transform_parts(ctx, at, t)?;
     Ok(m.unwrap_or_else(|| DMat4::from_scale_rotation_translation(sc, rot, tr)))
 }

@@ -7,10 +7,13 @@
 //! - `error.rs`: the located error type and key suggestions.
 
 mod animation;
+pub mod default_scene;
 pub mod error;
+pub mod gltf;
 pub mod limits;
 mod load;
 pub mod obj;
+mod rigging;
 pub mod schema;
 pub mod shapes;
 
@@ -34,10 +37,25 @@ pub struct Scene {
     pub objects: Vec<Object>,
     /// Constant environment radiance.
     pub environment: Vec3,
+    /// A directional light: (unit direction towards the sun, irradiance).
+    pub sun: Option<(Vec3, Vec3)>,
     /// Post passes, in order.
     pub post: Vec<crate::post::pipeline::PostPass>,
     /// Nodes, camera rig and material tracks: everything evaluated per frame.
     pub animation: crate::anim::Animation,
+    /// IK chains, solved per frame after forward kinematics.
+    pub ik: Vec<crate::rig::IkChain>,
+}
+
+impl Scene {
+    /// Switches the LINEAR rotation keys of imported clips (glTF) to `mode` (slerp / nlerp).
+    pub fn set_imported_rotation_mode(&mut self, mode: crate::anim::RotationMode) {
+        for n in &mut self.animation.nodes {
+            if let (Some(_), Some(tr)) = (n.clock, n.rotation_track.as_mut()) {
+                tr.mode = mode;
+            }
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -85,6 +103,25 @@ pub struct Material {
     /// `emission` = `emission_color` × `emission_strength` (kept apart for animation).
     pub emission_color: Vec3,
     pub emission_strength: f32,
+    /// Base colour texture (multiplies `albedo`), looked up with the mesh's UVs.
+    pub texture: Option<Arc<Texture>>,
+}
+
+/// An RGB texture in linear values (sRGB-decoded on import), rows top to bottom, as glTF
+/// addresses them (v = 0 is the top row).
+#[derive(Debug, Clone)]
+pub struct Texture {
+    pub width: u32,
+    pub height: u32,
+    pub texels: Vec<Vec3>,
+    pub wrap: [TextureWrap; 2],
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TextureWrap {
+    Repeat,
+    Mirror,
+    Clamp,
 }
 
 /// Triangle mesh in its own object space.
@@ -106,4 +143,8 @@ pub struct Object {
     pub node: Option<usize>,
     pub object_to_world: Mat4,
     pub flip_normals: bool,
+    /// Per-vertex texture coordinates (glTF TEXCOORD_0), for textured materials.
+    pub uvs: Option<Arc<Vec<glam::Vec2>>>,
+    /// Skin and blend shapes, if the mesh deforms.
+    pub deform: Option<Arc<crate::rig::Deformer>>,
 }

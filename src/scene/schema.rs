@@ -21,6 +21,15 @@ pub struct SceneFile {
     pub meshes: Vec<MeshSpec>,
     #[serde(default, rename = "node")]
     pub nodes: Vec<NodeSpec>,
+    /// glTF 2.0 instances (`.glb` / `.gltf`): nodes, skinned and morphing meshes, clips.
+    #[serde(default)]
+    pub gltf: Vec<GltfSpec>,
+    /// Skeletons over `[[node]]`s that skin a `[[mesh]]` with automatic weights.
+    #[serde(default)]
+    pub rig: Vec<RigSpec>,
+    /// Inverse-kinematics chains, solved every frame after the tracks.
+    #[serde(default)]
+    pub ik: Vec<IkSpec>,
     /// Post passes applied in order to every frame: `pass = "NAME"` and its parameters.
     #[serde(default)]
     pub post: Vec<toml::Table>,
@@ -443,7 +452,117 @@ pub struct EnvironmentSpec {
     /// Constant radiance from every direction.
     #[serde(default)]
     pub radiance: [f64; 3],
+    /// A sun: direction the light travels *towards the scene from* (pointing at the sun).
+    pub sun_direction: Option<[f64; 3]>,
+    /// The sun's irradiance on a surface facing it (W m^-2 per channel).
+    pub sun_irradiance: Option<[f64; 3]>,
+}
+
+/// How skinned vertices blend their joints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SkinningSpec {
+    Linear,
+    DualQuaternion,
+}
+
+/// `[[gltf]]`: an instance of a glTF 2.0 file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GltfSpec {
+    /// Instance name (default: the file stem); prefixes its nodes, materials and meshes.
+    pub name: Option<String>,
+    /// `.glb` or `.gltf`, relative to the scene file.
+    pub file: String,
+    /// Placement of the whole file (its root nodes hang under it).
+    #[serde(default)]
+    pub transform: TransformSpec,
+    /// A `[[node]]` the instance rides on.
+    pub node: Option<String>,
+    /// The clip to play: a name, an index, or `false` for the rest pose (default: the first).
+    pub animation: Option<toml::Value>,
+    /// Scene time (seconds) at which the clip's time 0 plays.
+    #[serde(default)]
+    pub time_offset: f64,
+    /// Clip seconds per scene second.
+    #[serde(default = "one")]
+    pub speed: f64,
+    /// Outside the clip's key range: "hold" (default, as glTF), "loop" or "ping-pong".
+    #[serde(rename = "loop")]
+    pub loop_mode: Option<ExtrapolationSpec>,
+    /// LINEAR rotation keys: "slerp" (the glTF spec, default) or "nlerp" (as Blender).
+    pub rotation_interpolation: Option<RotationInterpSpec>,
+    /// "linear" (default) or "dual-quaternion".
+    pub skinning: Option<SkinningSpec>,
+    /// A scene material for every primitive instead of the file's.
+    pub material: Option<String>,
+    /// Morph weight tracks: `property = "weight:<target name or index>"`.
+    #[serde(default, rename = "track")]
+    pub tracks: Vec<TrackSpec>,
+}
+
+/// `[[rig]]`: skins an OBJ `[[mesh]]` to a chain of `[[node]]`s with automatic weights.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigSpec {
+    /// The `[[mesh]]` (by name) to deform; it must not sit on a node itself.
+    pub mesh: String,
+    /// Node names, root first; bone i runs from joint i to joint i + 1 at the rest pose
+    /// (the nodes' untracked transforms) and is driven by joint i.
+    pub joints: Vec<String>,
+    /// Weight ∝ 1 / distance^falloff to each bone, nearest 4 kept; 0 = rigid (nearest bone only).
+    #[serde(default = "default_falloff")]
+    pub falloff: f64,
+    pub skinning: Option<SkinningSpec>,
+}
+
+fn default_falloff() -> f64 {
+    4.0
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum IkSolverSpec {
+    TwoBone,
+    Dls,
+    Transpose,
+}
+
+/// `[[ik]]`: moves a joint chain so its last joint reaches a target.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IkSpec {
+    pub name: Option<String>,
+    /// Node names from the root joint to the end effector, each the parent of the next.
+    pub chain: Vec<String>,
+    /// A fixed world-space target, or `target_node` (a node's world position, animatable).
+    pub target: Option<[f64; 3]>,
+    pub target_node: Option<String>,
+    /// Two-bone: the elbow bends towards this point (or node).
+    pub pole: Option<[f64; 3]>,
+    pub pole_node: Option<String>,
+    /// "two-bone" (3 joints; default for 3), "dls" (default otherwise) or "transpose".
+    pub solver: Option<IkSolverSpec>,
+    #[serde(default = "default_ik_iterations")]
+    pub iterations: u32,
+    #[serde(default = "default_ik_tolerance")]
+    pub tolerance: f64,
+    #[serde(default = "default_ik_damping")]
+    pub damping: f64,
+    /// Per joint but the last: the largest angle (degrees) away from its animated rotation.
+    pub limits: Option<Vec<f64>>,
+}
+
+fn default_ik_iterations() -> u32 {
+    100
+}
+fn default_ik_tolerance() -> f64 {
+    1e-5
+}
+fn default_ik_damping() -> f64 {
+    0.05
 }
 
 /// Keys of each table, for suggestions where serde has no list (the top level).
-pub const TOP_LEVEL_KEYS: &[&str] = &["output", "render", "camera", "material", "mesh", "node", "environment", "post"];
+pub const TOP_LEVEL_KEYS: &[&str] =
+    &["output", "render", "camera", "material", "mesh", "node", "gltf", "rig", "ik", "environment", "post"];

@@ -1,0 +1,150 @@
+//! Geometry cache export: every deformed mesh of each sample time in world space, one file
+//! per mesh and sample, in the source's vertex order (glTF: each primitive's POSITION
+//! accessor order), so other tools can read the baked animation row for row.
+//!
+//! `{mesh}` in the pattern is the object's name (a `[[mesh]]`'s `name`; for glTF
+//! `<instance>.<node>`, plus `.<k>` for primitive k when the mesh has several); `{frame}` is the
+//! frame number, or with `--times` the index of the time. Formats: binary little-endian PLY
+//! (float x y z nx ny nz per vertex, then the triangles) or Wavefront OBJ (`.obj`).
+
+use std::path::Path;
+
+use glam::Vec3;
+
+use crate::scene::Scene;
+use crate::world::World;
+
+/// One export sample: the number that fills `{frame}` and the scene time in seconds.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    pub number: i64,
+    pub time: f64,
+}
+
+/// Binary little-endian PLY: vertices with normals (zero when the mesh has none), triangles.
+pub fn encode_ply(positions: &[Vec3], normals: Option<&[Vec3]>, triangles: &[[u32; 3]]) -> Vec<u8> {
+    let header = format!(
+        "ply\nformat binary_little_endian 1.0\ncomment written by bake (world space, source vertex order)\n\
+         element vertex {}\nproperty float x\nproperty float y\nproperty float z\n\
+         property float nx\nproperty float ny\nproperty float nz\n\
+         element face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        positions.len(),
+        triangles.len()
+    );
+    let mut out = Vec::with_capacity(header.len() + positions.len() * 24 + triangles.len() * 13);
+    out.extend_from_slice(header.as_bytes());
+    for (i, p) in positions.iter().enumerate() {
+        let n = normals.map_or(Vec3::ZERO, |ns| ns[i]);
+        for v in [p.x, p.y, p.z, n.x, n.y, n.z] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    for t in triangles {
+        out.push(3);
+        for &i in t {
+            out.extend_from_slice(&(i as i32).to_le_bytes());
+        }
+    }
+    out
+}
+
+/// Wavefront OBJ with `v`, `vn` (when present) and 1-based `f` lines.
+pub fn encode_obj(positions: &[Vec3], normals: Option<&[Vec3]>, triangles: &[[u32; 3]]) -> Vec<u8> {
+    use std::fmt::Write;
+    let mut s = String::from("# written by bake (world space, source vertex order)\n");
+    for p in positions {
+        let _ = writeln!(s, "v {} {} {}", p.x, p.y, p.z);
+    }
+    if let Some(ns) = normals {
+        for n in ns {
+            let _ = writeln!(s, "vn {} {} {}", n.x, n.y, n.z);
+        }
+    }
+    for t in triangles {
+        let [a, b, c] = t.map(|i| i + 1);
+        let _ =
+            if normals.is_some() { writeln!(s, "f {a}//{a} {b}//{b} {c}//{c}") } else { writeln!(s, "f {a} {b} {c}") };
+    }
+    s.into_bytes()
+}
+
+/// The file of one mesh at one sample.
+pub fn mesh_path(pattern: &str, mesh: &str, number: i64) -> Result<String, String> {
+    super::pattern::expand(&pattern.replace("{mesh}", mesh), number)
+}
+
+/// Checks an export pattern against what will be written; the error says what is missing.
+pub fn check_pattern(pattern: &str, meshes: usize, samples: usize) -> Result<(), String> {
+    let lower = pattern.to_ascii_lowercase();
+    if !(lower.ends_with(".ply") || lower.ends_with(".obj")) {
+        return Err(format!("\"{pattern}\": expected a path ending in .ply or .obj"));
+    }
+    super::pattern::check(&pattern.replace("{mesh}", "m"))?;
+    if meshes > 1 && !pattern.contains("{mesh}") {
+        return Err(format!("\"{pattern}\" has no {{mesh}} placeholder, but the scene has {meshes} meshes"));
+    }
+    if samples > 1 && !super::pattern::has_frame(&pattern.replace("{mesh}", "m")) {
+        return Err(format!("\"{pattern}\" has no {{frame}} placeholder, but {samples} frames or times are exported"));
+    }
+    Ok(())
+}
+
+/// Writes every mesh at every sample (atomically, like frames). Returns the files written.
+pub fn export(scene: &Scene, pattern: &str, samples: &[Sample]) -> Result<Vec<std::path::PathBuf>, String> {
+    check_pattern(pattern, scene.objects.len(), samples.len())?;
+    let obj = pattern.to_ascii_lowercase().ends_with(".obj");
+    let mut written = Vec::new();
+    for s in samples {
+        let pose = World::pose(scene, s.time);
+        for o in &scene.objects {
+            let d = crate::rig::deform(o, &pose);
+            let bytes = if obj {
+                encode_obj(&d.positions, d.normals.as_deref(), &o.mesh.indices)
+            } else {
+                encode_ply(&d.positions, d.normals.as_deref(), &o.mesh.indices)
+            };
+            let path = mesh_path(pattern, &o.name, s.number)?;
+            super::write_atomic(Path::new(&path), &bytes)?;
+            written.push(path.into());
+        }
+    }
+    Ok(written)
+}
+
+/// Reads the vertex positions of a PLY written by [`encode_ply`] (for tests and tools).
+pub fn read_ply_positions(bytes: &[u8]) -> Result<Vec<Vec3>, String> {
+    let end = bytes.windows(11).position(|w| w == b"end_header\n").ok_or("no end_header")? + 11;
+    let header = std::str::from_utf8(&bytes[..end]).map_err(|e| e.to_string())?;
+    let n: usize = header
+        .lines()
+        .find_map(|l| l.strip_prefix("element vertex "))
+        .and_then(|s| s.trim().parse().ok())
+        .ok_or("no vertex count")?;
+    let body = &bytes[end..];
+    if body.len() < n * 24 {
+        return Err("truncated vertex data".into());
+    }
+    let f = |o: usize| f32::from_le_bytes([body[o], body[o + 1], body[o + 2], body[o + 3]]);
+    Ok((0..n).map(|i| Vec3::new(f(i * 24), f(i * 24 + 4), f(i * 24 + 8))).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ply_round_trips_positions() {
+        let p = [Vec3::new(1.0, -2.0, 3.5), Vec3::ZERO, Vec3::X];
+        let b = encode_ply(&p, None, &[[0, 1, 2]]);
+        assert_eq!(read_ply_positions(&b).unwrap(), p.to_vec());
+    }
+
+    #[test]
+    fn patterns_need_mesh_and_frame_placeholders() {
+        assert!(check_pattern("c/{mesh}_{frame:04}.ply", 3, 10).is_ok());
+        assert!(check_pattern("c/{frame:04}.ply", 3, 10).unwrap_err().contains("{mesh}"));
+        assert!(check_pattern("c/{mesh}.ply", 3, 10).unwrap_err().contains("{frame}"));
+        assert!(check_pattern("c/{mesh}.png", 1, 1).is_err());
+        assert_eq!(mesh_path("c/{mesh}_{frame:03}.ply", "a.b", 7).unwrap(), "c/a.b_007.ply");
+    }
+}
