@@ -621,3 +621,191 @@ pub fn post(
     }
     Ok(PostReport { timings, denoise, denoise_pass: pass.to_string() })
 }
+
+#[derive(Debug, Serialize)]
+pub struct SkinReport {
+    pub vertices: usize,
+    pub joints: usize,
+    pub influences: usize,
+    /// Million vertices per second (positions + normals), best of the repetitions.
+    pub lbs_mverts_per_s_1_thread: f64,
+    pub lbs_mverts_per_s_2_threads: f64,
+    pub dqs_mverts_per_s_1_thread: f64,
+    pub dqs_mverts_per_s_2_threads: f64,
+    pub scene: Option<SkinScene>,
+}
+
+/// Per-frame cost of a skinned scene, split by stage (milliseconds, means over the frames).
+#[derive(Debug, Serialize)]
+pub struct SkinScene {
+    pub scene: String,
+    pub frames: usize,
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    pub triangles: usize,
+    pub evaluate_ms: f64,
+    /// Skinning, blend shapes and flattening into world triangles.
+    pub skin_ms: f64,
+    /// CWBVH rebuild per frame (what `bake` does).
+    pub bvh_rebuild_ms: f64,
+    pub render_ms: f64,
+    pub png_encode_ms: f64,
+    pub total_ms: f64,
+    /// The alternative: one BVH2 build, refitted per frame, and the render time with it.
+    pub bvh2_refit_ms: f64,
+    pub render_with_refit_ms: f64,
+}
+
+/// `n` vertices with `per` influences each on `joints` joints, and rigid joint matrices.
+fn synthetic_skin(
+    n: usize,
+    joints: usize,
+    per: usize,
+) -> (Vec<Vec3>, Vec<Vec3>, crate::rig::Influences, Vec<glam::Mat4>) {
+    let u = |k: u64| (splitmix(17, k) >> 11) as f32 / (1u64 << 53) as f32;
+    let pos: Vec<Vec3> = (0..n).map(|i| Vec3::new(u(6 * i as u64), u(6 * i as u64 + 1), u(6 * i as u64 + 2))).collect();
+    let nrm: Vec<Vec3> = (0..n)
+        .map(|i| {
+            Vec3::new(u(6 * i as u64 + 3) - 0.5, u(6 * i as u64 + 4) - 0.5, u(6 * i as u64 + 5) - 0.5)
+                .normalize_or_zero()
+        })
+        .collect();
+    let mut js = Vec::with_capacity(n * per);
+    let mut ws = Vec::with_capacity(n * per);
+    for i in 0..n {
+        let mut sum = 0.0;
+        let start = ws.len();
+        for s in 0..per {
+            let k = (i * per + s) as u64;
+            js.push((splitmix(23, k) % joints as u64) as u16);
+            let w = 0.05 + u(1 << 40 | k);
+            ws.push(w);
+            sum += w;
+        }
+        ws[start..].iter_mut().for_each(|w| *w /= sum);
+    }
+    let mats = (0..joints)
+        .map(|j| {
+            let a = u(1 << 50 | j as u64) * std::f32::consts::TAU;
+            glam::Mat4::from_rotation_translation(
+                glam::Quat::from_axis_angle(Vec3::new(1.0, 2.0, 0.5).normalize(), a),
+                Vec3::new(a, -a, 0.5 * a),
+            )
+        })
+        .collect();
+    (pos, nrm, crate::rig::Influences { per_vertex: per, joints: js, weights: ws }, mats)
+}
+
+pub fn skin(vertices: usize, scene: Option<&Path>, frames: usize) -> Result<SkinReport, String> {
+    use crate::rig::skin::{DualQuat, dual_quaternion, lbs};
+    let joints = 64;
+    let (pos, nrm, infl, mats) = synthetic_skin(vertices, joints, 4);
+    let dqs: Vec<DualQuat> = mats.iter().map(|m| DualQuat::from_mat4(*m)).collect();
+    let (mut op, mut on) = (vec![Vec3::ZERO; vertices], vec![Vec3::ZERO; vertices]);
+    let mut rate = |threads: usize, dual: bool| -> Result<f64, String> {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
+        let mut best = f64::INFINITY;
+        for _ in 0..5 {
+            let t0 = Instant::now();
+            pool.install(|| {
+                if dual {
+                    dual_quaternion(&dqs, &infl, &pos, Some(&nrm), &mut op, Some(&mut on))
+                } else {
+                    lbs(&mats, &infl, &pos, Some(&nrm), &mut op, Some(&mut on))
+                }
+            });
+            best = best.min(t0.elapsed().as_secs_f64());
+            std::hint::black_box(&op);
+        }
+        Ok(vertices as f64 / best / 1e6)
+    };
+    let (l1, l2, d1, d2) = (rate(1, false)?, rate(2, false)?, rate(1, true)?, rate(2, true)?);
+    let scene = match scene {
+        Some(p) => Some(skin_scene(p, frames)?),
+        None => None,
+    };
+    Ok(SkinReport {
+        vertices,
+        joints,
+        influences: 4,
+        lbs_mverts_per_s_1_thread: l1,
+        lbs_mverts_per_s_2_threads: l2,
+        dqs_mverts_per_s_1_thread: d1,
+        dqs_mverts_per_s_2_threads: d2,
+        scene,
+    })
+}
+
+/// Frames 0..frames of a scene at 320x240, 16 spp, max depth 5 (Cycles' setup in
+/// ../shared/peers/README.md section 5: 4 bounces), on the current thread pool.
+fn skin_scene(path: &Path, frames: usize) -> Result<SkinScene, String> {
+    let glb = path.extension().is_some_and(|e| e == "glb" || e == "gltf");
+    let mut s = if glb { scene::default_scene::for_gltf(path, None) } else { scene::load_scene(path) }
+        .map_err(|e| e.to_string())?;
+    (s.output.width, s.output.height, s.render.spp, s.render.max_depth) = (320, 240, 16, Some(5));
+    let settings = RenderSettings::from_scene(&s);
+    let cancel = AtomicBool::new(false);
+    let display = crate::output::DisplaySettings { tonemap: s.render.tonemap, exposure: s.render.exposure };
+    let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
+    let (mut ev, mut sk, mut bv, mut re, mut png, mut refit, mut re2) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut refit_tree: Option<Bvh> = None;
+    let mut triangles = 0;
+    for f in 0..frames as i64 {
+        let t = Instant::now();
+        let pose = World::pose(&s, crate::world::frame_time(&s, f));
+        ev += ms(t);
+        let t = Instant::now();
+        let world = World::from_pose(&s, &pose);
+        sk += ms(t);
+        let tris: Vec<[Vec3; 3]> = world.triangles.iter().map(|t| t.p).collect();
+        triangles = tris.len();
+        let t = Instant::now();
+        let bvh = Bvh::build(&tris, BuildQuality::VeryFast.params());
+        bv += ms(t);
+        let lights = crate::render::light::Lights::new(&world, settings.light_sampling);
+        let r = Renderer { world: world.clone(), bvh, lights, settings };
+        let t = Instant::now();
+        let frame = r.render_frame(f, false, &|_| {}, &cancel).ok_or("cancelled")?;
+        re += ms(t);
+        let t = Instant::now();
+        std::hint::black_box(crate::output::encode_png(&frame.image, 8, display)?);
+        png += ms(t);
+        // The alternative: refit one BVH2 built at the first frame.
+        let t = Instant::now();
+        let ok = match &mut refit_tree {
+            None => {
+                refit_tree = Some(Bvh::build_with(&tris, BuildQuality::VeryFast.params(), Layout::Bvh2));
+                true
+            }
+            Some(b) => b.refit(&tris),
+        };
+        if !ok {
+            return Err(format!("frame {f}: the triangle count changed; a refit is impossible"));
+        }
+        refit += ms(t);
+        let lights = crate::render::light::Lights::new(&world, settings.light_sampling);
+        let r2 = Renderer { world, bvh: refit_tree.take().unwrap(), lights, settings };
+        let t = Instant::now();
+        r2.render_frame(f, false, &|_| {}, &cancel).ok_or("cancelled")?;
+        re2 += ms(t);
+        refit_tree = Some(r2.bvh);
+    }
+    let n = frames as f64;
+    Ok(SkinScene {
+        scene: path.display().to_string(),
+        frames,
+        width: 320,
+        height: 240,
+        spp: 16,
+        triangles,
+        evaluate_ms: ev / n,
+        skin_ms: sk / n,
+        bvh_rebuild_ms: bv / n,
+        render_ms: re / n,
+        png_encode_ms: png / n,
+        total_ms: (ev + sk + bv + re + png) / n,
+        bvh2_refit_ms: refit / n,
+        render_with_refit_ms: re2 / n,
+    })
+}

@@ -322,6 +322,21 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Skinning throughput (4 influences, positions + normals) on 1 and 2 threads, and the
+    /// per-frame time of a skinned scene split into evaluate / skin / BVH / render.
+    Skin {
+        /// Vertices of the synthetic mesh.
+        #[arg(long, default_value_t = 1_000_000)]
+        vertices: usize,
+        /// The skinned scene (default: scenes/cesium-man/cesium-man.toml; "none" to skip).
+        #[arg(long)]
+        scene: Option<String>,
+        /// Frames of the scene to time (0..N, as Cycles in ../shared/peers/README.md: 25).
+        #[arg(long, default_value_t = 25)]
+        frames: usize,
+        #[arg(long)]
+        json: bool,
+    },
     /// Render a scene's frame 0 and report samples/s (and RMSE against --reference).
     Render {
         scene: PathBuf,
@@ -383,8 +398,21 @@ impl std::fmt::Display for CliError {
     }
 }
 
+/// A scene file, or a .glb/.gltf with the default scene around it; import warnings printed.
 fn load(path: &Path) -> Result<Scene, CliError> {
-    scene::load_scene(path).map_err(CliError::Scene)
+    load_with_clip(path, None)
+}
+
+fn load_with_clip(path: &Path, animation: Option<&str>) -> Result<Scene, CliError> {
+    let s = if is_gltf(path) {
+        scene::default_scene::for_gltf(path, animation).map_err(CliError::Scene)?
+    } else {
+        scene::load_scene(path).map_err(CliError::Scene)?
+    };
+    for w in &s.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(s)
 }
 
 /// `0,0.25,1.5`: finite seconds.
@@ -418,16 +446,12 @@ fn load_job(path: &Path, job: &JobArgs) -> Result<Scene, CliError> {
         RotationInterpolationArg::Slerp => crate::anim::RotationMode::Slerp,
         RotationInterpolationArg::Nlerp => crate::anim::RotationMode::Nlerp,
     });
-    let mut s = if is_gltf(path) {
-        scene::default_scene::for_gltf(path, job.animation.as_deref()).map_err(CliError::Scene)?
-    } else {
-        if job.animation.is_some() {
-            return Err(CliError::Usage(
-                "--animation chooses the clip of a .glb/.gltf given in place of a scene; in a scene file set `animation` in [[gltf]]".into(),
-            ));
-        }
-        load(path)?
-    };
+    if job.animation.is_some() && !is_gltf(path) {
+        return Err(CliError::Usage(
+            "--animation chooses the clip of a .glb/.gltf given in place of a scene; in a scene file set `animation` in [[gltf]]".into(),
+        ));
+    }
+    let mut s = load_with_clip(path, job.animation.as_deref())?;
     if let Some(mode) = mode {
         s.set_imported_rotation_mode(mode);
     }
@@ -1063,6 +1087,48 @@ fn bench(b: BenchCommand) -> Result<(), CliError> {
                         d.rmse_before,
                         d.rmse_after,
                         d.reduction * 100.0
+                    );
+                }
+            }
+            Ok(())
+        }
+        BenchCommand::Skin { vertices, scene, frames, json } => {
+            if vertices == 0 || frames == 0 {
+                return Err(CliError::Usage("--vertices and --frames must be at least 1".into()));
+            }
+            let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+            let scene = match scene.as_deref() {
+                Some("none") => None,
+                Some(p) => Some(PathBuf::from(p)),
+                None => Some(root.join("scenes/cesium-man/cesium-man.toml")),
+            };
+            let r = crate::bench::skin(vertices, scene.as_deref(), frames).map_err(CliError::Render)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r).unwrap());
+            } else {
+                println!(
+                    "skinning {} vertices, {} joints, {} influences, positions + normals:",
+                    r.vertices, r.joints, r.influences
+                );
+                println!(
+                    "  LBS {:.1} M vertices/s on 1 thread, {:.1} M/s on 2; DQS {:.1} / {:.1} M/s",
+                    r.lbs_mverts_per_s_1_thread,
+                    r.lbs_mverts_per_s_2_threads,
+                    r.dqs_mverts_per_s_1_thread,
+                    r.dqs_mverts_per_s_2_threads
+                );
+                if let Some(sc) = &r.scene {
+                    println!(
+                        "{} ({} triangles), {}x{} {} spp, frames 0..{}, ms per frame:",
+                        sc.scene, sc.triangles, sc.width, sc.height, sc.spp, sc.frames
+                    );
+                    println!(
+                        "  evaluate {:.3}  skin {:.3}  BVH rebuild {:.3}  render {:.1}  PNG {:.2}  total {:.1}",
+                        sc.evaluate_ms, sc.skin_ms, sc.bvh_rebuild_ms, sc.render_ms, sc.png_encode_ms, sc.total_ms
+                    );
+                    println!(
+                        "  alternative: BVH2 refit {:.3} + render {:.1} (vs rebuild {:.3} + render {:.1})",
+                        sc.bvh2_refit_ms, sc.render_with_refit_ms, sc.bvh_rebuild_ms, sc.render_ms
                     );
                 }
             }

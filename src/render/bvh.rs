@@ -97,6 +97,32 @@ impl Bvh {
         Bvh { tree, tris, original_index }
     }
 
+    /// Moves the triangles (same count and order as at the build) and refits the boxes
+    /// bottom-up, keeping the topology: for deforming meshes, the alternative to a rebuild.
+    /// Only the binary layout can refit (obvhs has no CWBVH refit); `false` otherwise.
+    pub fn refit(&mut self, triangles: &[[Vec3; 3]]) -> bool {
+        let Tree::Binary(b) = &mut self.tree else { return false };
+        if triangles.len() != self.tris.len() {
+            return false;
+        }
+        for (slot, &orig) in self.original_index.iter().enumerate() {
+            let t = triangles[orig as usize];
+            self.tris[slot] = RtTriangle::from(&Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() });
+        }
+        let src = triangles;
+        for node in b.nodes.iter_mut().filter(|n| n.is_leaf()) {
+            let mut aabb = obvhs::aabb::Aabb::empty();
+            for slot in node.first_index..node.first_index + node.prim_count {
+                for v in src[self.original_index[slot as usize] as usize] {
+                    aabb.extend(v.into());
+                }
+            }
+            node.set_aabb(aabb);
+        }
+        b.refit_all();
+        true
+    }
+
     pub fn len(&self) -> usize {
         self.tris.len()
     }
@@ -176,6 +202,22 @@ mod tests {
         assert!((h.t - 1.0).abs() < 1e-6);
         assert!(bvh.occluded(Vec3::new(0.2, 0.3, 1.0), Vec3::new(0.0, 0.0, -1.0), 2.0));
         assert!(!bvh.occluded(Vec3::new(0.2, 0.3, 1.0), Vec3::new(0.0, 0.0, -1.0), 0.5));
+    }
+
+    #[test]
+    fn a_refitted_tree_finds_the_moved_triangles() {
+        let tri = |x: f32| [Vec3::new(x, 0.0, 0.0), Vec3::new(x + 1.0, 0.0, 0.0), Vec3::new(x, 1.0, 0.0)];
+        let tris: Vec<[Vec3; 3]> = (0..64).map(|i| tri(i as f32 * 2.0)).collect();
+        let mut bvh = Bvh::build_with(&tris, BvhBuildParams::very_fast_build(), Layout::Bvh2);
+        let moved: Vec<[Vec3; 3]> = tris.iter().map(|t| t.map(|v| v + Vec3::new(0.5, 3.0, -1.0))).collect();
+        assert!(bvh.refit(&moved));
+        for i in [0usize, 17, 63] {
+            let o = Vec3::new(i as f32 * 2.0 + 0.7, 3.2, 1.0);
+            let h = bvh.intersect(o, Vec3::new(0.0, 0.0, -1.0), f32::INFINITY).expect("hit after refit");
+            assert_eq!(h.triangle as usize, i);
+            assert!((h.t - 2.0).abs() < 1e-5);
+        }
+        assert!(bvh.intersect(Vec3::new(0.7, 0.2, 1.0), Vec3::new(0.0, 0.0, -1.0), f32::INFINITY).is_none());
     }
 
     #[test]

@@ -105,32 +105,59 @@ pub fn lbs(
     out_pos: &mut [Vec3],
     out_nrm: Option<&mut [Vec3]>,
 ) {
+    // Fixed influence counts compile to unrolled loops (measured: 44-63 → see bench skin).
+    match infl.per_vertex {
+        4 => lbs_k::<4>(mats, infl, pos, nrm, out_pos, out_nrm),
+        8 => lbs_k::<8>(mats, infl, pos, nrm, out_pos, out_nrm),
+        _ => lbs_k::<0>(mats, infl, pos, nrm, out_pos, out_nrm),
+    }
+}
+
+/// LBS with K influences per vertex (K = 0: read it from `infl`).
+fn lbs_k<const K: usize>(
+    mats: &[Mat4],
+    infl: &Influences,
+    pos: &[Vec3],
+    nrm: Option<&[Vec3]>,
+    out_pos: &mut [Vec3],
+    out_nrm: Option<&mut [Vec3]>,
+) {
+    let k = if K == 0 { infl.per_vertex } else { K };
     let run = |start: usize, op: &mut [Vec3], on: Option<&mut [Vec3]>| {
-        let mut on = on;
-        for (i, o) in op.iter_mut().enumerate() {
-            let v = start + i;
-            let (js, ws) = infl.of(v);
-            // Blend the columns (SIMD Vec4 lanes): 4 FMAs per influence and column.
+        let end = start + op.len();
+        let (js, ws) = (&infl.joints[start * k..end * k], &infl.weights[start * k..end * k]);
+        let ps = &pos[start..end];
+        // Iterators over exact chunks: no bounds checks in the loop. Zero weights are blended
+        // too (their joint slot is valid): cheaper than a branch per influence.
+        let blend = |j: &[u16], w: &[f32]| {
             let (mut c0, mut c1, mut c2, mut c3) = (Vec4::ZERO, Vec4::ZERO, Vec4::ZERO, Vec4::ZERO);
-            for (&j, &w) in js.iter().zip(ws) {
-                if w == 0.0 {
-                    continue;
-                }
+            for (&j, &w) in j.iter().zip(w) {
                 let m = &mats[j as usize];
                 c0 += m.x_axis * w;
                 c1 += m.y_axis * w;
                 c2 += m.z_axis * w;
                 c3 += m.w_axis * w;
             }
-            let p = pos[v];
-            *o = (c0 * p.x + c1 * p.y + c2 * p.z + c3).truncate();
-            if let (Some(on), Some(nrm)) = (on.as_deref_mut(), nrm) {
-                let (a, b, c) = (c0.truncate(), c1.truncate(), c2.truncate());
-                let (bc, ca, ab) = (b.cross(c), c.cross(a), a.cross(b));
-                let n = nrm[v];
-                // Cofactor = det × inverse transpose: flip when det < 0 to keep the orientation.
-                let s = if a.dot(bc) < 0.0 { -1.0 } else { 1.0 };
-                on[i] = ((bc * n.x + ca * n.y + ab * n.z) * s).normalize_or_zero();
+            (c0, c1, c2, c3)
+        };
+        match (on, nrm) {
+            (Some(on), Some(nrm)) => {
+                let it = op.iter_mut().zip(on.iter_mut()).zip(ps).zip(&nrm[start..end]);
+                for ((((o, onv), p), n), (j, w)) in it.zip(js.chunks_exact(k).zip(ws.chunks_exact(k))) {
+                    let (c0, c1, c2, c3) = blend(j, w);
+                    *o = (c0 * p.x + c1 * p.y + c2 * p.z + c3).truncate();
+                    let (a, b, c) = (c0.truncate(), c1.truncate(), c2.truncate());
+                    let (bc, ca, ab) = (b.cross(c), c.cross(a), a.cross(b));
+                    // Cofactor = det × inverse transpose: flip when det < 0 to keep the orientation.
+                    let s = if a.dot(bc) < 0.0 { -1.0 } else { 1.0 };
+                    *onv = ((bc * n.x + ca * n.y + ab * n.z) * s).normalize_or_zero();
+                }
+            }
+            _ => {
+                for ((o, p), (j, w)) in op.iter_mut().zip(ps).zip(js.chunks_exact(k).zip(ws.chunks_exact(k))) {
+                    let (c0, c1, c2, c3) = blend(j, w);
+                    *o = (c0 * p.x + c1 * p.y + c2 * p.z + c3).truncate();
+                }
             }
         }
     };

@@ -57,8 +57,6 @@ pub struct Imported {
     pub nodes: Vec<Node>,
     pub materials: Vec<Material>,
     pub objects: Vec<Object>,
-    /// (scene node, vertical field of view in degrees) of each camera in the file.
-    pub cameras: Vec<(usize, f64)>,
     pub warnings: Vec<String>,
     /// Names of the clips in the file (for messages).
     pub clips: Vec<String>,
@@ -82,11 +80,32 @@ pub fn import(path: &Path, opts: &InstanceOptions, node_base: usize, material_ba
     }
 }
 
-fn import_inner(path: &Path, opts: &InstanceOptions, node_base: usize, material_base: u32) -> Result<Imported, String> {
-    let (doc, buffers, images) = gltf::import(path).map_err(|e| match e {
+/// Imports a `.glb` (or self-contained `.gltf`) from memory: the fuzz target's entry.
+pub fn import_slice(bytes: &[u8], opts: &InstanceOptions) -> Result<Imported, String> {
+    let (doc, buffers, images) = gltf::import_slice(bytes).map_err(read_error)?;
+    build(doc, buffers, images, opts, 0, 0)
+}
+
+fn read_error(e: gltf::Error) -> String {
+    match e {
         gltf::Error::Io(e) => format!("cannot read: {e}"),
         e => format!("not a valid glTF 2.0 file: {e}"),
-    })?;
+    }
+}
+
+fn import_inner(path: &Path, opts: &InstanceOptions, node_base: usize, material_base: u32) -> Result<Imported, String> {
+    let (doc, buffers, images) = gltf::import(path).map_err(read_error)?;
+    build(doc, buffers, images, opts, node_base, material_base)
+}
+
+fn build(
+    doc: gltf::Document,
+    buffers: Vec<gltf::buffer::Data>,
+    images: Vec<gltf::image::Data>,
+    opts: &InstanceOptions,
+    node_base: usize,
+    material_base: u32,
+) -> Result<Imported, String> {
     for ext in doc.extensions_required() {
         if !SUPPORTED_REQUIRED.contains(&ext) {
             return Err(format!("requires the extension {ext}, which bake does not support"));
@@ -358,11 +377,6 @@ fn import_inner(path: &Path, opts: &InstanceOptions, node_base: usize, material_
     let mut weight_fixes = (0usize, 0usize); // (rows renormalised, rows with zero sum)
     for n in gnodes.iter().filter(|n| in_scene[n.index()]) {
         let g = n.index();
-        if let Some(cam) = n.camera()
-            && let gltf::camera::Projection::Perspective(p) = cam.projection()
-        {
-            out.cameras.push((scene_index[g], (p.yfov() as f64).to_degrees()));
-        }
         let Some(mesh) = n.mesh() else { continue };
         let skin = n.skin();
         let prims: Vec<gltf::Primitive> = mesh.primitives().collect();
@@ -467,13 +481,19 @@ fn vec3_track(times: &[f64], v: &[DVec3], interp: Interpolation, what: &str) -> 
     Track::new(keys, Extrapolation::Hold).map_err(|(k, m)| format!("{what}: key {k}: {m}"))
 }
 
+/// Morph target names: the mesh's `extras.targetNames` (the common convention), else the
+/// names of the first primitive's target POSITION accessors, else none (address by index).
 fn target_names(mesh: &gltf::Mesh) -> Vec<String> {
-    let Some(extras) = mesh.extras() else { return Vec::new() };
-    let v: serde_json::Value = serde_json::from_str(extras.get()).unwrap_or_default();
-    v.get("targetNames")
-        .and_then(|t| t.as_array())
-        .map(|a| a.iter().map(|s| s.as_str().unwrap_or_default().to_string()).collect())
-        .unwrap_or_default()
+    if let Some(extras) = mesh.extras() {
+        let v: serde_json::Value = serde_json::from_str(extras.get()).unwrap_or_default();
+        if let Some(a) = v.get("targetNames").and_then(|t| t.as_array()) {
+            return a.iter().map(|s| s.as_str().unwrap_or_default().to_string()).collect();
+        }
+    }
+    let Some(prim) = mesh.primitives().next() else { return Vec::new() };
+    let names: Vec<Option<String>> =
+        prim.morph_targets().map(|t| t.positions().and_then(|a| a.name().map(str::to_string))).collect();
+    if names.iter().all(Option::is_some) { names.into_iter().flatten().collect() } else { Vec::new() }
 }
 
 type PrimitiveData = (TriMesh, Option<Vec<Vec2>>, Option<(Vec<[u16; 8]>, Vec<[f32; 8]>, usize)>, Option<MorphTargets>);

@@ -172,7 +172,7 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
     }
 
     let mut gltf_objects = Vec::new();
-    super::rigging::gltf_instances(
+    let warnings = super::rigging::gltf_instances(
         ctx,
         dir,
         &f.gltf,
@@ -305,6 +305,7 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
         }
     };
     Ok(Scene {
+        warnings,
         sun,
         source: ctx.file.to_path_buf(),
         output,

@@ -43,6 +43,8 @@ pub struct Scene {
     pub post: Vec<crate::post::pipeline::PostPass>,
     /// Nodes, camera rig and material tracks: everything evaluated per frame.
     pub animation: crate::anim::Animation,
+    /// Repairs made while importing (e.g. renormalised skin weights), for the user to see.
+    pub warnings: Vec<String>,
     /// IK chains, solved per frame after forward kinematics.
     pub ik: Vec<crate::rig::IkChain>,
 }

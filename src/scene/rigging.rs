@@ -40,8 +40,8 @@ pub(super) fn gltf_instances(
     specs: &[GltfSpec],
     fps: f64,
     parts: Parts,
-) -> Result<Vec<(usize, f64)>, SceneError> {
-    let mut cameras = Vec::new();
+) -> Result<Vec<String>, SceneError> {
+    let mut warnings = Vec::new();
     let mut names = std::collections::HashSet::new();
     for (i, g) in specs.iter().enumerate() {
         let p = |k: &'static str| vec![K("gltf"), I(i), K(k)];
@@ -110,9 +110,7 @@ pub(super) fn gltf_instances(
         let node_base = parts.nodes.len();
         let imp = super::gltf::import(&full, &opts, node_base, parts.materials.len() as u32)
             .map_err(|e| ctx.err(&p("file"), e))?;
-        for w in &imp.warnings {
-            eprintln!("warning: {}: {w}", full.display());
-        }
+        warnings.extend(imp.warnings.iter().map(|w| format!("{}: {w}", full.display())));
         for (k, n) in imp.nodes.iter().enumerate() {
             if parts.node_by_name.insert(n.name.clone(), node_base + k).is_some() {
                 return Err(ctx.err(&p("name"), format!("node name \"{}\" is used twice", n.name)));
@@ -122,7 +120,6 @@ pub(super) fn gltf_instances(
         parts.material_tracks.extend(imp.materials.iter().map(|_| MaterialTracks::default()));
         parts.materials.extend(imp.materials);
         parts.objects.extend(imp.objects);
-        cameras.extend(imp.cameras);
         // Scene-file weight tracks: `weight:<target>` on every mesh node with that target.
         for (j, tr) in g.tracks.iter().enumerate() {
             let base = [K("gltf"), I(i), K("track"), I(j)];
@@ -164,7 +161,7 @@ pub(super) fn gltf_instances(
             }
         }
     }
-    Ok(cameras)
+    Ok(warnings)
 }
 
 /// Rest-pose world transforms (untracked TRS) of all nodes.
