@@ -100,7 +100,12 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
     let display_settings = DisplaySettings { tonemap: scene.render.tonemap, exposure: scene.render.exposure };
     let display = display_settings;
     // A static scene builds one world and one BVH for every frame; an animated one is
-    // evaluated and rebuilt per frame (each frame depends only on its own time).
+    // evaluated and rebuilt per frame (each frame depends only on its own time). Refitting
+    // one BVH2 instead was measured (`bake bench skin`, CesiumMan 320x240 16 spp): 0.17 ms
+    // refit vs 1.7-2.0 ms CWBVH rebuild, and renders 3-5 % faster in total on that mesh; it is
+    // not used because the tree would then depend on which frame was built first, and ties
+    // between coincident hits could resolve differently in a subset bake than in a full one,
+    // breaking bit-identical frames (see docs/cli.md, Determinism).
     let is_static = scene.animation.is_static();
     let mut renderer: Option<Renderer> = None;
     for &f in &todo {

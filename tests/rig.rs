@@ -317,3 +317,46 @@ fn a_glb_in_place_of_a_scene_bakes_with_the_default_scene() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("no animation named \"nope\""), "{}", stderr(&o));
 }
+
+#[test]
+fn gltf_materials_bring_their_base_colour_texture() {
+    let s = bake::scene::load_scene(&repo().join("scenes/cesium-man/cesium-man.toml")).unwrap();
+    let man: Vec<_> = s.materials.iter().filter(|m| m.name.starts_with("man/")).collect();
+    assert_eq!(man.len(), 1, "{:?}", s.materials.iter().map(|m| &m.name).collect::<Vec<_>>());
+    let tex = man[0].texture.as_ref().expect("CesiumMan has a base colour texture");
+    assert!(tex.width >= 256 && tex.height >= 256 && tex.texels.len() == (tex.width * tex.height) as usize);
+    let o = s.objects.iter().find(|o| o.name.starts_with("man.")).unwrap();
+    assert_eq!(o.uvs.as_ref().unwrap().len(), o.mesh.positions.len());
+    // A .glb under [[mesh]] is pointed to [[gltf]].
+    let e = bake::scene::load_scene_str(
+        &repo().join("scenes/x.toml"),
+        "[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n[[material]]\nname = \"m\"\n[[mesh]]\nfile = \"a.glb\"\nmaterial = \"m\"\n",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("[[gltf]]") && e.contains("x.toml:8"), "{e}");
+}
+
+#[test]
+fn fuzzer_findings_import_without_panicking() {
+    // Inputs cargo-fuzz (fuzz/fuzz_targets/gltf_import.rs) once crashed on, kept as regressions.
+    let opts = bake::scene::gltf::InstanceOptions {
+        name: "f".into(),
+        transform: glam::DMat4::IDENTITY,
+        parent: None,
+        clip: bake::scene::gltf::ClipChoice::First,
+        time_offset: 0.0,
+        speed: 1.0,
+        mode: bake::anim::Extrapolation::Hold,
+        rotation: bake::anim::RotationMode::Slerp,
+        skinning: bake::rig::SkinningMethod::Linear,
+        material_override: None,
+    };
+    let mut n = 0;
+    for e in std::fs::read_dir(repo().join("tests/data/gltf-fuzz")).unwrap() {
+        let bytes = std::fs::read(e.unwrap().path()).unwrap();
+        let _ = bake::scene::gltf::import_slice(&bytes, &opts);
+        n += 1;
+    }
+    assert!(n > 0);
+}

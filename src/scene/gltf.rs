@@ -106,6 +106,21 @@ fn build(
     node_base: usize,
     material_base: u32,
 ) -> Result<Imported, String> {
+    // gltf-json 1.4 does not validate animation channel targets; its accessors unwrap them.
+    let root = doc.as_json();
+    for (ai, a) in root.animations.iter().enumerate() {
+        for (ci, ch) in a.channels.iter().enumerate() {
+            if ch.target.node.value() >= root.nodes.len() {
+                return Err(format!(
+                    "animation {ai} channel {ci} targets node {}, which does not exist",
+                    ch.target.node.value()
+                ));
+            }
+            if !matches!(ch.target.path, gltf::json::validation::Checked::Valid(_)) {
+                return Err(format!("animation {ai} channel {ci} has an unknown target path"));
+            }
+        }
+    }
     for ext in doc.extensions_required() {
         if !SUPPORTED_REQUIRED.contains(&ext) {
             return Err(format!("requires the extension {ext}, which bake does not support"));

@@ -218,6 +218,15 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
             }
             (Some(file), None) => {
                 let full = dir.join(file);
+                let lower = file.to_ascii_lowercase();
+                if lower.ends_with(".glb") || lower.ends_with(".gltf") {
+                    return Err(ctx.err(
+                        &p("file"),
+                        format!(
+                            "\"{file}\" is a glTF file: place it with a [[gltf]] table (file = \"{file}\"), which also imports its skins, morph targets and animations"
+                        ),
+                    ));
+                }
                 let key = (full.clone(), m.smooth);
                 match cache.get(&key) {
                     Some(mesh) => mesh.clone(),
