@@ -254,14 +254,14 @@ pub fn joint_bilateral(
         let mut num = vec![vec![0f32; w]; c];
         let mut den = vec![0f32; w];
         let (mut dg, mut dv, mut wt) = (vec![0f32; w], vec![0f32; w], vec![0f32; w]);
-        let at = |plane: &[f32], dy: isize, dx: isize| -> std::ops::Range<usize> {
+        let at = |dy: isize, dx: isize| -> std::ops::Range<usize> {
             let s = ((y + r) as isize + dy) as usize * pw + (r as isize + dx) as usize;
             s..s + w
         };
         for &(dy, dx, ws) in &win {
             dg.fill(0.0);
             for g in &pg {
-                let (q, p) = (&g[at(g, dy, dx)], &g[at(g, 0, 0)]);
+                let (q, p) = (&g[at(dy, dx)], &g[at(0, 0)]);
                 for ((d, q), p) in dg.iter_mut().zip(q).zip(p) {
                     *d += (q - p).abs();
                 }
@@ -269,7 +269,7 @@ pub fn joint_bilateral(
             if let Some(cv) = cv {
                 dv.fill(0.0);
                 for sp in &ps {
-                    let (q, p) = (&sp[at(sp, dy, dx)], &sp[at(sp, 0, 0)]);
+                    let (q, p) = (&sp[at(dy, dx)], &sp[at(0, 0)]);
                     for ((d, q), p) in dv.iter_mut().zip(q).zip(p) {
                         *d += (q - p).abs();
                     }
@@ -286,7 +286,7 @@ pub fn joint_bilateral(
                 *dn += t;
             }
             for (n, sp) in num.iter_mut().zip(&ps) {
-                for ((n, q), t) in n.iter_mut().zip(&sp[at(sp, dy, dx)]).zip(&wt) {
+                for ((n, q), t) in n.iter_mut().zip(&sp[at(dy, dx)]).zip(&wt) {
                     *n += q * t;
                 }
             }
@@ -317,7 +317,8 @@ fn exp2_neg(t: f32) -> f32 {
     let i = tc.floor();
     let f = tc - i;
     // Taylor coefficients of 2^f = e^(f ln 2).
-    const C: [f32; 7] = [1.0, 0.693_147_2, 0.240_226_5, 0.055_504_11, 0.009_618_129, 0.001_333_355_8, 0.000_154_035_3];
+    const C: [f32; 7] =
+        [1.0, std::f32::consts::LN_2, 0.240_226_5, 0.055_504_11, 0.009_618_129, 0.001_333_355_8, 0.000_154_035_3];
     let p = C[6].mul_add(f, C[5]).mul_add(f, C[4]).mul_add(f, C[3]).mul_add(f, C[2]).mul_add(f, C[1]).mul_add(f, C[0]);
     let scale = f32::from_bits((i + 12_583_039.0).to_bits() << 23);
     if t > -125.0 { p * scale } else { 0.0 }
