@@ -150,6 +150,9 @@ pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -
     let (w, h, c) = (src.width, src.height, src.channels);
     let cc = -0.5 / (sigma_color * sigma_color);
     let color: Vec<f32> = (0..256 * c).map(|i| ((i * i) as f64 * cc).exp() as f32).collect();
+    if c == 1 || c == 3 {
+        return bilateral_u8_planar(src, r, &win, &color);
+    }
     let pad = pad_image(&src.data, w, h, c, r);
     let pw = w + 2 * r;
     // Offsets into the padded image, relative to the centre pixel, in OpenCV's order.
@@ -173,6 +176,71 @@ pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -
             }
             for k in 0..c {
                 row[x * c + k] = cv_round((sum[k] / wsum) as f64).clamp(0, 255) as u8;
+            }
+        }
+    });
+    ImageU8 { width: w, height: h, channels: c, data: out }
+}
+
+/// The 8-bit bilateral on padded planes, one fused pass per window offset over 256-pixel
+/// segments (vectorised, the colour weight by a table gather). Same arithmetic in the same
+/// order as the pixel-by-pixel loop above, so the output is identical; measured 2048² grey,
+/// 2 threads: see `bake bench post`.
+fn bilateral_u8_planar(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], color: &[f32]) -> ImageU8 {
+    const SEG: usize = 256;
+    let (w, h, c) = (src.width, src.height, src.channels);
+    // A power-of-two table indexed with a mask: no bounds check, so the loop can gather.
+    let mut lut = vec![0f32; 1024];
+    lut[..color.len()].copy_from_slice(color);
+    let lut: &[f32; 1024] = lut.as_slice().try_into().unwrap();
+    let planes: Vec<Vec<u8>> = (0..c)
+        .map(|k| pad_image(&src.data.iter().skip(k).step_by(c).copied().collect::<Vec<u8>>(), w, h, 1, r))
+        .collect();
+    let pw = w + 2 * r;
+    let mut out = vec![0u8; w * h * c];
+    out.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
+        let mut num = [[0f32; SEG]; 3];
+        let mut den = [0f32; SEG];
+        for x0 in (0..w).step_by(SEG) {
+            let n = SEG.min(w - x0);
+            for a in num.iter_mut() {
+                a.fill(0.0);
+            }
+            den.fill(0.0);
+            let centre = (y + r) * pw + r + x0;
+            for &(dy, dx, ws) in win {
+                let o = (centre as isize + dy * pw as isize + dx) as usize;
+                if c == 1 {
+                    let (q, p) = (&planes[0][o..o + n], &planes[0][centre..centre + n]);
+                    for (((nm, dn), &q), &p) in num[0][..n].iter_mut().zip(&mut den[..n]).zip(q).zip(p) {
+                        let wt = ws * lut[(q.abs_diff(p) as usize) & 1023];
+                        *nm += q as f32 * wt;
+                        *dn += wt;
+                    }
+                } else {
+                    let (q0, q1, q2) = (&planes[0][o..o + n], &planes[1][o..o + n], &planes[2][o..o + n]);
+                    let (p0, p1, p2) = (
+                        &planes[0][centre..centre + n],
+                        &planes[1][centre..centre + n],
+                        &planes[2][centre..centre + n],
+                    );
+                    let [n0, n1, n2] = &mut num;
+                    for i in 0..n {
+                        let dist = q0[i].abs_diff(p0[i]) as usize
+                            + q1[i].abs_diff(p1[i]) as usize
+                            + q2[i].abs_diff(p2[i]) as usize;
+                        let wt = ws * lut[dist & 1023];
+                        n0[i] += q0[i] as f32 * wt;
+                        n1[i] += q1[i] as f32 * wt;
+                        n2[i] += q2[i] as f32 * wt;
+                        den[i] += wt;
+                    }
+                }
+            }
+            for i in 0..n {
+                for k in 0..c {
+                    row[(x0 + i) * c + k] = cv_round((num[k][i] / den[i]) as f64).clamp(0, 255) as u8;
+                }
             }
         }
     });
