@@ -260,7 +260,7 @@ name = "c"
 parent = "b"
 transform = { translation = [1, 0, 0] }
 "#;
-    let path = repo().join("tests/scenes/inline.toml");
+    let path = repo().join("tests/inline.toml");
     let cases = [
         ("[[ik]]\nchain = [\"a\", \"c\"]\ntarget = [1, 1, 0]\n", "must be a child of"),
         (
@@ -271,8 +271,8 @@ transform = { translation = [1, 0, 0] }
         ("[[ik]]\nchain = [\"a\", \"b\", \"c\"]\ntarget = [1, 1, 0]\nlimits = [10]\n", "expected 2 angles"),
         ("[[rig]]\nmesh = \"nope\"\njoints = [\"a\", \"b\"]\n", "unknown mesh"),
         ("[[gltf]]\nfile = \"missing.glb\"\n", "glTF file not found"),
-        ("[[gltf]]\nfile = \"../data/gltf/SimpleSkin/SimpleSkin.gltf\"\nanimation = \"walk\"\n", "no animation named"),
-        ("[[gltf]]\nfile = \"../data/gltf/SimpleSkin/SimpleSkin.gltf\"\nskining = \"linear\"\n", "skinning"),
+        ("[[gltf]]\nfile = \"data/gltf/SimpleSkin/SimpleSkin.gltf\"\nanimation = \"walk\"\n", "no animation named"),
+        ("[[gltf]]\nfile = \"data/gltf/SimpleSkin/SimpleSkin.gltf\"\nskining = \"linear\"\n", "skinning"),
     ];
     for (extra, want) in cases {
         let text = format!("{base}{extra}");
@@ -334,7 +334,7 @@ fn gltf_materials_bring_their_base_colour_texture() {
     )
     .unwrap_err()
     .to_string();
-    assert!(e.contains("[[gltf]]") && e.contains("x.toml:8"), "{e}");
+    assert!(e.contains("[[gltf]]") && e.contains("x.toml:7:8"), "{e}");
 }
 
 #[test]
