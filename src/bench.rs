@@ -738,7 +738,7 @@ pub fn skin(vertices: usize, scene: Option<&Path>, frames: usize) -> Result<Skin
 }
 
 /// Frames 0..frames of a scene at 320x240, 16 spp, max depth 5 (Cycles' setup in
-/// ../shared/peers/README.md section 5: 4 bounces), on the current thread pool.
+/// the peers README, section 5: 4 bounces), on the current thread pool.
 fn skin_scene(path: &Path, frames: usize) -> Result<SkinScene, String> {
     let glb = path.extension().is_some_and(|e| e == "glb" || e == "gltf");
     let mut s = if glb { scene::default_scene::for_gltf(path, None) } else { scene::load_scene(path) }

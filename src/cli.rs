@@ -331,7 +331,7 @@ pub enum BenchCommand {
         /// The skinned scene (default: scenes/cesium-man/cesium-man.toml; "none" to skip).
         #[arg(long)]
         scene: Option<String>,
-        /// Frames of the scene to time (0..N, as Cycles in ../shared/peers/README.md: 25).
+        /// Frames of the scene to time (0..N, as the Cycles peer script times: 25).
         #[arg(long, default_value_t = 25)]
         frames: usize,
         #[arg(long)]

@@ -127,6 +127,18 @@ mod common;
 use common::{bake, repo, stderr};
 
 #[test]
+fn an_image_with_the_wrong_channel_count_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    image::RgbaImage::from_pixel(8, 8, image::Rgba([10, 20, 30, 128])).save(dir.path().join("rgba.png")).unwrap();
+    let o = bake(dir.path(), &["post", "rgba.png", "--pass", "gaussian:sigma=2", "-o", "out.png"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("rgba.png") && e.contains("4 channels") && e.contains("1 (grey) or 3 (RGB)"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(!dir.path().join("out.png").exists());
+}
+
+#[test]
 fn bake_post_on_8bit_pngs_is_bit_comparable_to_opencv() {
     let dir = tempfile::tempdir().unwrap();
     let input = data("camera/input_grey.png");

@@ -2,7 +2,7 @@
 //! f-curves, armature deform and shape keys), through the real command:
 //! `bake MODEL.gltf --no-render --times ... --export-geometry` and the PLY files it writes.
 //! References and their tolerances: tests/data/blender/README.md (copied from
-//! ../shared/references/blender/).
+//! the shared Blender references, which a clean clone lacks).
 
 mod common;
 

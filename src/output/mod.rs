@@ -139,9 +139,19 @@ pub fn encode_png_u8(img: &crate::post::ImageU8) -> Result<Vec<u8>, String> {
     Ok(bytes)
 }
 
-/// Reads a PNG as 8-bit grey or RGB (16-bit is reduced to 8; alpha dropped).
+/// Reads a PNG as 8-bit grey or RGB (16-bit is reduced to 8). An image with alpha is an
+/// error: the passes are defined on 1 or 3 channels, and dropping alpha silently would
+/// filter colours that the alpha hides.
 pub fn read_png_u8(path: &Path) -> Result<crate::post::ImageU8, String> {
     let img = image::open(path).map_err(|e| format!("cannot read PNG {}: {e}", path.display()))?;
+    if img.color().has_alpha() {
+        return Err(format!(
+            "{}: the image has {} channels ({:?}); the post passes take 1 (grey) or 3 (RGB) channels: flatten or drop the alpha first",
+            path.display(),
+            img.color().channel_count(),
+            img.color()
+        ));
+    }
     Ok(if img.color().has_color() {
         let c = img.to_rgb8();
         crate::post::ImageU8 { width: c.width() as usize, height: c.height() as usize, channels: 3, data: c.into_raw() }

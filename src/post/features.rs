@@ -16,67 +16,82 @@ pub fn harris(src: &ImageF32, block: usize, k: f32, from_u8: bool) -> Vec<f32> {
         scale /= 255.0;
     }
     let scale = scale as f32;
-    // Pad by one pixel (REFLECT_101) for the Sobel, then by block/2 for the box sum.
-    let pw = w + 2;
-    let mut pad = vec![0f32; (h + 2) * pw];
-    pad.par_chunks_mut(pw).enumerate().for_each(|(yy, prow)| {
-        let srow = &src.data[reflect101(yy as isize - 1, h) * w..][..w];
-        for (x, d) in prow.iter_mut().enumerate() {
-            *d = srow[reflect101(x as isize - 1, w)];
-        }
-    });
-    // Ix², IxIy, Iy² as three planes, each row padded by r (REFLECT_101) for the box sum:
-    // every loop below then runs over contiguous rows and vectorises. Same sums in the same
-    // order as the direct window loops, so the same floats.
+    // Bands of output rows in parallel, each with its own rows (nothing image-sized but
+    // the response): for every cov row the band needs, the Sobel of three source rows padded
+    // by one pixel (REFLECT_101), Ix², IxIy, Iy² padded by r for the box sum, the box sum
+    // along the row; then per output row the box sum down the column and R. Same sums in
+    // the same order as the direct window loops, so the same floats. Measured 2048², 1
+    // thread: 67-80 ms with whole-image planes (a third of it page faults and memset),
+    // 19 ms in bands.
+    const BAND: usize = 32;
     let r = block / 2;
-    let cw = w + 2 * r;
-    let (mut xx, mut xy, mut yy) = (vec![0f32; cw * h], vec![0f32; cw * h], vec![0f32; cw * h]);
-    xx.par_chunks_mut(cw).zip(xy.par_chunks_mut(cw)).zip(yy.par_chunks_mut(cw)).enumerate().for_each(
-        |(y, ((a, b), c))| {
-            let (up, mid, dn) = (&pad[y * pw..][..pw], &pad[(y + 1) * pw..][..pw], &pad[(y + 2) * pw..][..pw]);
-            for x in 0..w {
-                let dx = (up[x + 2] - up[x]) + 2.0 * (mid[x + 2] - mid[x]) + (dn[x + 2] - dn[x]);
-                let dy = (dn[x] - up[x]) + 2.0 * (dn[x + 1] - up[x + 1]) + (dn[x + 2] - up[x + 2]);
-                let (dx, dy) = (dx * scale, dy * scale);
-                (a[x + r], b[x + r], c[x + r]) = (dx * dx, dx * dy, dy * dy);
+    let (pw, cw) = (w + 2, w + 2 * r);
+    let padded_row = |y: isize, out: &mut [f32]| {
+        let srow = &src.data[reflect101(y, h) * w..][..w];
+        out[1..=w].copy_from_slice(srow);
+        out[0] = srow[reflect101(-1, w)];
+        out[w + 1] = srow[reflect101(w as isize, w)];
+    };
+    let mut resp = vec![0f32; w * h];
+    resp.par_chunks_mut(w * BAND).enumerate().for_each_init(
+        || (vec![0f32; 3 * pw], vec![0f32; 3 * cw], Vec::new()),
+        |(src3, cov, sums), (b, band)| {
+            let (y0, bh) = (b * BAND, band.len() / w);
+            let rows = bh + 2 * r;
+            sums.clear();
+            sums.resize(3 * rows * w, 0f32);
+            let (sa, rest) = sums.split_at_mut(rows * w);
+            let (sb, sc) = rest.split_at_mut(rows * w);
+            for i in 0..rows {
+                // cov row i of the band = image row reflect101(y0 + i - r).
+                let y = reflect101(y0 as isize + i as isize - r as isize, h) as isize;
+                let (up, rest) = src3.split_at_mut(pw);
+                let (mid, dn) = rest.split_at_mut(pw);
+                padded_row(y - 1, up);
+                padded_row(y, mid);
+                padded_row(y + 1, dn);
+                let (a, rest) = cov.split_at_mut(cw);
+                let (bb, c) = rest.split_at_mut(cw);
+                for x in 0..w {
+                    let dx = (up[x + 2] - up[x]) + 2.0 * (mid[x + 2] - mid[x]) + (dn[x + 2] - dn[x]);
+                    let dy = (dn[x] - up[x]) + 2.0 * (dn[x + 1] - up[x + 1]) + (dn[x + 2] - up[x + 2]);
+                    let (dx, dy) = (dx * scale, dy * scale);
+                    (a[x + r], bb[x + r], c[x + r]) = (dx * dx, dx * dy, dy * dy);
+                }
+                for (plane, out) in [(a, &mut *sa), (bb, &mut *sb), (c, &mut *sc)] {
+                    for x in 0..r {
+                        plane[x] = plane[r + reflect101(x as isize - r as isize, w)];
+                        plane[r + w + x] = plane[r + reflect101((w + x) as isize, w)];
+                    }
+                    // Box sum along the row (dx = -r..=r).
+                    let orow = &mut out[i * w..][..w];
+                    for t in 0..=2 * r {
+                        for (o, &v) in orow.iter_mut().zip(&plane[t..t + w]) {
+                            *o += v;
+                        }
+                    }
+                }
             }
-            for plane in [a, b, c] {
-                for x in 0..r {
-                    plane[x] = plane[r + reflect101(x as isize - r as isize, w)];
-                    plane[r + w + x] = plane[r + reflect101((w + x) as isize, w)];
+            let (mut a, mut bb, mut c) = (vec![0f32; w], vec![0f32; w], vec![0f32; w]);
+            for (j, row) in band.chunks_mut(w).enumerate() {
+                a.fill(0.0);
+                bb.fill(0.0);
+                c.fill(0.0);
+                // Box sum down the column (dy = -r..=r): band rows j .. j + 2r.
+                for t in 0..=2 * r {
+                    let i = (j + t) * w;
+                    for (acc, plane) in [(&mut a, &*sa), (&mut bb, &*sb), (&mut c, &*sc)] {
+                        for (o, &v) in acc.iter_mut().zip(&plane[i..i + w]) {
+                            *o += v;
+                        }
+                    }
+                }
+                for (((o, &a), &b), &c) in row.iter_mut().zip(&a).zip(&bb).zip(&c) {
+                    *o = a * c - b * b - k * (a + c) * (a + c);
                 }
             }
         },
     );
-    // Box sum along rows (dx = -r..=r), then along columns (dy = -r..=r).
-    let box_rows = |plane: &[f32]| -> Vec<f32> {
-        let mut out = vec![0f32; w * h];
-        out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-            let src = &plane[y * cw..][..cw];
-            for t in 0..=2 * r {
-                for (o, &v) in row.iter_mut().zip(&src[t..t + w]) {
-                    *o += v;
-                }
-            }
-        });
-        out
-    };
-    let (sa, sb, sc) = (box_rows(&xx), box_rows(&xy), box_rows(&yy));
-    let mut resp = vec![0f32; w * h];
-    resp.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        let (mut a, mut b, mut c) = (vec![0f32; w], vec![0f32; w], vec![0f32; w]);
-        for dy in -(r as isize)..=r as isize {
-            let yy = reflect101(y as isize + dy, h) * w;
-            for (acc, plane) in [(&mut a, &sa), (&mut b, &sb), (&mut c, &sc)] {
-                for (o, &v) in acc.iter_mut().zip(&plane[yy..yy + w]) {
-                    *o += v;
-                }
-            }
-        }
-        for (((o, &a), &b), &c) in row.iter_mut().zip(&a).zip(&b).zip(&c) {
-            *o = a * c - b * b - k * (a + c) * (a + c);
-        }
-    });
     resp
 }
 
@@ -130,86 +145,109 @@ pub fn harris_corners(resp: &[f32], w: usize, h: usize, threshold: f32) -> Vec<[
 /// hysteresis: pixels above `low` that connect to one above `high`. Returns 0/255.
 pub fn canny(src: &ImageU8, low: f64, high: f64) -> ImageU8 {
     assert_eq!(src.channels, 1, "Canny runs on one channel");
+    const BAND: usize = 64;
+    const TG22: i64 = 13573; // round(tan(22.5°) · 2^15)
     let (w, h) = (src.width, src.height);
-    // Rows are processed in parallel on padded copies (replicated border for Sobel, zero
-    // border for the magnitude), so the inner loops have no border tests. Same integer
-    // arithmetic as before: bit-exact with OpenCV. 2048² on 2 threads: 84 ms → see bench post.
+    // The source padded by one pixel, replicated (Sobel's border here).
     let pw = w + 2;
-    let mut pad = vec![0i32; pw * (h + 2)];
-    for (yy, prow) in pad.chunks_mut(pw).enumerate() {
+    let mut pad = vec![0i16; pw * (h + 2)];
+    pad.par_chunks_mut(pw).enumerate().for_each(|(yy, prow)| {
         let srow = &src.data[replicate(yy as isize - 1, h) * w..][..w];
-        prow[0] = srow[0] as i32;
-        prow[pw - 1] = srow[w - 1] as i32;
+        prow[0] = srow[0] as i16;
+        prow[pw - 1] = srow[w - 1] as i16;
         for (d, &v) in prow[1..pw - 1].iter_mut().zip(srow) {
-            *d = v as i32;
+            *d = v as i16;
         }
-    }
-    let mut dxs = vec![0i32; w * h];
-    let mut dys = vec![0i32; w * h];
-    // Magnitude with a zero border one pixel wide.
-    let mut mag = vec![0i32; pw * (h + 2)];
-    dxs.par_chunks_mut(w).zip(dys.par_chunks_mut(w)).zip(mag.par_chunks_mut(pw).skip(1).take(h)).enumerate().for_each(
-        |(y, ((dxr, dyr), mr))| {
-            let (r0, r1, r2) = (&pad[y * pw..][..pw], &pad[(y + 1) * pw..][..pw], &pad[(y + 2) * pw..][..pw]);
-            for x in 0..w {
-                let dx = (r0[x + 2] - r0[x]) + 2 * (r1[x + 2] - r1[x]) + (r2[x + 2] - r2[x]);
-                let dy = (r2[x] - r0[x]) + 2 * (r2[x + 1] - r0[x + 1]) + (r2[x + 2] - r0[x + 2]);
-                dxr[x] = dx;
-                dyr[x] = dy;
-                mr[x + 1] = dx.abs() + dy.abs();
+    });
+    // 0 = not an edge, 1 = candidate, 2 = strong (3 = reached by the hysteresis below), on a
+    // map padded by a zero border so the flood needs no bounds tests. Bands of rows run in
+    // parallel, each with its own Sobel and magnitude rows (magnitude zero outside the
+    // image, as in OpenCV). Same integer arithmetic as OpenCV: bit-exact. Measured 2048²,
+    // 1 thread: 81 ms with whole-image gradient arrays and a flood with bounds tests, 22-28
+    // ms in bands with the padded map.
+    let mut state = vec![0u8; pw * (h + 2)];
+    state[pw..pw * (h + 1)].par_chunks_mut(pw * BAND).enumerate().for_each_init(
+        || (Vec::new(), Vec::new(), Vec::new()),
+        |(dxs, dys, mag), (b, band)| {
+            let (y0, bh) = (b * BAND, band.len() / pw);
+            // Gradients for image rows y0 - 1 .. y0 + bh + 1 (magnitude only is needed
+            // outside the band; rows outside the image stay zero).
+            let rows = bh + 2;
+            dxs.clear();
+            dxs.resize(rows * w, 0i16);
+            dys.clear();
+            dys.resize(rows * w, 0i16);
+            mag.clear();
+            mag.resize(rows * pw, 0i32);
+            for i in 0..rows {
+                let y = y0 as isize + i as isize - 1;
+                if y < 0 || y >= h as isize {
+                    continue;
+                }
+                let y = y as usize;
+                let (r0, r1, r2) = (&pad[y * pw..][..pw], &pad[(y + 1) * pw..][..pw], &pad[(y + 2) * pw..][..pw]);
+                let (dxr, dyr, mr) = (&mut dxs[i * w..][..w], &mut dys[i * w..][..w], &mut mag[i * pw + 1..][..w]);
+                for x in 0..w {
+                    let dx = (r0[x + 2] - r0[x]) + 2 * (r1[x + 2] - r1[x]) + (r2[x + 2] - r2[x]);
+                    let dy = (r2[x] - r0[x]) + 2 * (r2[x + 1] - r0[x + 1]) + (r2[x + 2] - r0[x + 2]);
+                    dxr[x] = dx;
+                    dyr[x] = dy;
+                    mr[x] = dx.abs() as i32 + dy.abs() as i32;
+                }
+            }
+            for (i, srow) in band.chunks_mut(pw).enumerate() {
+                let (mu, mc, md) = (&mag[i * pw..][..pw], &mag[(i + 1) * pw..][..pw], &mag[(i + 2) * pw..][..pw]);
+                let (dxr, dyr) = (&dxs[(i + 1) * w..][..w], &dys[(i + 1) * w..][..w]);
+                for x in 0..w {
+                    let a = mc[x + 1];
+                    if (a as f64) <= low {
+                        continue;
+                    }
+                    let (dx, dy) = (dxr[x] as i64, dyr[x] as i64);
+                    let (ax, ay) = (dx.abs(), dy.abs());
+                    let tg22x = ax * TG22;
+                    let y15 = ay << 15;
+                    let is_max = if y15 < tg22x {
+                        a > mc[x] && a >= mc[x + 2]
+                    } else if y15 > tg22x + (ax << 16) {
+                        a > mu[x + 1] && a >= md[x + 1]
+                    } else if (dx ^ dy) < 0 {
+                        a > mu[x + 2] && a > md[x]
+                    } else {
+                        a > mu[x] && a > md[x + 2]
+                    };
+                    if is_max {
+                        srow[x + 1] = if (a as f64) > high { 2 } else { 1 };
+                    }
+                }
             }
         },
     );
-    const TG22: i64 = 13573; // round(tan(22.5°) · 2^15)
-    // 0 = not an edge, 1 = candidate, 2 = strong.
-    let mut state = vec![0u8; w * h];
-    state.par_chunks_mut(w).enumerate().for_each(|(y, srow)| {
-        let (mu, mc, md) = (&mag[y * pw..][..pw], &mag[(y + 1) * pw..][..pw], &mag[(y + 2) * pw..][..pw]);
-        for x in 0..w {
-            let a = mc[x + 1];
-            if (a as f64) <= low {
-                continue;
+    // Hysteresis: flood from strong pixels through 8-connected candidates.
+    let mut stack: Vec<usize> = Vec::new();
+    let nb = [1, pw - 1, pw, pw + 1];
+    for i in pw..pw * (h + 1) {
+        if state[i] != 2 {
+            continue;
+        }
+        state[i] = 3;
+        stack.push(i);
+        while let Some(j) = stack.pop() {
+            for o in nb {
+                for k in [j - o, j + o] {
+                    if state[k] == 1 || state[k] == 2 {
+                        state[k] = 3;
+                        stack.push(k);
+                    }
+                }
             }
-            let i = y * w + x;
-            let (dx, dy) = (dxs[i] as i64, dys[i] as i64);
-            let (ax, ay) = (dx.abs(), dy.abs());
-            let tg22x = ax * TG22;
-            let y15 = ay << 15;
-            let is_max = if y15 < tg22x {
-                a > mc[x] && a >= mc[x + 2]
-            } else if y15 > tg22x + (ax << 16) {
-                a > mu[x + 1] && a >= md[x + 1]
-            } else if (dx ^ dy) < 0 {
-                a > mu[x + 2] && a > md[x]
-            } else {
-                a > mu[x] && a > md[x + 2]
-            };
-            if is_max {
-                srow[x] = if (a as f64) > high { 2 } else { 1 };
-            }
+        }
+    }
+    let mut out = vec![0u8; w * h];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (o, &s) in row.iter_mut().zip(&state[(y + 1) * pw + 1..][..w]) {
+            *o = if s == 3 { 255 } else { 0 };
         }
     });
-    // Hysteresis: flood from strong pixels through 8-connected candidates.
-    let mut out = vec![0u8; w * h];
-    let mut stack: Vec<usize> = (0..w * h).filter(|&i| state[i] == 2).collect();
-    for &i in &stack {
-        out[i] = 255;
-    }
-    while let Some(i) = stack.pop() {
-        let (x, y) = ((i % w) as isize, (i / w) as isize);
-        for dy in -1..=1 {
-            for dx in -1..=1 {
-                let (xx, yy) = (x + dx, y + dy);
-                if xx < 0 || yy < 0 || xx >= w as isize || yy >= h as isize {
-                    continue;
-                }
-                let j = yy as usize * w + xx as usize;
-                if state[j] >= 1 && out[j] == 0 {
-                    out[j] = 255;
-                    stack.push(j);
-                }
-            }
-        }
-    }
     ImageU8 { width: w, height: h, channels: 1, data: out }
 }

@@ -39,14 +39,46 @@ pub fn gaussian_kernel_fixed(n: usize, sigma: f64) -> Vec<i32> {
 /// REFLECT_101, so convolution loops run without border branches.
 fn pad_row<T: Copy>(src: &[T], w: usize, c: usize, r: usize, out: &mut Vec<T>) {
     out.clear();
-    for x in 0..w + 2 * r {
+    for x in 0..r {
         let xx = reflect101(x as isize - r as isize, w);
+        out.extend_from_slice(&src[xx * c..xx * c + c]);
+    }
+    out.extend_from_slice(&src[..w * c]);
+    for x in 0..r {
+        let xx = reflect101((w + x) as isize, w);
         out.extend_from_slice(&src[xx * c..xx * c + c]);
     }
 }
 
+/// Channel `k` of an interleaved image as a plane padded by `r` on every side with
+/// REFLECT_101 (rows in parallel; the border pixels copied from the row's own inside).
+fn pad_plane<T: Copy + Default + Send + Sync>(src: &[T], w: usize, h: usize, c: usize, k: usize, r: usize) -> Vec<T> {
+    let pw = w + 2 * r;
+    let mut out = vec![T::default(); pw * (h + 2 * r)];
+    out.par_chunks_mut(pw).enumerate().for_each(|(yy, row)| {
+        let srow = &src[reflect101(yy as isize - r as isize, h) * w * c..][..w * c];
+        if c == 1 {
+            row[r..r + w].copy_from_slice(srow);
+        } else {
+            for (d, px) in row[r..r + w].iter_mut().zip(srow.chunks_exact(c)) {
+                *d = px[k];
+            }
+        }
+        for x in 0..r {
+            row[x] = row[r + reflect101(x as isize - r as isize, w)];
+            row[r + w + x] = row[r + reflect101((w + x) as isize, w)];
+        }
+    });
+    out
+}
+
 /// Separable convolution with the taps outermost and a contiguous inner loop over the row,
-/// which the compiler vectorises. `A` is the accumulator type.
+/// which the compiler vectorises. `A` is the accumulator type. Bands of `BAND` output rows
+/// run in parallel; each filters its source rows horizontally into a ring of the last
+/// 2r + 1 rows and sums the ring vertically, so nothing image-sized is kept between the two
+/// passes (the earlier whole-image intermediate cost 2048² grey u8 21 ms on 2 threads, mostly
+/// page faults and memory traffic; 9 ms in bands, 5 with the symmetric tap pairs). Each output row is
+/// the same arithmetic whatever the banding, so the output does not depend on the threads.
 fn separable<T, A>(
     src: &[T],
     w: usize,
@@ -60,32 +92,59 @@ where
     T: Copy + Send + Sync + Default,
     A: Copy + Send + Sync + Default + std::ops::Add<Output = A> + std::ops::Mul<Output = A>,
 {
+    const BAND: usize = 128;
     let r = k.len() / 2;
-    let rc = w * c;
-    let mut rows = vec![A::default(); rc * h];
-    rows.par_chunks_mut(rc).enumerate().for_each_init(Vec::new, |pad, (y, row)| {
-        pad_row(&src[y * rc..(y + 1) * rc], w, c, r, pad);
-        let padded: Vec<A> = pad.iter().map(|&v| to_acc(v)).collect();
-        for (t, &kv) in k.iter().enumerate() {
-            let s = &padded[t * c..t * c + rc];
-            for (o, &v) in row.iter_mut().zip(s) {
-                *o = *o + kv * v;
-            }
-        }
-    });
+    let (rc, n) = (w * c, k.len());
     let mut out = vec![T::default(); rc * h];
-    out.par_chunks_mut(rc).enumerate().for_each_init(
-        || vec![A::default(); rc],
-        |acc, (y, row)| {
-            acc.iter_mut().for_each(|a| *a = A::default());
-            for (t, &kv) in k.iter().enumerate() {
-                let yy = reflect101(y as isize + t as isize - r as isize, h);
-                for (a, &v) in acc.iter_mut().zip(&rows[yy * rc..(yy + 1) * rc]) {
-                    *a = *a + kv * v;
+    out.par_chunks_mut(rc * BAND).enumerate().for_each_init(
+        || (Vec::new(), Vec::new(), Vec::new()),
+        |(padded, ring, acc), (b, band)| {
+            let y0 = b * BAND;
+            ring.resize(n * rc, A::default());
+            acc.resize(rc, A::default());
+            // Horizontal pass of padded row p (source row reflect101(p - r)) into its slot.
+            let mut horizontal = |p: usize, ring: &mut Vec<A>| {
+                let yy = reflect101(p as isize - r as isize, h);
+                let srow = &src[yy * rc..(yy + 1) * rc];
+                padded.clear();
+                let px = |x: isize| reflect101(x, w) * c;
+                for x in -(r as isize)..0 {
+                    padded.extend(srow[px(x)..px(x) + c].iter().map(|&v| to_acc(v)));
                 }
+                padded.extend(srow.iter().map(|&v| to_acc(v)));
+                for x in w as isize..(w + r) as isize {
+                    padded.extend(srow[px(x)..px(x) + c].iter().map(|&v| to_acc(v)));
+                }
+                let row = &mut ring[(p % n) * rc..][..rc];
+                // The kernel is symmetric: tap pairs t, 2r - t share a multiply.
+                for (o, &v) in row.iter_mut().zip(&padded[r * c..r * c + rc]) {
+                    *o = k[r] * v;
+                }
+                for t in 0..r {
+                    let (lo, hi) = (&padded[t * c..t * c + rc], &padded[(2 * r - t) * c..(2 * r - t) * c + rc]);
+                    for ((o, &a), &b) in row.iter_mut().zip(lo).zip(hi) {
+                        *o = *o + k[t] * (a + b);
+                    }
+                }
+            };
+            for p in y0..y0 + 2 * r {
+                horizontal(p, ring);
             }
-            for (o, &a) in row.iter_mut().zip(acc.iter()) {
-                *o = finish(a);
+            for (i, orow) in band.chunks_mut(rc).enumerate() {
+                let y = y0 + i;
+                horizontal(y + 2 * r, ring);
+                let slot = |t: usize| &ring[((y + t) % n) * rc..][..rc];
+                for (a, &v) in acc.iter_mut().zip(slot(r)) {
+                    *a = k[r] * v;
+                }
+                for t in 0..r {
+                    for ((a, &lo), &hi) in acc.iter_mut().zip(slot(t)).zip(slot(2 * r - t)) {
+                        *a = *a + k[t] * (lo + hi);
+                    }
+                }
+                for (o, &a) in orow.iter_mut().zip(acc.iter()) {
+                    *o = finish(a);
+                }
             }
         },
     );
@@ -149,10 +208,11 @@ pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -
     let (r, win) = disc(d, sigma_space);
     let (w, h, c) = (src.width, src.height, src.channels);
     let cc = -0.5 / (sigma_color * sigma_color);
-    let color: Vec<f32> = (0..256 * c).map(|i| ((i * i) as f64 * cc).exp() as f32).collect();
     if c == 1 || c == 3 {
-        return bilateral_u8_planar(src, r, &win, &color);
+        return bilateral_u8_planar(src, r, &win, (cc * std::f64::consts::LOG2_E) as f32);
     }
+    // OpenCV's table of colour weights, for other channel counts.
+    let color: Vec<f32> = (0..256 * c).map(|i| ((i * i) as f64 * cc).exp() as f32).collect();
     let pad = pad_image(&src.data, w, h, c, r);
     let pw = w + 2 * r;
     // Offsets into the padded image, relative to the centre pixel, in OpenCV's order.
@@ -183,19 +243,14 @@ pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -
 }
 
 /// The 8-bit bilateral on padded planes, one fused pass per window offset over 256-pixel
-/// segments (vectorised, the colour weight by a table gather). Same arithmetic in the same
-/// order as the pixel-by-pixel loop above, so the output is identical; measured 2048² grey,
-/// 2 threads: see `bake bench post`.
-fn bilateral_u8_planar(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], color: &[f32]) -> ImageU8 {
+/// segments, vectorised: the weight ws · exp(-cc D²) as one `exp2_fine` (rel. error 2.5e-7)
+/// instead of OpenCV's table, whose lookups AVX2 code can only do one lane at a time.
+/// Measured 2048², 1 thread: grey 121 -> 103 ms, RGB 340 -> 207 ms; against OpenCV's output
+/// the RGB test image has 10 of 786,432 values off by 1 (64 with the table).
+fn bilateral_u8_planar(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], kc: f32) -> ImageU8 {
     const SEG: usize = 256;
     let (w, h, c) = (src.width, src.height, src.channels);
-    // A power-of-two table indexed with a mask: no bounds check, so the loop can gather.
-    let mut lut = vec![0f32; 1024];
-    lut[..color.len()].copy_from_slice(color);
-    let lut: &[f32; 1024] = lut.as_slice().try_into().unwrap();
-    let planes: Vec<Vec<u8>> = (0..c)
-        .map(|k| pad_image(&src.data.iter().skip(k).step_by(c).copied().collect::<Vec<u8>>(), w, h, 1, r))
-        .collect();
+    let planes: Vec<Vec<u8>> = (0..c).map(|k| pad_plane(&src.data, w, h, c, k, r)).collect();
     let pw = w + 2 * r;
     let mut out = vec![0u8; w * h * c];
     out.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
@@ -210,10 +265,12 @@ fn bilateral_u8_planar(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], col
             let centre = (y + r) * pw + r + x0;
             for &(dy, dx, ws) in win {
                 let o = (centre as isize + dy * pw as isize + dx) as usize;
+                let lw = ws.log2();
                 if c == 1 {
                     let (q, p) = (&planes[0][o..o + n], &planes[0][centre..centre + n]);
                     for (((nm, dn), &q), &p) in num[0][..n].iter_mut().zip(&mut den[..n]).zip(q).zip(p) {
-                        let wt = ws * lut[(q.abs_diff(p) as usize) & 1023];
+                        let d = q.abs_diff(p) as f32;
+                        let wt = exp2_fine((d * d).mul_add(kc, lw));
                         *nm += q as f32 * wt;
                         *dn += wt;
                     }
@@ -229,7 +286,8 @@ fn bilateral_u8_planar(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], col
                         let dist = q0[i].abs_diff(p0[i]) as usize
                             + q1[i].abs_diff(p1[i]) as usize
                             + q2[i].abs_diff(p2[i]) as usize;
-                        let wt = ws * lut[dist & 1023];
+                        let d = dist as f32;
+                        let wt = exp2_fine((d * d).mul_add(kc, lw));
                         n0[i] += q0[i] as f32 * wt;
                         n1[i] += q1[i] as f32 * wt;
                         n2[i] += q2[i] as f32 * wt;
@@ -272,51 +330,24 @@ pub fn joint_bilateral(
     // Planar, padded copies: the loops below then run over contiguous rows per window
     // offset, which the compiler vectorises (8 pixels per AVX2 instruction). Measured at
     // 2048² grey on 2 threads: 816 ms for the earlier pixel-major loop with a table exp.
-    let planes = |img: &ImageF32, n: usize| -> Vec<Vec<f32>> {
-        (0..n)
-            .map(|k| {
-                let plane: Vec<f32> = img.data.iter().skip(k).step_by(n).copied().collect();
-                pad_image(&plane, w, h, 1, r)
-            })
-            .collect()
-    };
+    let planes =
+        |img: &ImageF32, n: usize| -> Vec<Vec<f32>> { (0..n).map(|k| pad_plane(&img.data, w, h, n, k, r)).collect() };
     let (ps, pg) = (planes(src, c), planes(guide, gc));
     let pw = w + 2 * r;
     let cc = (0.5 / (sigma_color * sigma_color)) as f32;
     let cv = sigma_value.map(|s| (0.5 / (s * s)) as f32);
     let mut out = ImageF32::new(w, h, c);
     if c == 1 && gc == 1 && cv.is_none() {
-        // Grey bilateral (guide = the image or another grey image): one fused pass per window
-        // offset over 256-pixel segments, so the four rows it streams stay in L1.
-        const SEG: usize = 256;
-        let (s0, g0) = (&ps[0], &pg[0]);
-        out.data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-            let (mut num, mut den) = ([0f32; SEG], [0f32; SEG]);
-            for x0 in (0..w).step_by(SEG) {
-                let n = SEG.min(w - x0);
-                let (num, den) = (&mut num[..n], &mut den[..n]);
-                num.fill(0.0);
-                den.fill(0.0);
-                let centre = (y + r) * pw + r + x0;
-                let gp = &g0[centre..centre + n];
-                // w = ws · exp(-cc d²) = 2^(d² k + log2 ws), k = -cc log2 e.
-                let k = -cc * std::f32::consts::LOG2_E;
-                for &(dy, dx, ws) in &win {
-                    let o = (centre as isize + dy * pw as isize + dx) as usize;
-                    let (gq, sq, lw) = (&g0[o..o + n], &s0[o..o + n], ws.log2());
-                    for ((((nm, dn), &q), &p), &v) in num.iter_mut().zip(den.iter_mut()).zip(gq).zip(gp).zip(sq) {
-                        let d = q - p;
-                        let t = exp2_neg((d * d).mul_add(k, lw));
-                        *dn += t;
-                        *nm = t.mul_add(v, *nm);
-                    }
-                }
-                for ((o, nm), dn) in row[x0..x0 + n].iter_mut().zip(num.iter()).zip(den.iter()) {
-                    *o = nm / dn;
-                }
-            }
-        });
-        return out;
+        return ImageF32 {
+            width: w,
+            height: h,
+            channels: 1,
+            data: if std::ptr::eq(src, guide) {
+                bilateral_grey::<true>(&pg[0], &pg[0], w, h, r, &win, cc)
+            } else {
+                bilateral_grey::<false>(&ps[0], &pg[0], w, h, r, &win, cc)
+            },
+        };
     }
     out.data.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
         let mut num = vec![vec![0f32; w]; c];
@@ -368,28 +399,199 @@ pub fn joint_bilateral(
     out
 }
 
+/// Grey (joint) bilateral on padded planes `s` (values) and `g` (guide), using the symmetry
+/// of the weight: the pair (p, q = p + o) has the same weight seen from p or from q, so each
+/// is computed once for the half window and added to both ends (half the exponentials,
+/// which dominate). Bands of `BAND` output rows are filled in parallel; each keeps sums for
+/// its rows and r rows either side, and its pixels' sums are added in a fixed order, so the
+/// output does not depend on the thread count. Rows are walked in 512-pixel segments so a
+/// segment's rows stay in L1. Measured 2048² grey, 1 thread: 90 ms for the per-offset loop
+/// over all 49 offsets, 80 with the cheaper exp2 below, 75 with the symmetry, 67 with
+/// AVX-512. (A loop over 8-pixel blocks with p's sums in registers was slower: its stores
+/// to q's overlapping ranges stall store-to-load forwarding.)
+fn bilateral_grey<const SAME: bool>(
+    s: &[f32],
+    g: &[f32],
+    w: usize,
+    h: usize,
+    r: usize,
+    win: &[(isize, isize, f32)],
+    cc: f32,
+) -> Vec<f32> {
+    // w = ws · exp(-cc d²) = 2^(d² k + log2 ws), k = -cc log2 e.
+    let k = -cc * std::f32::consts::LOG2_E;
+    // The half window after the centre in row-major order; the centre's weight is 1.
+    let half: Vec<(usize, isize, f32)> = win
+        .iter()
+        .filter(|&&(dy, dx, _)| dy > 0 || (dy == 0 && dx > 0))
+        .map(|&(dy, dx, ws)| (dy as usize, dx, ws.log2()))
+        .collect();
+    // `win` is in row-major order, so the same-row offsets come first.
+    let same_row = half.iter().take_while(|o| o.0 == 0).count();
+    let job = GreyBilateral { s, g, w, r, k, half: &half, same_row };
+    // AVX-512 doubles the lanes of the vectorised loops where the CPU has it (same operations
+    // per lane, so the same output bits); measured above.
+    #[cfg(target_arch = "x86_64")]
+    let wide = std::is_x86_feature_detected!("avx512f");
+    #[cfg(not(target_arch = "x86_64"))]
+    let wide = false;
+    let mut out = vec![0f32; w * h];
+    // The sums are reused from band to band (fresh ones per band cost page faults).
+    out.par_chunks_mut(w * BAND).enumerate().for_each_init(
+        || (Vec::new(), Vec::new()),
+        |sums, (b, band)| {
+            #[cfg(target_arch = "x86_64")]
+            if wide {
+                // SAFETY: AVX-512F was detected above.
+                return unsafe { job.band_avx512::<SAME>(b, band, sums) };
+            }
+            job.band::<SAME>(b, band, sums)
+        },
+    );
+    out
+}
+
+/// Rows per band and pixels per segment of the grey bilateral.
+const BAND: usize = 64;
+const SEG: usize = 512;
+
+struct GreyBilateral<'a> {
+    s: &'a [f32],
+    g: &'a [f32],
+    w: usize,
+    r: usize,
+    k: f32,
+    half: &'a [(usize, isize, f32)],
+    same_row: usize,
+}
+
+impl GreyBilateral<'_> {
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn band_avx512<const SAME: bool>(&self, b: usize, band: &mut [f32], sums: &mut (Vec<f32>, Vec<f32>)) {
+        self.band::<SAME>(b, band, sums)
+    }
+
+    /// Output rows b·BAND .. of the band.
+    #[inline(always)]
+    fn band<const SAME: bool>(&self, b: usize, band: &mut [f32], (num, den): &mut (Vec<f32>, Vec<f32>)) {
+        let &GreyBilateral { s, g, w, r, k, half, same_row } = self;
+        let pw = w + 2 * r;
+        let (y0, bh) = (b * BAND, band.len() / w);
+        // Sums for padded rows y0 .. y0 + bh + 2r (the band's output rows are r.. r + bh).
+        let rows = bh + 2 * r;
+        for v in [&mut *num, &mut *den] {
+            v.clear();
+            v.resize(rows * pw, 0.0);
+        }
+        let mut tmp = [0f32; SEG];
+        for py in 0..bh + r {
+            let (gp_row, sp_row) = (&g[(y0 + py) * pw..][..pw], &s[(y0 + py) * pw..][..pw]);
+            let sp_row = if SAME { gp_row } else { sp_row };
+            // Offsets in the same row (dx > 0): p's and q's sums overlap, so per segment the
+            // weights first, then each end.
+            for x0 in (0..pw).step_by(SEG) {
+                let x1 = (x0 + SEG).min(pw);
+                for &(_, dx, lw) in &half[..same_row] {
+                    let (xa, xb) = (x0, x1.min(pw - dx as usize));
+                    if xa >= xb {
+                        continue;
+                    }
+                    let (n, qx) = (xb - xa, xa + dx as usize);
+                    let (gp, gq) = (&gp_row[xa..xb], &gp_row[qx..qx + n]);
+                    let (sp, sq) = (&sp_row[xa..xb], &sp_row[qx..qx + n]);
+                    let t = &mut tmp[..n];
+                    for i in 0..n {
+                        let d = gq[i] - gp[i];
+                        t[i] = exp2_neg((d * d).mul_add(k, lw));
+                    }
+                    let base = py * pw;
+                    for i in 0..n {
+                        num[base + xa + i] = t[i].mul_add(sq[i], num[base + xa + i]);
+                        den[base + xa + i] += t[i];
+                    }
+                    for i in 0..n {
+                        num[base + qx + i] = t[i].mul_add(sp[i], num[base + qx + i]);
+                        den[base + qx + i] += t[i];
+                    }
+                }
+            }
+            // Offsets in the rows below: one pass over the segment per offset (the loop the
+            // compiler vectorises; a pixel-block loop with p's sums in registers was slower,
+            // its stores to q's overlapping ranges stall store-to-load forwarding).
+            for x0 in (0..pw).step_by(SEG) {
+                let x1 = (x0 + SEG).min(pw);
+                for &(dy, dx, lw) in &half[same_row..] {
+                    // p in [xa, xb) so that q = p + dx stays in the padded row.
+                    let (xa, xb) = (x0.max((-dx).max(0) as usize), x1.min((pw as isize - dx.max(0)) as usize));
+                    if xa >= xb {
+                        continue;
+                    }
+                    let (n, qx, qy) = (xb - xa, (xa as isize + dx) as usize, py + dy);
+                    let (gp, gq) = (&gp_row[xa..xb], &g[(y0 + qy) * pw + qx..][..n]);
+                    let (sp, sq) = if SAME { (gp, gq) } else { (&sp_row[xa..xb], &s[(y0 + qy) * pw + qx..][..n]) };
+                    let (np_rows, nq_rows) = num.split_at_mut(qy * pw);
+                    let (dp_rows, dq_rows) = den.split_at_mut(qy * pw);
+                    let (np, dp) = (&mut np_rows[py * pw + xa..][..n], &mut dp_rows[py * pw + xa..][..n]);
+                    let (nq, dq) = (&mut nq_rows[qx..][..n], &mut dq_rows[qx..][..n]);
+                    for i in 0..n {
+                        let d = gq[i] - gp[i];
+                        let t = exp2_neg((d * d).mul_add(k, lw));
+                        np[i] = t.mul_add(sq[i], np[i]);
+                        dp[i] += t;
+                        nq[i] = t.mul_add(sp[i], nq[i]);
+                        dq[i] += t;
+                    }
+                }
+            }
+        }
+        for (yy, orow) in band.chunks_mut(w).enumerate() {
+            let i0 = (yy + r) * pw + r;
+            let (sv, nm, dn) = (&s[(y0 + yy + r) * pw + r..][..w], &num[i0..i0 + w], &den[i0..i0 + w]);
+            for x in 0..w {
+                orow[x] = (nm[x] + sv[x]) / (dn[x] + 1.0);
+            }
+        }
+    }
+}
+
 /// exp(-x) for x ≥ 0 (0 for NaN and beyond 86.6).
 #[inline(always)]
 fn exp_neg(x: f32) -> f32 {
     exp2_neg(-x * std::f32::consts::LOG2_E)
 }
 
-/// 2^t for t ≤ 0 (0 below -125 and for NaN): an exponent and a degree-6 polynomial of the
-/// fraction (relative error below 1e-5), with no float-to-int conversion (Rust's saturating
-/// `as` would stop the loops around it from vectorising): the exponent bits come from adding
-/// 1.5·2^23 + 127. Measured on the grey bilateral's inner loop: 0.46 ns per tap vs 2.3 ns
-/// for the earlier table lookup with `as usize`.
+/// 2^t for t ≤ 0 (0 below -125 and for NaN): 2^round(t) from the exponent bits times a
+/// polynomial of the fraction in [-0.5, 0.5] (fitted at Chebyshev nodes), with no
+/// float-to-int conversion (Rust's saturating `as` would stop the loops around it from
+/// vectorising): adding 1.5·2^23 rounds t to an integer held in the low mantissa bits, and
+/// (bits + 127) << 23 is then 2^round(t).
+#[inline(always)]
+fn exp2_poly<const N: usize>(t: f32, c: &[f32; N]) -> f32 {
+    const MAGIC: f32 = 12_582_912.0; // 1.5 · 2^23
+    let tc = t.max(-125.0);
+    let y = tc + MAGIC;
+    let f = tc - (y - MAGIC);
+    let mut p = c[N - 1];
+    for &ci in c[..N - 1].iter().rev() {
+        p = p.mul_add(f, ci);
+    }
+    let scale = f32::from_bits(y.to_bits().wrapping_add(127) << 23);
+    if t > -125.0 { p * scale } else { 0.0 }
+}
+
+/// `exp2_poly` of degree 4: relative error 3.8e-6.
 #[inline(always)]
 fn exp2_neg(t: f32) -> f32 {
-    let tc = t.max(-126.0);
-    let i = tc.floor();
-    let f = tc - i;
-    // Taylor coefficients of 2^f = e^(f ln 2).
-    const C: [f32; 7] =
-        [1.0, std::f32::consts::LN_2, 0.240_226_5, 0.055_504_11, 0.009_618_129, 0.001_333_355_8, 0.000_154_035_3];
-    let p = C[6].mul_add(f, C[5]).mul_add(f, C[4]).mul_add(f, C[3]).mul_add(f, C[2]).mul_add(f, C[1]).mul_add(f, C[0]);
-    let scale = f32::from_bits((i + 12_583_039.0).to_bits() << 23);
-    if t > -125.0 { p * scale } else { 0.0 }
+    exp2_poly(t, &[1.0, 0.693_121, 0.240_221_07, 0.055_922_035, 0.009_676_037])
+}
+
+/// `exp2_poly` of degree 5: relative error 2.5e-7, about f32 rounding; fine enough for the
+/// 8-bit bilateral's weights, whose sums are rounded to integers like OpenCV's table of f32
+/// exponentials.
+#[inline(always)]
+fn exp2_fine(t: f32) -> f32 {
+    exp2_poly(t, &[1.0, std::f32::consts::LN_2, 0.240_221_07, 0.055_503_27, 0.009_676_037, 0.001_340_043_2])
 }
 
 #[cfg(test)]
@@ -414,6 +616,14 @@ mod tests {
             worst = worst.max(if x < 20.0 { rel } else { rel / 20.0 });
         }
         assert!(worst < 2e-5, "relative error {worst}");
+        let mut worst_fine: f64 = 0.0;
+        for k in 0..60_000 {
+            let t = -(k as f32) * 0.001; // 2^0 .. 2^-60
+            let e = 2f64.powf(t as f64);
+            worst_fine = worst_fine.max(((exp2_fine(t) as f64) - e).abs() / e);
+        }
+        assert!(worst_fine < 1e-6, "relative error {worst_fine}");
+        assert!(exp2_fine(-130.0) == 0.0 && exp2_fine(f32::NAN) == 0.0 && exp2_fine(0.0) == 1.0);
         assert!(exp2_neg(-130.0) == 0.0 && (exp2_neg(-1.0) - 0.5).abs() < 1e-6);
         assert_eq!(exp_neg(f32::NAN), 0.0);
         assert_eq!(exp_neg(f32::INFINITY), 0.0);
