@@ -165,6 +165,9 @@ pub fn canny(src: &ImageU8, low: f64, high: f64) -> ImageU8 {
     // image, as in OpenCV). Same integer arithmetic as OpenCV: bit-exact. Measured 2048²,
     // 1 thread: 81 ms with whole-image gradient arrays and a flood with bounds tests, 22-28
     // ms in bands with the padded map.
+    // For an integer magnitude, m > t is m > floor(t) (OpenCV floors the thresholds too).
+    let (low_i, high_i) =
+        (low.floor().clamp(-1.0, i32::MAX as f64) as i32, high.floor().clamp(-1.0, i32::MAX as f64) as i32);
     let mut state = vec![0u8; pw * (h + 2)];
     state[pw..pw * (h + 1)].par_chunks_mut(pw * BAND).enumerate().for_each_init(
         || (Vec::new(), Vec::new(), Vec::new()),
@@ -200,7 +203,7 @@ pub fn canny(src: &ImageU8, low: f64, high: f64) -> ImageU8 {
                 let (dxr, dyr) = (&dxs[(i + 1) * w..][..w], &dys[(i + 1) * w..][..w]);
                 for x in 0..w {
                     let a = mc[x + 1];
-                    if (a as f64) <= low {
+                    if a <= low_i {
                         continue;
                     }
                     let (dx, dy) = (dxr[x] as i64, dyr[x] as i64);
@@ -217,7 +220,7 @@ pub fn canny(src: &ImageU8, low: f64, high: f64) -> ImageU8 {
                         a > mu[x] && a > md[x + 2]
                     };
                     if is_max {
-                        srow[x + 1] = if (a as f64) > high { 2 } else { 1 };
+                        srow[x + 1] = if a > high_i { 2 } else { 1 };
                     }
                 }
             }
