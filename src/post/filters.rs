@@ -561,37 +561,41 @@ fn exp_neg(x: f32) -> f32 {
     exp2_neg(-x * std::f32::consts::LOG2_E)
 }
 
-/// 2^t for t ≤ 0 (0 below -125 and for NaN): 2^round(t) from the exponent bits times a
-/// polynomial of the fraction in [-0.5, 0.5] (fitted at Chebyshev nodes), with no
-/// float-to-int conversion (Rust's saturating `as` would stop the loops around it from
-/// vectorising): adding 1.5·2^23 rounds t to an integer held in the low mantissa bits, and
-/// (bits + 127) << 23 is then 2^round(t).
+/// For 2^t with t ≤ 0 (0 below -125 and for NaN, in the callers): the fraction
+/// f = t - round(t) in [-0.5, 0.5], whose 2^f a polynomial fitted at Chebyshev nodes gives,
+/// and 2^round(t) from the exponent bits, with no float-to-int conversion (Rust's saturating
+/// `as` would stop the loops around it from vectorising): adding 1.5·2^23 rounds t to an
+/// integer held in the low mantissa bits, and (bits + 127) << 23 is then 2^round(t).
 #[inline(always)]
-fn exp2_poly<const N: usize>(t: f32, c: &[f32; N]) -> f32 {
+fn exp2_split(t: f32) -> (f32, f32) {
     const MAGIC: f32 = 12_582_912.0; // 1.5 · 2^23
     let tc = t.max(-125.0);
     let y = tc + MAGIC;
-    let f = tc - (y - MAGIC);
-    let mut p = c[N - 1];
-    for &ci in c[..N - 1].iter().rev() {
-        p = p.mul_add(f, ci);
-    }
-    let scale = f32::from_bits(y.to_bits().wrapping_add(127) << 23);
+    (tc - (y - MAGIC), f32::from_bits(y.to_bits().wrapping_add(127) << 23))
+}
+
+/// Degree 4: relative error 3.8e-6. (Horner written out: a loop over the coefficients left
+/// the 8-bit bilateral's loop scalar, 35x slower.)
+#[inline(always)]
+fn exp2_neg(t: f32) -> f32 {
+    let (f, scale) = exp2_split(t);
+    let p = 0.009_676_037f32.mul_add(f, 0.055_922_035).mul_add(f, 0.240_221_07).mul_add(f, 0.693_121).mul_add(f, 1.0);
     if t > -125.0 { p * scale } else { 0.0 }
 }
 
-/// `exp2_poly` of degree 4: relative error 3.8e-6.
-#[inline(always)]
-fn exp2_neg(t: f32) -> f32 {
-    exp2_poly(t, &[1.0, 0.693_121, 0.240_221_07, 0.055_922_035, 0.009_676_037])
-}
-
-/// `exp2_poly` of degree 5: relative error 2.5e-7, about f32 rounding; fine enough for the
-/// 8-bit bilateral's weights, whose sums are rounded to integers like OpenCV's table of f32
+/// Degree 5: relative error 2.5e-7, about f32 rounding; fine enough for the 8-bit
+/// bilateral's weights, whose sums are rounded to integers like OpenCV's table of f32
 /// exponentials.
 #[inline(always)]
 fn exp2_fine(t: f32) -> f32 {
-    exp2_poly(t, &[1.0, std::f32::consts::LN_2, 0.240_221_07, 0.055_503_27, 0.009_676_037, 0.001_340_043_2])
+    let (f, scale) = exp2_split(t);
+    let p = 0.001_340_043_2f32
+        .mul_add(f, 0.009_676_037)
+        .mul_add(f, 0.055_503_27)
+        .mul_add(f, 0.240_221_07)
+        .mul_add(f, std::f32::consts::LN_2)
+        .mul_add(f, 1.0);
+    if t > -125.0 { p * scale } else { 0.0 }
 }
 
 #[cfg(test)]
