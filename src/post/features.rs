@@ -254,3 +254,64 @@ pub fn canny(src: &ImageU8, low: f64, high: f64) -> ImageU8 {
     });
     ImageU8 { width: w, height: h, channels: 1, data: out }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Harris straight from its definition (f64): Sobel with REFLECT_101, box sums of the
+    /// products with REFLECT_101, R = det - k trace².
+    fn harris_direct(img: &[f32], w: usize, h: usize, block: usize, k: f64) -> Vec<f64> {
+        let at = |x: isize, y: isize| img[reflect101(y, h) * w + reflect101(x, w)] as f64;
+        let scale = 1.0 / (4.0 * block as f64);
+        let grad = |x: isize, y: isize| {
+            let dx = (at(x + 1, y - 1) - at(x - 1, y - 1))
+                + 2.0 * (at(x + 1, y) - at(x - 1, y))
+                + (at(x + 1, y + 1) - at(x - 1, y + 1));
+            let dy = (at(x - 1, y + 1) - at(x - 1, y - 1))
+                + 2.0 * (at(x, y + 1) - at(x, y - 1))
+                + (at(x + 1, y + 1) - at(x + 1, y - 1));
+            (dx * scale, dy * scale)
+        };
+        let r = (block / 2) as isize;
+        let mut out = vec![0f64; w * h];
+        for y in 0..h as isize {
+            for x in 0..w as isize {
+                let (mut a, mut b, mut c) = (0f64, 0f64, 0f64);
+                for j in -r..=r {
+                    for i in -r..=r {
+                        let (gx, gy) = grad(reflect101(x + i, w) as isize, reflect101(y + j, h) as isize);
+                        (a, b, c) = (a + gx * gx, b + gx * gy, c + gy * gy);
+                    }
+                }
+                out[y as usize * w + x as usize] = a * c - b * b - k * (a + c) * (a + c);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn banded_harris_and_canny_hold_at_every_size() {
+        for &(w, h) in &[(1, 1), (2, 1), (1, 3), (3, 3), (9, 33), (40, 65), (5, 70)] {
+            let mut x = (w * 7 + h) as u32;
+            let data: Vec<u8> = (0..w * h)
+                .map(|_| {
+                    x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                    (x >> 24) as u8
+                })
+                .collect();
+            let img = ImageU8 { width: w, height: h, channels: 1, data };
+            let f = img.to_f32();
+            for block in [3, 5] {
+                let got = harris(&f, block, 0.04, false);
+                let want = harris_direct(&f.data, w, h, block, 0.04);
+                let max = want.iter().fold(1f64, |m, v| m.max(v.abs()));
+                let err = got.iter().zip(&want).fold(0f64, |m, (a, b)| m.max((*a as f64 - b).abs()));
+                assert!(err <= 1e-5 * max, "harris {w}x{h} block {block}: {err} of {max}");
+            }
+            let e = canny(&img, 50.0, 150.0);
+            assert_eq!(e.data.len(), w * h);
+            assert!(e.data.iter().all(|&v| v == 0 || v == 255));
+        }
+    }
+}

@@ -602,6 +602,86 @@ fn exp2_fine(t: f32) -> f32 {
 mod tests {
     use super::*;
 
+    /// Pseudo-random test images (a fixed LCG), of any size.
+    fn noise(w: usize, h: usize, c: usize, seed: u32) -> Vec<u8> {
+        let mut x = seed;
+        (0..w * h * c)
+            .map(|_| {
+                x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (x >> 24) as u8
+            })
+            .collect()
+    }
+
+    /// The bilateral filter straight from its definition, in f64.
+    fn bilateral_direct(img: &[f32], w: usize, h: usize, c: usize, d: i32, sc: f64, ss: f64) -> Vec<f64> {
+        let (_, win) = disc(d, ss);
+        let mut out = vec![0f64; w * h * c];
+        for y in 0..h {
+            for x in 0..w {
+                let (mut num, mut den) = ([0f64; 3], 0f64);
+                for &(dy, dx, _) in &win {
+                    let (qy, qx) = (reflect101(y as isize + dy, h), reflect101(x as isize + dx, w));
+                    let dist: f64 =
+                        (0..c).map(|k| (img[(qy * w + qx) * c + k] - img[(y * w + x) * c + k]).abs() as f64).sum();
+                    let wt = (-((dy * dy + dx * dx) as f64) / (2.0 * ss * ss)).exp()
+                        * (-dist * dist / (2.0 * sc * sc)).exp();
+                    for k in 0..c {
+                        num[k] += wt * img[(qy * w + qx) * c + k] as f64;
+                    }
+                    den += wt;
+                }
+                for k in 0..c {
+                    out[(y * w + x) * c + k] = num[k] / den;
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn banded_and_symmetric_filters_match_their_definitions_at_every_size() {
+        // Sizes around the bands (64 and 128 rows), the window (radius 4, 6) and single pixels.
+        for &(w, h) in &[(1, 1), (1, 7), (7, 1), (2, 3), (5, 9), (13, 66), (70, 130), (3, 129)] {
+            for c in [1, 3] {
+                let img = ImageU8 { width: w, height: h, channels: c, data: noise(w, h, c, (w * 31 + h) as u32) };
+                let f = img.to_f32();
+                let b = bilateral_f32(&f, 9, 25.0, 3.0);
+                let want = bilateral_direct(&f.data, w, h, c, 9, 25.0, 3.0);
+                let err = b.data.iter().zip(&want).fold(0f64, |m, (a, b)| m.max((*a as f64 - b).abs()));
+                assert!(err < 2e-3, "bilateral f32 {w}x{h}x{c}: {err}");
+                let b8 = bilateral_u8(&img, 9, 25.0, 3.0);
+                assert!(
+                    b8.data.iter().zip(&want).all(|(a, b)| (*a as f64 - b).abs() <= 0.5 + 1e-3),
+                    "bilateral u8 {w}x{h}x{c}"
+                );
+                // Gaussian against the direct 2-D sum of the separable kernel.
+                let g = gaussian_f32(&f, 2.0);
+                let k = gaussian_kernel(gaussian_ksize(2.0, false), 2.0);
+                let r = k.len() as isize / 2;
+                for y in 0..h {
+                    for x in 0..w {
+                        for ch in 0..c {
+                            let mut sum = 0f64;
+                            for (i, ky) in k.iter().enumerate() {
+                                for (j, kx) in k.iter().enumerate() {
+                                    let (yy, xx) = (
+                                        reflect101(y as isize + i as isize - r, h),
+                                        reflect101(x as isize + j as isize - r, w),
+                                    );
+                                    sum += ky * kx * f.data[(yy * w + xx) * c + ch] as f64;
+                                }
+                            }
+                            let got = g.data[(y * w + x) * c + ch] as f64;
+                            assert!((got - sum).abs() < 1e-3, "gaussian f32 {w}x{h}x{c} at {x},{y}: {got} vs {sum}");
+                        }
+                    }
+                }
+                assert_eq!(gaussian_u8(&img, 2.0).data.len(), w * h * c);
+            }
+        }
+    }
+
     #[test]
     fn fixed_kernel_for_sigma_2_matches_opencv() {
         assert_eq!(gaussian_ksize(2.0, true), 13);
