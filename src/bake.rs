@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::output::{self, DisplaySettings};
+use crate::render::bvh::Bvh;
 use crate::render::{RenderSettings, Renderer};
 use crate::scene::{ImageFormat, Scene};
 use crate::world::World;
@@ -100,21 +101,21 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
     let display_settings = DisplaySettings { tonemap: scene.render.tonemap, exposure: scene.render.exposure };
     let display = display_settings;
     // A static scene builds one world and one BVH for every frame; an animated one is
-    // evaluated and rebuilt per frame (each frame depends only on its own time). Refitting
-    // one BVH2 instead was measured (`bake bench skin`, CesiumMan 320x240 16 spp): 0.17 ms
-    // refit vs 1.7-2.0 ms CWBVH rebuild, and renders 3-5 % faster in total on that mesh; it is
-    // not used because the tree would then depend on which frame was built first, and ties
-    // between coincident hits could resolve differently in a subset bake than in a full one,
-    // breaking bit-identical frames (see docs/cli.md, Determinism).
+    // evaluated per frame and its BVH refitted (see `frame_bvh`).
     let is_static = scene.animation.is_static();
     let mut renderer: Option<Renderer> = None;
+    let mut base: Option<BaseBvh> = None;
     for &f in &todo {
         if opts.cancel.load(Ordering::Relaxed) {
             summary.cancelled = true;
             break;
         }
-        if !is_static || renderer.is_none() {
+        if is_static && renderer.is_none() {
             renderer = Some(Renderer::new(World::at_frame(scene, f), settings));
+        } else if !is_static {
+            let world = World::at_frame(scene, f);
+            let bvh = frame_bvh(scene, &world, &mut base);
+            renderer = Some(Renderer::with_bvh(world, settings, bvh));
         }
         let r = renderer.as_ref().unwrap();
         one.set_prefix(format!("f{f}"));
@@ -160,4 +161,36 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
     all.finish_and_clear();
     summary.elapsed = start.elapsed();
     Ok(summary)
+}
+
+/// The BVH2 topology of a scene at frame 0 and its node area there.
+struct BaseBvh {
+    bvh: Bvh,
+    area: f64,
+}
+
+/// How much looser than at frame 0 (node area) a refitted tree may get before the frame gets
+/// its own tree instead.
+const MAX_REFIT_LOOSENING: f64 = 2.0;
+
+/// The BVH of an animated frame: the tree built at frame 0 (whatever frames the bake covers,
+/// so a subset bake gets the same trees as a full one: frames stay bit-identical) refitted to
+/// this frame's triangles; a fresh CWBVH where the triangle count differs or the refit has
+/// loosened the tree more than `MAX_REFIT_LOOSENING` (large rigid motions). Measured with
+/// `bake bench skin` (CesiumMan 320x240 16 spp, per frame): refit 0.17-0.19 ms vs CWBVH
+/// rebuild 1.7-2.0 ms, and refit + render 3-8 % faster in total.
+fn frame_bvh(scene: &Scene, world: &World, base: &mut Option<BaseBvh>) -> Bvh {
+    use crate::render::bvh::{BuildQuality, Layout};
+    let tris = world.triangle_positions();
+    let base = base.get_or_insert_with(|| {
+        let t0 = World::at_frame(scene, 0).triangle_positions();
+        let bvh = Bvh::build_with(&t0, BuildQuality::VeryFast.params(), Layout::Bvh2);
+        let area = bvh.node_area().unwrap_or(0.0);
+        BaseBvh { bvh, area }
+    });
+    let mut bvh = base.bvh.clone();
+    if bvh.refit(&tris) && bvh.node_area().is_some_and(|a| a <= MAX_REFIT_LOOSENING * base.area) {
+        return bvh;
+    }
+    Bvh::build(&tris, BuildQuality::VeryFast.params())
 }

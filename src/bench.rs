@@ -758,7 +758,7 @@ fn skin_scene(path: &Path, frames: usize) -> Result<SkinScene, String> {
         let t = Instant::now();
         let world = World::from_pose(&s, &pose);
         sk += ms(t);
-        let tris: Vec<[Vec3; 3]> = world.triangles.iter().map(|t| t.p).collect();
+        let tris = world.triangle_positions();
         triangles = tris.len();
         let t = Instant::now();
         let bvh = Bvh::build(&tris, BuildQuality::VeryFast.params());

@@ -37,6 +37,11 @@ pub fn frame_time(scene: &Scene, frame: i64) -> f64 {
 }
 
 impl World {
+    /// The vertices of every triangle, in order (what a BVH is built over).
+    pub fn triangle_positions(&self) -> Vec<[Vec3; 3]> {
+        self.triangles.iter().map(|t| t.p).collect()
+    }
+
     /// The world at frame 0 (for static scenes, at every frame).
     pub fn from_scene(scene: &Scene) -> World {
         World::at_frame(scene, 0)

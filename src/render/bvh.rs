@@ -47,11 +47,13 @@ pub enum Layout {
     Bvh2,
 }
 
+#[derive(Clone)]
 enum Tree {
     Wide(CwBvh),
     Binary(Bvh2),
 }
 
+#[derive(Clone)]
 pub struct Bvh {
     tree: Tree,
     /// Triangles in BVH leaf order.
@@ -121,6 +123,13 @@ impl Bvh {
         }
         b.refit_all();
         true
+    }
+
+    /// Sum of the node surface areas of a binary tree (the SAH's traversal term up to a
+    /// constant); `None` for the wide layout. Measures how much a refit has loosened a tree.
+    pub fn node_area(&self) -> Option<f64> {
+        let Tree::Binary(b) = &self.tree else { return None };
+        Some(b.nodes.iter().map(|n| n.aabb().half_area() as f64).sum())
     }
 
     pub fn len(&self) -> usize {

@@ -83,8 +83,12 @@ pub struct FrameStats {
 
 impl Renderer {
     pub fn new(world: World, settings: RenderSettings) -> Renderer {
-        let tris: Vec<[Vec3; 3]> = world.triangles.iter().map(|t| t.p).collect();
-        let bvh = Bvh::build(&tris, BvhBuildParams::very_fast_build());
+        let bvh = Bvh::build(&world.triangle_positions(), BvhBuildParams::very_fast_build());
+        Self::with_bvh(world, settings, bvh)
+    }
+
+    /// With a BVH the caller built (or refitted) over `world.triangles`, in their order.
+    pub fn with_bvh(world: World, settings: RenderSettings, bvh: Bvh) -> Renderer {
         let lights = Lights::new(&world, settings.light_sampling);
         Renderer { world, bvh, lights, settings }
     }
