@@ -61,8 +61,11 @@ impl Sampler {
             SamplerKind::Sobol => {
                 let h = hash(&[self.pixel_key, d as u64]);
                 let index = permutation_element(self.sample, self.spp, h as u32);
-                let x = owen_scramble(van_der_corput(index), (h >> 32) as u32);
-                let y = owen_scramble(sobol_dim1(index), mix64(h) as u32);
+                // = owen_scramble(van_der_corput(index), ..) and owen_scramble(sobol_dim1(index), ..)
+                // with the bit reversals that cancel left out (x86 has no bit-reverse
+                // instruction: each costs a dozen); the sampler was a third of a frame.
+                let x = owen_core(index, (h >> 32) as u32).reverse_bits();
+                let y = owen_core(sobol_dim1_reversed(index), mix64(h) as u32).reverse_bits();
                 (to_unit(x), to_unit(y))
             }
         }
@@ -76,13 +79,13 @@ fn to_unit(x: u32) -> f32 {
 }
 
 /// First Sobol dimension (radical inverse in base 2) as a 0.32 fixed-point number.
-#[inline]
+#[cfg(test)]
 fn van_der_corput(i: u32) -> u32 {
     i.reverse_bits()
 }
 
 /// Second Sobol dimension: direction numbers v_k = v_{k-1} ^ (v_{k-1} >> 1).
-#[inline]
+#[cfg(test)]
 fn sobol_dim1(mut i: u32) -> u32 {
     let mut r = 0u32;
     let mut v = 1u32 << 31;
@@ -96,17 +99,37 @@ fn sobol_dim1(mut i: u32) -> u32 {
     r
 }
 
+/// `sobol_dim1(i).reverse_bits()`, from the reversed direction numbers.
+#[inline]
+fn sobol_dim1_reversed(mut i: u32) -> u32 {
+    let mut r = 0u32;
+    let mut v = 1u32;
+    while i != 0 {
+        if i & 1 != 0 {
+            r ^= v;
+        }
+        i >>= 1;
+        v ^= v << 1;
+    }
+    r
+}
+
 /// Owen scrambling by hashing (Laine and Karras 2011, constants from Burley 2020 / pbrt-v4
 /// `FastOwenScrambler`): flips each bit depending only on the bits above it.
+#[cfg(test)]
+fn owen_scramble(v: u32, seed: u32) -> u32 {
+    owen_core(v.reverse_bits(), seed).reverse_bits()
+}
+
+/// The scrambler on the bit-reversed value (reversed in, reversed out).
 #[inline]
-fn owen_scramble(mut v: u32, seed: u32) -> u32 {
-    v = v.reverse_bits();
+fn owen_core(mut v: u32, seed: u32) -> u32 {
     v ^= v.wrapping_mul(0x3d20_adea);
     v = v.wrapping_add(seed);
     v = v.wrapping_mul((seed >> 16) | 1);
     v ^= v.wrapping_mul(0x0552_6c56);
     v ^= v.wrapping_mul(0x53a2_2864);
-    v.reverse_bits()
+    v
 }
 
 /// Element `i` of a pseudo-random permutation of 0..n (Kensler 2013, "Correlated
@@ -144,12 +167,29 @@ pub fn permutation_element(mut i: u32, n: u32, p: u32) -> u32 {
             break;
         }
     }
-    (i.wrapping_add(p)) % n
+    // A power-of-two n (the usual spp) takes a mask: the same value without a division,
+    // which was a tenth of the sampler's time.
+    let j = i.wrapping_add(p);
+    if n.is_power_of_two() { j & (n - 1) } else { j % n }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_reversal_free_sobol_path_equals_the_textbook_one() {
+        let mut h = 1u64;
+        for _ in 0..100_000 {
+            h = mix64(h);
+            let (i, seed) = ((h as u32) & 0xffff, (h >> 32) as u32);
+            assert_eq!(owen_core(i, seed).reverse_bits(), owen_scramble(van_der_corput(i), seed));
+            assert_eq!(owen_core(sobol_dim1_reversed(i), seed).reverse_bits(), owen_scramble(sobol_dim1(i), seed));
+        }
+        // The Sobol second dimension's first points: 0, 1/2, 3/4, 1/4.
+        let firsts: Vec<u32> = (0..4).map(|i| sobol_dim1(i) >> 30).collect();
+        assert_eq!(firsts, vec![0, 2, 3, 1]);
+    }
 
     #[test]
     fn permutation_is_a_bijection() {
