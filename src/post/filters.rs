@@ -332,7 +332,11 @@ pub fn joint_bilateral(
     // 2048² grey on 2 threads: 816 ms for the earlier pixel-major loop with a table exp.
     let planes =
         |img: &ImageF32, n: usize| -> Vec<Vec<f32>> { (0..n).map(|k| pad_plane(&img.data, w, h, n, k, r)).collect() };
-    let (ps, pg) = (planes(src, c), planes(guide, gc));
+    // The plain bilateral is its own guide: pad its planes once.
+    let same = std::ptr::eq(src, guide);
+    let ps = planes(src, c);
+    let pg_own = if same { Vec::new() } else { planes(guide, gc) };
+    let pg = if same { &ps } else { &pg_own };
     let pw = w + 2 * r;
     let cc = (0.5 / (sigma_color * sigma_color)) as f32;
     let cv = sigma_value.map(|s| (0.5 / (s * s)) as f32);
@@ -342,7 +346,7 @@ pub fn joint_bilateral(
             width: w,
             height: h,
             channels: 1,
-            data: if std::ptr::eq(src, guide) {
+            data: if same {
                 bilateral_grey::<true>(&pg[0], &pg[0], w, h, r, &win, cc)
             } else {
                 bilateral_grey::<false>(&ps[0], &pg[0], w, h, r, &win, cc)
@@ -359,7 +363,7 @@ pub fn joint_bilateral(
         };
         for &(dy, dx, ws) in &win {
             dg.fill(0.0);
-            for g in &pg {
+            for g in pg {
                 let (q, p) = (&g[at(dy, dx)], &g[at(0, 0)]);
                 for ((d, q), p) in dg.iter_mut().zip(q).zip(p) {
                     *d += (q - p).abs();
