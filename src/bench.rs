@@ -647,12 +647,12 @@ pub struct SkinScene {
     pub evaluate_ms: f64,
     /// Skinning, blend shapes and flattening into world triangles.
     pub skin_ms: f64,
-    /// CWBVH rebuild per frame (what `bake` does).
+    /// CWBVH rebuild per frame (what `bake` did before it refitted).
     pub bvh_rebuild_ms: f64,
     pub render_ms: f64,
     pub png_encode_ms: f64,
     pub total_ms: f64,
-    /// The alternative: one BVH2 build, refitted per frame, and the render time with it.
+    /// What `bake` does: one BVH2 built at frame 0, refitted per frame, and the render time with it.
     pub bvh2_refit_ms: f64,
     pub render_with_refit_ms: f64,
 }
@@ -771,7 +771,7 @@ fn skin_scene(path: &Path, frames: usize) -> Result<SkinScene, String> {
         let t = Instant::now();
         std::hint::black_box(crate::output::encode_png(&frame.image, 8, display)?);
         png += ms(t);
-        // The alternative: refit one BVH2 built at the first frame.
+        // The bake's path: refit one BVH2 built at frame 0 (the first frame here).
         let t = Instant::now();
         let ok = match &mut refit_tree {
             None => {

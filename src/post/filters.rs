@@ -35,21 +35,6 @@ pub fn gaussian_kernel_fixed(n: usize, sigma: f64) -> Vec<i32> {
     fixed
 }
 
-/// Copies rows (w x c interleaved) into a buffer padded by `r` pixels left and right with
-/// REFLECT_101, so convolution loops run without border branches.
-fn pad_row<T: Copy>(src: &[T], w: usize, c: usize, r: usize, out: &mut Vec<T>) {
-    out.clear();
-    for x in 0..r {
-        let xx = reflect101(x as isize - r as isize, w);
-        out.extend_from_slice(&src[xx * c..xx * c + c]);
-    }
-    out.extend_from_slice(&src[..w * c]);
-    for x in 0..r {
-        let xx = reflect101((w + x) as isize, w);
-        out.extend_from_slice(&src[xx * c..xx * c + c]);
-    }
-}
-
 /// Channel `k` of an interleaved image as a plane padded by `r` on every side with
 /// REFLECT_101 (rows in parallel; the border pixels copied from the row's own inside).
 fn pad_plane<T: Copy + Default + Send + Sync>(src: &[T], w: usize, h: usize, c: usize, k: usize, r: usize) -> Vec<T> {
@@ -170,19 +155,6 @@ pub fn gaussian_f32(src: &ImageF32, sigma: f64) -> ImageF32 {
     ImageF32 { width: w, height: h, channels: c, data }
 }
 
-/// The image padded by `r` on every side with REFLECT_101 (row-major, interleaved).
-fn pad_image<T: Copy>(src: &[T], w: usize, h: usize, c: usize, r: usize) -> Vec<T> {
-    let pw = w + 2 * r;
-    let mut out = Vec::with_capacity(pw * (h + 2 * r) * c);
-    let mut row = Vec::new();
-    for y in 0..h + 2 * r {
-        let yy = reflect101(y as isize - r as isize, h);
-        pad_row(&src[yy * w * c..(yy + 1) * w * c], w, c, r, &mut row);
-        out.extend_from_slice(&row);
-    }
-    out
-}
-
 /// The disc of window offsets (dy, dx) with spatial weights, in OpenCV's order.
 fn disc(d: i32, sigma_space: f64) -> (usize, Vec<(isize, isize, f32)>) {
     let radius = if d <= 0 { cv_round(sigma_space * 1.5) as i32 } else { d / 2 }.max(1);
@@ -205,41 +177,10 @@ fn disc(d: i32, sigma_space: f64) -> (usize, Vec<(isize, isize, f32)>) {
 /// |ΔB| + |ΔG| + |ΔR| (colour, one weight for all channels), weights in f32, REFLECT_101,
 /// sigma_color on the 0..255 scale, rounded to nearest.
 pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -> ImageU8 {
+    assert!(src.channels == 1 || src.channels == 3, "the bilateral filter runs on 1 or 3 channels");
     let (r, win) = disc(d, sigma_space);
-    let (w, h, c) = (src.width, src.height, src.channels);
     let cc = -0.5 / (sigma_color * sigma_color);
-    if c == 1 || c == 3 {
-        return bilateral_u8_planar(src, r, &win, (cc * std::f64::consts::LOG2_E) as f32);
-    }
-    // OpenCV's table of colour weights, for other channel counts.
-    let color: Vec<f32> = (0..256 * c).map(|i| ((i * i) as f64 * cc).exp() as f32).collect();
-    let pad = pad_image(&src.data, w, h, c, r);
-    let pw = w + 2 * r;
-    // Offsets into the padded image, relative to the centre pixel, in OpenCV's order.
-    let offs: Vec<(isize, f32)> = win.iter().map(|&(dy, dx, ws)| ((dy * pw as isize + dx) * c as isize, ws)).collect();
-    let mut out = vec![0u8; w * h * c];
-    out.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
-        for x in 0..w {
-            let centre = (((y + r) * pw + x + r) * c) as isize;
-            let p = &pad[centre as usize..centre as usize + c];
-            let mut sum = [0f32; 3];
-            let mut wsum = 0f32;
-            for &(o, ws) in &offs {
-                let q = (centre + o) as usize;
-                let q = &pad[q..q + c];
-                let dist: usize = (0..c).map(|k| q[k].abs_diff(p[k]) as usize).sum();
-                let wt = ws * color[dist];
-                for k in 0..c {
-                    sum[k] += q[k] as f32 * wt;
-                }
-                wsum += wt;
-            }
-            for k in 0..c {
-                row[x * c + k] = cv_round((sum[k] / wsum) as f64).clamp(0, 255) as u8;
-            }
-        }
-    });
-    ImageU8 { width: w, height: h, channels: c, data: out }
+    bilateral_u8_planar(src, r, &win, (cc * std::f64::consts::LOG2_E) as f32)
 }
 
 /// The 8-bit bilateral on padded planes, one fused pass per window offset over 256-pixel
