@@ -76,7 +76,12 @@ impl Renderer {
             };
             let tri = &world.triangles[hit.triangle as usize];
             let mat = &world.materials[tri.material as usize];
-            let p = origin + dir * hit.t;
+            // The hit point from the barycentrics, not origin + t dir: its error is then relative
+            // to the vertices (a point on the plane y = 0 has y = 0 exactly), which is what the
+            // origin offset below assumes. o + t dir can land a few ULPs of |o| + t below the
+            // surface, past the offset, and the next ray then hits the surface it leaves.
+            let (w0, w1, w2) = (1.0 - hit.u - hit.v, hit.u, hit.v);
+            let p = w0 * tri.p[0] + w1 * tri.p[1] + w2 * tri.p[2];
             let ng_front = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]).normalize();
             let cos_out = -dir.dot(ng_front);
 
