@@ -70,6 +70,12 @@ proptest! {
         // No cusps: automatic tangents (K[i+1] - K[i-1]) / 2 must not vanish.
         prop_assume!(knots.windows(3).all(|w| (w[2] - w[0]).length() > 0.5));
         let c = bezier::Composite::through(&knots).unwrap();
+        // Regular curves only: at a near-cusp inside a segment (|dP/du| ~ 0, the curve turning
+        // back) the chord over 2d is shorter than the arc whatever the parameterisation.
+        let n = c.len_segments() as f64;
+        let speeds: Vec<f64> = (0..=2000).map(|i| c.derivative(n * i as f64 / 2000.0).length()).collect();
+        let mean = speeds.iter().sum::<f64>() / speeds.len() as f64;
+        prop_assume!(speeds.iter().all(|&v| v > 0.05 * mean));
         let total = c.total_length();
         // Speed along s by central differences: |dP/ds| = 1 everywhere.
         let d = total * 1e-5;
