@@ -163,7 +163,7 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
     Ok(summary)
 }
 
-/// The BVH2 topology of a scene at frame 0 and its node area there.
+/// The BVH topology of a scene at frame 0 and its node area there.
 struct BaseBvh {
     bvh: Bvh,
     area: f64,
@@ -175,16 +175,17 @@ const MAX_REFIT_LOOSENING: f64 = 2.0;
 
 /// The BVH of an animated frame: the tree built at frame 0 (whatever frames the bake covers,
 /// so a subset bake gets the same trees as a full one: frames stay bit-identical) refitted to
-/// this frame's triangles; a fresh CWBVH where the triangle count differs or the refit has
+/// this frame's triangles; a fresh tree where the triangle count differs or the refit has
 /// loosened the tree more than `MAX_REFIT_LOOSENING` (large rigid motions). Measured with
 /// `bake bench skin` (CesiumMan 320x240 16 spp, per frame): refit 0.17-0.19 ms vs CWBVH
-/// rebuild 1.7-2.0 ms, and refit + render 3-8 % faster in total.
+/// rebuild 1.7-2.0 ms, and refit + render 3-8 % faster in total (with obvhs's BVH2; the 8-wide
+/// tree refits the same way).
 fn frame_bvh(scene: &Scene, world: &World, base: &mut Option<BaseBvh>) -> Bvh {
     use crate::render::bvh::{BuildQuality, Layout};
     let tris = world.triangle_positions();
     let base = base.get_or_insert_with(|| {
         let t0 = World::at_frame(scene, 0).triangle_positions();
-        let bvh = Bvh::build_with(&t0, BuildQuality::VeryFast.params(), Layout::Bvh2);
+        let bvh = Bvh::build_with(&t0, BuildQuality::VeryFast.params(), Layout::Bvh8);
         let area = bvh.node_area().unwrap_or(0.0);
         BaseBvh { bvh, area }
     });

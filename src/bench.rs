@@ -771,11 +771,11 @@ fn skin_scene(path: &Path, frames: usize) -> Result<SkinScene, String> {
         let t = Instant::now();
         std::hint::black_box(crate::output::encode_png(&frame.image, 8, display)?);
         png += ms(t);
-        // The bake's path: refit one BVH2 built at frame 0 (the first frame here).
+        // The bake's path: refit one tree built at frame 0 (the first frame here).
         let t = Instant::now();
         let ok = match &mut refit_tree {
             None => {
-                refit_tree = Some(Bvh::build_with(&tris, BuildQuality::VeryFast.params(), Layout::Bvh2));
+                refit_tree = Some(Bvh::build_with(&tris, BuildQuality::VeryFast.params(), Layout::Bvh8));
                 true
             }
             Some(b) => b.refit(&tris),

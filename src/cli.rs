@@ -283,7 +283,7 @@ pub enum BenchCommand {
         #[arg(long, value_enum, default_value = "very-fast")]
         build: crate::render::bvh::BuildQuality,
         /// BVH layout.
-        #[arg(long, value_enum, default_value = "cwbvh")]
+        #[arg(long, value_enum, default_value = "bvh8")]
         layout: crate::render::bvh::Layout,
         #[arg(long)]
         json: bool,

@@ -1,9 +1,10 @@
-//! Ray queries over world triangles with obvhs.
+//! Ray queries over world triangles; obvhs builds the trees.
 //!
-//! Two layouts, chosen by measurement (`bake bench rays --layout`, numbers in the README):
-//! the compressed wide BVH (CWBVH, default) and the binary BVH2. Triangles are reordered
-//! once after the build so the leaf slot id the traversal reports indexes our arrays
-//! directly (obvhs reports slots, not input indices).
+//! Three layouts, compared with `bake bench rays --layout` (numbers in the README): our
+//! 8-wide BVH over obvhs's BVH2 (`bvh8`, the default: the fastest on every ray set measured),
+//! and obvhs's own compressed wide BVH (CWBVH) and binary BVH2 with obvhs's traversal. For
+//! those two, triangles are reordered once after the build so the leaf slot id the
+//! traversal reports indexes our arrays directly (obvhs reports slots, not input indices).
 
 use std::time::Duration;
 
@@ -16,6 +17,8 @@ use obvhs::cwbvh::builder::build_cwbvh_from_tris;
 use obvhs::ray::{Ray, RayHit};
 use obvhs::rt_triangle::RtTriangle;
 use obvhs::triangle::Triangle;
+
+use super::bvh8::Bvh8;
 
 /// Build presets (obvhs's, from fastest build to best tree).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
@@ -41,6 +44,8 @@ impl BuildQuality {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Layout {
+    /// 8-wide BVH with float boxes and 4-triangle packs (Embree's layout), over obvhs's BVH2.
+    Bvh8,
     /// Compressed 8-wide BVH (Ylitie et al. 2017), traversed 4 nodes at a time with SIMD.
     Cwbvh,
     /// Binary BVH.
@@ -49,6 +54,7 @@ pub enum Layout {
 
 #[derive(Clone)]
 enum Tree {
+    Eight(Bvh8),
     Wide(CwBvh),
     Binary(Bvh2),
 }
@@ -59,7 +65,9 @@ pub struct Bvh {
     /// Triangles in BVH leaf order.
     tris: Vec<RtTriangle>,
     /// Input index of each leaf-order triangle.
-    pub original_index: Vec<u32>,
+    original_index: Vec<u32>,
+    /// Input triangle count.
+    count: usize,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -74,16 +82,31 @@ pub struct Hit {
 
 impl Bvh {
     pub fn build(triangles: &[[Vec3; 3]], params: BvhBuildParams) -> Bvh {
-        Self::build_with(triangles, params, Layout::Cwbvh)
+        Self::build_with(triangles, params, Layout::Bvh8)
     }
 
     pub fn build_with(triangles: &[[Vec3; 3]], params: BvhBuildParams, layout: Layout) -> Bvh {
         let input: Vec<Triangle> =
             triangles.iter().map(|t| Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() }).collect();
         if input.is_empty() {
-            return Bvh { tree: Tree::Wide(CwBvh::default()), tris: Vec::new(), original_index: Vec::new() };
+            return Bvh { tree: Tree::Wide(CwBvh::default()), tris: Vec::new(), original_index: Vec::new(), count: 0 };
         }
         let (tree, original_index) = match layout {
+            Layout::Bvh8 => {
+                let b = build_bvh2_from_tris(&input, params, &mut Duration::default());
+                match Bvh8::from_bvh2(&b, triangles) {
+                    // Packs carry input indices, so no leaf-order copy is kept.
+                    Some(t) => {
+                        return Bvh {
+                            tree: Tree::Eight(t),
+                            tris: Vec::new(),
+                            original_index: Vec::new(),
+                            count: input.len(),
+                        };
+                    }
+                    None => return Self::build_with(triangles, params, Layout::Cwbvh),
+                }
+            }
             Layout::Cwbvh => {
                 let b = build_cwbvh_from_tris(&input, params, &mut Duration::default());
                 let idx = b.primitive_indices.clone();
@@ -96,17 +119,24 @@ impl Bvh {
             }
         };
         let tris = original_index.iter().map(|&i| RtTriangle::from(&input[i as usize])).collect();
-        Bvh { tree, tris, original_index }
+        Bvh { tree, tris, original_index, count: input.len() }
     }
 
     /// Moves the triangles (same count and order as at the build) and refits the boxes
     /// bottom-up, keeping the topology: for deforming meshes, the alternative to a rebuild.
-    /// Only the binary layout can refit (obvhs has no CWBVH refit); `false` otherwise.
+    /// The CWBVH cannot refit (obvhs has no CWBVH refit): `false` then, or if the count changed.
     pub fn refit(&mut self, triangles: &[[Vec3; 3]]) -> bool {
-        let Tree::Binary(b) = &mut self.tree else { return false };
-        if triangles.len() != self.tris.len() {
+        if triangles.len() != self.count {
             return false;
         }
+        let b = match &mut self.tree {
+            Tree::Eight(t) => {
+                t.refit(triangles);
+                return true;
+            }
+            Tree::Wide(_) => return false,
+            Tree::Binary(b) => b,
+        };
         for (slot, &orig) in self.original_index.iter().enumerate() {
             let t = triangles[orig as usize];
             self.tris[slot] = RtTriangle::from(&Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() });
@@ -126,53 +156,54 @@ impl Bvh {
     }
 
     /// Sum of the node surface areas of a binary tree (the SAH's traversal term up to a
-    /// constant); `None` for the wide layout. Measures how much a refit has loosened a tree.
+    /// constant); `None` for the CWBVH. Measures how much a refit has loosened a tree.
     pub fn node_area(&self) -> Option<f64> {
-        let Tree::Binary(b) = &self.tree else { return None };
-        Some(b.nodes.iter().map(|n| n.aabb().half_area() as f64).sum())
+        match &self.tree {
+            Tree::Eight(t) => Some(t.node_area()),
+            Tree::Wide(_) => None,
+            Tree::Binary(b) => Some(b.nodes.iter().map(|n| n.aabb().half_area() as f64).sum()),
+        }
     }
 
     pub fn len(&self) -> usize {
-        self.tris.len()
+        self.count
     }
 
     pub fn is_empty(&self) -> bool {
-        self.tris.is_empty()
+        self.count == 0
     }
 
-    /// Closest hit with t in [0, tmax].
+    /// Closest hit with t in [0, tmax).
     #[inline]
     pub fn intersect(&self, origin: Vec3, dir: Vec3, tmax: f32) -> Option<Hit> {
-        if self.tris.is_empty() {
-            return None;
-        }
-        let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
-        let mut hit = RayHit::none();
+        let ray = || Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
         let tris = &self.tris;
+        let mut hit = RayHit::none();
         let found = match &self.tree {
-            Tree::Wide(b) => b.ray_traverse(ray, &mut hit, |r, id| tris[id].intersect(r)),
-            Tree::Binary(b) => b.ray_traverse(ray, &mut hit, |r, id| tris[id].intersect(r)),
+            Tree::Eight(t) => {
+                return t.intersect(origin, dir, tmax).map(|(t, triangle, u, v)| Hit { t, triangle, u, v });
+            }
+            _ if tris.is_empty() => return None,
+            Tree::Wide(b) => b.ray_traverse(ray(), &mut hit, |r, id| tris[id].intersect(r)),
+            Tree::Binary(b) => b.ray_traverse(ray(), &mut hit, |r, id| tris[id].intersect(r)),
         };
-        if found {
+        found.then(|| {
             let slot = hit.primitive_id as usize;
-            let bary = tris[slot].compute_barycentric(&ray);
-            Some(Hit { t: hit.t, triangle: self.original_index[slot], u: bary.x, v: bary.y })
-        } else {
-            None
-        }
+            let bary = tris[slot].compute_barycentric(&ray());
+            Hit { t: hit.t, triangle: self.original_index[slot], u: bary.x, v: bary.y }
+        })
     }
 
     /// Whether anything lies on the segment origin + t dir, t in [0, tmax].
     #[inline]
     pub fn occluded(&self, origin: Vec3, dir: Vec3, tmax: f32) -> bool {
-        if self.tris.is_empty() {
-            return false;
-        }
-        let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
+        let ray = || Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
         let tris = &self.tris;
-        !match &self.tree {
-            Tree::Wide(b) => b.ray_traverse_miss(ray, |r, id| tris[id].intersect(r)),
-            Tree::Binary(b) => b.ray_traverse_miss(ray, |r, id| tris[id].intersect(r)),
+        match &self.tree {
+            Tree::Eight(t) => t.occluded(origin, dir, tmax),
+            _ if tris.is_empty() => false,
+            Tree::Wide(b) => !b.ray_traverse_miss(ray(), |r, id| tris[id].intersect(r)),
+            Tree::Binary(b) => !b.ray_traverse_miss(ray(), |r, id| tris[id].intersect(r)),
         }
     }
 }

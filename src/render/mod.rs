@@ -6,6 +6,7 @@
 //! (seed, frame, pixel, sample, dimension), so the result is the same for any thread count.
 
 pub mod bvh;
+pub mod bvh8;
 pub mod camera;
 pub mod film;
 pub mod integrator;
