@@ -647,13 +647,13 @@ pub struct SkinScene {
     pub evaluate_ms: f64,
     /// Skinning, blend shapes and flattening into world triangles.
     pub skin_ms: f64,
-    /// CWBVH rebuild per frame (what `bake` did before it refitted).
+    /// A fresh tree per frame (what `bake` did before it refitted).
     pub bvh_rebuild_ms: f64,
     pub render_ms: f64,
     pub png_encode_ms: f64,
     pub total_ms: f64,
-    /// What `bake` does: one BVH2 built at frame 0, refitted per frame, and the render time with it.
-    pub bvh2_refit_ms: f64,
+    /// What `bake` does: one tree built at frame 0, refitted per frame, and the render time with it.
+    pub refit_ms: f64,
     pub render_with_refit_ms: f64,
 }
 
@@ -805,7 +805,7 @@ fn skin_scene(path: &Path, frames: usize) -> Result<SkinScene, String> {
         render_ms: re / n,
         png_encode_ms: png / n,
         total_ms: (ev + sk + bv + re + png) / n,
-        bvh2_refit_ms: refit / n,
+        refit_ms: refit / n,
         render_with_refit_ms: re2 / n,
     })
 }

@@ -1127,8 +1127,8 @@ fn bench(b: BenchCommand) -> Result<(), CliError> {
                         sc.evaluate_ms, sc.skin_ms, sc.bvh_rebuild_ms, sc.render_ms, sc.png_encode_ms, sc.total_ms
                     );
                     println!(
-                        "  bake's path: BVH2 refit {:.3} + render {:.1} (vs CWBVH rebuild {:.3} + render {:.1})",
-                        sc.bvh2_refit_ms, sc.render_with_refit_ms, sc.bvh_rebuild_ms, sc.render_ms
+                        "  bake's path: refit {:.3} + render {:.1} (vs rebuild {:.3} + render {:.1})",
+                        sc.refit_ms, sc.render_with_refit_ms, sc.bvh_rebuild_ms, sc.render_ms
                     );
                 }
             }
