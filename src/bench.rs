@@ -542,7 +542,7 @@ pub fn post(
     ];
     let mut timings = Vec::new();
     for (g, r) in [(grey, rgb), (&grey4, &rgb4)] {
-        let gf = g.to_f32();
+        let (gf, rf) = (g.to_f32(), r.to_f32());
         type Op<'a> = (&'static str, Box<dyn Fn() + Sync + 'a>);
         let ops: Vec<Op> = vec![
             (
@@ -561,6 +561,12 @@ pub fn post(
                 "bilateral RGB u8",
                 Box::new(|| {
                     std::hint::black_box(filters::bilateral_u8(r, 9, 25.0, 3.0));
+                }),
+            ),
+            (
+                "bilateral RGB f32",
+                Box::new(|| {
+                    std::hint::black_box(filters::bilateral_f32(&rf, 9, 25.0, 3.0));
                 }),
             ),
             (

@@ -294,6 +294,9 @@ pub fn joint_bilateral(
             },
         };
     }
+    if same && c == 3 && cv.is_none() {
+        return ImageF32 { width: w, height: h, channels: 3, data: bilateral_rgb_f32(&ps, w, h, r, &win, cc) };
+    }
     out.data.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
         let mut num = vec![vec![0f32; w]; c];
         let mut den = vec![0f32; w];
@@ -338,6 +341,51 @@ pub fn joint_bilateral(
         for x in 0..w {
             for k in 0..c {
                 row[x * c + k] = num[k][x] / den[x];
+            }
+        }
+    });
+    out
+}
+
+/// The plain 3-channel float bilateral (the film's case) on padded planes, fused: per
+/// 256-pixel segment and window offset one pass computes the distance, the weight and all
+/// four sums, where the general loop above makes ten passes over row-long buffers per offset.
+/// The arithmetic per pixel is the general loop's, in its order, so the bits are the same.
+/// Measured 2048² RGB, 2 threads, paired runs: 175-279 -> 136-167 ms. Its row and segment
+/// scaffolding repeats `bilateral_u8_planar`'s: one shared driver taking the per-offset loop
+/// as a closure measured ~10% slower on the 8-bit RGB filter.
+fn bilateral_rgb_f32(ps: &[Vec<f32>], w: usize, h: usize, r: usize, win: &[(isize, isize, f32)], cc: f32) -> Vec<f32> {
+    const SEG: usize = 256;
+    let pw = w + 2 * r;
+    let mut out = vec![0f32; w * h * 3];
+    out.par_chunks_mut(w * 3).enumerate().for_each(|(y, row)| {
+        let mut num = [[0f32; SEG]; 3];
+        let mut den = [0f32; SEG];
+        for x0 in (0..w).step_by(SEG) {
+            let n = SEG.min(w - x0);
+            for a in num.iter_mut() {
+                a.fill(0.0);
+            }
+            den.fill(0.0);
+            let centre = (y + r) * pw + r + x0;
+            let p = [0, 1, 2].map(|k| &ps[k][centre..centre + n]);
+            for &(dy, dx, ws) in win {
+                let o = (centre as isize + dy * pw as isize + dx) as usize;
+                let q = [0, 1, 2].map(|k| &ps[k][o..o + n]);
+                let [n0, n1, n2] = &mut num;
+                for i in 0..n {
+                    let g = (q[0][i] - p[0][i]).abs() + (q[1][i] - p[1][i]).abs() + (q[2][i] - p[2][i]).abs();
+                    let t = ws * exp_neg(g * g * cc);
+                    den[i] += t;
+                    n0[i] += q[0][i] * t;
+                    n1[i] += q[1][i] * t;
+                    n2[i] += q[2][i] * t;
+                }
+            }
+            for i in 0..n {
+                for k in 0..3 {
+                    row[(x0 + i) * 3 + k] = num[k][i] / den[i];
+                }
             }
         }
     });
@@ -587,7 +635,8 @@ mod tests {
     #[test]
     fn banded_and_symmetric_filters_match_their_definitions_at_every_size() {
         // Sizes around the bands (64 and 128 rows), the window (radius 4, 6) and single pixels.
-        for &(w, h) in &[(1, 1), (1, 7), (7, 1), (2, 3), (5, 9), (13, 66), (70, 130), (3, 129)] {
+        // (300, 5): more than one 256-pixel segment of the fused RGB float path.
+        for &(w, h) in &[(1, 1), (1, 7), (7, 1), (2, 3), (5, 9), (13, 66), (70, 130), (3, 129), (300, 5)] {
             for c in [1, 3] {
                 let img = ImageU8 { width: w, height: h, channels: c, data: noise(w, h, c, (w * 31 + h) as u32) };
                 let f = img.to_f32();
@@ -595,6 +644,11 @@ mod tests {
                 let want = bilateral_direct(&f.data, w, h, c, 9, 25.0, 3.0);
                 let err = b.data.iter().zip(&want).fold(0f64, |m, (a, b)| m.max((*a as f64 - b).abs()));
                 assert!(err < 2e-3, "bilateral f32 {w}x{h}x{c}: {err}");
+                // The special paths give the general joint loop's bits (a copy as the guide).
+                let general = joint_bilateral(&f, &f.clone(), 9, 25.0, 3.0, None);
+                if c == 3 {
+                    assert!(b.data.iter().zip(&general.data).all(|(a, b)| a.to_bits() == b.to_bits()), "{w}x{h}");
+                }
                 let b8 = bilateral_u8(&img, 9, 25.0, 3.0);
                 assert!(
                     b8.data.iter().zip(&want).all(|(a, b)| (*a as f64 - b).abs() <= 0.5 + 1e-3),
