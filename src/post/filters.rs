@@ -187,14 +187,57 @@ pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -
 /// segments, vectorised: the weight ws · exp(-cc D²) as one `exp2_fine` (rel. error 2.5e-7)
 /// instead of OpenCV's table, whose lookups AVX2 code can only do one lane at a time.
 /// Measured 2048², 1 thread: grey 121 -> 103 ms, RGB 340 -> 207 ms; against OpenCV's output
-/// the RGB test image has 10 of 786,432 values off by 1 (64 with the table).
+/// the RGB test image has 10 of 786,432 values off by 1 (64 with the table). With AVX-512
+/// dispatched where the CPU has it, 2 threads, paired runs: RGB 119-166 -> 88-91 ms, grey
+/// 57-59 -> 40-43 ms, the same output bytes. (The float RGB path measured no gain from it.)
 fn bilateral_u8_planar(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], kc: f32) -> ImageU8 {
-    const SEG: usize = 256;
     let (w, h, c) = (src.width, src.height, src.channels);
     let planes: Vec<Vec<u8>> = (0..c).map(|k| pad_plane(&src.data, w, h, c, k, r)).collect();
-    let pw = w + 2 * r;
+    let job = U8Bilateral { planes: &planes, w, r, c, win, kc };
+    let wide = avx512_available();
     let mut out = vec![0u8; w * h * c];
     out.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
+        #[cfg(target_arch = "x86_64")]
+        if wide {
+            // SAFETY: AVX-512F was detected at run time.
+            return unsafe { job.row_avx512(y, row) };
+        }
+        job.row(y, row)
+    });
+    ImageU8 { width: w, height: h, channels: c, data: out }
+}
+
+/// Whether the CPU has AVX-512F: the vectorised bilateral loops are then also compiled for
+/// it and dispatched at run time (the same operations per lane, so the same output bits).
+fn avx512_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::is_x86_feature_detected!("avx512f");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+struct U8Bilateral<'a> {
+    planes: &'a [Vec<u8>],
+    w: usize,
+    r: usize,
+    c: usize,
+    win: &'a [(isize, isize, f32)],
+    kc: f32,
+}
+
+impl U8Bilateral<'_> {
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn row_avx512(&self, y: usize, row: &mut [u8]) {
+        self.row(y, row)
+    }
+
+    /// Output row y.
+    #[inline(always)]
+    fn row(&self, y: usize, row: &mut [u8]) {
+        const SEG: usize = 256;
+        let &U8Bilateral { planes, w, r, c, win, kc } = self;
+        let pw = w + 2 * r;
         let mut num = [[0f32; SEG]; 3];
         let mut den = [0f32; SEG];
         for x0 in (0..w).step_by(SEG) {
@@ -242,8 +285,7 @@ fn bilateral_u8_planar(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], kc:
                 }
             }
         }
-    });
-    ImageU8 { width: w, height: h, channels: c, data: out }
+    }
 }
 
 /// Float bilateral filter: as the 8-bit one with the exact colour weight
@@ -422,12 +464,8 @@ fn bilateral_grey<const SAME: bool>(
     // `win` is in row-major order, so the same-row offsets come first.
     let same_row = half.iter().take_while(|o| o.0 == 0).count();
     let job = GreyBilateral { s, g, w, r, k, half: &half, same_row };
-    // AVX-512 doubles the lanes of the vectorised loops where the CPU has it (same operations
-    // per lane, so the same output bits); measured above.
-    #[cfg(target_arch = "x86_64")]
-    let wide = std::is_x86_feature_detected!("avx512f");
-    #[cfg(not(target_arch = "x86_64"))]
-    let wide = false;
+    // AVX-512 doubles the lanes of the vectorised loops where the CPU has it; measured above.
+    let wide = avx512_available();
     let mut out = vec![0f32; w * h];
     // The sums are reused from band to band (fresh ones per band cost page faults).
     out.par_chunks_mut(w * BAND).enumerate().for_each_init(
