@@ -44,7 +44,8 @@ impl BuildQuality {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Layout {
-    /// 8-wide BVH with float boxes and 4-triangle packs (Embree's layout), over obvhs's BVH2.
+    /// 8-wide BVH with 4-triangle packs (Embree's layout) over obvhs's BVH2; f32 child boxes,
+    /// 8-bit quantised ones on large meshes (see `bvh8.rs`).
     Bvh8,
     /// Compressed 8-wide BVH (Ylitie et al. 2017), traversed 4 nodes at a time with SIMD.
     Cwbvh,
