@@ -15,6 +15,8 @@
 //! obvhs's `RtTriangle::intersect` arithmetic; a short leaf is padded by repeating a
 //! triangle, which can only find the same hit again.
 
+use std::mem::MaybeUninit;
+
 use glam::Vec3;
 use obvhs::bvh2::Bvh2;
 
@@ -307,10 +309,10 @@ impl Bvh8 {
         let ray = Ray8::new(o, d);
         let n = self.depth * 7 + 1;
         match (self.qnodes.is_empty(), n <= STACK) {
-            (true, true) => self.closest(&self.nodes, &ray, tmax, &mut [(0, 0.0); STACK]),
-            (false, true) => self.closest(&self.qnodes, &ray, tmax, &mut [(0, 0.0); STACK]),
-            (true, false) => self.closest(&self.nodes, &ray, tmax, &mut vec![(0, 0.0); n]),
-            (false, false) => self.closest(&self.qnodes, &ray, tmax, &mut vec![(0, 0.0); n]),
+            (true, true) => self.closest(&self.nodes, &ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
+            (false, true) => self.closest(&self.qnodes, &ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
+            (true, false) => self.closest(&self.nodes, &ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
+            (false, false) => self.closest(&self.qnodes, &ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
         }
     }
 
@@ -322,15 +324,21 @@ impl Bvh8 {
         let tmax = tmax.next_up();
         let n = self.depth * 7 + 1;
         match (self.qnodes.is_empty(), n <= STACK) {
-            (true, true) => self.any(&self.nodes, &ray, tmax, &mut [0; STACK]),
-            (false, true) => self.any(&self.qnodes, &ray, tmax, &mut [0; STACK]),
-            (true, false) => self.any(&self.nodes, &ray, tmax, &mut vec![0; n]),
-            (false, false) => self.any(&self.qnodes, &ray, tmax, &mut vec![0; n]),
+            (true, true) => self.any(&self.nodes, &ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
+            (false, true) => self.any(&self.qnodes, &ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
+            (true, false) => self.any(&self.nodes, &ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
+            (false, false) => self.any(&self.qnodes, &ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
         }
     }
 
     #[inline(always)]
-    fn closest<N: WideNode>(&self, nodes: &[N], ray: &Ray8, tmax: f32, stack: &mut [(u32, f32)]) -> Option<RawHit> {
+    fn closest<N: WideNode>(
+        &self,
+        nodes: &[N],
+        ray: &Ray8,
+        tmax: f32,
+        stack: &mut [MaybeUninit<(u32, f32)>],
+    ) -> Option<RawHit> {
         let mut best: Option<RawHit> = None;
         let mut tmax = tmax;
         let mut sp = 0usize;
@@ -349,22 +357,22 @@ impl Bvh8 {
                     }
                     // Two or more: push them all, nearest on top (insertion sort of <= 8).
                     let base = sp;
-                    stack[sp] = (node.child(i), tn[i]);
+                    stack[sp].write((node.child(i), tn[i]));
                     sp += 1;
                     while m != 0 {
                         let i = m.trailing_zeros() as usize;
                         m &= m - 1;
                         let e = (node.child(i), tn[i]);
                         let mut j = sp;
-                        while j > base && stack[j - 1].1 < e.1 {
+                        while j > base && read(stack, j - 1).1 < e.1 {
                             stack[j] = stack[j - 1];
                             j -= 1;
                         }
-                        stack[j] = e;
+                        stack[j].write(e);
                         sp += 1;
                     }
                     sp -= 1;
-                    cur = stack[sp].0;
+                    cur = read(stack, sp).0;
                     continue;
                 }
             } else {
@@ -382,8 +390,9 @@ impl Bvh8 {
                     return best;
                 }
                 sp -= 1;
-                if stack[sp].1 < tmax {
-                    cur = stack[sp].0;
+                let (c, t) = read(stack, sp);
+                if t < tmax {
+                    cur = c;
                     break;
                 }
             }
@@ -391,7 +400,7 @@ impl Bvh8 {
     }
 
     #[inline(always)]
-    fn any<N: WideNode>(&self, nodes: &[N], ray: &Ray8, tmax: f32, stack: &mut [u32]) -> bool {
+    fn any<N: WideNode>(&self, nodes: &[N], ray: &Ray8, tmax: f32, stack: &mut [MaybeUninit<u32>]) -> bool {
         let mut sp = 0usize;
         let mut cur = 0u32;
         loop {
@@ -402,7 +411,7 @@ impl Bvh8 {
                 while m != 0 {
                     let i = m.trailing_zeros() as usize;
                     m &= m - 1;
-                    stack[sp] = node.child(i);
+                    stack[sp].write(node.child(i));
                     sp += 1;
                 }
             } else {
@@ -415,7 +424,7 @@ impl Bvh8 {
                 return false;
             }
             sp -= 1;
-            cur = stack[sp];
+            cur = read(stack, sp);
         }
     }
 }
@@ -447,6 +456,16 @@ impl WideNode for QNode {
     fn child(&self, s: usize) -> u32 {
         self.child[s]
     }
+}
+
+/// Stack entry i, which the traversal wrote before (it reads only below its stack pointer).
+/// The traversal stacks are left uninitialised: zeroing 1 KB per ray was 3% of the
+/// incoherent-ray time on bunny-1m in a profile.
+#[inline(always)]
+fn read<T: Copy>(stack: &[MaybeUninit<T>], i: usize) -> T {
+    // SAFETY: every read index is below the stack pointer, and each slot below it was written
+    // (pushes write stack[sp] before sp grows; the insertion sort only moves written slots).
+    unsafe { stack[i].assume_init() }
 }
 
 #[inline(always)]
