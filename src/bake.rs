@@ -185,7 +185,7 @@ fn frame_bvh(scene: &Scene, world: &World, base: &mut Option<BaseBvh>) -> Bvh {
     let tris = world.triangle_positions();
     let base = base.get_or_insert_with(|| {
         let t0 = World::at_frame(scene, 0).triangle_positions();
-        let bvh = Bvh::build_with(&t0, BuildQuality::VeryFast.params(), Layout::Bvh8);
+        let bvh = Bvh::build_with(&t0, BuildQuality::default().params(), Layout::Bvh8);
         let area = bvh.node_area().unwrap_or(0.0);
         BaseBvh { bvh, area }
     });
@@ -193,5 +193,5 @@ fn frame_bvh(scene: &Scene, world: &World, base: &mut Option<BaseBvh>) -> Bvh {
     if bvh.refit(&tris) && bvh.node_area().is_some_and(|a| a <= MAX_REFIT_LOOSENING * base.area) {
         return bvh;
     }
-    Bvh::build(&tris, BuildQuality::VeryFast.params())
+    Bvh::build(&tris, BuildQuality::default().params())
 }

@@ -767,7 +767,7 @@ fn skin_scene(path: &Path, frames: usize) -> Result<SkinScene, String> {
         let tris = world.triangle_positions();
         triangles = tris.len();
         let t = Instant::now();
-        let bvh = Bvh::build(&tris, BuildQuality::VeryFast.params());
+        let bvh = Bvh::build(&tris, BuildQuality::default().params());
         bv += ms(t);
         let lights = crate::render::light::Lights::new(&world, settings.light_sampling);
         let r = Renderer { world: world.clone(), bvh, lights, settings };
@@ -781,7 +781,7 @@ fn skin_scene(path: &Path, frames: usize) -> Result<SkinScene, String> {
         let t = Instant::now();
         let ok = match &mut refit_tree {
             None => {
-                refit_tree = Some(Bvh::build_with(&tris, BuildQuality::VeryFast.params(), Layout::Bvh8));
+                refit_tree = Some(Bvh::build_with(&tris, BuildQuality::default().params(), Layout::Bvh8));
                 true
             }
             Some(b) => b.refit(&tris),

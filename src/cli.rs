@@ -280,7 +280,7 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// BVH build preset.
-        #[arg(long, value_enum, default_value = "very-fast")]
+        #[arg(long, value_enum, default_value = "fast")]
         build: crate::render::bvh::BuildQuality,
         /// BVH layout.
         #[arg(long, value_enum, default_value = "bvh8")]

@@ -21,10 +21,15 @@ use obvhs::triangle::Triangle;
 use super::bvh8::Bvh8;
 
 /// Build presets (obvhs's, from fastest build to best tree).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum BuildQuality {
     VeryFast,
+    /// The default for every tree bake builds: in paired runs of `bake bench rays` it built as
+    /// fast as `very-fast` (bunny-1m 0.7-0.9 s) and traced 4-20% faster (fewer leaf packs
+    /// tested per ray: 1.69 against 1.80 on bunny-1m incoherent rays); `medium` and `slow` took
+    /// 1.2-3x as long to build for no gain beyond the noise.
+    #[default]
     Fast,
     Medium,
     Slow,

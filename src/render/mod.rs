@@ -17,7 +17,6 @@ pub mod texture;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use glam::Vec3;
-use obvhs::BvhBuildParams;
 use rayon::prelude::*;
 
 use crate::scene::{LightSampling, SamplerKind};
@@ -84,7 +83,7 @@ pub struct FrameStats {
 
 impl Renderer {
     pub fn new(world: World, settings: RenderSettings) -> Renderer {
-        let bvh = Bvh::build(&world.triangle_positions(), BvhBuildParams::very_fast_build());
+        let bvh = Bvh::build(&world.triangle_positions(), bvh::BuildQuality::default().params());
         Self::with_bvh(world, settings, bvh)
     }
 
