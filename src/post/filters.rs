@@ -434,16 +434,18 @@ fn bilateral_rgb_f32(ps: &[Vec<f32>], w: usize, h: usize, r: usize, win: &[(isiz
     out
 }
 
-/// Grey (joint) bilateral on padded planes `s` (values) and `g` (guide), using the symmetry
-/// of the weight: the pair (p, q = p + o) has the same weight seen from p or from q, so each
-/// is computed once for the half window and added to both ends (half the exponentials,
-/// which dominate). Bands of `BAND` output rows are filled in parallel; each keeps sums for
-/// its rows and r rows either side, and its pixels' sums are added in a fixed order, so the
-/// output does not depend on the thread count. Rows are walked in 512-pixel segments so a
-/// segment's rows stay in L1. Measured 2048² grey, 1 thread: 90 ms for the per-offset loop
-/// over all 49 offsets, 80 with the cheaper exp2 below, 75 with the symmetry, 67 with
-/// AVX-512. (A loop over 8-pixel blocks with p's sums in registers was slower: its stores
-/// to q's overlapping ranges stall store-to-load forwarding.)
+/// Grey (joint) bilateral on padded planes `s` (values) and `g` (guide): each output pixel
+/// sums its whole window with its sums in registers, 16 pixels per block (32 with AVX-512,
+/// whose path builds the weight with its rounding and scaling instructions: 8 operations
+/// per 16 weights where the portable `exp2_neg` takes 12). Rows are filled in parallel, each
+/// pixel on its own, so the output does not depend on the thread count; the AVX-512 and
+/// portable paths differ in the last bits.
+///
+/// Measured 2048² grey (camera), paired runs, minimum of 7: 1 thread 61-80 -> 43-68 ms,
+/// 2 threads 31-46 -> 25-44 ms, against the earlier loop that used the weight's symmetry
+/// (each pair's weight computed once and added at both ends: half the weights, but four
+/// loads and four stores of row-long sums per pair, which made it memory-bound: AVX-512
+/// had gained it only 11%, and this exp nothing).
 fn bilateral_grey<const SAME: bool>(
     s: &[f32],
     g: &[f32],
@@ -453,134 +455,126 @@ fn bilateral_grey<const SAME: bool>(
     win: &[(isize, isize, f32)],
     cc: f32,
 ) -> Vec<f32> {
-    // w = ws · exp(-cc d²) = 2^(d² k + log2 ws), k = -cc log2 e.
-    let k = -cc * std::f32::consts::LOG2_E;
-    // The half window after the centre in row-major order; the centre's weight is 1.
-    let half: Vec<(usize, isize, f32)> = win
-        .iter()
-        .filter(|&&(dy, dx, _)| dy > 0 || (dy == 0 && dx > 0))
-        .map(|&(dy, dx, ws)| (dy as usize, dx, ws.log2()))
-        .collect();
-    // `win` is in row-major order, so the same-row offsets come first.
-    let same_row = half.iter().take_while(|o| o.0 == 0).count();
-    let job = GreyBilateral { s, g, w, r, k, half: &half, same_row };
-    // AVX-512 doubles the lanes of the vectorised loops where the CPU has it; measured above.
-    let wide = avx512_available();
+    let pw = w + 2 * r;
+    // weight = ws · exp(-cc d²) = 2^(log2 ws - (d √(cc log2 e))²).
+    let taps: Vec<(isize, f32)> = win.iter().map(|&(dy, dx, ws)| (dy * pw as isize + dx, ws.log2())).collect();
+    let job = GreyBilateral { s, g, w, r, scale: (cc * std::f32::consts::LOG2_E).sqrt(), taps: &taps };
+    let wide = avx512_available() && w >= 32;
     let mut out = vec![0f32; w * h];
-    // The sums are reused from band to band (fresh ones per band cost page faults).
-    out.par_chunks_mut(w * BAND).enumerate().for_each_init(
-        || (Vec::new(), Vec::new()),
-        |sums, (b, band)| {
-            #[cfg(target_arch = "x86_64")]
-            if wide {
-                // SAFETY: AVX-512F was detected above.
-                return unsafe { job.band_avx512::<SAME>(b, band, sums) };
-            }
-            job.band::<SAME>(b, band, sums)
-        },
-    );
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        #[cfg(target_arch = "x86_64")]
+        if wide {
+            // SAFETY: AVX-512F was detected above, and rows are at least 32 pixels wide.
+            return unsafe { job.row_avx512::<SAME>(y, row) };
+        }
+        job.row::<SAME>(y, row)
+    });
     out
 }
-
-/// Rows per band and pixels per segment of the grey bilateral.
-const BAND: usize = 64;
-const SEG: usize = 512;
 
 struct GreyBilateral<'a> {
     s: &'a [f32],
     g: &'a [f32],
     w: usize,
     r: usize,
-    k: f32,
-    half: &'a [(usize, isize, f32)],
-    same_row: usize,
+    /// √(cc log2 e): the guide difference times it, squared, is the range exponent (base 2).
+    scale: f32,
+    /// Window offsets in the padded plane, with log2 of their spatial weights.
+    taps: &'a [(isize, f32)],
 }
 
+/// Pixels per block of the portable grey bilateral (an AVX2 register's worth, twice).
+const LANES: usize = 16;
+
 impl GreyBilateral<'_> {
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn band_avx512<const SAME: bool>(&self, b: usize, band: &mut [f32], sums: &mut (Vec<f32>, Vec<f32>)) {
-        self.band::<SAME>(b, band, sums)
+    /// Output row y, portable: blocks of LANES pixels (the last one overlapping the one
+    /// before it, which only recomputes the same values), or single pixels on narrow images.
+    fn row<const SAME: bool>(&self, y: usize, row: &mut [f32]) {
+        let w = self.w;
+        if w < LANES {
+            for x in 0..w {
+                self.block::<SAME, 1>(y, x, &mut row[x..x + 1]);
+            }
+            return;
+        }
+        for x0 in (0..w).step_by(LANES) {
+            let x = x0.min(w - LANES);
+            self.block::<SAME, LANES>(y, x, &mut row[x..x + LANES]);
+        }
     }
 
-    /// Output rows b·BAND .. of the band.
     #[inline(always)]
-    fn band<const SAME: bool>(&self, b: usize, band: &mut [f32], (num, den): &mut (Vec<f32>, Vec<f32>)) {
-        let &GreyBilateral { s, g, w, r, k, half, same_row } = self;
+    fn block<const SAME: bool, const N: usize>(&self, y: usize, x: usize, out: &mut [f32]) {
+        let &GreyBilateral { s, g, w, r, scale, taps } = self;
+        let c = (y + r) * (w + 2 * r) + r + x;
+        let gp: [f32; N] = std::array::from_fn(|i| g[c + i] * scale);
+        let (mut num, mut den) = ([0f32; N], [0f32; N]);
+        for &(off, lw) in taps {
+            let o = c.wrapping_add_signed(off);
+            let gq = &g[o..o + N];
+            let sq = if SAME { gq } else { &s[o..o + N] };
+            for i in 0..N {
+                let e = gq[i].mul_add(scale, -gp[i]);
+                let t = exp2_neg((-e).mul_add(e, lw));
+                num[i] = t.mul_add(sq[i], num[i]);
+                den[i] += t;
+            }
+        }
+        for i in 0..N {
+            out[i] = num[i] / den[i];
+        }
+    }
+
+    /// Output row y with AVX-512, in blocks of 32 pixels (two registers, so two weight
+    /// chains overlap); the last block overlaps the one before it. Needs w >= 32.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn row_avx512<const SAME: bool>(&self, y: usize, row: &mut [f32]) {
+        use std::arch::x86_64::*;
+        let &GreyBilateral { s, g, w, r, scale, taps } = self;
+        assert!(w >= 32 && row.len() == w);
         let pw = w + 2 * r;
-        let (y0, bh) = (b * BAND, band.len() / w);
-        // Sums for padded rows y0 .. y0 + bh + 2r (the band's output rows are r.. r + bh).
-        let rows = bh + 2 * r;
-        for v in [&mut *num, &mut *den] {
-            v.clear();
-            v.resize(rows * pw, 0.0);
-        }
-        let mut tmp = [0f32; SEG];
-        for py in 0..bh + r {
-            let (gp_row, sp_row) = (&g[(y0 + py) * pw..][..pw], &s[(y0 + py) * pw..][..pw]);
-            let sp_row = if SAME { gp_row } else { sp_row };
-            // Offsets in the same row (dx > 0): p's and q's sums overlap, so per segment the
-            // weights first, then each end.
-            for x0 in (0..pw).step_by(SEG) {
-                let x1 = (x0 + SEG).min(pw);
-                for &(_, dx, lw) in &half[..same_row] {
-                    let (xa, xb) = (x0, x1.min(pw - dx as usize));
-                    if xa >= xb {
-                        continue;
-                    }
-                    let (n, qx) = (xb - xa, xa + dx as usize);
-                    let (gp, gq) = (&gp_row[xa..xb], &gp_row[qx..qx + n]);
-                    let (sp, sq) = (&sp_row[xa..xb], &sp_row[qx..qx + n]);
-                    let t = &mut tmp[..n];
-                    for i in 0..n {
-                        let d = gq[i] - gp[i];
-                        t[i] = exp2_neg((d * d).mul_add(k, lw));
-                    }
-                    let base = py * pw;
-                    for i in 0..n {
-                        num[base + xa + i] = t[i].mul_add(sq[i], num[base + xa + i]);
-                        den[base + xa + i] += t[i];
-                    }
-                    for i in 0..n {
-                        num[base + qx + i] = t[i].mul_add(sp[i], num[base + qx + i]);
-                        den[base + qx + i] += t[i];
-                    }
+        // Every tap's 32 loads stay inside the padded plane: its offsets reach r rows and r
+        // pixels around a centre whose block lies inside the image row.
+        assert!(g.len() >= (y + 2 * r + 1) * pw && (SAME || s.len() >= g.len()));
+        let (sc, lo) = (_mm512_set1_ps(scale), _mm512_set1_ps(-125.0));
+        let poly = EXP2_POLY.map(|k| _mm512_set1_ps(k));
+        // 2^e for e in [-125, 0]: p(e - round e) · 2^round(e); clamped at -125, where the
+        // weight (< 3e-38) no longer counts and no denormals arise.
+        let exp2 = |e: __m512| {
+            let n = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(e);
+            let f = _mm512_sub_ps(e, n);
+            let p = poly[1..].iter().fold(poly[0], |acc, &k| _mm512_fmadd_ps(acc, f, k));
+            _mm512_scalef_ps(p, n)
+        };
+        for x0 in (0..w).step_by(32) {
+            let x = x0.min(w - 32);
+            let c = (y + r) * pw + r + x;
+            // SAFETY: the asserts above bound every load (see there) and x + 32 <= w the stores.
+            unsafe {
+                let (ga, gb) = (g.as_ptr().add(c), g.as_ptr().add(c + 16));
+                let (pa, pb) = (_mm512_mul_ps(_mm512_loadu_ps(ga), sc), _mm512_mul_ps(_mm512_loadu_ps(gb), sc));
+                let (mut na, mut da, mut nb, mut db) =
+                    (_mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps());
+                for &(off, lw) in taps {
+                    let o = c.wrapping_add_signed(off);
+                    let (qa, qb) = (_mm512_loadu_ps(g.as_ptr().add(o)), _mm512_loadu_ps(g.as_ptr().add(o + 16)));
+                    let l = _mm512_set1_ps(lw);
+                    let (ea, eb) = (_mm512_fmsub_ps(qa, sc, pa), _mm512_fmsub_ps(qb, sc, pb));
+                    let ta = exp2(_mm512_max_ps(_mm512_fnmadd_ps(ea, ea, l), lo));
+                    let tb = exp2(_mm512_max_ps(_mm512_fnmadd_ps(eb, eb, l), lo));
+                    let (va, vb) = if SAME {
+                        (qa, qb)
+                    } else {
+                        (_mm512_loadu_ps(s.as_ptr().add(o)), _mm512_loadu_ps(s.as_ptr().add(o + 16)))
+                    };
+                    na = _mm512_fmadd_ps(ta, va, na);
+                    da = _mm512_add_ps(da, ta);
+                    nb = _mm512_fmadd_ps(tb, vb, nb);
+                    db = _mm512_add_ps(db, tb);
                 }
-            }
-            // Offsets in the rows below: one pass over the segment per offset (the loop the
-            // compiler vectorises; a pixel-block loop with p's sums in registers was slower,
-            // its stores to q's overlapping ranges stall store-to-load forwarding).
-            for x0 in (0..pw).step_by(SEG) {
-                let x1 = (x0 + SEG).min(pw);
-                for &(dy, dx, lw) in &half[same_row..] {
-                    // p in [xa, xb) so that q = p + dx stays in the padded row.
-                    let (xa, xb) = (x0.max((-dx).max(0) as usize), x1.min((pw as isize - dx.max(0)) as usize));
-                    if xa >= xb {
-                        continue;
-                    }
-                    let (n, qx, qy) = (xb - xa, (xa as isize + dx) as usize, py + dy);
-                    let (gp, gq) = (&gp_row[xa..xb], &g[(y0 + qy) * pw + qx..][..n]);
-                    let (sp, sq) = if SAME { (gp, gq) } else { (&sp_row[xa..xb], &s[(y0 + qy) * pw + qx..][..n]) };
-                    let (np_rows, nq_rows) = num.split_at_mut(qy * pw);
-                    let (dp_rows, dq_rows) = den.split_at_mut(qy * pw);
-                    let (np, dp) = (&mut np_rows[py * pw + xa..][..n], &mut dp_rows[py * pw + xa..][..n]);
-                    let (nq, dq) = (&mut nq_rows[qx..][..n], &mut dq_rows[qx..][..n]);
-                    for i in 0..n {
-                        let d = gq[i] - gp[i];
-                        let t = exp2_neg((d * d).mul_add(k, lw));
-                        np[i] = t.mul_add(sq[i], np[i]);
-                        dp[i] += t;
-                        nq[i] = t.mul_add(sp[i], nq[i]);
-                        dq[i] += t;
-                    }
-                }
-            }
-        }
-        for (yy, orow) in band.chunks_mut(w).enumerate() {
-            let i0 = (yy + r) * pw + r;
-            let (sv, nm, dn) = (&s[(y0 + yy + r) * pw + r..][..w], &num[i0..i0 + w], &den[i0..i0 + w]);
-            for x in 0..w {
-                orow[x] = (nm[x] + sv[x]) / (dn[x] + 1.0);
+                _mm512_storeu_ps(row.as_mut_ptr().add(x), _mm512_div_ps(na, da));
+                _mm512_storeu_ps(row.as_mut_ptr().add(x + 16), _mm512_div_ps(nb, db));
             }
         }
     }
@@ -605,12 +599,16 @@ fn exp2_split(t: f32) -> (f32, f32) {
     (tc - (y - MAGIC), f32::from_bits(y.to_bits().wrapping_add(127) << 23))
 }
 
-/// Degree 4: relative error 3.8e-6. (Horner written out: a loop over the coefficients left
-/// the 8-bit bilateral's loop scalar, 35x slower.)
+/// 2^f on [-0.5, 0.5], degree 4, highest power first: relative error 3.8e-6.
+const EXP2_POLY: [f32; 5] = [0.009_676_037, 0.055_922_035, 0.240_221_07, 0.693_121, 1.0];
+
+/// 2^t by `EXP2_POLY`. (Horner written out: a loop over the coefficients left the 8-bit
+/// bilateral's loop scalar, 35x slower.)
 #[inline(always)]
 fn exp2_neg(t: f32) -> f32 {
     let (f, scale) = exp2_split(t);
-    let p = 0.009_676_037f32.mul_add(f, 0.055_922_035).mul_add(f, 0.240_221_07).mul_add(f, 0.693_121).mul_add(f, 1.0);
+    let [c0, c1, c2, c3, c4] = EXP2_POLY;
+    let p = c0.mul_add(f, c1).mul_add(f, c2).mul_add(f, c3).mul_add(f, c4);
     if t > -125.0 { p * scale } else { 0.0 }
 }
 
@@ -671,10 +669,12 @@ mod tests {
     }
 
     #[test]
-    fn banded_and_symmetric_filters_match_their_definitions_at_every_size() {
+    fn fast_filter_paths_match_their_definitions_at_every_size() {
         // Sizes around the bands (64 and 128 rows), the window (radius 4, 6) and single pixels.
-        // (300, 5): more than one 256-pixel segment of the fused RGB float path.
-        for &(w, h) in &[(1, 1), (1, 7), (7, 1), (2, 3), (5, 9), (13, 66), (70, 130), (3, 129), (300, 5)] {
+        // (300, 5): more than one 256-pixel segment of the fused RGB float path. Grey float
+        // bilateral: widths < 16 take its per-pixel path, 16..32 its portable 16-pixel blocks,
+        // 70 and 300 its AVX-512 blocks where the CPU has them (with an overlapping last block).
+        for &(w, h) in &[(1, 1), (1, 7), (7, 1), (2, 3), (5, 9), (13, 66), (20, 9), (70, 130), (3, 129), (300, 5)] {
             for c in [1, 3] {
                 let img = ImageU8 { width: w, height: h, channels: c, data: noise(w, h, c, (w * 31 + h) as u32) };
                 let f = img.to_f32();
@@ -682,11 +682,10 @@ mod tests {
                 let want = bilateral_direct(&f.data, w, h, c, 9, 25.0, 3.0);
                 let err = b.data.iter().zip(&want).fold(0f64, |m, (a, b)| m.max((*a as f64 - b).abs()));
                 assert!(err < 2e-3, "bilateral f32 {w}x{h}x{c}: {err}");
-                // The special paths give the general joint loop's bits (a copy as the guide).
+                // The special paths give the general joint loop's bits (a copy as the guide);
+                // for grey, the joint path is the same blocked loop reading values and guide apart.
                 let general = joint_bilateral(&f, &f.clone(), 9, 25.0, 3.0, None);
-                if c == 3 {
-                    assert!(b.data.iter().zip(&general.data).all(|(a, b)| a.to_bits() == b.to_bits()), "{w}x{h}");
-                }
+                assert!(b.data.iter().zip(&general.data).all(|(a, b)| a.to_bits() == b.to_bits()), "{w}x{h}x{c}");
                 let b8 = bilateral_u8(&img, 9, 25.0, 3.0);
                 assert!(
                     b8.data.iter().zip(&want).all(|(a, b)| (*a as f64 - b).abs() <= 0.5 + 1e-3),
