@@ -3,6 +3,7 @@
 use clap::Parser;
 
 fn main() {
+    keep_freed_memory();
     let cli = match bake::cli::Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -15,5 +16,22 @@ fn main() {
     if let Err(e) = bake::cli::run(cli) {
         eprintln!("{e}");
         std::process::exit(e.exit_code());
+    }
+}
+
+/// glibc serves each allocation above 128 KB-32 MB (its adaptive threshold) with a fresh
+/// mmap and unmaps it on free, so every frame's film, padded planes and filter outputs
+/// were page-faulted in again (4 KB at a time) on each use: `bake bench post` took 174k
+/// page faults, 48k with this. Serving them from the heap, and not trimming it, keeps the
+/// memory for the next frame; measured 2048² grey float bilateral, paired runs: 1 thread
+/// 58-66 -> 40-56 ms, 2 threads 40-47 -> 23-37 ms. The cost is a resident size that stays
+/// at its peak, which suits a batch renderer.
+fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets allocator parameters; called before any other thread starts.
+    unsafe {
+        // 32 MB is glibc's upper limit for the threshold; larger blocks are still mapped.
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX);
     }
 }
