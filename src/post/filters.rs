@@ -91,24 +91,33 @@ where
             let mut horizontal = |p: usize, ring: &mut Vec<A>| {
                 let yy = reflect101(p as isize - r as isize, h);
                 let srow = &src[yy * rc..(yy + 1) * rc];
-                padded.clear();
-                let px = |x: isize| reflect101(x, w) * c;
-                for x in -(r as isize)..0 {
-                    padded.extend(srow[px(x)..px(x) + c].iter().map(|&v| to_acc(v)));
+                // Written in place, not by `extend` over a mapped iterator: that loop did not
+                // vectorise and was a third of the Gaussian's time (2048² f32, 1 thread).
+                padded.resize((w + 2 * r) * c, A::default());
+                for (d, &v) in padded[r * c..r * c + rc].iter_mut().zip(srow) {
+                    *d = to_acc(v);
                 }
-                padded.extend(srow.iter().map(|&v| to_acc(v)));
-                for x in w as isize..(w + r) as isize {
-                    padded.extend(srow[px(x)..px(x) + c].iter().map(|&v| to_acc(v)));
+                let px = |x: isize| reflect101(x, w) * c;
+                for i in 0..r {
+                    let (left, right) = (i as isize - r as isize, (w + i) as isize);
+                    for ch in 0..c {
+                        padded[i * c + ch] = to_acc(srow[px(left) + ch]);
+                        padded[(r + w + i) * c + ch] = to_acc(srow[px(right) + ch]);
+                    }
                 }
                 let row = &mut ring[(p % n) * rc..][..rc];
-                // The kernel is symmetric: tap pairs t, 2r - t share a multiply.
+                // The kernel is symmetric: tap pairs t, 2r - t share a multiply. The taps are
+                // read into locals first: indexed inside the loops, they were re-read and
+                // bounds-checked per pixel, which kept the loops scalar.
+                let kr = k[r];
                 for (o, &v) in row.iter_mut().zip(&padded[r * c..r * c + rc]) {
-                    *o = k[r] * v;
+                    *o = kr * v;
                 }
                 for t in 0..r {
                     let (lo, hi) = (&padded[t * c..t * c + rc], &padded[(2 * r - t) * c..(2 * r - t) * c + rc]);
+                    let kt = k[t];
                     for ((o, &a), &b) in row.iter_mut().zip(lo).zip(hi) {
-                        *o = *o + k[t] * (a + b);
+                        *o = *o + kt * (a + b);
                     }
                 }
             };
@@ -119,12 +128,14 @@ where
                 let y = y0 + i;
                 horizontal(y + 2 * r, ring);
                 let slot = |t: usize| &ring[((y + t) % n) * rc..][..rc];
+                let kr = k[r];
                 for (a, &v) in acc.iter_mut().zip(slot(r)) {
-                    *a = k[r] * v;
+                    *a = kr * v;
                 }
                 for t in 0..r {
+                    let kt = k[t];
                     for ((a, &lo), &hi) in acc.iter_mut().zip(slot(t)).zip(slot(2 * r - t)) {
-                        *a = *a + k[t] * (lo + hi);
+                        *a = *a + kt * (lo + hi);
                     }
                 }
                 for (o, &a) in orow.iter_mut().zip(acc.iter()) {
