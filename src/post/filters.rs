@@ -201,13 +201,24 @@ pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -
 /// the RGB test image has 10 of 786,432 values off by 1 (64 with the table). With AVX-512
 /// dispatched where the CPU has it, 2 threads, paired runs: RGB 119-166 -> 88-91 ms, grey
 /// 57-59 -> 40-43 ms, the same output bytes. (The float RGB path measured no gain from it.)
+/// RGB with AVX-512 then sums each pixel's window in registers, 16 pixels at a time, instead
+/// of per-offset passes over four sum arrays: 2048² astronaut, paired runs, min of 7: 1 thread
+/// 138-147 -> 101-110 ms, 2 threads 73-74 -> 54-58 ms (a few values move by 1: the sums are
+/// added in another order).
 fn bilateral_u8_planar(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], kc: f32) -> ImageU8 {
     let (w, h, c) = (src.width, src.height, src.channels);
     let planes: Vec<Vec<u8>> = (0..c).map(|k| pad_plane(&src.data, w, h, c, k, r)).collect();
     let job = U8Bilateral { planes: &planes, w, r, c, win, kc };
     let wide = avx512_available();
     let mut out = vec![0u8; w * h * c];
+    // 3 channels with AVX-512: sums in registers (see `rgb_row_avx512`).
+    let blocked = wide && c == 3 && w >= 16;
     out.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
+        #[cfg(target_arch = "x86_64")]
+        if blocked {
+            // SAFETY: AVX-512F was detected at run time; rows are at least 16 pixels wide.
+            return unsafe { job.rgb_row_avx512(y, row) };
+        }
         #[cfg(target_arch = "x86_64")]
         if wide {
             // SAFETY: AVX-512F was detected at run time.
@@ -241,6 +252,69 @@ impl U8Bilateral<'_> {
     #[target_feature(enable = "avx512f")]
     unsafe fn row_avx512(&self, y: usize, row: &mut [u8]) {
         self.row(y, row)
+    }
+
+    /// Output row y of a 3-channel image with AVX-512, 16 pixels at a time with their sums in
+    /// registers over the whole window (the last block overlaps the one before it). The
+    /// weight is `exp2_fine`'s polynomial, assembled with roundscale/scalef.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn rgb_row_avx512(&self, y: usize, row: &mut [u8]) {
+        use std::arch::x86_64::*;
+        let &U8Bilateral { planes, w, r, c, win, kc } = self;
+        assert!(c == 3 && w >= 16 && row.len() == 3 * w);
+        let pw = w + 2 * r;
+        // Every tap's 16-byte loads stay inside the padded planes (r rows and r pixels around
+        // a block that lies inside the image row).
+        assert!(planes.iter().all(|p| p.len() >= (y + 2 * r + 1) * pw));
+        let taps: Vec<(isize, f32)> = win.iter().map(|&(dy, dx, ws)| (dy * pw as isize + dx, ws.log2())).collect();
+        let (kc, lo) = (_mm512_set1_ps(kc), _mm512_set1_ps(-125.0));
+        let poly = EXP2_FINE_POLY.map(|k| _mm512_set1_ps(k));
+        let (p0, p1, p2) = (planes[0].as_ptr(), planes[1].as_ptr(), planes[2].as_ptr());
+        let mut px = [0i32; 48];
+        for x0 in (0..w).step_by(16) {
+            let x = x0.min(w - 16);
+            let ci = (y + r) * pw + r + x;
+            // SAFETY: the asserts above bound every 16-byte load.
+            unsafe {
+                let ld = |p: *const u8, i: usize| _mm512_cvtepu8_epi32(_mm_loadu_si128(p.add(i) as *const __m128i));
+                let (c0, c1, c2) = (ld(p0, ci), ld(p1, ci), ld(p2, ci));
+                let (mut n0, mut n1, mut n2, mut den) =
+                    (_mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps());
+                for &(off, lw) in &taps {
+                    let o = ci.wrapping_add_signed(off);
+                    let (q0, q1, q2) = (ld(p0, o), ld(p1, o), ld(p2, o));
+                    let dist = _mm512_add_epi32(
+                        _mm512_add_epi32(
+                            _mm512_abs_epi32(_mm512_sub_epi32(q0, c0)),
+                            _mm512_abs_epi32(_mm512_sub_epi32(q1, c1)),
+                        ),
+                        _mm512_abs_epi32(_mm512_sub_epi32(q2, c2)),
+                    );
+                    let d = _mm512_cvtepi32_ps(dist);
+                    let e = _mm512_max_ps(_mm512_fmadd_ps(_mm512_mul_ps(d, d), kc, _mm512_set1_ps(lw)), lo);
+                    let n = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(e);
+                    let f = _mm512_sub_ps(e, n);
+                    let p = poly[1..].iter().fold(poly[0], |acc, &k| _mm512_fmadd_ps(acc, f, k));
+                    let t = _mm512_scalef_ps(p, n);
+                    n0 = _mm512_fmadd_ps(t, _mm512_cvtepi32_ps(q0), n0);
+                    n1 = _mm512_fmadd_ps(t, _mm512_cvtepi32_ps(q1), n1);
+                    n2 = _mm512_fmadd_ps(t, _mm512_cvtepi32_ps(q2), n2);
+                    den = _mm512_add_ps(den, t);
+                }
+                // Round half to even, as cv_round, then clamp to 0..255.
+                for (k, nk) in [n0, n1, n2].into_iter().enumerate() {
+                    let v = _mm512_cvtps_epi32(_mm512_div_ps(nk, den));
+                    let v = _mm512_min_epi32(_mm512_max_epi32(v, _mm512_setzero_si512()), _mm512_set1_epi32(255));
+                    _mm512_storeu_si512(px[16 * k..].as_mut_ptr() as *mut __m512i, v);
+                }
+            }
+            for i in 0..16 {
+                for k in 0..3 {
+                    row[(x + i) * 3 + k] = px[16 * k + i] as u8;
+                }
+            }
+        }
     }
 
     /// Output row y.
@@ -623,18 +697,18 @@ fn exp2_neg(t: f32) -> f32 {
     if t > -125.0 { p * scale } else { 0.0 }
 }
 
-/// Degree 5: relative error 2.5e-7, about f32 rounding; fine enough for the 8-bit
+/// 2^f on [-0.5, 0.5], degree 5, highest power first: relative error 2.5e-7.
+const EXP2_FINE_POLY: [f32; 6] =
+    [0.001_340_043_2, 0.009_676_037, 0.055_503_27, 0.240_221_07, std::f32::consts::LN_2, 1.0];
+
+/// 2^t by `EXP2_FINE_POLY`. Degree 5: relative error 2.5e-7, about f32 rounding; fine enough for the 8-bit
 /// bilateral's weights, whose sums are rounded to integers like OpenCV's table of f32
 /// exponentials.
 #[inline(always)]
 fn exp2_fine(t: f32) -> f32 {
     let (f, scale) = exp2_split(t);
-    let p = 0.001_340_043_2f32
-        .mul_add(f, 0.009_676_037)
-        .mul_add(f, 0.055_503_27)
-        .mul_add(f, 0.240_221_07)
-        .mul_add(f, std::f32::consts::LN_2)
-        .mul_add(f, 1.0);
+    let [c0, c1, c2, c3, c4, c5] = EXP2_FINE_POLY;
+    let p = c0.mul_add(f, c1).mul_add(f, c2).mul_add(f, c3).mul_add(f, c4).mul_add(f, c5);
     if t > -125.0 { p * scale } else { 0.0 }
 }
 
@@ -684,7 +758,8 @@ mod tests {
         // Sizes around the bands (64 and 128 rows), the window (radius 4, 6) and single pixels.
         // (300, 5): more than one 256-pixel segment of the fused RGB float path. Grey float
         // bilateral: widths < 16 take its per-pixel path, 16..32 its portable 16-pixel blocks,
-        // 70 and 300 its AVX-512 blocks where the CPU has them (with an overlapping last block).
+        // 70 and 300 its AVX-512 blocks where the CPU has them (with an overlapping last block);
+        // the 8-bit RGB bilateral's AVX-512 blocks from width 16 (20: overlapping).
         for &(w, h) in &[(1, 1), (1, 7), (7, 1), (2, 3), (5, 9), (13, 66), (20, 9), (70, 130), (3, 129), (300, 5)] {
             for c in [1, 3] {
                 let img = ImageU8 { width: w, height: h, channels: c, data: noise(w, h, c, (w * 31 + h) as u32) };
