@@ -1,5 +1,7 @@
 //! Gaussian and bilateral filters, OpenCV-compatible.
 
+use std::mem::MaybeUninit;
+
 use rayon::prelude::*;
 
 use super::{ImageF32, ImageU8, cv_round, reflect101};
@@ -39,21 +41,27 @@ pub fn gaussian_kernel_fixed(n: usize, sigma: f64) -> Vec<i32> {
 /// REFLECT_101 (rows in parallel; the border pixels copied from the row's own inside).
 fn pad_plane<T: Copy + Default + Send + Sync>(src: &[T], w: usize, h: usize, c: usize, k: usize, r: usize) -> Vec<T> {
     let pw = w + 2 * r;
-    let mut out = vec![T::default(); pw * (h + 2 * r)];
-    out.par_chunks_mut(pw).enumerate().for_each(|(yy, row)| {
+    let n = pw * (h + 2 * r);
+    let mut out = Vec::with_capacity(n);
+    // Written without zeroing first (see `separable`): each row's every element once.
+    out.spare_capacity_mut()[..n].par_chunks_mut(pw).enumerate().for_each(|(yy, row)| {
         let srow = &src[reflect101(yy as isize - r as isize, h) * w * c..][..w * c];
         if c == 1 {
-            row[r..r + w].copy_from_slice(srow);
+            for (d, &v) in row[r..r + w].iter_mut().zip(srow) {
+                d.write(v);
+            }
         } else {
             for (d, px) in row[r..r + w].iter_mut().zip(srow.chunks_exact(c)) {
-                *d = px[k];
+                d.write(px[k]);
             }
         }
         for x in 0..r {
-            row[x] = row[r + reflect101(x as isize - r as isize, w)];
-            row[r + w + x] = row[r + reflect101((w + x) as isize, w)];
+            row[x].write(srow[reflect101(x as isize - r as isize, w) * c + k]);
+            row[r + w + x].write(srow[reflect101((w + x) as isize, w) * c + k]);
         }
     });
+    // SAFETY: the loop above wrote all n elements (every row: r + w + r of them).
+    unsafe { out.set_len(n) };
     out
 }
 
@@ -80,8 +88,11 @@ where
     const BAND: usize = 128;
     let r = k.len() / 2;
     let (rc, n) = (w * c, k.len());
-    let mut out = vec![T::default(); rc * h];
-    out.par_chunks_mut(rc * BAND).enumerate().for_each_init(
+    // The output is written without zeroing it first: freed memory is reused (see main.rs),
+    // so `vec![0; n]` was a serial memset of the whole image, about a fifth of this
+    // filter's time on 2048² grey f32.
+    let mut out = Vec::with_capacity(rc * h);
+    out.spare_capacity_mut()[..rc * h].par_chunks_mut(rc * BAND).enumerate().for_each_init(
         || (Vec::new(), Vec::new(), Vec::new()),
         |(padded, ring, acc), (b, band)| {
             let y0 = b * BAND;
@@ -139,11 +150,13 @@ where
                     }
                 }
                 for (o, &a) in orow.iter_mut().zip(acc.iter()) {
-                    *o = finish(a);
+                    o.write(finish(a));
                 }
             }
         },
     );
+    // SAFETY: every band wrote each of its rows' rc elements (acc has rc of them).
+    unsafe { out.set_len(rc * h) };
     out
 }
 
@@ -545,8 +558,9 @@ fn bilateral_grey<const SAME: bool>(
     let taps: Vec<(isize, f32)> = win.iter().map(|&(dy, dx, ws)| (dy * pw as isize + dx, ws.log2())).collect();
     let job = GreyBilateral { s, g, w, r, scale: (cc * std::f32::consts::LOG2_E).sqrt(), taps: &taps };
     let wide = avx512_available() && w >= 32;
-    let mut out = vec![0f32; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+    // Written without zeroing first (see `separable`).
+    let mut out = Vec::with_capacity(w * h);
+    out.spare_capacity_mut()[..w * h].par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         #[cfg(target_arch = "x86_64")]
         if wide {
             // SAFETY: AVX-512F was detected above, and rows are at least 32 pixels wide.
@@ -554,6 +568,8 @@ fn bilateral_grey<const SAME: bool>(
         }
         job.row::<SAME>(y, row)
     });
+    // SAFETY: both row functions write every pixel of their row (blocks cover 0..w).
+    unsafe { out.set_len(w * h) };
     out
 }
 
@@ -574,7 +590,7 @@ const LANES: usize = 16;
 impl GreyBilateral<'_> {
     /// Output row y, portable: blocks of LANES pixels (the last one overlapping the one
     /// before it, which only recomputes the same values), or single pixels on narrow images.
-    fn row<const SAME: bool>(&self, y: usize, row: &mut [f32]) {
+    fn row<const SAME: bool>(&self, y: usize, row: &mut [MaybeUninit<f32>]) {
         let w = self.w;
         if w < LANES {
             for x in 0..w {
@@ -589,7 +605,7 @@ impl GreyBilateral<'_> {
     }
 
     #[inline(always)]
-    fn block<const SAME: bool, const N: usize>(&self, y: usize, x: usize, out: &mut [f32]) {
+    fn block<const SAME: bool, const N: usize>(&self, y: usize, x: usize, out: &mut [MaybeUninit<f32>]) {
         let &GreyBilateral { s, g, w, r, scale, taps } = self;
         let c = (y + r) * (w + 2 * r) + r + x;
         let gp: [f32; N] = std::array::from_fn(|i| g[c + i] * scale);
@@ -606,7 +622,7 @@ impl GreyBilateral<'_> {
             }
         }
         for i in 0..N {
-            out[i] = num[i] / den[i];
+            out[i].write(num[i] / den[i]);
         }
     }
 
@@ -614,7 +630,7 @@ impl GreyBilateral<'_> {
     /// chains overlap); the last block overlaps the one before it. Needs w >= 32.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    unsafe fn row_avx512<const SAME: bool>(&self, y: usize, row: &mut [f32]) {
+    unsafe fn row_avx512<const SAME: bool>(&self, y: usize, row: &mut [MaybeUninit<f32>]) {
         use std::arch::x86_64::*;
         let &GreyBilateral { s, g, w, r, scale, taps } = self;
         assert!(w >= 32 && row.len() == w);
@@ -658,8 +674,9 @@ impl GreyBilateral<'_> {
                     nb = _mm512_fmadd_ps(tb, vb, nb);
                     db = _mm512_add_ps(db, tb);
                 }
-                _mm512_storeu_ps(row.as_mut_ptr().add(x), _mm512_div_ps(na, da));
-                _mm512_storeu_ps(row.as_mut_ptr().add(x + 16), _mm512_div_ps(nb, db));
+                let o = row.as_mut_ptr() as *mut f32;
+                _mm512_storeu_ps(o.add(x), _mm512_div_ps(na, da));
+                _mm512_storeu_ps(o.add(x + 16), _mm512_div_ps(nb, db));
             }
         }
     }
