@@ -493,12 +493,19 @@ pub fn joint_bilateral(
 /// The arithmetic per pixel is the general loop's, in its order, so the bits are the same.
 /// Measured 2048² RGB, 2 threads, paired runs: 175-279 -> 136-167 ms. Its row and segment
 /// scaffolding repeats `bilateral_u8_planar`'s: one shared driver taking the per-offset loop
-/// as a closure measured ~10% slower on the 8-bit RGB filter.
+/// as a closure measured ~10% slower on the 8-bit RGB filter. With AVX-512, rows go to
+/// `rgb_f32_row_avx512` instead (the same bits, about twice as fast).
 fn bilateral_rgb_f32(ps: &[Vec<f32>], w: usize, h: usize, r: usize, win: &[(isize, isize, f32)], cc: f32) -> Vec<f32> {
     const SEG: usize = 256;
     let pw = w + 2 * r;
+    let wide = avx512_available() && w >= 16;
     let mut out = vec![0f32; w * h * 3];
     out.par_chunks_mut(w * 3).enumerate().for_each(|(y, row)| {
+        #[cfg(target_arch = "x86_64")]
+        if wide {
+            // SAFETY: AVX-512F was detected above, and rows are at least 16 pixels wide.
+            return unsafe { rgb_f32_row_avx512(ps, w, r, win, cc, y, row) };
+        }
         let mut num = [[0f32; SEG]; 3];
         let mut den = [0f32; SEG];
         for x0 in (0..w).step_by(SEG) {
@@ -530,6 +537,80 @@ fn bilateral_rgb_f32(ps: &[Vec<f32>], w: usize, h: usize, r: usize, win: &[(isiz
         }
     });
     out
+}
+
+/// Row y of `bilateral_rgb_f32` with AVX-512: 16 pixels at a time with their four sums in
+/// registers over the whole window (the last block overlaps the one before it), instead of
+/// a pass over four sum arrays per offset. Each lane does the portable loop's operations in
+/// its order, `exp_neg` included, so the bits are the same. Measured 2048² astronaut,
+/// paired runs, min of 7: 1 thread 254-349 -> 157-234 ms, 2 threads 180-191 -> 93-105 ms.
+/// Needs w >= 16.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn rgb_f32_row_avx512(
+    ps: &[Vec<f32>],
+    w: usize,
+    r: usize,
+    win: &[(isize, isize, f32)],
+    cc: f32,
+    y: usize,
+    row: &mut [f32],
+) {
+    use std::arch::x86_64::*;
+    let pw = w + 2 * r;
+    assert!(w >= 16 && row.len() == 3 * w && ps.len() == 3);
+    // Every tap's 16-float loads stay inside the padded planes (r rows and r pixels around a
+    // block that lies inside the image row).
+    assert!(ps.iter().all(|p| p.len() >= (y + 2 * r + 1) * pw));
+    let taps: Vec<(isize, f32)> = win.iter().map(|&(dy, dx, ws)| (dy * pw as isize + dx, ws)).collect();
+    let (ccv, nlog2e) = (_mm512_set1_ps(cc), _mm512_set1_ps(-std::f32::consts::LOG2_E));
+    let (lo, magic) = (_mm512_set1_ps(-125.0), _mm512_set1_ps(12_582_912.0));
+    let poly = EXP2_POLY.map(|k| _mm512_set1_ps(k));
+    let abs = |v: __m512| _mm512_abs_ps(v);
+    let (a, b, c) = (ps[0].as_ptr(), ps[1].as_ptr(), ps[2].as_ptr());
+    let mut px = [0f32; 48];
+    for x0 in (0..w).step_by(16) {
+        let x = x0.min(w - 16);
+        let ci = (y + r) * pw + r + x;
+        // SAFETY: the asserts above bound every load.
+        unsafe {
+            let (p0, p1, p2) = (_mm512_loadu_ps(a.add(ci)), _mm512_loadu_ps(b.add(ci)), _mm512_loadu_ps(c.add(ci)));
+            let (mut n0, mut n1, mut n2, mut den) =
+                (_mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps());
+            for &(off, ws) in &taps {
+                let o = ci.wrapping_add_signed(off);
+                let (q0, q1, q2) = (_mm512_loadu_ps(a.add(o)), _mm512_loadu_ps(b.add(o)), _mm512_loadu_ps(c.add(o)));
+                let g = _mm512_add_ps(
+                    _mm512_add_ps(abs(_mm512_sub_ps(q0, p0)), abs(_mm512_sub_ps(q1, p1))),
+                    abs(_mm512_sub_ps(q2, p2)),
+                );
+                // exp_neg(g² cc) = exp2_neg(-(g² cc) log2 e), operation for operation.
+                let e = _mm512_mul_ps(_mm512_mul_ps(_mm512_mul_ps(g, g), ccv), nlog2e);
+                let tc = _mm512_max_ps(e, lo);
+                let yv = _mm512_add_ps(tc, magic);
+                let f = _mm512_sub_ps(tc, _mm512_sub_ps(yv, magic));
+                let scale = _mm512_castsi512_ps(_mm512_slli_epi32::<23>(_mm512_add_epi32(
+                    _mm512_castps_si512(yv),
+                    _mm512_set1_epi32(127),
+                )));
+                let p = poly[1..].iter().fold(poly[0], |acc, &k| _mm512_fmadd_ps(acc, f, k));
+                let live = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(e, lo);
+                let t = _mm512_mul_ps(_mm512_set1_ps(ws), _mm512_maskz_mul_ps(live, p, scale));
+                den = _mm512_add_ps(den, t);
+                n0 = _mm512_add_ps(n0, _mm512_mul_ps(q0, t));
+                n1 = _mm512_add_ps(n1, _mm512_mul_ps(q1, t));
+                n2 = _mm512_add_ps(n2, _mm512_mul_ps(q2, t));
+            }
+            for (k, nk) in [n0, n1, n2].into_iter().enumerate() {
+                _mm512_storeu_ps(px[16 * k..].as_mut_ptr(), _mm512_div_ps(nk, den));
+            }
+        }
+        for i in 0..16 {
+            for k in 0..3 {
+                row[(x + i) * 3 + k] = px[16 * k + i];
+            }
+        }
+    }
 }
 
 /// Grey (joint) bilateral on padded planes `s` (values) and `g` (guide): each output pixel
