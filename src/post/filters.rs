@@ -214,23 +214,29 @@ pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -
 /// the RGB test image has 10 of 786,432 values off by 1 (64 with the table). With AVX-512
 /// dispatched where the CPU has it, 2 threads, paired runs: RGB 119-166 -> 88-91 ms, grey
 /// 57-59 -> 40-43 ms, the same output bytes. (The float RGB path measured no gain from it.)
-/// RGB with AVX-512 then sums each pixel's window in registers, 16 pixels at a time, instead
-/// of per-offset passes over four sum arrays: 2048² astronaut, paired runs, min of 7: 1 thread
-/// 138-147 -> 101-110 ms, 2 threads 73-74 -> 54-58 ms (a few values move by 1: the sums are
-/// added in another order).
+/// With AVX-512, rows then sum each pixel's window in registers, 16 pixels at a time, instead
+/// of per-offset passes over the sum arrays, with the same operations per lane (the same
+/// bytes, tested): 2048², paired runs, min of 7: RGB 1 thread 110-147 -> 123-127 ms (with
+/// scalef for the exp instead, 101-110, but other bytes), grey 1 thread 77-129 -> 59-85 ms.
 fn bilateral_u8_planar(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], kc: f32) -> ImageU8 {
+    bilateral_u8_planar_on(src, r, win, kc, avx512_available())
+}
+
+/// `bilateral_u8_planar` with AVX-512 allowed or not (the tests compare the two paths).
+fn bilateral_u8_planar_on(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], kc: f32, wide: bool) -> ImageU8 {
     let (w, h, c) = (src.width, src.height, src.channels);
     let planes: Vec<Vec<u8>> = (0..c).map(|k| pad_plane(&src.data, w, h, c, k, r)).collect();
     let job = U8Bilateral { planes: &planes, w, r, c, win, kc };
-    let wide = avx512_available();
     let mut out = vec![0u8; w * h * c];
-    // 3 channels with AVX-512: sums in registers (see `rgb_row_avx512`).
-    let blocked = wide && c == 3 && w >= 16;
+    // With AVX-512: sums in registers (see `row_blocked_avx512`).
+    let blocked = wide && w >= 16;
     out.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
         #[cfg(target_arch = "x86_64")]
         if blocked {
             // SAFETY: AVX-512F was detected at run time; rows are at least 16 pixels wide.
-            return unsafe { job.rgb_row_avx512(y, row) };
+            return unsafe {
+                if c == 3 { job.row_blocked_avx512::<3>(y, row) } else { job.row_blocked_avx512::<1>(y, row) }
+            };
         }
         #[cfg(target_arch = "x86_64")]
         if wide {
@@ -267,23 +273,24 @@ impl U8Bilateral<'_> {
         self.row(y, row)
     }
 
-    /// Output row y of a 3-channel image with AVX-512, 16 pixels at a time with their sums in
-    /// registers over the whole window (the last block overlaps the one before it). The
-    /// weight is `exp2_fine`'s polynomial, assembled with roundscale/scalef.
+    /// Output row y of a C-channel image (1 or 3) with AVX-512, 16 pixels at a time with
+    /// their sums in registers over the whole window (the last block overlaps the one
+    /// before it). Each lane does `row`'s operations in its order (`exp2_fine` included), so
+    /// the bytes are the same.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    unsafe fn rgb_row_avx512(&self, y: usize, row: &mut [u8]) {
+    unsafe fn row_blocked_avx512<const C: usize>(&self, y: usize, row: &mut [u8]) {
         use std::arch::x86_64::*;
         let &U8Bilateral { planes, w, r, c, win, kc } = self;
-        assert!(c == 3 && w >= 16 && row.len() == 3 * w);
+        assert!(c == C && w >= 16 && row.len() == C * w && planes.len() == C);
         let pw = w + 2 * r;
         // Every tap's 16-byte loads stay inside the padded planes (r rows and r pixels around
         // a block that lies inside the image row).
         assert!(planes.iter().all(|p| p.len() >= (y + 2 * r + 1) * pw));
         let taps: Vec<(isize, f32)> = win.iter().map(|&(dy, dx, ws)| (dy * pw as isize + dx, ws.log2())).collect();
-        let (kc, lo) = (_mm512_set1_ps(kc), _mm512_set1_ps(-125.0));
+        let kc = _mm512_set1_ps(kc);
         let poly = EXP2_FINE_POLY.map(|k| _mm512_set1_ps(k));
-        let (p0, p1, p2) = (planes[0].as_ptr(), planes[1].as_ptr(), planes[2].as_ptr());
+        let pl: [*const u8; C] = std::array::from_fn(|k| planes[k].as_ptr());
         let mut px = [0i32; 48];
         for x0 in (0..w).step_by(16) {
             let x = x0.min(w - 16);
@@ -291,40 +298,33 @@ impl U8Bilateral<'_> {
             // SAFETY: the asserts above bound every 16-byte load.
             unsafe {
                 let ld = |p: *const u8, i: usize| _mm512_cvtepu8_epi32(_mm_loadu_si128(p.add(i) as *const __m128i));
-                let (c0, c1, c2) = (ld(p0, ci), ld(p1, ci), ld(p2, ci));
-                let (mut n0, mut n1, mut n2, mut den) =
-                    (_mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps());
+                let centre: [__m512i; C] = std::array::from_fn(|k| ld(pl[k], ci));
+                let mut num = [_mm512_setzero_ps(); C];
+                let mut den = _mm512_setzero_ps();
                 for &(off, lw) in &taps {
                     let o = ci.wrapping_add_signed(off);
-                    let (q0, q1, q2) = (ld(p0, o), ld(p1, o), ld(p2, o));
-                    let dist = _mm512_add_epi32(
-                        _mm512_add_epi32(
-                            _mm512_abs_epi32(_mm512_sub_epi32(q0, c0)),
-                            _mm512_abs_epi32(_mm512_sub_epi32(q1, c1)),
-                        ),
-                        _mm512_abs_epi32(_mm512_sub_epi32(q2, c2)),
-                    );
+                    let q: [__m512i; C] = std::array::from_fn(|k| ld(pl[k], o));
+                    let mut dist = _mm512_abs_epi32(_mm512_sub_epi32(q[0], centre[0]));
+                    for k in 1..C {
+                        dist = _mm512_add_epi32(dist, _mm512_abs_epi32(_mm512_sub_epi32(q[k], centre[k])));
+                    }
                     let d = _mm512_cvtepi32_ps(dist);
-                    let e = _mm512_max_ps(_mm512_fmadd_ps(_mm512_mul_ps(d, d), kc, _mm512_set1_ps(lw)), lo);
-                    let n = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(e);
-                    let f = _mm512_sub_ps(e, n);
-                    let p = poly[1..].iter().fold(poly[0], |acc, &k| _mm512_fmadd_ps(acc, f, k));
-                    let t = _mm512_scalef_ps(p, n);
-                    n0 = _mm512_fmadd_ps(t, _mm512_cvtepi32_ps(q0), n0);
-                    n1 = _mm512_fmadd_ps(t, _mm512_cvtepi32_ps(q1), n1);
-                    n2 = _mm512_fmadd_ps(t, _mm512_cvtepi32_ps(q2), n2);
+                    let t = exp2_split_avx512(_mm512_fmadd_ps(_mm512_mul_ps(d, d), kc, _mm512_set1_ps(lw)), &poly);
+                    for k in 0..C {
+                        num[k] = _mm512_add_ps(num[k], _mm512_mul_ps(_mm512_cvtepi32_ps(q[k]), t));
+                    }
                     den = _mm512_add_ps(den, t);
                 }
                 // Round half to even, as cv_round, then clamp to 0..255.
-                for (k, nk) in [n0, n1, n2].into_iter().enumerate() {
+                for (k, nk) in num.into_iter().enumerate() {
                     let v = _mm512_cvtps_epi32(_mm512_div_ps(nk, den));
                     let v = _mm512_min_epi32(_mm512_max_epi32(v, _mm512_setzero_si512()), _mm512_set1_epi32(255));
                     _mm512_storeu_si512(px[16 * k..].as_mut_ptr() as *mut __m512i, v);
                 }
             }
             for i in 0..16 {
-                for k in 0..3 {
-                    row[(x + i) * 3 + k] = px[16 * k + i] as u8;
+                for k in 0..C {
+                    row[(x + i) * C + k] = px[16 * k + i] as u8;
                 }
             }
         }
@@ -564,7 +564,6 @@ unsafe fn rgb_f32_row_avx512(
     assert!(ps.iter().all(|p| p.len() >= (y + 2 * r + 1) * pw));
     let taps: Vec<(isize, f32)> = win.iter().map(|&(dy, dx, ws)| (dy * pw as isize + dx, ws)).collect();
     let (ccv, nlog2e) = (_mm512_set1_ps(cc), _mm512_set1_ps(-std::f32::consts::LOG2_E));
-    let (lo, magic) = (_mm512_set1_ps(-125.0), _mm512_set1_ps(12_582_912.0));
     let poly = EXP2_POLY.map(|k| _mm512_set1_ps(k));
     let abs = |v: __m512| _mm512_abs_ps(v);
     let (a, b, c) = (ps[0].as_ptr(), ps[1].as_ptr(), ps[2].as_ptr());
@@ -586,16 +585,7 @@ unsafe fn rgb_f32_row_avx512(
                 );
                 // exp_neg(g² cc) = exp2_neg(-(g² cc) log2 e), operation for operation.
                 let e = _mm512_mul_ps(_mm512_mul_ps(_mm512_mul_ps(g, g), ccv), nlog2e);
-                let tc = _mm512_max_ps(e, lo);
-                let yv = _mm512_add_ps(tc, magic);
-                let f = _mm512_sub_ps(tc, _mm512_sub_ps(yv, magic));
-                let scale = _mm512_castsi512_ps(_mm512_slli_epi32::<23>(_mm512_add_epi32(
-                    _mm512_castps_si512(yv),
-                    _mm512_set1_epi32(127),
-                )));
-                let p = poly[1..].iter().fold(poly[0], |acc, &k| _mm512_fmadd_ps(acc, f, k));
-                let live = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(e, lo);
-                let t = _mm512_mul_ps(_mm512_set1_ps(ws), _mm512_maskz_mul_ps(live, p, scale));
+                let t = _mm512_mul_ps(_mm512_set1_ps(ws), exp2_split_avx512(e, &poly));
                 den = _mm512_add_ps(den, t);
                 n0 = _mm512_add_ps(n0, _mm512_mul_ps(q0, t));
                 n1 = _mm512_add_ps(n1, _mm512_mul_ps(q1, t));
@@ -763,6 +753,26 @@ impl GreyBilateral<'_> {
     }
 }
 
+/// `exp2_neg` / `exp2_fine` on 16 lanes, operation for operation (`poly` is the polynomial,
+/// highest power first), so vectorised loops built on it keep the portable loops' bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn exp2_split_avx512<const N: usize>(
+    t: std::arch::x86_64::__m512,
+    poly: &[std::arch::x86_64::__m512; N],
+) -> std::arch::x86_64::__m512 {
+    use std::arch::x86_64::*;
+    let (lo, magic) = (_mm512_set1_ps(-125.0), _mm512_set1_ps(12_582_912.0));
+    // f32::max(t, -125) is -125 for a NaN t, as max_ps with -125 second.
+    let tc = _mm512_max_ps(t, lo);
+    let y = _mm512_add_ps(tc, magic);
+    let f = _mm512_sub_ps(tc, _mm512_sub_ps(y, magic));
+    let scale =
+        _mm512_castsi512_ps(_mm512_slli_epi32::<23>(_mm512_add_epi32(_mm512_castps_si512(y), _mm512_set1_epi32(127))));
+    let p = poly[1..].iter().fold(poly[0], |acc, &k| _mm512_fmadd_ps(acc, f, k));
+    _mm512_maskz_mul_ps(_mm512_cmp_ps_mask::<_CMP_GT_OQ>(t, lo), p, scale)
+}
+
 /// exp(-x) for x ≥ 0 (0 for NaN and beyond 86.6).
 #[inline(always)]
 fn exp_neg(x: f32) -> f32 {
@@ -871,6 +881,10 @@ mod tests {
                 let general = joint_bilateral(&f, &f.clone(), 9, 25.0, 3.0, None);
                 assert!(b.data.iter().zip(&general.data).all(|(a, b)| a.to_bits() == b.to_bits()), "{w}x{h}x{c}");
                 let b8 = bilateral_u8(&img, 9, 25.0, 3.0);
+                // The AVX-512 paths (where the CPU has them) give the portable loop's bytes.
+                let (r8, win) = disc(9, 3.0);
+                let kc = (-0.5 / (25.0f64 * 25.0) * std::f64::consts::LOG2_E) as f32;
+                assert_eq!(b8.data, bilateral_u8_planar_on(&img, r8, &win, kc, false).data, "{w}x{h}x{c}");
                 assert!(
                     b8.data.iter().zip(&want).all(|(a, b)| (*a as f64 - b).abs() <= 0.5 + 1e-3),
                     "bilateral u8 {w}x{h}x{c}"
