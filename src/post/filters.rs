@@ -212,12 +212,11 @@ pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -
 /// instead of OpenCV's table, whose lookups AVX2 code can only do one lane at a time.
 /// Measured 2048², 1 thread: grey 121 -> 103 ms, RGB 340 -> 207 ms; against OpenCV's output
 /// the RGB test image has 10 of 786,432 values off by 1 (64 with the table). With AVX-512
-/// dispatched where the CPU has it, 2 threads, paired runs: RGB 119-166 -> 88-91 ms, grey
-/// 57-59 -> 40-43 ms, the same output bytes. (The float RGB path measured no gain from it.)
-/// With AVX-512, rows then sum each pixel's window in registers, 16 pixels at a time, instead
-/// of per-offset passes over the sum arrays, with the same operations per lane (the same
-/// bytes, tested): 2048², paired runs, min of 7: RGB 1 thread 110-147 -> 123-127 ms (with
-/// scalef for the exp instead, 101-110, but other bytes), grey 1 thread 77-129 -> 59-85 ms.
+/// (detected at run time), rows at least 16 pixels wide sum each pixel's window in registers,
+/// 16 pixels at a time, instead of per-offset passes over the sum arrays, with the same
+/// operations per lane (the same bytes, tested). 2048², paired runs, min of 7, 1 thread: RGB
+/// 138-147 ms for this loop compiled for AVX-512 -> 123-127 ms (101-110 with scalef for the
+/// exp, but other bytes), grey 77-129 -> 59-85 ms.
 fn bilateral_u8_planar(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], kc: f32) -> ImageU8 {
     bilateral_u8_planar_on(src, r, win, kc, avx512_available())
 }
@@ -237,11 +236,6 @@ fn bilateral_u8_planar_on(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], 
             return unsafe {
                 if c == 3 { job.row_blocked_avx512::<3>(y, row) } else { job.row_blocked_avx512::<1>(y, row) }
             };
-        }
-        #[cfg(target_arch = "x86_64")]
-        if wide {
-            // SAFETY: AVX-512F was detected at run time.
-            return unsafe { job.row_avx512(y, row) };
         }
         job.row(y, row)
     });
@@ -267,12 +261,6 @@ struct U8Bilateral<'a> {
 }
 
 impl U8Bilateral<'_> {
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn row_avx512(&self, y: usize, row: &mut [u8]) {
-        self.row(y, row)
-    }
-
     /// Output row y of a C-channel image (1 or 3) with AVX-512, 16 pixels at a time with
     /// their sums in registers over the whole window (the last block overlaps the one
     /// before it). Each lane does `row`'s operations in its order (`exp2_fine` included), so
