@@ -221,11 +221,18 @@ fn bilateral_u8_planar(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], kc:
     bilateral_u8_planar_on(src, r, win, kc, avx512_available())
 }
 
+/// The window as flat offsets into a padded plane of row pitch `pw`, with `weight` applied to
+/// each spatial weight (e.g. `f32::log2`): computed once per filter call, not per row.
+fn flat_taps(win: &[(isize, isize, f32)], pw: usize, weight: impl Fn(f32) -> f32) -> Vec<(isize, f32)> {
+    win.iter().map(|&(dy, dx, ws)| (dy * pw as isize + dx, weight(ws))).collect()
+}
+
 /// `bilateral_u8_planar` with AVX-512 allowed or not (the tests compare the two paths).
 fn bilateral_u8_planar_on(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], kc: f32, wide: bool) -> ImageU8 {
     let (w, h, c) = (src.width, src.height, src.channels);
     let planes: Vec<Vec<u8>> = (0..c).map(|k| pad_plane(&src.data, w, h, c, k, r)).collect();
-    let job = U8Bilateral { planes: &planes, w, r, c, win, kc };
+    let taps = flat_taps(win, w + 2 * r, f32::log2);
+    let job = U8Bilateral { planes: &planes, w, r, c, win, taps: &taps, kc };
     let mut out = vec![0u8; w * h * c];
     // With AVX-512: sums in registers (see `row_blocked_avx512`).
     let blocked = wide && w >= 16;
@@ -257,6 +264,8 @@ struct U8Bilateral<'a> {
     r: usize,
     c: usize,
     win: &'a [(isize, isize, f32)],
+    /// `win` as flat offsets with log2 of the spatial weights (for the AVX-512 rows).
+    taps: &'a [(isize, f32)],
     kc: f32,
 }
 
@@ -269,13 +278,12 @@ impl U8Bilateral<'_> {
     #[target_feature(enable = "avx512f")]
     unsafe fn row_blocked_avx512<const C: usize>(&self, y: usize, row: &mut [u8]) {
         use std::arch::x86_64::*;
-        let &U8Bilateral { planes, w, r, c, win, kc } = self;
+        let &U8Bilateral { planes, w, r, c, taps, kc, .. } = self;
         assert!(c == C && w >= 16 && row.len() == C * w && planes.len() == C);
         let pw = w + 2 * r;
         // Every tap's 16-byte loads stay inside the padded planes (r rows and r pixels around
         // a block that lies inside the image row).
         assert!(planes.iter().all(|p| p.len() >= (y + 2 * r + 1) * pw));
-        let taps: Vec<(isize, f32)> = win.iter().map(|&(dy, dx, ws)| (dy * pw as isize + dx, ws.log2())).collect();
         let kc = _mm512_set1_ps(kc);
         let poly = EXP2_FINE_POLY.map(|k| _mm512_set1_ps(k));
         let pl: [*const u8; C] = std::array::from_fn(|k| planes[k].as_ptr());
@@ -289,7 +297,7 @@ impl U8Bilateral<'_> {
                 let centre: [__m512i; C] = std::array::from_fn(|k| ld(pl[k], ci));
                 let mut num = [_mm512_setzero_ps(); C];
                 let mut den = _mm512_setzero_ps();
-                for &(off, lw) in &taps {
+                for &(off, lw) in taps {
                     let o = ci.wrapping_add_signed(off);
                     let q: [__m512i; C] = std::array::from_fn(|k| ld(pl[k], o));
                     let mut dist = _mm512_abs_epi32(_mm512_sub_epi32(q[0], centre[0]));
@@ -322,7 +330,7 @@ impl U8Bilateral<'_> {
     #[inline(always)]
     fn row(&self, y: usize, row: &mut [u8]) {
         const SEG: usize = 256;
-        let &U8Bilateral { planes, w, r, c, win, kc } = self;
+        let &U8Bilateral { planes, w, r, c, win, kc, .. } = self;
         let pw = w + 2 * r;
         let mut num = [[0f32; SEG]; 3];
         let mut den = [0f32; SEG];
@@ -487,12 +495,13 @@ fn bilateral_rgb_f32(ps: &[Vec<f32>], w: usize, h: usize, r: usize, win: &[(isiz
     const SEG: usize = 256;
     let pw = w + 2 * r;
     let wide = avx512_available() && w >= 16;
+    let taps = flat_taps(win, pw, |ws| ws);
     let mut out = vec![0f32; w * h * 3];
     out.par_chunks_mut(w * 3).enumerate().for_each(|(y, row)| {
         #[cfg(target_arch = "x86_64")]
         if wide {
             // SAFETY: AVX-512F was detected above, and rows are at least 16 pixels wide.
-            return unsafe { rgb_f32_row_avx512(ps, w, r, win, cc, y, row) };
+            return unsafe { rgb_f32_row_avx512(ps, w, r, &taps, cc, y, row) };
         }
         let mut num = [[0f32; SEG]; 3];
         let mut den = [0f32; SEG];
@@ -539,7 +548,7 @@ unsafe fn rgb_f32_row_avx512(
     ps: &[Vec<f32>],
     w: usize,
     r: usize,
-    win: &[(isize, isize, f32)],
+    taps: &[(isize, f32)],
     cc: f32,
     y: usize,
     row: &mut [f32],
@@ -550,7 +559,6 @@ unsafe fn rgb_f32_row_avx512(
     // Every tap's 16-float loads stay inside the padded planes (r rows and r pixels around a
     // block that lies inside the image row).
     assert!(ps.iter().all(|p| p.len() >= (y + 2 * r + 1) * pw));
-    let taps: Vec<(isize, f32)> = win.iter().map(|&(dy, dx, ws)| (dy * pw as isize + dx, ws)).collect();
     let (ccv, nlog2e) = (_mm512_set1_ps(cc), _mm512_set1_ps(-std::f32::consts::LOG2_E));
     let poly = EXP2_POLY.map(|k| _mm512_set1_ps(k));
     let abs = |v: __m512| _mm512_abs_ps(v);
@@ -564,7 +572,7 @@ unsafe fn rgb_f32_row_avx512(
             let (p0, p1, p2) = (_mm512_loadu_ps(a.add(ci)), _mm512_loadu_ps(b.add(ci)), _mm512_loadu_ps(c.add(ci)));
             let (mut n0, mut n1, mut n2, mut den) =
                 (_mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps());
-            for &(off, ws) in &taps {
+            for &(off, ws) in taps {
                 let o = ci.wrapping_add_signed(off);
                 let (q0, q1, q2) = (_mm512_loadu_ps(a.add(o)), _mm512_loadu_ps(b.add(o)), _mm512_loadu_ps(c.add(o)));
                 let g = _mm512_add_ps(
@@ -614,7 +622,7 @@ fn bilateral_grey<const SAME: bool>(
 ) -> Vec<f32> {
     let pw = w + 2 * r;
     // weight = ws · exp(-cc d²) = 2^(log2 ws - (d √(cc log2 e))²).
-    let taps: Vec<(isize, f32)> = win.iter().map(|&(dy, dx, ws)| (dy * pw as isize + dx, ws.log2())).collect();
+    let taps = flat_taps(win, pw, f32::log2);
     let job = GreyBilateral { s, g, w, r, scale: (cc * std::f32::consts::LOG2_E).sqrt(), taps: &taps };
     let wide = avx512_available() && w >= 32;
     // Written without zeroing first (see `separable`).
