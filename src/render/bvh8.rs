@@ -20,6 +20,8 @@ use std::mem::MaybeUninit;
 use glam::Vec3;
 use obvhs::bvh2::Bvh2;
 
+use super::huge_pages::HugePageBuf;
+
 /// Child slot flag: the child is a leaf (run of triangle packs), not a node.
 const LEAF: u32 = 1 << 31;
 /// Leaf encoding: bits 0..24 the first pack, bits 24..31 the pack count.
@@ -123,9 +125,9 @@ struct Tri4 {
 
 #[derive(Clone)]
 pub struct Bvh8 {
-    nodes: Vec<Node>,
-    qnodes: Vec<QNode>,
-    packs: Vec<Tri4>,
+    nodes: HugePageBuf<Node>,
+    qnodes: HugePageBuf<QNode>,
+    packs: HugePageBuf<Tri4>,
     /// Deepest root-to-leaf node count, sizing the traversal stack.
     depth: usize,
 }
@@ -189,16 +191,16 @@ impl Bvh8 {
         // obvhs's leaves are kept as they are: merging small subtrees into full packs
         // measured no faster.
         let is_leaf = |k: usize| n2[k].is_leaf();
-        let mut out = Bvh8 { nodes: Vec::new(), qnodes: Vec::new(), packs: Vec::new(), depth: 1 };
+        let (mut nodes, mut packs, mut max_depth) = (Vec::new(), Vec::new(), 1);
         // (BVH2 node whose subtree a new node covers, parent node and slot to point at it, depth)
         let mut work: Vec<(usize, usize, usize, usize)> = vec![(0, usize::MAX, 0, 1)];
         while let Some((i2, parent, slot, depth)) = work.pop() {
-            let me = out.nodes.len();
-            out.nodes.push(EMPTY_NODE);
+            let me = nodes.len();
+            nodes.push(EMPTY_NODE);
             if parent != usize::MAX {
-                out.nodes[parent].child[slot] = me as u32;
+                nodes[parent].child[slot] = me as u32;
             }
-            out.depth = out.depth.max(depth);
+            max_depth = max_depth.max(depth);
             let mut kids: Vec<usize> = if is_leaf(i2) {
                 vec![i2]
             } else {
@@ -223,23 +225,23 @@ impl Bvh8 {
                     let ids: Vec<u32> = (n.first_index..n.first_index + n.prim_count)
                         .map(|slot| b.primitive_indices[slot as usize])
                         .collect();
-                    let first = out.packs.len();
+                    let first = packs.len();
                     for c in ids.chunks(4) {
-                        out.packs.push(pack(tris, c));
+                        packs.push(pack(tris, c));
                     }
-                    let count = out.packs.len() - first;
+                    let count = packs.len() - first;
                     if first >= 1 << PACK_BITS || count >= 1 << (31 - PACK_BITS) || count == 0 {
                         return None;
                     }
-                    out.nodes[me].child[s] = LEAF | (count << PACK_BITS) as u32 | first as u32;
+                    nodes[me].child[s] = LEAF | (count << PACK_BITS) as u32 | first as u32;
                     tri_bounds(tris, ids.into_iter())
                 } else {
                     inner.push((k, s));
                     (n.aabb().min.into(), n.aabb().max.into())
                 };
                 for k in 0..3 {
-                    out.nodes[me].bounds[2 * k][s] = lo[k];
-                    out.nodes[me].bounds[2 * k + 1][s] = hi[k];
+                    nodes[me].bounds[2 * k][s] = lo[k];
+                    nodes[me].bounds[2 * k + 1][s] = hi[k];
                 }
             }
             // Reverse, so the first inner child is laid out right after this node.
@@ -247,14 +249,20 @@ impl Bvh8 {
                 work.push((k, me, s, depth + 1));
             }
         }
-        out.quantise(out.nodes.len() * std::mem::size_of::<Node>() > QUANTISE_ABOVE);
+        let mut out = Bvh8 {
+            nodes: HugePageBuf::from_slice(&nodes),
+            qnodes: HugePageBuf::default(),
+            packs: HugePageBuf::from_slice(&packs),
+            depth: max_depth,
+        };
+        out.quantise(nodes.len() * std::mem::size_of::<Node>() > QUANTISE_ABOVE);
         Some(out)
     }
 
     /// Moves the triangles (same count and indices as at the build) and recomputes every box,
     /// keeping the topology.
     pub fn refit(&mut self, tris: &[[Vec3; 3]]) {
-        for p in &mut self.packs {
+        for p in self.packs.iter_mut() {
             *p = pack(tris, &p.id);
         }
         for i in (0..self.nodes.len()).rev() {
@@ -286,7 +294,8 @@ impl Bvh8 {
 
     /// (Re)derives the quantised nodes from the float ones, or drops them.
     fn quantise(&mut self, on: bool) {
-        self.qnodes = if on { self.nodes.iter().map(QNode::from_node).collect() } else { Vec::new() };
+        let q: Vec<QNode> = if on { self.nodes.iter().map(QNode::from_node).collect() } else { Vec::new() };
+        self.qnodes = HugePageBuf::from_slice(&q);
     }
 
     /// Sum of the child boxes' half areas: the SAH traversal term up to a constant.
@@ -356,6 +365,14 @@ impl Bvh8 {
                         continue;
                     }
                     // Two or more: push them all, nearest on top (insertion sort of <= 8).
+                    // Their fetches are started now, so that the misses overlap with the work
+                    // on the nearest instead of each stalling when it is popped.
+                    self.prefetch(nodes, node.child(i));
+                    let mut rest = m;
+                    while rest != 0 {
+                        self.prefetch(nodes, node.child(rest.trailing_zeros() as usize));
+                        rest &= rest - 1;
+                    }
                     let base = sp;
                     stack[sp].write((node.child(i), tn[i]));
                     sp += 1;
@@ -399,6 +416,19 @@ impl Bvh8 {
         }
     }
 
+    /// Starts loading child c: a node, or the first pack of a leaf.
+    #[inline(always)]
+    fn prefetch<N>(&self, nodes: &[N], c: u32) {
+        let (p, bytes) = if c & LEAF == 0 {
+            (nodes.as_ptr().wrapping_add(c as usize).cast::<u8>(), size_of::<N>())
+        } else {
+            (self.packs.as_ptr().wrapping_add(leaf_range(c).0).cast::<u8>(), size_of::<Tri4>())
+        };
+        for off in (0..bytes).step_by(64) {
+            prefetch_line(p.wrapping_add(off));
+        }
+    }
+
     #[inline(always)]
     fn any<N: WideNode>(&self, nodes: &[N], ray: &Ray8, tmax: f32, stack: &mut [MaybeUninit<u32>]) -> bool {
         let mut sp = 0usize;
@@ -408,6 +438,14 @@ impl Bvh8 {
                 let node = &nodes[cur as usize];
                 let mut tn = [0f32; 8];
                 let mut m = node.hits(ray, tmax, &mut tn);
+                if m & (m - 1) != 0 {
+                    // As in closest: all but the last pushed wait on the stack, so start their loads.
+                    let mut rest = m;
+                    while rest != 0 {
+                        self.prefetch(nodes, node.child(rest.trailing_zeros() as usize));
+                        rest &= rest - 1;
+                    }
+                }
                 while m != 0 {
                     let i = m.trailing_zeros() as usize;
                     m &= m - 1;
@@ -456,6 +494,18 @@ impl WideNode for QNode {
     fn child(&self, s: usize) -> u32 {
         self.child[s]
     }
+}
+
+/// A hint only: prefetching an address never faults, so any pointer will do.
+#[inline(always)]
+fn prefetch_line(p: *const u8) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE is in every x86_64 target; a prefetch does not access memory architecturally.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.cast())
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
 }
 
 /// Stack entry i, which the traversal wrote before (it reads only below its stack pointer).

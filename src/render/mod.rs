@@ -9,6 +9,7 @@ pub mod bvh;
 pub mod bvh8;
 pub mod camera;
 pub mod film;
+pub mod huge_pages;
 pub mod integrator;
 pub mod light;
 pub mod sampler;
