@@ -249,11 +249,11 @@ fn bilateral_u8_planar_on(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], 
     ImageU8 { width: w, height: h, channels: c, data: out }
 }
 
-/// Whether the CPU has AVX-512F: the vectorised bilateral loops are then also compiled for
-/// it and dispatched at run time (the same operations per lane, so the same output bits).
+/// Whether the CPU has AVX-512F and DQ: the vectorised bilateral loops are then also compiled
+/// for it and dispatched at run time.
 fn avx512_available() -> bool {
     #[cfg(target_arch = "x86_64")]
-    return std::is_x86_feature_detected!("avx512f");
+    return std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512dq");
     #[cfg(not(target_arch = "x86_64"))]
     false
 }
@@ -601,8 +601,8 @@ unsafe fn rgb_f32_row_avx512(
 
 /// Grey (joint) bilateral on padded planes `s` (values) and `g` (guide): each output pixel
 /// sums its whole window with its sums in registers, 16 pixels per block (32 with AVX-512,
-/// whose path builds the weight with its rounding and scaling instructions: 8 operations
-/// per 16 weights where the portable `exp2_neg` takes 12). Rows are filled in parallel, each
+/// whose path builds the weight with its reduce and scalef instructions: 7 operations per
+/// 16 weights where the portable `exp2_neg` takes 12). Rows are filled in parallel, each
 /// pixel on its own, so the output does not depend on the thread count; the AVX-512 and
 /// portable paths differ in the last bits.
 ///
@@ -610,7 +610,8 @@ unsafe fn rgb_f32_row_avx512(
 /// 2 threads 31-46 -> 25-44 ms, against the earlier loop that used the weight's symmetry
 /// (each pair's weight computed once and added at both ends: half the weights, but four
 /// loads and four stores of row-long sums per pair, which made it memory-bound: AVX-512
-/// had gained it only 11%, and this exp nothing).
+/// had gained it only 11%, and this exp nothing). The fraction by reduce instead of
+/// roundscale and a subtraction: 1 thread 38.9-39.9 -> 34.8-36.8 ms (3 best of 6 paired runs).
 fn bilateral_grey<const SAME: bool>(
     s: &[f32],
     g: &[f32],
@@ -624,7 +625,7 @@ fn bilateral_grey<const SAME: bool>(
     // weight = ws · exp(-cc d²) = 2^(log2 ws - (d √(cc log2 e))²).
     let taps = flat_taps(win, pw, f32::log2);
     let job = GreyBilateral { s, g, w, r, scale: (cc * std::f32::consts::LOG2_E).sqrt(), taps: &taps };
-    let wide = avx512_available() && w >= 32;
+    let wide = avx512_available() && w >= 16 * GREY_REGS;
     // Written without zeroing first (see `separable`).
     let mut out = Vec::with_capacity(w * h);
     out.spare_capacity_mut()[..w * h].par_chunks_mut(w).enumerate().for_each(|(y, row)| {
@@ -653,6 +654,9 @@ struct GreyBilateral<'a> {
 
 /// Pixels per block of the portable grey bilateral (an AVX2 register's worth, twice).
 const LANES: usize = 16;
+
+/// AVX-512 registers per block of the grey bilateral.
+const GREY_REGS: usize = 2;
 
 impl GreyBilateral<'_> {
     /// Output row y, portable: blocks of LANES pixels (the last one overlapping the one
@@ -696,54 +700,50 @@ impl GreyBilateral<'_> {
     /// Output row y with AVX-512, in blocks of 32 pixels (two registers, so two weight
     /// chains overlap); the last block overlaps the one before it. Needs w >= 32.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
+    #[target_feature(enable = "avx512f,avx512dq")]
     unsafe fn row_avx512<const SAME: bool>(&self, y: usize, row: &mut [MaybeUninit<f32>]) {
         use std::arch::x86_64::*;
         let &GreyBilateral { s, g, w, r, scale, taps } = self;
-        assert!(w >= 32 && row.len() == w);
+        assert!(w >= 16 * GREY_REGS && row.len() == w);
         let pw = w + 2 * r;
         // Every tap's 32 loads stay inside the padded plane: its offsets reach r rows and r
         // pixels around a centre whose block lies inside the image row.
         assert!(g.len() >= (y + 2 * r + 1) * pw && (SAME || s.len() >= g.len()));
         let (sc, lo) = (_mm512_set1_ps(scale), _mm512_set1_ps(-125.0));
-        let poly = EXP2_POLY.map(|k| _mm512_set1_ps(k));
-        // 2^e for e in [-125, 0]: p(e - round e) · 2^round(e); clamped at -125, where the
-        // weight (< 3e-38) no longer counts and no denormals arise.
+        let poly = EXP2_UNIT_POLY.map(|k| _mm512_set1_ps(k));
+        // 2^e for e in [-125, 0]: p(e - floor e) · 2^floor(e), the fraction in one instruction
+        // (reduce) and the scaling in another (scalef floors its exponent itself); clamped at
+        // -125, where the weight (< 3e-38) no longer counts and no denormals arise.
         let exp2 = |e: __m512| {
-            let n = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(e);
-            let f = _mm512_sub_ps(e, n);
+            let f = _mm512_reduce_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(e);
             let p = poly[1..].iter().fold(poly[0], |acc, &k| _mm512_fmadd_ps(acc, f, k));
-            _mm512_scalef_ps(p, n)
+            _mm512_scalef_ps(p, e)
         };
-        for x0 in (0..w).step_by(32) {
-            let x = x0.min(w - 32);
+        const K: usize = GREY_REGS;
+        for x0 in (0..w).step_by(16 * K) {
+            let x = x0.min(w - 16 * K);
             let c = (y + r) * pw + r + x;
-            // SAFETY: the asserts above bound every load (see there) and x + 32 <= w the stores.
+            // SAFETY: the asserts above bound every load (see there) and x + 16 K <= w the stores.
             unsafe {
-                let (ga, gb) = (g.as_ptr().add(c), g.as_ptr().add(c + 16));
-                let (pa, pb) = (_mm512_mul_ps(_mm512_loadu_ps(ga), sc), _mm512_mul_ps(_mm512_loadu_ps(gb), sc));
-                let (mut na, mut da, mut nb, mut db) =
-                    (_mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps());
+                let gp = g.as_ptr().add(c);
+                let p: [__m512; K] = std::array::from_fn(|k| _mm512_mul_ps(_mm512_loadu_ps(gp.add(16 * k)), sc));
+                let (mut num, mut den) = ([_mm512_setzero_ps(); K], [_mm512_setzero_ps(); K]);
                 for &(off, lw) in taps {
                     let o = c.wrapping_add_signed(off);
-                    let (qa, qb) = (_mm512_loadu_ps(g.as_ptr().add(o)), _mm512_loadu_ps(g.as_ptr().add(o + 16)));
                     let l = _mm512_set1_ps(lw);
-                    let (ea, eb) = (_mm512_fmsub_ps(qa, sc, pa), _mm512_fmsub_ps(qb, sc, pb));
-                    let ta = exp2(_mm512_max_ps(_mm512_fnmadd_ps(ea, ea, l), lo));
-                    let tb = exp2(_mm512_max_ps(_mm512_fnmadd_ps(eb, eb, l), lo));
-                    let (va, vb) = if SAME {
-                        (qa, qb)
-                    } else {
-                        (_mm512_loadu_ps(s.as_ptr().add(o)), _mm512_loadu_ps(s.as_ptr().add(o + 16)))
-                    };
-                    na = _mm512_fmadd_ps(ta, va, na);
-                    da = _mm512_add_ps(da, ta);
-                    nb = _mm512_fmadd_ps(tb, vb, nb);
-                    db = _mm512_add_ps(db, tb);
+                    for k in 0..K {
+                        let q = _mm512_loadu_ps(g.as_ptr().add(o + 16 * k));
+                        let e = _mm512_fmsub_ps(q, sc, p[k]);
+                        let t = exp2(_mm512_max_ps(_mm512_fnmadd_ps(e, e, l), lo));
+                        let v = if SAME { q } else { _mm512_loadu_ps(s.as_ptr().add(o + 16 * k)) };
+                        num[k] = _mm512_fmadd_ps(t, v, num[k]);
+                        den[k] = _mm512_add_ps(den[k], t);
+                    }
                 }
                 let o = row.as_mut_ptr() as *mut f32;
-                _mm512_storeu_ps(o.add(x), _mm512_div_ps(na, da));
-                _mm512_storeu_ps(o.add(x + 16), _mm512_div_ps(nb, db));
+                for k in 0..K {
+                    _mm512_storeu_ps(o.add(x + 16 * k), _mm512_div_ps(num[k], den[k]));
+                }
             }
         }
     }
@@ -790,6 +790,9 @@ fn exp2_split(t: f32) -> (f32, f32) {
 
 /// 2^f on [-0.5, 0.5], degree 4, highest power first: relative error 3.8e-6.
 const EXP2_POLY: [f32; 5] = [0.009_676_037, 0.055_922_035, 0.240_221_07, 0.693_121, 1.0];
+
+/// 2^f on [0, 1), degree 4, highest power first (minimax, Remez): relative error 2.7e-6.
+const EXP2_UNIT_POLY: [f32; 5] = [0.013_534_168, 0.052_011_46, 0.241_442_75, 0.693_003_83, 1.000_002_6];
 
 /// 2^t by `EXP2_POLY`. (Horner written out: a loop over the coefficients left the 8-bit
 /// bilateral's loop scalar, 35x slower.)
@@ -937,6 +940,14 @@ mod tests {
             worst_fine = worst_fine.max(((exp2_fine(t) as f64) - e).abs() / e);
         }
         assert!(worst_fine < 1e-6, "relative error {worst_fine}");
+        // The AVX-512 grey bilateral's 2^f on [0, 1), Horner in f32 as it runs there.
+        let mut worst_unit: f64 = 0.0;
+        for k in 0..100_000 {
+            let f = k as f32 / 100_000.0;
+            let p = EXP2_UNIT_POLY[1..].iter().fold(EXP2_UNIT_POLY[0], |acc, &c| acc.mul_add(f, c));
+            worst_unit = worst_unit.max((p as f64 / 2f64.powf(f as f64) - 1.0).abs());
+        }
+        assert!(worst_unit < 3e-6, "relative error {worst_unit}");
         assert!(exp2_fine(-130.0) == 0.0 && exp2_fine(f32::NAN) == 0.0 && exp2_fine(0.0) == 1.0);
         assert!(exp2_neg(-130.0) == 0.0 && (exp2_neg(-1.0) - 0.5).abs() < 1e-6);
         assert_eq!(exp_neg(f32::NAN), 0.0);
