@@ -203,8 +203,7 @@ fn disc(d: i32, sigma_space: f64) -> (usize, Vec<(isize, isize, f32)>) {
 pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -> ImageU8 {
     assert!(src.channels == 1 || src.channels == 3, "the bilateral filter runs on 1 or 3 channels");
     let (r, win) = disc(d, sigma_space);
-    let cc = -0.5 / (sigma_color * sigma_color);
-    bilateral_u8_planar(src, r, &win, (cc * std::f64::consts::LOG2_E) as f32)
+    bilateral_u8_planar(src, r, &win, -0.5 / (sigma_color * sigma_color))
 }
 
 /// The 8-bit bilateral on padded planes, one fused pass per window offset over 256-pixel
@@ -212,13 +211,11 @@ pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -
 /// instead of OpenCV's table, whose lookups AVX2 code can only do one lane at a time.
 /// Measured 2048², 1 thread: grey 121 -> 103 ms, RGB 340 -> 207 ms; against OpenCV's output
 /// the RGB test image has 10 of 786,432 values off by 1 (64 with the table). With AVX-512
-/// (detected at run time), rows at least 16 pixels wide sum each pixel's window in registers,
-/// 16 pixels at a time, instead of per-offset passes over the sum arrays, with the same
-/// operations per lane (the same bytes, tested). 2048², paired runs, min of 7, 1 thread: RGB
-/// 138-147 ms for this loop compiled for AVX-512 -> 123-127 ms (101-110 with scalef for the
-/// exp, but other bytes), grey 77-129 -> 59-85 ms.
-fn bilateral_u8_planar(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], kc: f32) -> ImageU8 {
-    bilateral_u8_planar_on(src, r, win, kc, avx512_available())
+/// (detected at run time) and rows at least 16 pixels wide, `bilateral_u8_wide` runs
+/// instead; its bytes and this loop's may differ by one level where a sum falls within
+/// rounding of a half (both are tested against the exact filter, and against OpenCV).
+fn bilateral_u8_planar(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], cc: f64) -> ImageU8 {
+    bilateral_u8_planar_on(src, r, win, cc, avx512_available())
 }
 
 /// The window as flat offsets into a padded plane of row pitch `pw`, with `weight` applied to
@@ -228,25 +225,203 @@ fn flat_taps(win: &[(isize, isize, f32)], pw: usize, weight: impl Fn(f32) -> f32
 }
 
 /// `bilateral_u8_planar` with AVX-512 allowed or not (the tests compare the two paths).
-fn bilateral_u8_planar_on(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], kc: f32, wide: bool) -> ImageU8 {
+fn bilateral_u8_planar_on(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], cc: f64, wide: bool) -> ImageU8 {
     let (w, h, c) = (src.width, src.height, src.channels);
+    #[cfg(target_arch = "x86_64")]
+    if wide && w >= 16 {
+        return bilateral_u8_wide(src, r, win, cc);
+    }
+    let _ = wide;
     let planes: Vec<Vec<u8>> = (0..c).map(|k| pad_plane(&src.data, w, h, c, k, r)).collect();
-    let taps = flat_taps(win, w + 2 * r, f32::log2);
-    let job = U8Bilateral { planes: &planes, w, r, c, win, taps: &taps, kc };
+    let kc = (cc * std::f64::consts::LOG2_E) as f32;
+    let job = U8Bilateral { planes: &planes, w, r, c, win, kc };
     let mut out = vec![0u8; w * h * c];
-    // With AVX-512: sums in registers (see `row_blocked_avx512`).
-    let blocked = wide && w >= 16;
-    out.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| {
-        #[cfg(target_arch = "x86_64")]
-        if blocked {
-            // SAFETY: AVX-512F was detected at run time; rows are at least 16 pixels wide.
-            return unsafe {
-                if c == 3 { job.row_blocked_avx512::<3>(y, row) } else { job.row_blocked_avx512::<1>(y, row) }
-            };
-        }
-        job.row(y, row)
-    });
+    out.par_chunks_mut(w * c).enumerate().for_each(|(y, row)| job.row(y, row));
     ImageU8 { width: w, height: h, channels: c, data: out }
+}
+
+/// The 8-bit bilateral with AVX-512 (rows of at least 16 pixels): each pixel's sums in
+/// registers over the whole window, 16 pixels at a time, on f32 copies of the padded planes
+/// (so that the distance D, an exact integer, and the values need no conversions per tap);
+/// the weight 2^(kc D² + log2 ws) by reduce, a degree-5 polynomial and scalef; the sums by
+/// fused multiply-adds. 22 vector operations per 16 RGB weights, where the portable loop's
+/// operations (kept per lane until now, for identical bytes) took 37; against OpenCV the
+/// grey test image stays identical and the RGB one has 9 of 786,432 values 1 apart.
+/// OpenCV's table of colour weights, gathered, measured 2x slower here (a 16-lane gather
+/// costs about 30 cycles on this machine). 2048², 1 thread, best of 10, 3 paired runs:
+/// grey 61-96 -> 34-37 ms, RGB 119-122 -> 68-72 ms (the banded copy below; one image-sized
+/// f32 copy gave 97-103 with 2 MB pages and 110-120 without).
+#[cfg(target_arch = "x86_64")]
+fn bilateral_u8_wide(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], cc: f64) -> ImageU8 {
+    // Output rows per task: each task pads its own band of rows (plus the 2r around it)
+    // into a buffer of about 1 MB at this size (RGB, 2048 wide), which stays in the
+    // caches and is reused, instead of an image-sized copy (50 MB for RGB 2048²: above
+    // glibc's largest mmap threshold, so mapped and page-faulted in again on every call).
+    const BAND: usize = 32;
+    let (w, h, c) = (src.width, src.height, src.channels);
+    let kc = (cc * std::f64::consts::LOG2_E) as f32;
+    let layout = ScaledPlanes::layout(w, BAND, r);
+    let taps = flat_taps(win, layout.0, f32::log2);
+    // Written without zeroing first (see `separable`).
+    let mut out = Vec::with_capacity(w * h * c);
+    out.spare_capacity_mut()[..w * h * c].par_chunks_mut(w * c * BAND).enumerate().for_each_init(
+        || ScaledPlanes { data: Vec::new(), pitch: layout.0, stride: layout.1 },
+        |planes, (band, rows)| {
+            let y0 = band * BAND;
+            planes.fill(src, y0, rows.len() / (w * c), r);
+            let job = U8BilateralWide { planes, w, r, taps: &taps, kc };
+            for (j, row) in rows.chunks_mut(w * c).enumerate() {
+                // SAFETY: the caller detected AVX-512F and DQ; rows are at least 16 pixels wide.
+                unsafe { if c == 3 { job.row_avx512::<3>(j, row) } else { job.row_avx512::<1>(j, row) } }
+            }
+        },
+    );
+    // SAFETY: the row function writes every byte of its row.
+    unsafe { out.set_len(w * h * c) };
+    ImageU8 { width: w, height: h, channels: c, data: out }
+}
+
+/// A band of an 8-bit image's rows, its channels as f32 planes, padded by r
+/// with REFLECT_101, in one buffer laid out against the L1 cache's 4 KB set period: the
+/// rows of a window and the planes fall in different cache sets (a plain pitch of w + 2r
+/// floats put a 2048-wide window's 27 row segments in about 6 of the 64 sets).
+#[cfg(target_arch = "x86_64")]
+struct ScaledPlanes {
+    data: Vec<f32>,
+    /// Floats per padded row.
+    pitch: usize,
+    /// Floats from one plane's start to the next.
+    stride: usize,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl ScaledPlanes {
+    const SET_PERIOD: usize = 1024; // floats: 4 KB
+    const LINE: usize = 16; // floats: 64 B
+
+    /// (pitch, stride) for bands of up to `band` rows of width w.
+    fn layout(w: usize, band: usize, r: usize) -> (usize, usize) {
+        let period_lines = Self::SET_PERIOD / Self::LINE;
+        // A pitch of L lines modulo the period puts the 2r + 1 rows of a window L sets
+        // apart; L = 3..: a block's row segment spans 2 or 3 lines.
+        let spread = (period_lines / (2 * r + 1)).max(3);
+        let mut pitch = (w + 2 * r).next_multiple_of(Self::LINE);
+        while !(3..=spread).contains(&(pitch / Self::LINE % period_lines)) {
+            pitch += Self::LINE;
+        }
+        // Planes a third of the period apart.
+        let mut stride = ((band + 2 * r) * pitch).next_multiple_of(Self::LINE);
+        while stride / Self::LINE % period_lines != period_lines / 3 {
+            stride += Self::LINE;
+        }
+        (pitch, stride)
+    }
+
+    /// Pads source rows y0 - r .. y0 + rows + r (reflected at the image's edges) into the
+    /// buffer: padded row j of the band is source row y0 + j - r.
+    fn fill(&mut self, src: &ImageU8, y0: usize, rows: usize, r: usize) {
+        let (w, h, c) = (src.width, src.height, src.channels);
+        let (pitch, stride) = (self.pitch, self.stride);
+        assert!((rows + 2 * r) * pitch <= stride && pitch >= w + 2 * r);
+        // Sized (zeros in the gaps after rows and planes, which no load reads) once per buffer.
+        self.data.resize(stride * c, 0.0);
+        for k in 0..c {
+            let plane = &mut self.data[k * stride..][..(rows + 2 * r) * pitch];
+            for (j, row) in plane.chunks_exact_mut(pitch).enumerate() {
+                let sy = reflect101((y0 + j) as isize - r as isize, h);
+                let srow = &src.data[sy * w * c..][..w * c];
+                for x in 0..r {
+                    row[x] = srow[reflect101(x as isize - r as isize, w) * c + k] as f32;
+                    row[r + w + x] = srow[reflect101((w + x) as isize, w) * c + k] as f32;
+                }
+                // Constant strides, so that the loops vectorise.
+                let inside = &mut row[r..r + w];
+                if c == 1 {
+                    for (d, &v) in inside.iter_mut().zip(srow) {
+                        *d = v as f32;
+                    }
+                } else {
+                    for (d, px) in inside.iter_mut().zip(srow.chunks_exact(3)) {
+                        *d = px[k] as f32;
+                    }
+                }
+            }
+        }
+    }
+
+    fn plane(&self, k: usize) -> &[f32] {
+        &self.data[k * self.stride..][..self.stride]
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+struct U8BilateralWide<'a> {
+    /// The band's padded planes as f32, times s (see `bilateral_u8_wide`).
+    planes: &'a ScaledPlanes,
+    w: usize,
+    r: usize,
+    /// The window as flat offsets with log2 of their spatial weights.
+    taps: &'a [(isize, f32)],
+    /// cc log2 e: the colour weight is 2^(kc D²).
+    kc: f32,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl U8BilateralWide<'_> {
+    /// Output row y of the band (padded row y + r) of a C-channel image (1 or 3), 16 pixels at
+    /// a time (the last block overlaps the one before it).
+    #[target_feature(enable = "avx512f,avx512dq")]
+    unsafe fn row_avx512<const C: usize>(&self, y: usize, row: &mut [MaybeUninit<u8>]) {
+        use std::arch::x86_64::*;
+        let &U8BilateralWide { planes, w, r, taps, kc } = self;
+        let pw = planes.pitch;
+        assert!(w >= 16 && row.len() == C * w && planes.data.len() == C * planes.stride && pw >= w + 2 * r);
+        // Every tap's 16-lane loads stay inside the padded planes (r rows and r pixels around
+        // a block that lies inside the image row).
+        assert!(planes.stride >= (y + 2 * r + 1) * pw);
+        let pl: [*const f32; C] = std::array::from_fn(|k| planes.plane(k).as_ptr());
+        let poly = EXP2_FINE_UNIT_POLY.map(|k| _mm512_set1_ps(k));
+        let (lo, kcv) = (_mm512_set1_ps(-125.0), _mm512_set1_ps(kc));
+        let mut px = [0i32; 48];
+        for x0 in (0..w).step_by(16) {
+            let x = x0.min(w - 16);
+            let ci = (y + r) * pw + r + x;
+            // SAFETY: the asserts above bound every load.
+            unsafe {
+                let centre: [__m512; C] = std::array::from_fn(|k| _mm512_loadu_ps(pl[k].add(ci)));
+                let mut num = [_mm512_setzero_ps(); C];
+                let mut den = _mm512_setzero_ps();
+                for &(off, lw) in taps {
+                    let o = ci.wrapping_add_signed(off);
+                    let q: [__m512; C] = std::array::from_fn(|k| _mm512_loadu_ps(pl[k].add(o)));
+                    let mut dist = _mm512_abs_ps(_mm512_sub_ps(q[0], centre[0]));
+                    for k in 1..C {
+                        dist = _mm512_add_ps(dist, _mm512_abs_ps(_mm512_sub_ps(q[k], centre[k])));
+                    }
+                    // 2^e, e = log2 ws - (s D)² clamped at -125 (as in the grey float filter).
+                    let e = _mm512_max_ps(_mm512_fmadd_ps(_mm512_mul_ps(dist, dist), kcv, _mm512_set1_ps(lw)), lo);
+                    let f = _mm512_reduce_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(e);
+                    let p = poly[1..].iter().fold(poly[0], |acc, &k| _mm512_fmadd_ps(acc, f, k));
+                    let t = _mm512_scalef_ps(p, e);
+                    for k in 0..C {
+                        num[k] = _mm512_fmadd_ps(q[k], t, num[k]);
+                    }
+                    den = _mm512_add_ps(den, t);
+                }
+                // Round half to even, as cv_round (the means stay within 0..255).
+                for (k, nk) in num.into_iter().enumerate() {
+                    let v = _mm512_cvtps_epi32(_mm512_div_ps(nk, den));
+                    let v = _mm512_min_epi32(_mm512_max_epi32(v, _mm512_setzero_si512()), _mm512_set1_epi32(255));
+                    _mm512_storeu_si512(px[16 * k..].as_mut_ptr() as *mut __m512i, v);
+                }
+            }
+            for i in 0..16 {
+                for k in 0..C {
+                    row[(x + i) * C + k].write(px[16 * k + i] as u8);
+                }
+            }
+        }
+    }
 }
 
 /// Whether the CPU has AVX-512F and DQ: the vectorised bilateral loops are then also compiled
@@ -264,68 +439,10 @@ struct U8Bilateral<'a> {
     r: usize,
     c: usize,
     win: &'a [(isize, isize, f32)],
-    /// `win` as flat offsets with log2 of the spatial weights (for the AVX-512 rows).
-    taps: &'a [(isize, f32)],
     kc: f32,
 }
 
 impl U8Bilateral<'_> {
-    /// Output row y of a C-channel image (1 or 3) with AVX-512, 16 pixels at a time with
-    /// their sums in registers over the whole window (the last block overlaps the one
-    /// before it). Each lane does `row`'s operations in its order (`exp2_fine` included), so
-    /// the bytes are the same.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn row_blocked_avx512<const C: usize>(&self, y: usize, row: &mut [u8]) {
-        use std::arch::x86_64::*;
-        let &U8Bilateral { planes, w, r, c, taps, kc, .. } = self;
-        assert!(c == C && w >= 16 && row.len() == C * w && planes.len() == C);
-        let pw = w + 2 * r;
-        // Every tap's 16-byte loads stay inside the padded planes (r rows and r pixels around
-        // a block that lies inside the image row).
-        assert!(planes.iter().all(|p| p.len() >= (y + 2 * r + 1) * pw));
-        let kc = _mm512_set1_ps(kc);
-        let poly = EXP2_FINE_POLY.map(|k| _mm512_set1_ps(k));
-        let pl: [*const u8; C] = std::array::from_fn(|k| planes[k].as_ptr());
-        let mut px = [0i32; 48];
-        for x0 in (0..w).step_by(16) {
-            let x = x0.min(w - 16);
-            let ci = (y + r) * pw + r + x;
-            // SAFETY: the asserts above bound every 16-byte load.
-            unsafe {
-                let ld = |p: *const u8, i: usize| _mm512_cvtepu8_epi32(_mm_loadu_si128(p.add(i) as *const __m128i));
-                let centre: [__m512i; C] = std::array::from_fn(|k| ld(pl[k], ci));
-                let mut num = [_mm512_setzero_ps(); C];
-                let mut den = _mm512_setzero_ps();
-                for &(off, lw) in taps {
-                    let o = ci.wrapping_add_signed(off);
-                    let q: [__m512i; C] = std::array::from_fn(|k| ld(pl[k], o));
-                    let mut dist = _mm512_abs_epi32(_mm512_sub_epi32(q[0], centre[0]));
-                    for k in 1..C {
-                        dist = _mm512_add_epi32(dist, _mm512_abs_epi32(_mm512_sub_epi32(q[k], centre[k])));
-                    }
-                    let d = _mm512_cvtepi32_ps(dist);
-                    let t = exp2_split_avx512(_mm512_fmadd_ps(_mm512_mul_ps(d, d), kc, _mm512_set1_ps(lw)), &poly);
-                    for k in 0..C {
-                        num[k] = _mm512_add_ps(num[k], _mm512_mul_ps(_mm512_cvtepi32_ps(q[k]), t));
-                    }
-                    den = _mm512_add_ps(den, t);
-                }
-                // Round half to even, as cv_round, then clamp to 0..255.
-                for (k, nk) in num.into_iter().enumerate() {
-                    let v = _mm512_cvtps_epi32(_mm512_div_ps(nk, den));
-                    let v = _mm512_min_epi32(_mm512_max_epi32(v, _mm512_setzero_si512()), _mm512_set1_epi32(255));
-                    _mm512_storeu_si512(px[16 * k..].as_mut_ptr() as *mut __m512i, v);
-                }
-            }
-            for i in 0..16 {
-                for k in 0..C {
-                    row[(x + i) * C + k] = px[16 * k + i] as u8;
-                }
-            }
-        }
-    }
-
     /// Output row y.
     #[inline(always)]
     fn row(&self, y: usize, row: &mut [u8]) {
@@ -794,6 +911,10 @@ const EXP2_POLY: [f32; 5] = [0.009_676_037, 0.055_922_035, 0.240_221_07, 0.693_1
 /// 2^f on [0, 1), degree 4, highest power first (minimax, Remez): relative error 2.7e-6.
 const EXP2_UNIT_POLY: [f32; 5] = [0.013_534_168, 0.052_011_46, 0.241_442_75, 0.693_003_83, 1.000_002_6];
 
+/// 2^f on [0, 1), degree 5, highest power first (minimax): relative error 1.8e-7 in f32.
+const EXP2_FINE_UNIT_POLY: [f32; 6] =
+    [0.001_893_754, 0.008_949_591, 0.055_860_337, 0.240_141_82, 0.693_154_5, 0.999_999_9];
+
 /// 2^t by `EXP2_POLY`. (Horner written out: a loop over the coefficients left the 8-bit
 /// bilateral's loop scalar, 35x slower.)
 #[inline(always)]
@@ -867,7 +988,9 @@ mod tests {
         // bilateral: widths < 16 take its per-pixel path, 16..32 its portable 16-pixel blocks,
         // 70 and 300 its AVX-512 blocks where the CPU has them (with an overlapping last block);
         // the 8-bit RGB bilateral's AVX-512 blocks from width 16 (20: overlapping).
-        for &(w, h) in &[(1, 1), (1, 7), (7, 1), (2, 3), (5, 9), (13, 66), (20, 9), (70, 130), (3, 129), (300, 5)] {
+        for &(w, h) in
+            &[(1, 1), (1, 7), (7, 1), (2, 3), (5, 9), (13, 66), (16, 1), (20, 9), (70, 130), (3, 129), (300, 5)]
+        {
             for c in [1, 3] {
                 let img = ImageU8 { width: w, height: h, channels: c, data: noise(w, h, c, (w * 31 + h) as u32) };
                 let f = img.to_f32();
@@ -879,15 +1002,16 @@ mod tests {
                 // for grey, the joint path is the same blocked loop reading values and guide apart.
                 let general = joint_bilateral(&f, &f.clone(), 9, 25.0, 3.0, None);
                 assert!(b.data.iter().zip(&general.data).all(|(a, b)| a.to_bits() == b.to_bits()), "{w}x{h}x{c}");
-                let b8 = bilateral_u8(&img, 9, 25.0, 3.0);
-                // The AVX-512 paths (where the CPU has them) give the portable loop's bytes.
+                // The dispatched path (AVX-512's table where the CPU has it) and the portable
+                // one each round the exact filter's value.
                 let (r8, win) = disc(9, 3.0);
-                let kc = (-0.5 / (25.0f64 * 25.0) * std::f64::consts::LOG2_E) as f32;
-                assert_eq!(b8.data, bilateral_u8_planar_on(&img, r8, &win, kc, false).data, "{w}x{h}x{c}");
-                assert!(
-                    b8.data.iter().zip(&want).all(|(a, b)| (*a as f64 - b).abs() <= 0.5 + 1e-3),
-                    "bilateral u8 {w}x{h}x{c}"
-                );
+                let portable = bilateral_u8_planar_on(&img, r8, &win, -0.5 / (25.0 * 25.0), false);
+                for b8 in [bilateral_u8(&img, 9, 25.0, 3.0), portable] {
+                    assert!(
+                        b8.data.iter().zip(&want).all(|(a, b)| (*a as f64 - b).abs() <= 0.5 + 1e-3),
+                        "bilateral u8 {w}x{h}x{c}"
+                    );
+                }
                 // Gaussian against the direct 2-D sum of the separable kernel.
                 let g = gaussian_f32(&f, 2.0);
                 let k = gaussian_kernel(gaussian_ksize(2.0, false), 2.0);
