@@ -65,8 +65,9 @@ fn pad_plane<T: Copy + Default + Send + Sync>(src: &[T], w: usize, h: usize, c: 
     out
 }
 
-/// Separable convolution with the taps outermost and a contiguous inner loop over the row,
-/// which the compiler vectorises. `A` is the accumulator type. Bands of `BAND` output rows
+/// Separable convolution, each pass summing the taps over blocks of a row in registers
+/// (`symmetric_taps`, vectorised by the compiler; with AVX-512 compiled again for it).
+/// `A` is the accumulator type. Bands of `BAND` output rows
 /// run in parallel; each filters its source rows horizontally into a ring of the last
 /// 2r + 1 rows and sums the ring vertically, so nothing image-sized is kept between the two
 /// passes (the earlier whole-image intermediate cost 2048² grey u8 21 ms on 2 threads, mostly
@@ -85,79 +86,164 @@ where
     T: Copy + Send + Sync + Default,
     A: Copy + Send + Sync + Default + std::ops::Add<Output = A> + std::ops::Mul<Output = A>,
 {
-    const BAND: usize = 128;
-    let r = k.len() / 2;
-    let (rc, n) = (w * c, k.len());
+    let job = Separable { src, w, h, c, k, to_acc, finish };
+    let rc = w * c;
+    // With AVX-512 the same loops are compiled again for it (twice the lanes; the same
+    // operations per element, so the same output).
+    let wide = avx512_available();
     // The output is written without zeroing it first: freed memory is reused (see main.rs),
     // so `vec![0; n]` was a serial memset of the whole image, about a fifth of this
     // filter's time on 2048² grey f32.
     let mut out = Vec::with_capacity(rc * h);
-    out.spare_capacity_mut()[..rc * h].par_chunks_mut(rc * BAND).enumerate().for_each_init(
-        || (Vec::new(), Vec::new(), Vec::new()),
-        |(padded, ring, acc), (b, band)| {
-            let y0 = b * BAND;
-            ring.resize(n * rc, A::default());
-            acc.resize(rc, A::default());
-            // Horizontal pass of padded row p (source row reflect101(p - r)) into its slot.
-            let mut horizontal = |p: usize, ring: &mut Vec<A>| {
-                let yy = reflect101(p as isize - r as isize, h);
-                let srow = &src[yy * rc..(yy + 1) * rc];
-                // Written in place, not by `extend` over a mapped iterator: that loop did not
-                // vectorise and was a third of the Gaussian's time (2048² f32, 1 thread).
-                padded.resize((w + 2 * r) * c, A::default());
-                for (d, &v) in padded[r * c..r * c + rc].iter_mut().zip(srow) {
-                    *d = to_acc(v);
-                }
-                let px = |x: isize| reflect101(x, w) * c;
-                for i in 0..r {
-                    let (left, right) = (i as isize - r as isize, (w + i) as isize);
-                    for ch in 0..c {
-                        padded[i * c + ch] = to_acc(srow[px(left) + ch]);
-                        padded[(r + w + i) * c + ch] = to_acc(srow[px(right) + ch]);
-                    }
-                }
-                let row = &mut ring[(p % n) * rc..][..rc];
-                // The kernel is symmetric: tap pairs t, 2r - t share a multiply. The taps are
-                // read into locals first: indexed inside the loops, they were re-read and
-                // bounds-checked per pixel, which kept the loops scalar.
-                let kr = k[r];
-                for (o, &v) in row.iter_mut().zip(&padded[r * c..r * c + rc]) {
-                    *o = kr * v;
-                }
-                for t in 0..r {
-                    let (lo, hi) = (&padded[t * c..t * c + rc], &padded[(2 * r - t) * c..(2 * r - t) * c + rc]);
-                    let kt = k[t];
-                    for ((o, &a), &b) in row.iter_mut().zip(lo).zip(hi) {
-                        *o = *o + kt * (a + b);
-                    }
-                }
-            };
-            for p in y0..y0 + 2 * r {
-                horizontal(p, ring);
+    out.spare_capacity_mut()[..rc * h].par_chunks_mut(rc * Separable::<T, A, (), ()>::BAND).enumerate().for_each_init(
+        || (Vec::new(), Vec::new()),
+        |scratch, (b, band)| {
+            #[cfg(target_arch = "x86_64")]
+            if wide {
+                // SAFETY: AVX-512F, BW and DQ were detected at run time.
+                return unsafe { job.band_avx512(b, band, scratch) };
             }
-            for (i, orow) in band.chunks_mut(rc).enumerate() {
-                let y = y0 + i;
-                horizontal(y + 2 * r, ring);
-                let slot = |t: usize| &ring[((y + t) % n) * rc..][..rc];
-                let kr = k[r];
-                for (a, &v) in acc.iter_mut().zip(slot(r)) {
-                    *a = kr * v;
-                }
-                for t in 0..r {
-                    let kt = k[t];
-                    for ((a, &lo), &hi) in acc.iter_mut().zip(slot(t)).zip(slot(2 * r - t)) {
-                        *a = *a + kt * (lo + hi);
-                    }
-                }
-                for (o, &a) in orow.iter_mut().zip(acc.iter()) {
-                    o.write(finish(a));
-                }
-            }
+            job.band(b, band, scratch)
         },
     );
-    // SAFETY: every band wrote each of its rows' rc elements (acc has rc of them).
+    // SAFETY: every band wrote each of its rows' rc elements (symmetric_taps covers 0..rc).
     unsafe { out.set_len(rc * h) };
     out
+}
+
+struct Separable<'a, T, A, F, G> {
+    src: &'a [T],
+    w: usize,
+    h: usize,
+    c: usize,
+    k: &'a [A],
+    to_acc: F,
+    finish: G,
+}
+
+/// Scratch rows of one band task: the padded source row and the ring of filtered rows.
+type SeparableScratch<A> = (Vec<A>, Vec<A>);
+
+impl<T, A, F, G> Separable<'_, T, A, F, G> {
+    /// Output rows per parallel task.
+    const BAND: usize = 128;
+}
+
+impl<T, A, F, G> Separable<'_, T, A, F, G>
+where
+    T: Copy + Default,
+    A: Copy + Default + std::ops::Add<Output = A> + std::ops::Mul<Output = A>,
+    F: Fn(T) -> A,
+    G: Fn(A) -> T,
+{
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512bw,avx512dq,avx512vl")]
+    fn band_avx512(&self, b: usize, band: &mut [MaybeUninit<T>], scratch: &mut SeparableScratch<A>) {
+        self.band(b, band, scratch)
+    }
+
+    /// Horizontal pass of padded row p (source row reflect101(p - r)) into its ring slot. (A
+    /// method, not a closure: a closure was not inlined into `band_avx512`, so it ran
+    /// without AVX-512 and took half the time.)
+    #[inline(always)]
+    fn horizontal(&self, p: usize, padded: &mut Vec<A>, ring: &mut [A]) {
+        let &Separable { src, w, h, c, k, ref to_acc, .. } = self;
+        let (r, rc, n) = (k.len() / 2, w * c, k.len());
+        let yy = reflect101(p as isize - r as isize, h);
+        let srow = &src[yy * rc..(yy + 1) * rc];
+        // Written in place, not by `extend` over a mapped iterator: that loop did not
+        // vectorise and was a third of the Gaussian's time (2048² f32, 1 thread).
+        padded.resize((w + 2 * r) * c, A::default());
+        for (d, &v) in padded[r * c..r * c + rc].iter_mut().zip(srow) {
+            *d = to_acc(v);
+        }
+        let px = |x: isize| reflect101(x, w) * c;
+        for i in 0..r {
+            let (left, right) = (i as isize - r as isize, (w + i) as isize);
+            for ch in 0..c {
+                padded[i * c + ch] = to_acc(srow[px(left) + ch]);
+                padded[(r + w + i) * c + ch] = to_acc(srow[px(right) + ch]);
+            }
+        }
+        // The kernel is symmetric: tap pairs t, 2r - t share a multiply.
+        let row = &mut ring[(p % n) * rc..][..rc];
+        symmetric_taps::<A, SEP_BLOCK>(padded, |t| t * c, k, rc, |x, v| row[x..x + v.len()].copy_from_slice(v));
+    }
+
+    /// Output rows b BAND.. of the band.
+    #[inline(always)]
+    fn band(&self, b: usize, band: &mut [MaybeUninit<T>], (padded, ring): &mut SeparableScratch<A>) {
+        let &Separable { w, c, k, ref finish, .. } = self;
+        let r = k.len() / 2;
+        let (rc, n) = (w * c, k.len());
+        let y0 = b * Self::BAND;
+        ring.resize(n * rc, A::default());
+        for p in y0..y0 + 2 * r {
+            self.horizontal(p, padded, ring);
+        }
+        for (i, orow) in band.chunks_mut(rc).enumerate() {
+            let y = y0 + i;
+            self.horizontal(y + 2 * r, padded, ring);
+            symmetric_taps::<A, SEP_BLOCK>(
+                ring,
+                |t| ((y + t) % n) * rc,
+                k,
+                rc,
+                |x, v| {
+                    for (o, &a) in orow[x..x + v.len()].iter_mut().zip(v) {
+                        o.write(finish(a));
+                    }
+                },
+            );
+        }
+    }
+}
+
+/// Elements per register block of `symmetric_taps`.
+const SEP_BLOCK: usize = 64;
+
+/// For x in 0..len: k[r] v_r[x] + Σ_{t<r} k[t] (v_t[x] + v_{2r-t}[x]), where v_t is `base`
+/// from `start(t)` on, handed to `emit(x, sums)` a block of B at a time with the block's
+/// sums in registers across all the taps (the last block overlaps the one before it; rows
+/// under B go one element at a time). The taps loop outside the lanes loop, over whole rows,
+/// read and wrote a row-long sum per tap from the L2 cache: 8-bit RGB 2048² measured
+/// bound by it at about 5 cycles per value.
+#[inline(always)]
+fn symmetric_taps<A, const B: usize>(
+    base: &[A],
+    start: impl Fn(usize) -> usize,
+    k: &[A],
+    len: usize,
+    mut emit: impl FnMut(usize, &[A]),
+) where
+    A: Copy + Default + std::ops::Add<Output = A> + std::ops::Mul<Output = A>,
+{
+    let r = k.len() / 2;
+    if len < B {
+        for x in 0..len {
+            let mut a = k[r] * base[start(r) + x];
+            for t in 0..r {
+                a = a + k[t] * (base[start(t) + x] + base[start(2 * r - t) + x]);
+            }
+            emit(x, &[a]);
+        }
+        return;
+    }
+    for x0 in (0..len).step_by(B) {
+        let x = x0.min(len - B);
+        let mid: &[A; B] = base[start(r) + x..][..B].try_into().unwrap();
+        let kr = k[r];
+        let mut acc: [A; B] = std::array::from_fn(|i| kr * mid[i]);
+        for t in 0..r {
+            let lo: &[A; B] = base[start(t) + x..][..B].try_into().unwrap();
+            let hi: &[A; B] = base[start(2 * r - t) + x..][..B].try_into().unwrap();
+            let kt = k[t];
+            for i in 0..B {
+                acc[i] = acc[i] + kt * (lo[i] + hi[i]);
+            }
+        }
+        emit(x, &acc);
+    }
 }
 
 /// 8-bit Gaussian blur, bit-exact with `cv2.GaussianBlur(src, (0, 0), sigma)`: integer row
@@ -424,11 +510,14 @@ impl U8BilateralWide<'_> {
     }
 }
 
-/// Whether the CPU has AVX-512F and DQ: the vectorised bilateral loops are then also compiled
-/// for it and dispatched at run time.
+/// Whether the CPU has AVX-512F, BW, DQ and VL: the vectorised filter loops are then also
+/// compiled for it and dispatched at run time.
 fn avx512_available() -> bool {
     #[cfg(target_arch = "x86_64")]
-    return std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512dq");
+    return std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512bw")
+        && std::arch::is_x86_feature_detected!("avx512dq")
+        && std::arch::is_x86_feature_detected!("avx512vl");
     #[cfg(not(target_arch = "x86_64"))]
     false
 }
