@@ -150,15 +150,21 @@ pub fn canny(src: &ImageU8, low: f64, high: f64) -> ImageU8 {
     let (w, h) = (src.width, src.height);
     // The source padded by one pixel, replicated (Sobel's border here).
     let pw = w + 2;
-    let mut pad = vec![0i16; pw * (h + 2)];
-    pad.par_chunks_mut(pw).enumerate().for_each(|(yy, prow)| {
+    // The image-sized buffers here are written in parallel without zeroing them first: with
+    // freed memory reused (main.rs), `vec![0; n]` is a serial memset, and three of them were
+    // about a tenth of this filter's time on 2 threads.
+    let np = pw * (h + 2);
+    let mut pad: Vec<i16> = Vec::with_capacity(np);
+    pad.spare_capacity_mut()[..np].par_chunks_mut(pw).enumerate().for_each(|(yy, prow)| {
         let srow = &src.data[replicate(yy as isize - 1, h) * w..][..w];
-        prow[0] = srow[0] as i16;
-        prow[pw - 1] = srow[w - 1] as i16;
+        prow[0].write(srow[0] as i16);
+        prow[pw - 1].write(srow[w - 1] as i16);
         for (d, &v) in prow[1..pw - 1].iter_mut().zip(srow) {
-            *d = v as i16;
+            d.write(v as i16);
         }
     });
+    // SAFETY: every row wrote its pw elements.
+    unsafe { pad.set_len(np) };
     // 0 = not an edge, 1 = candidate, 2 = strong (3 = reached by the hysteresis below), on a
     // map padded by a zero border so the flood needs no bounds tests. Bands of rows run in
     // parallel, each with its own Sobel and magnitude rows (magnitude zero outside the
@@ -168,10 +174,22 @@ pub fn canny(src: &ImageU8, low: f64, high: f64) -> ImageU8 {
     // For an integer magnitude, m > t is m > floor(t) (OpenCV floors the thresholds too).
     let (low_i, high_i) =
         (low.floor().clamp(-1.0, i32::MAX as f64) as i32, high.floor().clamp(-1.0, i32::MAX as f64) as i32);
-    let mut state = vec![0u8; pw * (h + 2)];
-    state[pw..pw * (h + 1)].par_chunks_mut(pw * BAND).enumerate().for_each_init(
+    let mut state: Vec<u8> = Vec::with_capacity(np);
+    let spare = &mut state.spare_capacity_mut()[..np];
+    // The border rows are zero; each band zeroes its own rows first.
+    let (top, rest) = spare.split_at_mut(pw);
+    let (inside, bottom) = rest.split_at_mut(pw * h);
+    for v in top.iter_mut().chain(bottom) {
+        v.write(0);
+    }
+    inside.par_chunks_mut(pw * BAND).enumerate().for_each_init(
         || (Vec::new(), Vec::new(), Vec::new()),
         |(dxs, dys, mag), (b, band)| {
+            for v in band.iter_mut() {
+                v.write(0);
+            }
+            // SAFETY: every element was just written.
+            let band = unsafe { std::slice::from_raw_parts_mut(band.as_mut_ptr() as *mut u8, band.len()) };
             let (y0, bh) = (b * BAND, band.len() / pw);
             // Gradients for image rows y0 - 1 .. y0 + bh + 1 (magnitude only is needed
             // outside the band; rows outside the image stay zero).
@@ -226,13 +244,16 @@ pub fn canny(src: &ImageU8, low: f64, high: f64) -> ImageU8 {
             }
         },
     );
+    // SAFETY: the border rows and every band's rows were written above.
+    unsafe { state.set_len(np) };
     // Hysteresis: flood from strong pixels through 8-connected candidates.
     let mut stack: Vec<usize> = Vec::new();
     let nb = [1, pw - 1, pw, pw + 1];
-    for i in pw..pw * (h + 1) {
-        if state[i] != 2 {
-            continue;
-        }
+    let mut i = pw;
+    // memchr finds the next strong pixel with SIMD: strong pixels are rare, and a byte-by-byte
+    // scan of the map was a serial few ms.
+    while let Some(at) = memchr::memchr(2, &state[i..pw * (h + 1)]) {
+        i += at;
         state[i] = 3;
         stack.push(i);
         while let Some(j) = stack.pop() {
@@ -246,12 +267,14 @@ pub fn canny(src: &ImageU8, low: f64, high: f64) -> ImageU8 {
             }
         }
     }
-    let mut out = vec![0u8; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+    let mut out: Vec<u8> = Vec::with_capacity(w * h);
+    out.spare_capacity_mut()[..w * h].par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         for (o, &s) in row.iter_mut().zip(&state[(y + 1) * pw + 1..][..w]) {
-            *o = if s == 3 { 255 } else { 0 };
+            o.write(if s == 3 { 255 } else { 0 });
         }
     });
+    // SAFETY: every row wrote its w elements.
+    unsafe { out.set_len(w * h) };
     ImageU8 { width: w, height: h, channels: 1, data: out }
 }
 
