@@ -438,7 +438,7 @@ impl Bvh8 {
                 let node = &nodes[cur as usize];
                 let mut tn = [0f32; 8];
                 let mut m = node.hits(ray, tmax, &mut tn);
-                if m & (m - 1) != 0 {
+                if m.count_ones() > 1 {
                     // As in closest: all but the last pushed wait on the stack, so start their loads.
                     let mut rest = m;
                     while rest != 0 {
