@@ -67,7 +67,7 @@ fn pad_plane<T: Copy + Default + Send + Sync>(src: &[T], w: usize, h: usize, c: 
 
 /// Separable convolution, each pass summing the taps over blocks of a row in registers
 /// (`symmetric_taps`, vectorised by the compiler; with AVX-512 compiled again for it).
-/// `A` is the accumulator type. Bands of `BAND` output rows
+/// `A` is the accumulator type. Bands of `SEP_BAND` output rows
 /// run in parallel; each filters its source rows horizontally into a ring of the last
 /// 2r + 1 rows and sums the ring vertically, so nothing image-sized is kept between the two
 /// passes (the earlier whole-image intermediate cost 2048² grey u8 21 ms on 2 threads, mostly
@@ -95,7 +95,7 @@ where
     // so `vec![0; n]` was a serial memset of the whole image, about a fifth of this
     // filter's time on 2048² grey f32.
     let mut out = Vec::with_capacity(rc * h);
-    out.spare_capacity_mut()[..rc * h].par_chunks_mut(rc * Separable::<T, A, (), ()>::BAND).enumerate().for_each_init(
+    out.spare_capacity_mut()[..rc * h].par_chunks_mut(rc * SEP_BAND).enumerate().for_each_init(
         || (Vec::new(), Vec::new()),
         |scratch, (b, band)| {
             #[cfg(target_arch = "x86_64")]
@@ -123,11 +123,6 @@ struct Separable<'a, T, A, F, G> {
 
 /// Scratch rows of one band task: the padded source row and the ring of filtered rows.
 type SeparableScratch<A> = (Vec<A>, Vec<A>);
-
-impl<T, A, F, G> Separable<'_, T, A, F, G> {
-    /// Output rows per parallel task.
-    const BAND: usize = 128;
-}
 
 impl<T, A, F, G> Separable<'_, T, A, F, G>
 where
@@ -170,13 +165,13 @@ where
         symmetric_taps::<A, SEP_BLOCK>(padded, |t| t * c, k, rc, |x, v| row[x..x + v.len()].copy_from_slice(v));
     }
 
-    /// Output rows b BAND.. of the band.
+    /// Output rows b SEP_BAND.. of the band.
     #[inline(always)]
     fn band(&self, b: usize, band: &mut [MaybeUninit<T>], (padded, ring): &mut SeparableScratch<A>) {
         let &Separable { w, c, k, ref finish, .. } = self;
         let r = k.len() / 2;
         let (rc, n) = (w * c, k.len());
-        let y0 = b * Self::BAND;
+        let y0 = b * SEP_BAND;
         ring.resize(n * rc, A::default());
         for p in y0..y0 + 2 * r {
             self.horizontal(p, padded, ring);
@@ -198,6 +193,9 @@ where
         }
     }
 }
+
+/// Output rows per parallel task of `separable`.
+const SEP_BAND: usize = 128;
 
 /// Elements per register block of `symmetric_taps`.
 const SEP_BLOCK: usize = 64;
