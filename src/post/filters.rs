@@ -484,9 +484,7 @@ impl U8BilateralWide<'_> {
                     }
                     // 2^e, e = log2 ws - (s D)² clamped at -125 (as in the grey float filter).
                     let e = _mm512_max_ps(_mm512_fmadd_ps(_mm512_mul_ps(dist, dist), kcv, _mm512_set1_ps(lw)), lo);
-                    let f = _mm512_reduce_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(e);
-                    let p = poly[1..].iter().fold(poly[0], |acc, &k| _mm512_fmadd_ps(acc, f, k));
-                    let t = _mm512_scalef_ps(p, e);
+                    let t = exp2_floor_avx512(e, &poly);
                     for k in 0..C {
                         num[k] = _mm512_fmadd_ps(q[k], t, num[k]);
                     }
@@ -915,14 +913,9 @@ impl GreyBilateral<'_> {
         assert!(g.len() >= (y + 2 * r + 1) * pw && (SAME || s.len() >= g.len()));
         let (sc, lo) = (_mm512_set1_ps(scale), _mm512_set1_ps(-125.0));
         let poly = EXP2_UNIT_POLY.map(|k| _mm512_set1_ps(k));
-        // 2^e for e in [-125, 0]: p(e - floor e) · 2^floor(e), the fraction in one instruction
-        // (reduce) and the scaling in another (scalef floors its exponent itself); clamped at
-        // -125, where the weight (< 3e-38) no longer counts and no denormals arise.
-        let exp2 = |e: __m512| {
-            let f = _mm512_reduce_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(e);
-            let p = poly[1..].iter().fold(poly[0], |acc, &k| _mm512_fmadd_ps(acc, f, k));
-            _mm512_scalef_ps(p, e)
-        };
+        // The exponents are clamped at -125 below, where the weight (< 3e-38) no longer counts
+        // and no denormals arise.
+        let exp2 = |e: __m512| exp2_floor_avx512(e, &poly);
         const K: usize = GREY_REGS;
         for x0 in (0..w).step_by(16 * K) {
             let x = x0.min(w - 16 * K);
@@ -951,6 +944,22 @@ impl GreyBilateral<'_> {
             }
         }
     }
+}
+
+/// 2^e on 16 lanes for e in [-125, 0] (the callers clamp): p(e - floor e) · 2^floor(e), the
+/// fraction in one instruction (reduce, floor mode) and the scaling in another (scalef floors
+/// its exponent itself). `poly` is 2^f on [0, 1), highest power first (`EXP2_UNIT_POLY`,
+/// `EXP2_FINE_UNIT_POLY`). Not bit-equal to the portable `exp2_neg`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq")]
+fn exp2_floor_avx512<const N: usize>(
+    e: std::arch::x86_64::__m512,
+    poly: &[std::arch::x86_64::__m512; N],
+) -> std::arch::x86_64::__m512 {
+    use std::arch::x86_64::*;
+    let f = _mm512_reduce_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(e);
+    let p = poly[1..].iter().fold(poly[0], |acc, &k| _mm512_fmadd_ps(acc, f, k));
+    _mm512_scalef_ps(p, e)
 }
 
 /// `exp2_neg` / `exp2_fine` on 16 lanes, operation for operation (`poly` is the polynomial,
