@@ -1,5 +1,7 @@
-//! The frame loop: scene → world → render → output, for every requested frame, with
-//! progress, `--skip-existing` resume, and atomic frame writes.
+//! The frame loop: for every requested frame, the scene evaluated (pose, deformed meshes),
+//! the world rendered, its post passes run, and its files written atomically; with
+//! progress, `--skip-existing` resume, and the deformed meshes exported from the same
+//! evaluation when asked.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -8,11 +10,14 @@ use std::time::{Duration, Instant};
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::output::{self, DisplaySettings};
-use crate::render::bvh::Bvh;
-use crate::render::{RenderSettings, Renderer};
-use crate::scene::{ImageFormat, Scene};
-use crate::world::World;
+use crate::eval::World;
+use crate::eval::world::deform_all;
+use crate::model::{ImageFormat, Scene};
+use crate::output::{self, OutputError};
+use crate::post::display::DisplaySettings;
+use crate::post::pipeline::{self, PostError};
+use crate::render::accel::refit::FrameTrees;
+use crate::render::{self, Renderer};
 
 pub struct BakeOptions {
     pub frames: Vec<i64>,
@@ -20,6 +25,8 @@ pub struct BakeOptions {
     pub quiet: bool,
     /// Set by a signal handler: the frame in flight is abandoned, nothing partial is written.
     pub cancel: Arc<AtomicBool>,
+    /// Also write every deformed mesh of each rendered frame (an `--export-geometry` pattern).
+    pub export_geometry: Option<String>,
 }
 
 #[derive(Debug, Default)]
@@ -27,10 +34,24 @@ pub struct BakeSummary {
     pub rendered: usize,
     pub skipped: usize,
     pub written: Vec<PathBuf>,
+    pub meshes_written: usize,
     pub samples: u64,
     pub elapsed: Duration,
     pub invalid_samples: u64,
     pub cancelled: bool,
+}
+
+/// What stops a bake.
+#[derive(Debug, thiserror::Error)]
+pub enum BakeError {
+    #[error("output path \"{pattern}\" has no {{frame}} placeholder, so {frames} frames would overwrite each other")]
+    NoFramePlaceholder { pattern: String, frames: usize },
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error(transparent)]
+    Post(#[from] PostError),
+    #[error(transparent)]
+    Pattern(#[from] crate::output::PatternError),
 }
 
 /// The files frame `f` produces, one per format.
@@ -38,38 +59,11 @@ pub fn frame_files(scene: &Scene, f: i64) -> Vec<(ImageFormat, PathBuf)> {
     scene.output.formats.iter().map(|&fmt| (fmt, output::frame_path(&scene.output.pattern, f, fmt))).collect()
 }
 
-/// Film for EXR, the display image for PNG (when display passes ran), and what analysis found.
-type PostOutput = (crate::render::film::Image, Option<crate::post::ImageU8>, crate::post::pipeline::Findings);
-
-/// Applies the scene's post passes: linear ones to the film (what EXR receives), display
-/// ones to the 8-bit tone-mapped image (what PNG receives, when there are any).
-fn post_process(scene: &Scene, frame: &crate::render::Frame, display: DisplaySettings) -> Result<PostOutput, String> {
-    use crate::post::pipeline::{Guides, Stage, apply_display, apply_linear};
-    if scene.post.is_empty() {
-        return Ok((frame.image.clone(), None, Default::default()));
-    }
-    let (a, n) = (frame.albedo.as_ref().map(output::to_f32), frame.normal.as_ref().map(output::to_f32));
-    let lin =
-        apply_linear(&scene.post, &output::to_f32(&frame.image), &Guides { albedo: a.as_ref(), normal: n.as_ref() })?;
-    let img = output::from_f32(&lin);
-    let (disp, found) = if scene.post.iter().any(|p| p.stage == Stage::Display) {
-        let (d, f) = apply_display(&scene.post, &output::to_display_u8(&img, display));
-        (Some(d), f)
-    } else {
-        (None, Default::default())
-    };
-    Ok((img, disp, found))
-}
-
-pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
+pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> {
     let start = Instant::now();
     let mut summary = BakeSummary::default();
     if opts.frames.len() > 1 && !output::pattern::has_frame(&scene.output.pattern) {
-        return Err(format!(
-            "output path \"{}\" has no {{frame}} placeholder, so {} frames would overwrite each other",
-            scene.output.pattern,
-            opts.frames.len()
-        ));
+        return Err(BakeError::NoFramePlaceholder { pattern: scene.output.pattern.clone(), frames: opts.frames.len() });
     }
     let todo: Vec<i64> = opts
         .frames
@@ -79,8 +73,8 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
         .collect();
     summary.skipped = opts.frames.len() - todo.len();
 
-    let settings = RenderSettings::from_scene(scene);
-    let samples_per_frame = settings.width as u64 * settings.height as u64 * settings.spp as u64;
+    let settings = render::Settings::new(&scene.render, &scene.output);
+    let samples_per_frame = render::samples_per_frame(&settings);
     let multi = MultiProgress::with_draw_target(if opts.quiet {
         ProgressDrawTarget::hidden()
     } else {
@@ -89,35 +83,48 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
     let all = multi.add(ProgressBar::new(todo.len() as u64));
     all.set_style(
         ProgressStyle::with_template("{prefix:>6} [{bar:30}] {pos}/{len} frames  {elapsed} elapsed, ETA {eta}")
-            .unwrap()
+            .expect("a valid template")
             .progress_chars("=> "),
     );
     all.set_prefix("bake");
     let one = multi.add(ProgressBar::new(samples_per_frame));
     one.set_style(
-        ProgressStyle::with_template("{prefix:>6} [{bar:30}] {percent:>3}%  {msg}").unwrap().progress_chars("=> "),
+        ProgressStyle::with_template("{prefix:>6} [{bar:30}] {percent:>3}%  {msg}")
+            .expect("a valid template")
+            .progress_chars("=> "),
     );
 
-    let display_settings = DisplaySettings { tonemap: scene.render.tonemap, exposure: scene.render.exposure };
-    let display = display_settings;
+    let display = DisplaySettings { tonemap: scene.render.tonemap, exposure: scene.render.exposure };
+    let needs_guides = scene.post.iter().any(|p| p.needs_guides());
     // A static scene builds one world and one BVH for every frame; an animated one is
-    // evaluated per frame and its BVH refitted (see `frame_bvh`).
+    // evaluated per frame and its BVH refitted (see `accel::refit`).
     let is_static = scene.animation.is_static();
     let mut renderer: Option<Renderer> = None;
-    let mut base: Option<BaseBvh> = None;
+    let mut trees = FrameTrees::new();
     for &f in &todo {
         if opts.cancel.load(Ordering::Relaxed) {
             summary.cancelled = true;
             break;
         }
-        if is_static && renderer.is_none() {
-            renderer = Some(Renderer::new(World::at_frame(scene, f), settings));
-        } else if !is_static {
-            let world = World::at_frame(scene, f);
-            let bvh = frame_bvh(scene, &world, &mut base);
-            renderer = Some(Renderer::with_bvh(world, settings, bvh));
+        let new_world = !(is_static && renderer.is_some());
+        if new_world || opts.export_geometry.is_some() {
+            let pose = crate::eval::pose(scene, scene.frame_time(f));
+            let deformed = deform_all(scene, &pose);
+            if let Some(pattern) = &opts.export_geometry {
+                summary.meshes_written += output::geometry::write_sample(&scene.objects, &deformed, pattern, f)?.len();
+            }
+            if new_world {
+                let world = World::from_pose(scene, &pose, &deformed);
+                renderer = Some(if is_static {
+                    Renderer::new(world, settings)
+                } else {
+                    let tris = world.triangle_positions();
+                    let bvh = trees.tree_for(&tris, || World::at_frame(scene, 0).triangle_positions());
+                    Renderer::with_accel(world, settings, bvh)
+                });
+            }
         }
-        let r = renderer.as_ref().unwrap();
+        let r = renderer.as_ref().expect("built above");
         one.set_prefix(format!("f{f}"));
         one.reset();
         let done = AtomicU64::new(0);
@@ -128,28 +135,27 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
             let secs = frame_start.elapsed().as_secs_f64().max(1e-9);
             one.set_message(format!("{:.2} Msamples/s", d as f64 / secs / 1e6));
         };
-        let needs_guides =
-            scene.post.iter().any(|p| matches!(p.pass, crate::post::pipeline::Pass::JointBilateral { .. }));
         let Some(frame) = r.render_frame(f, needs_guides, &on_tile, &opts.cancel) else {
             summary.cancelled = true;
             break;
         };
-        let stats = frame.stats;
-        let (img, display, found) = post_process(scene, &frame, display)?;
+        let out = pipeline::process(&scene.post, &frame.image, frame.albedo.as_ref(), frame.normal.as_ref(), display)?;
         if let Some(pat) = &scene.output.corners {
-            let json = serde_json::json!({"frame": f, "count": found.corners.len(), "corners": found.corners});
+            let json =
+                serde_json::json!({"frame": f, "count": out.findings.corners.len(), "corners": out.findings.corners});
             let path = output::pattern::expand(pat, f)?;
-            output::write_atomic(std::path::Path::new(&path), serde_json::to_string_pretty(&json).unwrap().as_bytes())?;
+            let text = serde_json::to_string_pretty(&json).expect("JSON of numbers");
+            output::write_atomic(std::path::Path::new(&path), text.as_bytes())?;
         }
         summary.samples += samples_per_frame;
-        summary.invalid_samples += stats.invalid_samples;
+        summary.invalid_samples += frame.stats.invalid_samples;
         for (fmt, path) in frame_files(scene, f) {
             let bytes = match fmt {
-                ImageFormat::Png => match &display {
+                ImageFormat::Png => match &out.display {
                     Some(d) => output::encode_png_u8(d)?,
-                    None => output::encode_png(&img, scene.output.png_depth, display_settings)?,
+                    None => output::encode_png(&out.film, scene.output.png_depth, display)?,
                 },
-                ImageFormat::Exr => output::encode_exr(&img, scene.output.exr_precision)?,
+                ImageFormat::Exr => output::encode_exr(&out.film, scene.output.exr_precision)?,
             };
             output::write_atomic(&path, &bytes)?;
             summary.written.push(path);
@@ -161,37 +167,4 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, String> {
     all.finish_and_clear();
     summary.elapsed = start.elapsed();
     Ok(summary)
-}
-
-/// The BVH topology of a scene at frame 0 and its node area there.
-struct BaseBvh {
-    bvh: Bvh,
-    area: f64,
-}
-
-/// How much looser than at frame 0 (node area) a refitted tree may get before the frame gets
-/// its own tree instead.
-const MAX_REFIT_LOOSENING: f64 = 2.0;
-
-/// The BVH of an animated frame: the tree built at frame 0 (whatever frames the bake covers,
-/// so a subset bake gets the same trees as a full one: frames stay bit-identical) refitted to
-/// this frame's triangles; a fresh tree where the triangle count differs or the refit has
-/// loosened the tree more than `MAX_REFIT_LOOSENING` (large rigid motions). Measured with
-/// `bake bench skin` (CesiumMan 320x240 16 spp, per frame): refit 0.17-0.19 ms vs CWBVH
-/// rebuild 1.7-2.0 ms, and refit + render 3-8 % faster in total (with obvhs's BVH2; the 8-wide
-/// tree refits the same way).
-fn frame_bvh(scene: &Scene, world: &World, base: &mut Option<BaseBvh>) -> Bvh {
-    use crate::render::bvh::{BuildQuality, Layout};
-    let tris = world.triangle_positions();
-    let base = base.get_or_insert_with(|| {
-        let t0 = World::at_frame(scene, 0).triangle_positions();
-        let bvh = Bvh::build_with(&t0, BuildQuality::default().params(), Layout::Bvh8);
-        let area = bvh.node_area().unwrap_or(0.0);
-        BaseBvh { bvh, area }
-    });
-    let mut bvh = base.bvh.clone();
-    if bvh.refit(&tris) && bvh.node_area().is_some_and(|a| a <= MAX_REFIT_LOOSENING * base.area) {
-        return bvh;
-    }
-    Bvh::build(&tris, BuildQuality::default().params())
 }

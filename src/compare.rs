@@ -17,10 +17,18 @@ pub struct Diff {
     pub rmse: f64,
 }
 
+/// Two images that cannot be compared.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("image sizes differ: {}x{} vs {}x{}", a.0, a.1, b.0, b.1)]
+pub struct SizeMismatch {
+    pub a: (u32, u32),
+    pub b: (u32, u32),
+}
+
 /// Per-pixel comparison; the images must have the same size.
-pub fn diff(a: &Image, b: &Image, threshold: f32) -> Result<Diff, String> {
+pub fn diff(a: &Image, b: &Image, threshold: f32) -> Result<Diff, SizeMismatch> {
     if (a.width, a.height) != (b.width, b.height) {
-        return Err(format!("image sizes differ: {}x{} vs {}x{}", a.width, a.height, b.width, b.height));
+        return Err(SizeMismatch { a: (a.width, a.height), b: (b.width, b.height) });
     }
     let mut failing = 0usize;
     let mut max_abs = 0.0f32;
@@ -45,7 +53,7 @@ pub fn diff(a: &Image, b: &Image, threshold: f32) -> Result<Diff, String> {
 }
 
 /// RMSE over all pixels and channels (the Mitsuba table's metric on linear radiance).
-pub fn rmse(a: &Image, b: &Image) -> Result<f64, String> {
+pub fn rmse(a: &Image, b: &Image) -> Result<f64, SizeMismatch> {
     diff(a, b, f32::INFINITY).map(|d| d.rmse)
 }
 

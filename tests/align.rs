@@ -4,7 +4,9 @@
 mod common;
 use common::*;
 
-use bake::align::{IcpOptions, Method, icp, points};
+use bake::align::{IcpOptions, Method, icp};
+use bake::io::points;
+use bake::model::points::PointSet;
 use glam::{DMat3, DMat4, DVec3};
 use serde_json::Value;
 
@@ -72,7 +74,7 @@ fn bunny_matches_ground_truth_and_open3d() {
 fn exact_correspondences_recover_the_transform_to_1e6() {
     let src = points::load(&data("bunny_source.npy")).unwrap();
     let (truth, _, _) = truth();
-    let dst = points::PointSet {
+    let dst = PointSet {
         points: src.points.iter().map(|p| truth.transform_point3(DVec3::from_array(*p)).to_array()).collect(),
         ..Default::default()
     };
@@ -91,8 +93,7 @@ fn trimmed_icp_tolerates_partial_overlap() {
     let mut ys: Vec<f64> = dst.points.iter().map(|p| p[1]).collect();
     ys.sort_by(f64::total_cmp);
     let cut = ys[ys.len() * 6 / 10];
-    let part =
-        points::PointSet { points: dst.points.iter().filter(|p| p[1] < cut).copied().collect(), ..Default::default() };
+    let part = PointSet { points: dst.points.iter().filter(|p| p[1] < cut).copied().collect(), ..Default::default() };
     let plain = icp(&src, &part, &IcpOptions::default(), &|_, _| {}).unwrap();
     let trimmed =
         icp(&src, &part, &IcpOptions { trim: Some(0.55), max_iterations: 100, ..Default::default() }, &|_, _| {})
@@ -160,14 +161,16 @@ fn bad_inputs_are_clear_errors() {
     )
     .unwrap();
     let t = data("bunny_target.npy");
-    for (f, msg) in [
-        ("two.npy", "at least 3"),
-        ("nan.npy", "non-finite"),
-        ("line.npy", "collinear"),
-        ("missing.ply", "No such file"),
+    // Inputs that cannot be registered or are not point sets are bad input (2); a file that
+    // cannot be read is an I/O error (1), as docs/cli.md says.
+    for (f, msg, code) in [
+        ("two.npy", "at least 3", 2),
+        ("nan.npy", "non-finite", 2),
+        ("line.npy", "collinear", 2),
+        ("missing.ply", "No such file", 1),
     ] {
         let o = bake(dir.path(), &["align", f, t.to_str().unwrap()]);
-        assert_eq!(o.status.code(), Some(2), "{f}: {}", stderr(&o));
+        assert_eq!(o.status.code(), Some(code), "{f}: {}", stderr(&o));
         assert!(stderr(&o).contains(msg) && !stderr(&o).contains("panicked"), "{f}: {}", stderr(&o));
     }
     let o = bake(
@@ -192,7 +195,8 @@ fn scene_mesh_is_placed_by_align_to() {
     let o = bake(dir.path(), &["check", "s.toml"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("aligned to") && stderr(&o).contains("transform = { translation"), "{}", stderr(&o));
-    let s = bake::scene::load_scene(&dir.path().join("s.toml")).unwrap();
+    let mut s = bake::io::load_scene(&dir.path().join("s.toml")).unwrap();
+    assert_eq!(bake::align::place::place_objects(&mut s).unwrap().len(), 1);
     let (truth, diag, _) = truth();
     let (rot, trans) = errors(&s.objects[0].object_to_world.as_dmat4(), &truth);
     assert!(rot < 0.05 && trans < 0.0005 * diag, "{rot} deg, {trans}");

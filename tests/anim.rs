@@ -134,7 +134,7 @@ fn squad_passes_through_keys_with_continuous_angular_velocity() {
 const CAM: &str = "[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n";
 
 fn scene_err(text: &str) -> String {
-    bake::scene::load_scene_str(std::path::Path::new("a.toml"), text).unwrap_err().to_string()
+    bake::io::load_scene_str(std::path::Path::new("a.toml"), text).unwrap_err().to_string()
 }
 
 #[test]

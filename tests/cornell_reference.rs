@@ -8,7 +8,7 @@ use common::*;
 
 #[test]
 fn cornell_box_matches_mitsuba_reference() {
-    let scene = bake::scene::load_scene(&repo().join("scenes/cornell-box/cornell-box.toml")).unwrap();
+    let scene = bake::io::load_scene(&repo().join("scenes/cornell-box/cornell-box.toml")).unwrap();
     assert_eq!((scene.output.width, scene.output.height, scene.render.spp), (256, 256, 256));
     let reference = bake::output::read_exr(&repo().join("tests/data/reference.exr")).unwrap();
     let img = render_scene(&scene, 0);

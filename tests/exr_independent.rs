@@ -4,8 +4,8 @@
 
 use std::process::Command;
 
+use bake::model::ExrPrecision;
 use bake::render::film::Image;
-use bake::scene::ExrPrecision;
 use glam::Vec3;
 
 const READER: &str = r#"

@@ -120,7 +120,7 @@ proptest! {
 
     #[test]
     fn random_documents_never_panic(doc in document()) {
-        if let Err(e) = bake::scene::load_scene_str(std::path::Path::new("/nonexistent/p.toml"), &doc) {
+        if let Err(e) = bake::io::load_scene_str(std::path::Path::new("/nonexistent/p.toml"), &doc) {
             prop_assert!(!e.message.is_empty());
         }
     }
@@ -133,7 +133,7 @@ proptest! {
             let mut at = cut.min(text.len());
             while !text.is_char_boundary(at) { at -= 1; }
             let doc = format!("{}{}{}", &text[..at], junk, &text[at..]);
-            let _ = bake::scene::load_scene_str(&path, &doc);
+            let _ = bake::io::load_scene_str(&path, &doc);
         }
     }
 }

@@ -6,7 +6,6 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use bake::world::World;
 use common::{bake, check_golden, repo, stderr};
 
 fn golden_frames(scene: &str, name: &str, frames: &[i64], resolution: &str) {
@@ -54,18 +53,18 @@ fn golden_dqs_vs_lbs() {
     golden_frames("skinning/dqs-vs-lbs.toml", "dqs-vs-lbs", &[36], "128x72");
 }
 
-fn node(scene: &bake::scene::Scene, name: &str) -> usize {
+fn node(scene: &bake::model::Scene, name: &str) -> usize {
     scene.animation.nodes.iter().position(|n| n.name == name).unwrap()
 }
 
 #[test]
 fn the_ik_demo_arm_reaches_the_ball_whenever_it_can() {
-    let s = bake::scene::load_scene(&repo().join("scenes/ik-arm/ik-arm.toml")).unwrap();
+    let s = bake::io::load_scene(&repo().join("scenes/ik-arm/ik-arm.toml")).unwrap();
     let (shoulder, wrist, target, t6, t0) =
         (node(&s, "shoulder"), node(&s, "wrist"), node(&s, "target"), node(&s, "t6"), node(&s, "t0"));
     let (mut reached, mut straight) = (0, 0);
     for f in 0..48 {
-        let pose = World::pose(&s, f as f64 / 24.0);
+        let pose = bake::eval::pose(&s, f as f64 / 24.0);
         let p = |n: usize| pose.node_world[n].w_axis.truncate();
         let dist = (p(target) - p(shoulder)).length();
         if dist < 1.8 - 1e-6 {
@@ -88,9 +87,9 @@ fn the_ik_demo_arm_reaches_the_ball_whenever_it_can() {
 
 #[test]
 fn dual_quaternion_skinning_keeps_the_twisted_joint_round() {
-    let s = bake::scene::load_scene(&repo().join("scenes/skinning/dqs-vs-lbs.toml")).unwrap();
+    let s = bake::io::load_scene(&repo().join("scenes/skinning/dqs-vs-lbs.toml")).unwrap();
     // At t = 2 s the middle joint is twisted 170°: measure the tube's radius at the joint.
-    let pose = World::pose(&s, 2.0);
+    let pose = bake::eval::pose(&s, 2.0);
     let radius_at_joint = |mesh: &str, joint: &str| {
         let o = s.objects.iter().find(|o| o.name == mesh).unwrap();
         let j = pose.node_world[node(&s, joint)];
@@ -276,7 +275,7 @@ transform = { translation = [1, 0, 0] }
     ];
     for (extra, want) in cases {
         let text = format!("{base}{extra}");
-        let e = bake::scene::load_scene_str(&path, &text).expect_err(extra).to_string();
+        let e = bake::io::load_scene_str(&path, &text).expect_err(extra).to_string();
         assert!(e.contains(want), "{extra}\n=> {e}");
         assert!(e.contains("inline.toml:"), "{e}");
     }
@@ -320,7 +319,7 @@ fn a_glb_in_place_of_a_scene_bakes_with_the_default_scene() {
 
 #[test]
 fn gltf_materials_bring_their_base_colour_texture() {
-    let s = bake::scene::load_scene(&repo().join("scenes/cesium-man/cesium-man.toml")).unwrap();
+    let s = bake::io::load_scene(&repo().join("scenes/cesium-man/cesium-man.toml")).unwrap();
     let man: Vec<_> = s.materials.iter().filter(|m| m.name.starts_with("man/")).collect();
     assert_eq!(man.len(), 1, "{:?}", s.materials.iter().map(|m| &m.name).collect::<Vec<_>>());
     let tex = man[0].texture.as_ref().expect("CesiumMan has a base colour texture");
@@ -328,7 +327,7 @@ fn gltf_materials_bring_their_base_colour_texture() {
     let o = s.objects.iter().find(|o| o.name.starts_with("man.")).unwrap();
     assert_eq!(o.uvs.as_ref().unwrap().len(), o.mesh.positions.len());
     // A .glb under [[mesh]] is pointed to [[gltf]].
-    let e = bake::scene::load_scene_str(
+    let e = bake::io::load_scene_str(
         &repo().join("scenes/x.toml"),
         "[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n[[material]]\nname = \"m\"\n[[mesh]]\nfile = \"a.glb\"\nmaterial = \"m\"\n",
     )
@@ -340,22 +339,22 @@ fn gltf_materials_bring_their_base_colour_texture() {
 #[test]
 fn fuzzer_findings_import_without_panicking() {
     // Inputs cargo-fuzz (fuzz/fuzz_targets/gltf_import.rs) once crashed on, kept as regressions.
-    let opts = bake::scene::gltf::InstanceOptions {
+    let opts = bake::io::gltf::InstanceOptions {
         name: "f".into(),
         transform: glam::DMat4::IDENTITY,
         parent: None,
-        clip: bake::scene::gltf::ClipChoice::First,
+        clip: bake::io::gltf::ClipChoice::First,
         time_offset: 0.0,
         speed: 1.0,
         mode: bake::anim::Extrapolation::Hold,
         rotation: bake::anim::RotationMode::Slerp,
-        skinning: bake::rig::SkinningMethod::Linear,
+        skinning: bake::model::rig::SkinningMethod::Linear,
         material_override: None,
     };
     let mut n = 0;
     for e in std::fs::read_dir(repo().join("tests/data/gltf-fuzz")).unwrap() {
         let bytes = std::fs::read(e.unwrap().path()).unwrap();
-        let _ = bake::scene::gltf::import_slice(&bytes, &opts);
+        let _ = bake::io::gltf::import_slice(&bytes, &opts);
         n += 1;
     }
     assert!(n > 0);

@@ -5,19 +5,19 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let opts = bake::scene::gltf::InstanceOptions {
+    let opts = bake::io::gltf::InstanceOptions {
         name: "fuzz".into(),
         transform: glam::DMat4::IDENTITY,
         parent: None,
-        clip: bake::scene::gltf::ClipChoice::First,
+        clip: bake::io::gltf::ClipChoice::First,
         time_offset: 0.0,
         speed: 1.0,
         mode: bake::anim::Extrapolation::Loop,
         rotation: bake::anim::RotationMode::Slerp,
-        skinning: bake::rig::SkinningMethod::Linear,
+        skinning: bake::model::rig::SkinningMethod::Linear,
         material_override: None,
     };
-    if let Ok(imp) = bake::scene::gltf::import_slice(data, &opts) {
+    if let Ok(imp) = bake::io::gltf::import_slice(data, &opts) {
         let anim = bake::anim::Animation { nodes: imp.nodes, ..Default::default() };
         for t in [0.0, 0.37, 1.5] {
             let pose = anim.evaluate(t);

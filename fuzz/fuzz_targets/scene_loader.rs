@@ -5,6 +5,6 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(text) = std::str::from_utf8(data) {
-        let _ = bake::scene::load_scene_str(std::path::Path::new("/nonexistent/fuzz.toml"), text);
+        let _ = bake::io::load_scene_str(std::path::Path::new("/nonexistent/fuzz.toml"), text);
     }
 });

@@ -16,13 +16,35 @@ use nalgebra::{Matrix3, Matrix6, SymmetricEigen, Vector6};
 use rayon::prelude::*;
 
 use super::kdtree::KdTree;
-use super::points::PointSet;
+use crate::model::points::PointSet;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Method {
-    PointToPoint,
-    PointToPlane,
+pub use crate::model::points::IcpMethod as Method;
+
+/// Why a registration cannot run or did not succeed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum IcpError {
+    #[error("{what} has {count} points; ICP needs at least 3")]
+    TooFewPoints { what: &'static str, count: usize },
+    #[error("{what}: all points coincide")]
+    Coincident { what: &'static str },
+    #[error("{what}: all points are collinear (the rotation about their line is undetermined)")]
+    Collinear { what: &'static str },
+    #[error("the initial transform is not finite")]
+    InitNotFinite,
+    #[error("trim must be in (0, 1], found {0}")]
+    BadTrim(f64),
+    #[error("the maximum correspondence distance must be positive, found {0}")]
+    BadMaxDistance(f64),
+    #[error(
+        "no target point lies within the maximum distance {0:.6} of any source point; raise --max-distance or give a better --init"
+    )]
+    NoCorrespondences(f64),
+    #[error("the transform estimate is degenerate (too few or collinear correspondences)")]
+    Degenerate,
+    #[error("ICP diverged: no correspondences left within the maximum distance")]
+    Diverged,
+    #[error("kd-tree construction failed: {0}")]
+    KdTree(String),
 }
 
 #[derive(Debug, Clone)]
@@ -57,7 +79,7 @@ impl Default for IcpOptions {
     }
 }
 
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone)]
 pub struct IterationStats {
     pub fitness: f64,
     pub rmse: f64,
@@ -82,9 +104,9 @@ fn dv(p: &[f64; 3]) -> DVec3 {
 }
 
 /// Refuses point sets ICP cannot register: too few points, all coincident or collinear.
-pub fn check_geometry(points: &[[f64; 3]], what: &str) -> Result<(), String> {
+pub fn check_geometry(points: &[[f64; 3]], what: &'static str) -> Result<(), IcpError> {
     if points.len() < 3 {
-        return Err(format!("{what} has {} points; ICP needs at least 3", points.len()));
+        return Err(IcpError::TooFewPoints { what, count: points.len() });
     }
     let n = points.len() as f64;
     let mean = points.iter().fold(DVec3::ZERO, |s, p| s + dv(p)) / n;
@@ -97,10 +119,10 @@ pub fn check_geometry(points: &[[f64; 3]], what: &str) -> Result<(), String> {
     let mut ev: Vec<f64> = SymmetricEigen::new(c / n).eigenvalues.iter().copied().collect();
     ev.sort_by(|a, b| b.total_cmp(a));
     if ev[0] <= 1e-300 {
-        return Err(format!("{what}: all points coincide"));
+        return Err(IcpError::Coincident { what });
     }
     if ev[1] <= 1e-12 * ev[0] {
-        return Err(format!("{what}: all points are collinear (the rotation about their line is undetermined)"));
+        return Err(IcpError::Collinear { what });
     }
     Ok(())
 }
@@ -247,20 +269,20 @@ pub fn icp(
     target: &PointSet,
     opts: &IcpOptions,
     on_iteration: &dyn Fn(usize, &IterationStats),
-) -> Result<IcpResult, String> {
+) -> Result<IcpResult, IcpError> {
     check_geometry(&source.points, "the source")?;
     check_geometry(&target.points, "the target")?;
     if !opts.init.is_finite() {
-        return Err("the initial transform is not finite".into());
+        return Err(IcpError::InitNotFinite);
     }
     if let Some(f) = opts.trim
         && !(f > 0.0 && f <= 1.0)
     {
-        return Err(format!("trim must be in (0, 1], found {f}"));
+        return Err(IcpError::BadTrim(f));
     }
     let max_distance = opts.max_distance.unwrap_or_else(|| 0.1 * bbox_diagonal(&source.points));
     if !(max_distance > 0.0 && max_distance.is_finite()) {
-        return Err(format!("the maximum correspondence distance must be positive, found {max_distance}"));
+        return Err(IcpError::BadMaxDistance(max_distance));
     }
     let max_d2 = max_distance * max_distance;
     let tree = KdTree::build(&target.points)?;
@@ -283,9 +305,7 @@ pub fn icp(
         let mut moved = transform_all(&transform, &sub);
         let mut pairs = correspond(&moved, &tree, max_d2, opts.trim);
         if pairs.is_empty() {
-            return Err(format!(
-                "no target point lies within the maximum distance {max_distance:.6} of any source point; raise --max-distance or give a better --init"
-            ));
+            return Err(IcpError::NoCorrespondences(max_distance));
         }
         let mut cur = stats(&pairs, sub.len());
         let mut converged = false;
@@ -300,12 +320,12 @@ pub fn icp(
                 None => point_to_point(&moved, &target.points, &pairs),
                 Some(n) => point_to_plane(&moved, &target.points, n, &pairs),
             }
-            .ok_or("the transform estimate is degenerate (too few or collinear correspondences)")?;
+            .ok_or(IcpError::Degenerate)?;
             transform = update * transform;
             moved = transform_all(&update, &moved);
             pairs = correspond(&moved, &tree, max_d2, opts.trim);
             if pairs.is_empty() {
-                return Err("ICP diverged: no correspondences left within the maximum distance".into());
+                return Err(IcpError::Diverged);
             }
             let next = stats(&pairs, sub.len());
             let done =
@@ -374,18 +394,18 @@ mod tests {
     #[test]
     fn degenerate_inputs_are_refused() {
         let two = PointSet { points: vec![[0.0; 3], [1.0, 0.0, 0.0]], ..Default::default() };
-        assert!(icp(&two, &two, &IcpOptions::default(), &|_, _| {}).unwrap_err().contains("at least 3"));
+        assert!(icp(&two, &two, &IcpOptions::default(), &|_, _| {}).unwrap_err().to_string().contains("at least 3"));
         let line =
             PointSet { points: (0..10).map(|i| [i as f64, 2.0 * i as f64, 0.0]).collect(), ..Default::default() };
-        assert!(icp(&line, &line, &IcpOptions::default(), &|_, _| {}).unwrap_err().contains("collinear"));
+        assert!(icp(&line, &line, &IcpOptions::default(), &|_, _| {}).unwrap_err().to_string().contains("collinear"));
         let same = PointSet { points: vec![[1.0; 3]; 5], ..Default::default() };
-        assert!(icp(&same, &same, &IcpOptions::default(), &|_, _| {}).unwrap_err().contains("coincide"));
+        assert!(icp(&same, &same, &IcpOptions::default(), &|_, _| {}).unwrap_err().to_string().contains("coincide"));
         let src = PointSet { points: cloud(), ..Default::default() };
         let far = PointSet {
             points: transform_all(&DMat4::from_translation(DVec3::splat(100.0)), &src.points),
             ..Default::default()
         };
         let e = icp(&src, &far, &IcpOptions { max_distance: Some(0.1), ..Default::default() }, &|_, _| {}).unwrap_err();
-        assert!(e.contains("no target point"), "{e}");
+        assert!(e.to_string().contains("no target point"), "{e}");
     }
 }

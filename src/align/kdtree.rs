@@ -12,9 +12,9 @@ pub struct KdTree {
 }
 
 impl KdTree {
-    pub fn build(points: &[[f64; 3]]) -> Result<KdTree, String> {
+    pub fn build(points: &[[f64; 3]]) -> Result<KdTree, super::icp::IcpError> {
         let tree =
-            ImmutableKdTree::new_from_slice(points).map_err(|e| format!("kd-tree construction failed: {e:?}"))?;
+            ImmutableKdTree::new_from_slice(points).map_err(|e| super::icp::IcpError::KdTree(format!("{e:?}")))?;
         Ok(KdTree { tree })
     }
 

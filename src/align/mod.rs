@@ -1,13 +1,14 @@
 //! `align`: rigid registration of point sets (ICP), for placing scanned meshes in a scene.
-//! Stands beside the render pipeline; the scene loader uses it for `align_to`.
+//! Stands beside the render pipeline: `bake align` runs it on two files, and a scene's
+//! `align_to` objects are placed with it after loading (`place.rs`). The point sets come
+//! from the loader (`io::points`).
 //!
-//! - `points.rs`: point sets from OBJ, PLY (ASCII, binary little-endian), glTF and `.npy`.
 //! - `kdtree.rs`: nearest-neighbour queries (kiddo's immutable kd-tree), parallel with rayon.
 //! - `icp.rs`: point-to-point (Besl-McKay with the SVD/Kabsch step), point-to-plane,
 //!   trimmed ICP, coarse-to-fine subsampling, normal estimation.
 
 pub mod icp;
 pub mod kdtree;
-pub mod points;
+pub mod place;
 
-pub use icp::{IcpOptions, IcpResult, Method, icp};
+pub use icp::{IcpError, IcpOptions, IcpResult, Method, icp};

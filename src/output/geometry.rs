@@ -7,12 +7,14 @@
 //! frame number, or with `--times` the index of the time. Formats: binary little-endian PLY
 //! (float x y z nx ny nz per vertex, then the triangles) or Wavefront OBJ (`.obj`).
 
-use std::path::Path;
+use std::path::PathBuf;
 
 use glam::Vec3;
 
-use crate::scene::Scene;
-use crate::world::World;
+use super::OutputError;
+use super::pattern::PatternError;
+use crate::model::Object;
+use crate::rig::Deformed;
 
 /// One export sample: the number that fills `{frame}` and the scene time in seconds.
 #[derive(Debug, Clone, Copy)]
@@ -69,63 +71,62 @@ pub fn encode_obj(positions: &[Vec3], normals: Option<&[Vec3]>, triangles: &[[u3
 }
 
 /// The file of one mesh at one sample.
-pub fn mesh_path(pattern: &str, mesh: &str, number: i64) -> Result<String, String> {
+pub fn mesh_path(pattern: &str, mesh: &str, number: i64) -> Result<String, PatternError> {
     super::pattern::expand(&pattern.replace("{mesh}", mesh), number)
 }
 
 /// Checks an export pattern against what will be written; the error says what is missing.
-pub fn check_pattern(pattern: &str, meshes: usize, samples: usize) -> Result<(), String> {
+pub fn check_pattern(pattern: &str, meshes: usize, samples: usize) -> Result<(), PatternError> {
     let lower = pattern.to_ascii_lowercase();
     if !(lower.ends_with(".ply") || lower.ends_with(".obj")) {
-        return Err(format!("\"{pattern}\": expected a path ending in .ply or .obj"));
+        return Err(PatternError::Extension { pattern: pattern.to_string(), expected: ".ply or .obj" });
     }
     super::pattern::check(&pattern.replace("{mesh}", "m"))?;
     if meshes > 1 && !pattern.contains("{mesh}") {
-        return Err(format!("\"{pattern}\" has no {{mesh}} placeholder, but the scene has {meshes} meshes"));
+        return Err(PatternError::NoMesh { pattern: pattern.to_string(), meshes });
     }
     if samples > 1 && !super::pattern::has_frame(&pattern.replace("{mesh}", "m")) {
-        return Err(format!("\"{pattern}\" has no {{frame}} placeholder, but {samples} frames or times are exported"));
+        return Err(PatternError::NoFrame { pattern: pattern.to_string(), samples });
     }
     Ok(())
 }
 
-/// Writes every mesh at every sample (atomically, like frames). Returns the files written.
-pub fn export(scene: &Scene, pattern: &str, samples: &[Sample]) -> Result<Vec<std::path::PathBuf>, String> {
-    check_pattern(pattern, scene.objects.len(), samples.len())?;
+/// Writes every object's deformed mesh of one sample (atomically, like frames); `deformed[i]`
+/// is object i's, from `eval::world::deform_all`. Returns the files written.
+pub fn write_sample(
+    objects: &[Object],
+    deformed: &[Deformed],
+    pattern: &str,
+    number: i64,
+) -> Result<Vec<PathBuf>, OutputError> {
     let obj = pattern.to_ascii_lowercase().ends_with(".obj");
     let mut written = Vec::new();
-    for s in samples {
-        let pose = World::pose(scene, s.time);
-        for o in &scene.objects {
-            let d = crate::rig::deform(o, &pose);
-            let bytes = if obj {
-                encode_obj(&d.positions, d.normals.as_deref(), &o.mesh.indices)
-            } else {
-                encode_ply(&d.positions, d.normals.as_deref(), &o.mesh.indices)
-            };
-            let path = mesh_path(pattern, &o.name, s.number)?;
-            super::write_atomic(Path::new(&path), &bytes)?;
-            written.push(path.into());
-        }
+    for (o, d) in objects.iter().zip(deformed) {
+        let bytes = if obj {
+            encode_obj(&d.positions, d.normals.as_deref(), &o.mesh.indices)
+        } else {
+            encode_ply(&d.positions, d.normals.as_deref(), &o.mesh.indices)
+        };
+        let path = PathBuf::from(mesh_path(pattern, &o.name, number)?);
+        super::write_atomic(&path, &bytes)?;
+        written.push(path);
     }
     Ok(written)
 }
 
-/// Reads the vertex positions of a PLY written by [`encode_ply`] (for tests and tools).
-pub fn read_ply_positions(bytes: &[u8]) -> Result<Vec<Vec3>, String> {
-    let end = bytes.windows(11).position(|w| w == b"end_header\n").ok_or("no end_header")? + 11;
-    let header = std::str::from_utf8(&bytes[..end]).map_err(|e| e.to_string())?;
-    let n: usize = header
-        .lines()
-        .find_map(|l| l.strip_prefix("element vertex "))
-        .and_then(|s| s.trim().parse().ok())
-        .ok_or("no vertex count")?;
+/// Reads the vertex positions of a PLY written by [`encode_ply`] (for tests and tools);
+/// `None` if the bytes are not such a file.
+pub fn read_ply_positions(bytes: &[u8]) -> Option<Vec<Vec3>> {
+    let end = bytes.windows(11).position(|w| w == b"end_header\n")? + 11;
+    let header = std::str::from_utf8(&bytes[..end]).ok()?;
+    let n: usize =
+        header.lines().find_map(|l| l.strip_prefix("element vertex ")).and_then(|s| s.trim().parse().ok())?;
     let body = &bytes[end..];
     if body.len() < n * 24 {
-        return Err("truncated vertex data".into());
+        return None;
     }
     let f = |o: usize| f32::from_le_bytes([body[o], body[o + 1], body[o + 2], body[o + 3]]);
-    Ok((0..n).map(|i| Vec3::new(f(i * 24), f(i * 24 + 4), f(i * 24 + 8))).collect())
+    Some((0..n).map(|i| Vec3::new(f(i * 24), f(i * 24 + 4), f(i * 24 + 8))).collect())
 }
 
 #[cfg(test)]
@@ -142,8 +143,8 @@ mod tests {
     #[test]
     fn patterns_need_mesh_and_frame_placeholders() {
         assert!(check_pattern("c/{mesh}_{frame:04}.ply", 3, 10).is_ok());
-        assert!(check_pattern("c/{frame:04}.ply", 3, 10).unwrap_err().contains("{mesh}"));
-        assert!(check_pattern("c/{mesh}.ply", 3, 10).unwrap_err().contains("{frame}"));
+        assert!(check_pattern("c/{frame:04}.ply", 3, 10).unwrap_err().to_string().contains("{mesh}"));
+        assert!(check_pattern("c/{mesh}.ply", 3, 10).unwrap_err().to_string().contains("{frame}"));
         assert!(check_pattern("c/{mesh}.png", 1, 1).is_err());
         assert_eq!(mesh_path("c/{mesh}_{frame:03}.ply", "a.b", 7).unwrap(), "c/a.b_007.ply");
     }

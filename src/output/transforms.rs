@@ -8,8 +8,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::scene::Scene;
-use crate::world::frame_time;
+use crate::anim::{Node, Pose};
 
 #[derive(Serialize)]
 pub struct CameraRecord {
@@ -39,33 +38,24 @@ pub struct TransformsExport {
     pub frames: Vec<FrameRecord>,
 }
 
-/// Evaluates the animation at each frame (no rendering).
-pub fn bake_transforms(scene: &Scene, frames: &[i64]) -> TransformsExport {
-    let records = frames
-        .iter()
-        .map(|&f| {
-            let t = frame_time(scene, f);
-            let pose = crate::world::World::pose(scene, t);
-            let c = pose.camera;
-            let nodes = scene
-                .animation
-                .nodes
+impl FrameRecord {
+    /// The record of one frame from its pose; `nodes` are the animation's nodes (for names).
+    pub fn new(frame: i64, pose: &Pose, nodes: &[Node]) -> FrameRecord {
+        let c = pose.camera;
+        FrameRecord {
+            frame,
+            time: pose.time,
+            camera: CameraRecord {
+                position: c.position().to_array(),
+                forward: c.forward().to_array(),
+                up: c.up().to_array(),
+                vfov_deg: c.vfov_deg,
+            },
+            nodes: nodes
                 .iter()
                 .zip(&pose.node_world)
                 .map(|(n, w)| (n.name.clone(), NodeRecord { world: w.to_cols_array() }))
-                .collect();
-            FrameRecord {
-                frame: f,
-                time: t,
-                camera: CameraRecord {
-                    position: c.position().to_array(),
-                    forward: c.forward().to_array(),
-                    up: c.up().to_array(),
-                    vfov_deg: c.vfov_deg,
-                },
-                nodes,
-            }
-        })
-        .collect();
-    TransformsExport { fps: scene.output.fps, frames: records }
+                .collect(),
+        }
+    }
 }

@@ -1,12 +1,7 @@
 //! Drawing analysis results onto images: corner marks and edge colouring.
 
 use super::ImageF32;
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mark {
-    Cross,
-    Circle,
-}
+use crate::model::post::Mark;
 
 /// Draws a mark of half-size `size` pixels in `color` at each [x, y] (3-channel image).
 pub fn draw_marks(img: &mut ImageF32, points: &[[usize; 2]], mark: Mark, size: usize, color: [f32; 3]) {

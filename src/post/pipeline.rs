@@ -7,41 +7,39 @@
 //! always run on the display image: Harris on its grey (0..255 floats), Canny on its 8-bit
 //! grey, grey = OpenCV's 0.299 R + 0.587 G + 0.114 B in fixed point.
 
-use super::overlay::{Mark, draw_marks, paint_mask};
+use super::display::{DisplaySettings, from_f32, to_display_u8, to_f32};
+use super::overlay::{draw_marks, paint_mask};
 use super::{ImageF32, ImageU8, features, filters};
-use crate::scene::error::closest_key;
+pub use crate::model::post::{Guide, Mark, Pass, PostPass, Stage};
+use crate::render::film::Image;
+use crate::suggest::closest as closest_key;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Stage {
-    Linear,
-    Display,
-}
+/// The passes by name.
+const PASSES: [&str; 7] =
+    ["gaussian", "bilateral", "joint-bilateral", "harris", "harris-overlay", "canny", "edges-overlay"];
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Guide {
-    Albedo,
-    Normal,
-    AlbedoNormal,
-}
-
-#[derive(Debug, Clone, PartialEq)]
-pub enum Pass {
-    Gaussian { sigma: f64 },
-    Bilateral { d: i32, sigma_color: f64, sigma_space: f64 },
-    JointBilateral { d: i32, sigma_color: f64, sigma_space: f64, guide: Guide, sigma_value: Option<f64> },
-    Harris { block: usize, k: f32, threshold: f32, overlay: Option<(Mark, usize, [f32; 3])> },
-    Canny { low: f64, high: f64, overlay: Option<[f32; 3]> },
-}
-
-#[derive(Debug, Clone, PartialEq)]
-pub struct PostPass {
-    pub pass: Pass,
-    pub stage: Stage,
+/// A pass that cannot be built or run as given.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PostError {
+    #[error("unknown post pass \"{name}\"{hint} (passes: {})", PASSES.join(", "))]
+    UnknownPass { name: String, hint: String },
+    #[error("{pass}: unknown parameter `{key}`{hint} (parameters: {allowed})")]
+    UnknownParameter { pass: String, key: String, hint: String, allowed: String },
+    /// A parameter's value is out of range or of the wrong kind; `message` says what was expected.
+    #[error("{pass}: {message}")]
+    BadParameter { pass: String, message: String },
+    #[error("--pass {spec}: expected key=value, found \"{item}\"")]
+    Syntax { spec: String, item: String },
+    #[error(
+        "joint-bilateral needs the renderer's albedo/normal buffers (it runs in a bake, or on an EXR with Albedo.* / N.* channels)"
+    )]
+    MissingGuides,
 }
 
 /// Builds a pass from its name and (key, value) parameters.
-pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, String> {
-    let names = ["gaussian", "bilateral", "joint-bilateral", "harris", "harris-overlay", "canny", "edges-overlay"];
+pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, PostError> {
+    let names = PASSES;
+    let bad = |message: String| PostError::BadParameter { pass: name.to_string(), message };
     let allowed: &[&str] = match name {
         "gaussian" => &["sigma", "stage"],
         "bilateral" => &["d", "sigma_color", "sigma_space", "stage"],
@@ -52,26 +50,31 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, String
         "edges-overlay" => &["low", "high", "color"],
         _ => {
             let hint = closest_key(name, &names).map(|s| format!("; did you mean \"{s}\"?")).unwrap_or_default();
-            return Err(format!("unknown post pass \"{name}\"{hint} (passes: {})", names.join(", ")));
+            return Err(PostError::UnknownPass { name: name.to_string(), hint });
         }
     };
     for (k, _) in params {
         if !allowed.contains(&k.as_str()) {
             let hint = closest_key(k, allowed).map(|s| format!("; did you mean `{s}`?")).unwrap_or_default();
-            return Err(format!("{name}: unknown parameter `{k}`{hint} (parameters: {})", allowed.join(", ")));
+            return Err(PostError::UnknownParameter {
+                pass: name.to_string(),
+                key: k.clone(),
+                hint,
+                allowed: allowed.join(", "),
+            });
         }
     }
     let get = |k: &str| params.iter().rev().find(|(p, _)| p == k).map(|(_, v)| v.as_str());
-    let num = |k: &str, default: f64, ok: &dyn Fn(f64) -> bool, what: &str| -> Result<f64, String> {
+    let num = |k: &str, default: f64, ok: &dyn Fn(f64) -> bool, what: &str| -> Result<f64, PostError> {
         match get(k) {
             None => Ok(default),
             Some(v) => {
-                let x: f64 = v.parse().map_err(|_| format!("{name}: {k}={v} is not a number"))?;
-                if x.is_finite() && ok(x) { Ok(x) } else { Err(format!("{name}: {k}={v}: expected {what}")) }
+                let x: f64 = v.parse().map_err(|_| bad(format!("{k}={v} is not a number")))?;
+                if x.is_finite() && ok(x) { Ok(x) } else { Err(bad(format!("{k}={v}: expected {what}"))) }
             }
         }
     };
-    let color = |default: [f32; 3]| -> Result<[f32; 3], String> {
+    let color = |default: [f32; 3]| -> Result<[f32; 3], PostError> {
         match get("color") {
             None => Ok(default),
             Some(v) => {
@@ -94,9 +97,9 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, String
                     .filter(|s| !s.is_empty())
                     .map(|s| s.parse::<f32>())
                     .collect::<Result<_, _>>()
-                    .map_err(|_| format!("{name}: color={v}: expected a name (red, green, ...) or r;g;b in 0..1"))?;
+                    .map_err(|_| bad(format!("color={v}: expected a name (red, green, ...) or r;g;b in 0..1")))?;
                 if c.len() != 3 || c.iter().any(|x| !(0.0..=1.0).contains(x)) {
-                    return Err(format!("{name}: color={v}: expected r;g;b in 0..1"));
+                    return Err(bad(format!("color={v}: expected r;g;b in 0..1")));
                 }
                 Ok([c[0], c[1], c[2]])
             }
@@ -105,7 +108,7 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, String
     let stage = match get("stage") {
         None | Some("linear") => Stage::Linear,
         Some("display") => Stage::Display,
-        Some(s) => return Err(format!("{name}: stage={s}: expected linear or display")),
+        Some(s) => return Err(bad(format!("stage={s}: expected linear or display"))),
     };
     let pos = |x: f64| x > 0.0;
     let pass = match name {
@@ -127,7 +130,7 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, String
                     "albedo" => Guide::Albedo,
                     "normal" => Guide::Normal,
                     "albedo-normal" => Guide::AlbedoNormal,
-                    g => return Err(format!("joint-bilateral: guide={g}: expected albedo, normal or albedo-normal")),
+                    g => return Err(bad(format!("guide={g}: expected albedo, normal or albedo-normal"))),
                 };
                 let sigma_value = match get("sigma_value") {
                     None => None,
@@ -137,9 +140,7 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, String
             }
         }
         "harris" | "harris-overlay" => {
-            if num("ksize", 3.0, &|x| x == 3.0, "3 (the Sobel aperture supported)")? != 3.0 {
-                unreachable!()
-            }
+            num("ksize", 3.0, &|x| x == 3.0, "3 (the Sobel aperture supported)")?;
             let block = num(
                 "block",
                 3.0,
@@ -154,7 +155,7 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, String
                 let mark = match get("mark").unwrap_or("cross") {
                     "cross" => Mark::Cross,
                     "circle" => Mark::Circle,
-                    m => return Err(format!("harris-overlay: mark={m}: expected cross or circle")),
+                    m => return Err(bad(format!("mark={m}: expected cross or circle"))),
                 };
                 let size = num("size", 3.0, &|x| x.fract() == 0.0 && (1.0..=64.0).contains(&x), "a size 1..64 pixels")?
                     as usize;
@@ -180,11 +181,12 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, String
 }
 
 /// Parses `NAME` or `NAME:key=value,key=value` (colours as r;g;b).
-pub fn parse(spec: &str) -> Result<PostPass, String> {
+pub fn parse(spec: &str) -> Result<PostPass, PostError> {
     let (name, rest) = spec.split_once(':').unwrap_or((spec, ""));
     let mut params = Vec::new();
     for kv in rest.split(',').filter(|s| !s.trim().is_empty()) {
-        let (k, v) = kv.split_once('=').ok_or_else(|| format!("--pass {spec}: expected key=value, found \"{kv}\""))?;
+        let (k, v) =
+            kv.split_once('=').ok_or_else(|| PostError::Syntax { spec: spec.to_string(), item: kv.to_string() })?;
         params.push((k.trim().to_string(), v.trim().to_string()));
     }
     build(name.trim(), &params)
@@ -204,7 +206,7 @@ pub struct Guides<'a> {
 }
 
 /// Runs the linear-stage passes on film (f32, 1 or 3 channels).
-pub fn apply_linear(passes: &[PostPass], img: &ImageF32, guides: &Guides) -> Result<ImageF32, String> {
+pub fn apply_linear(passes: &[PostPass], img: &ImageF32, guides: &Guides) -> Result<ImageF32, PostError> {
     let mut img = img.clone();
     for p in passes.iter().filter(|p| p.stage == Stage::Linear) {
         img = match &p.pass {
@@ -213,9 +215,7 @@ pub fn apply_linear(passes: &[PostPass], img: &ImageF32, guides: &Guides) -> Res
                 filters::bilateral_f32(&img, *d, *sigma_color, *sigma_space)
             }
             Pass::JointBilateral { d, sigma_color, sigma_space, guide, sigma_value } => {
-                let missing = || {
-                    "joint-bilateral needs the renderer's albedo/normal buffers (it runs in a bake, or on an EXR with Albedo.* / N.* channels)".to_string()
-                };
+                let missing = || PostError::MissingGuides;
                 let g = match guide {
                     Guide::Albedo => guides.albedo.ok_or_else(missing)?.clone(),
                     Guide::Normal => guides.normal.ok_or_else(missing)?.clone(),
@@ -235,6 +235,48 @@ pub fn apply_linear(passes: &[PostPass], img: &ImageF32, guides: &Guides) -> Res
         };
     }
     Ok(img)
+}
+
+/// A frame after its post passes: the film (what EXR receives), the display image when
+/// display-stage passes ran (what PNG receives then), and what analysis passes found.
+pub struct Processed {
+    pub film: Image,
+    pub display: Option<ImageU8>,
+    pub findings: Findings,
+}
+
+/// Runs `passes` on a frame: the linear-stage ones on the film (guided by `albedo` and
+/// `normal` when given), then the display-stage ones on its tone-mapped 8-bit image.
+pub fn process(
+    passes: &[PostPass],
+    film: &Image,
+    albedo: Option<&Image>,
+    normal: Option<&Image>,
+    display: DisplaySettings,
+) -> Result<Processed, PostError> {
+    if passes.is_empty() {
+        return Ok(Processed { film: film.clone(), display: None, findings: Findings::default() });
+    }
+    let (a, n) = (albedo.map(to_f32), normal.map(to_f32));
+    let lin = apply_linear(passes, &to_f32(film), &Guides { albedo: a.as_ref(), normal: n.as_ref() })?;
+    let film = from_f32(&lin);
+    let (display, findings) = if passes.iter().any(|p| p.stage == Stage::Display) {
+        let (d, f) = apply_display(passes, &to_display_u8(&film, display));
+        (Some(d), f)
+    } else {
+        (None, Findings::default())
+    };
+    Ok(Processed { film, display, findings })
+}
+
+/// Runs `passes` on an 8-bit image with OpenCV's 8-bit semantics (every pass at the display
+/// stage; grey stays grey). The joint bilateral needs a render's guides and is refused.
+pub fn process_u8(passes: &[PostPass], img: &ImageU8) -> Result<(ImageU8, Findings), PostError> {
+    if passes.iter().any(|p| p.needs_guides()) {
+        return Err(PostError::MissingGuides);
+    }
+    let as_display: Vec<PostPass> = passes.iter().map(|p| PostPass { stage: Stage::Display, ..p.clone() }).collect();
+    Ok(apply_display(&as_display, img))
 }
 
 /// OpenCV's BGR2GRAY / RGB2GRAY in fixed point (coefficients 0.299, 0.587, 0.114 in 1/2^14).
@@ -310,9 +352,9 @@ mod tests {
             p,
             PostPass { pass: Pass::Bilateral { d: 9, sigma_color: 25.0, sigma_space: 3.0 }, stage: Stage::Display }
         );
-        assert!(parse("gausian").unwrap_err().contains("did you mean \"gaussian\""));
-        assert!(parse("canny:lo=3").unwrap_err().contains("did you mean `low`"));
-        assert!(parse("canny:low=200,high=100").unwrap_err().contains(">= low"));
+        assert!(parse("gausian").unwrap_err().to_string().contains("did you mean \"gaussian\""));
+        assert!(parse("canny:lo=3").unwrap_err().to_string().contains("did you mean `low`"));
+        assert!(parse("canny:low=200,high=100").unwrap_err().to_string().contains(">= low"));
         assert_eq!(parse("harris-overlay:color=0;1;0").unwrap().stage, Stage::Display);
     }
 

@@ -1,36 +1,45 @@
-//! The `render` stage: world geometry in, linear film out.
+//! The `render` stage: a world (plain triangles, materials, lights, camera) in, linear film
+//! out. One module per concept, each a closed enum matched with `match`:
 //!
-//! `bvh.rs` (obvhs wrapper), `camera.rs`, `sampler.rs`, `light.rs` (emitters),
-//! `integrator.rs` (path tracing), `film.rs` (the image). A frame is cut into tiles that
-//! rayon renders in parallel; every pixel's samples depend only on
-//! (seed, frame, pixel, sample, dimension), so the result is the same for any thread count.
+//! - `accel/`: the BVH (obvhs builds it; an 8-wide layout traverses it) and the refit policy;
+//! - `interaction.rs`: the surface interaction a hit makes;
+//! - `bsdf/`: how surfaces scatter; `material/`: materials, turned into BSDFs at a hit;
+//! - `texture/`: image lookups; `light/`: area, delta and environment lights and the light
+//!   sampler; `camera/`: film positions to rays; `sampler/`: the random numbers;
+//! - `film/`: pixel filter, accumulation, AOVs; `integrator/`: the path tracer.
+//!
+//! A frame is cut into tiles that rayon renders in parallel; every pixel's samples depend
+//! only on (seed, frame, pixel, sample, dimension), so the result is the same for any thread
+//! count.
 
-pub mod bvh;
-pub mod bvh8;
+pub mod accel;
+pub mod bsdf;
 pub mod camera;
 pub mod film;
-pub mod huge_pages;
 pub mod integrator;
+pub mod interaction;
 pub mod light;
+pub mod material;
 pub mod sampler;
 pub mod texture;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::scene::{LightSampling, SamplerKind};
-use crate::world::World;
-use bvh::Bvh;
-use camera::PinholeCamera;
-use film::Image;
+use crate::eval::World;
+use crate::model::{LightSampling, SamplerKind};
+use accel::Bvh;
+use camera::Camera;
+use film::{Filter, Frame, FrameStats, Image, PixelSum};
 use light::Lights;
+use light::sampler::LightSampler;
+use material::Material;
 use sampler::Sampler;
 
-/// What the integrator needs to know, independent of the scene file.
+/// What the renderer needs to know, independent of the scene file.
 #[derive(Debug, Clone, Copy)]
-pub struct RenderSettings {
+pub struct Settings {
     pub width: u32,
     pub height: u32,
     pub spp: u32,
@@ -41,72 +50,58 @@ pub struct RenderSettings {
     pub light_sampling: LightSampling,
 }
 
-impl RenderSettings {
-    pub fn from_scene(scene: &crate::scene::Scene) -> Self {
-        RenderSettings {
-            width: scene.output.width,
-            height: scene.output.height,
-            spp: scene.render.spp,
-            max_depth: scene.render.max_depth,
-            rr_depth: scene.render.rr_depth,
-            seed: scene.render.seed,
-            sampler: scene.render.sampler,
-            light_sampling: scene.render.light_sampling,
+impl Settings {
+    pub fn new(render: &crate::model::RenderSettings, output: &crate::model::OutputSettings) -> Self {
+        Settings {
+            width: output.width,
+            height: output.height,
+            spp: render.spp,
+            max_depth: render.max_depth,
+            rr_depth: render.rr_depth,
+            seed: render.seed,
+            sampler: render.sampler,
+            light_sampling: render.light_sampling,
         }
     }
 }
 
-/// A world prepared for rendering: BVH built, emitters collected.
+/// A world prepared for rendering: accelerator built, materials and lights collected.
 pub struct Renderer {
     pub world: World,
-    pub bvh: Bvh,
-    pub lights: Lights,
-    pub settings: RenderSettings,
+    pub accel: Bvh,
+    materials: Vec<Material>,
+    lights: Lights,
+    light_sampler: LightSampler,
+    filter: Filter,
+    pub settings: Settings,
 }
 
 /// Tile edge in pixels: small enough to balance two cores, large enough to amortise scheduling.
-pub const TILE: u32 = 16;
-
-/// A rendered frame with its optional guide buffers.
-pub struct Frame {
-    pub image: Image,
-    pub albedo: Option<Image>,
-    pub normal: Option<Image>,
-    pub stats: FrameStats,
-}
-
-/// Counts of what went wrong in a frame without stopping it.
-#[derive(Debug, Default, Clone, Copy)]
-pub struct FrameStats {
-    /// Samples whose radiance was NaN or infinite (dropped, as pbrt does).
-    pub invalid_samples: u64,
-}
+const TILE: u32 = 16;
 
 impl Renderer {
-    pub fn new(world: World, settings: RenderSettings) -> Renderer {
-        let bvh = Bvh::build(&world.triangle_positions(), bvh::BuildQuality::default().params());
-        Self::with_bvh(world, settings, bvh)
+    pub fn new(world: World, settings: Settings) -> Renderer {
+        let bvh = Bvh::build(&world.triangle_positions(), accel::BuildQuality::default().params());
+        Self::with_accel(world, settings, bvh)
     }
 
     /// With a BVH the caller built (or refitted) over `world.triangles`, in their order.
-    pub fn with_bvh(world: World, settings: RenderSettings, bvh: Bvh) -> Renderer {
-        let lights = Lights::new(&world, settings.light_sampling);
-        Renderer { world, bvh, lights, settings }
+    pub fn with_accel(world: World, settings: Settings, accel: Bvh) -> Renderer {
+        let materials: Vec<Material> = world.materials.iter().map(Material::from_model).collect();
+        let lights = Lights::new(&world, &materials);
+        let light_sampler = LightSampler::new(&lights.area, settings.light_sampling);
+        Renderer { world, accel, materials, lights, light_sampler, filter: Filter::Box, settings }
+    }
+
+    /// Gives the BVH back (to refit it for the next frame).
+    pub fn into_accel(self) -> Bvh {
+        self.accel
     }
 
     /// Renders one frame. `on_tile(samples)` is called after each tile (for progress);
-    /// `cancel` stops early (the partial image is then meaningless and returned as `None`).
-    pub fn render(
-        &self,
-        frame: i64,
-        on_tile: &(dyn Fn(u64) + Sync),
-        cancel: &AtomicBool,
-    ) -> Option<(Image, FrameStats)> {
-        self.render_frame(frame, false, on_tile, cancel).map(|f| (f.image, f.stats))
-    }
-
-    /// Renders a frame; with `aovs`, also the per-pixel mean first-hit albedo and shading
-    /// normal (the guides of the joint bilateral denoiser).
+    /// `cancel` stops early (the partial image is then meaningless and `None` is returned).
+    /// With `aovs`, also the per-pixel mean first-hit albedo and shading normal (the guides of
+    /// the joint bilateral denoiser).
     pub fn render_frame(
         &self,
         frame: i64,
@@ -115,12 +110,11 @@ impl Renderer {
         cancel: &AtomicBool,
     ) -> Option<Frame> {
         let s = self.settings;
-        let cam = PinholeCamera::new(&self.world.camera, s.width, s.height);
+        let cam = Camera::new(&self.world.camera, s.width, s.height);
         let tiles_x = s.width.div_ceil(TILE);
         let tiles_y = s.height.div_ceil(TILE);
         let tiles: Vec<(u32, u32)> = (0..tiles_y).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
-        type TileOut = (Vec<Vec3>, Vec<(Vec3, Vec3)>, u64);
-        let results: Vec<Option<TileOut>> = tiles
+        let results: Vec<Option<Vec<PixelSum>>> = tiles
             .par_iter()
             .map(|&(tx, ty)| {
                 if cancel.load(Ordering::Relaxed) {
@@ -131,61 +125,61 @@ impl Renderer {
                 let x1 = (x0 + TILE).min(s.width);
                 let y1 = (y0 + TILE).min(s.height);
                 let mut out = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
-                let mut aux = Vec::with_capacity(if aovs { out.capacity() } else { 0 });
-                let mut invalid = 0u64;
                 for y in y0..y1 {
                     for x in x0..x1 {
                         let pixel = y as u64 * s.width as u64 + x as u64;
-                        let mut sum = Vec3::ZERO;
-                        let (mut asum, mut nsum) = (Vec3::ZERO, Vec3::ZERO);
+                        let mut sum = PixelSum::default();
                         for i in 0..s.spp {
                             let mut smp = Sampler::new(s.sampler, s.seed, frame, pixel, i, s.spp);
-                            // Box filter: a uniform position inside the pixel square.
-                            let (jx, jy) = smp.next_2d();
-                            let (o, d) = cam.ray(x as f32 + jx, y as f32 + jy);
-                            let mut first = None;
-                            let li = self.radiance_aov(o, d, &mut smp, &mut first);
-                            if let Some((a, n)) = first {
-                                asum += a;
-                                nsum += n;
-                            }
-                            if li.is_finite() {
-                                sum += li;
-                            } else {
-                                invalid += 1;
-                            }
+                            let (jx, jy) = self.filter.sample(smp.next_2d());
+                            let (o, d) = cam.generate_ray(x as f32 + jx, y as f32 + jy);
+                            sum.add(&self.li(o, d, &mut smp));
                         }
-                        out.push(sum / s.spp as f32);
-                        if aovs {
-                            aux.push((asum / s.spp as f32, nsum.normalize_or_zero()));
-                        }
+                        out.push(sum);
                     }
                 }
                 on_tile(((x1 - x0) * (y1 - y0)) as u64 * s.spp as u64);
-                Some((out, aux, invalid))
+                Some(out)
             })
             .collect();
         let mut img = Image::new(s.width, s.height);
-        let (mut albedo, mut normal) = (Image::new(s.width, s.height), Image::new(s.width, s.height));
+        let (mut albedo, mut normal) = if aovs {
+            (Some(Image::new(s.width, s.height)), Some(Image::new(s.width, s.height)))
+        } else {
+            (None, None)
+        };
         let mut stats = FrameStats::default();
         for (&(tx, ty), r) in tiles.iter().zip(results) {
-            let (px, aux, invalid) = r?;
-            stats.invalid_samples += invalid;
+            let px = r?;
             let x0 = tx * TILE;
             let y0 = ty * TILE;
             let w = (x0 + TILE).min(s.width) - x0;
-            for (k, v) in px.into_iter().enumerate() {
+            for (k, p) in px.into_iter().enumerate() {
                 let x = x0 + k as u32 % w;
                 let y = y0 + k as u32 / w;
                 let i = (y * s.width + x) as usize;
-                img.pixels[i] = v;
-                if let Some((a, n)) = aux.get(k) {
-                    albedo.pixels[i] = *a;
-                    normal.pixels[i] = *n;
+                stats.invalid_samples += p.invalid;
+                img.pixels[i] = p.radiance(s.spp);
+                if let (Some(a), Some(n)) = (albedo.as_mut(), normal.as_mut()) {
+                    (a.pixels[i], n.pixels[i]) = p.guides(s.spp);
                 }
             }
         }
-        let (albedo, normal) = if aovs { (Some(albedo), Some(normal)) } else { (None, None) };
         Some(Frame { image: img, albedo, normal, stats })
     }
+
+    /// Renders one frame's image (no AOVs).
+    pub fn render(
+        &self,
+        frame: i64,
+        on_tile: &(dyn Fn(u64) + Sync),
+        cancel: &AtomicBool,
+    ) -> Option<(Image, FrameStats)> {
+        self.render_frame(frame, false, on_tile, cancel).map(|f| (f.image, f.stats))
+    }
+}
+
+/// Samples per frame at these settings.
+pub fn samples_per_frame(s: &Settings) -> u64 {
+    s.width as u64 * s.height as u64 * s.spp as u64
 }

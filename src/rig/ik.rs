@@ -15,36 +15,7 @@ use glam::{DMat3, DMat4, DQuat, DVec3};
 
 use crate::anim::{Node, Pose, world_from_local};
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum IkTarget {
-    Point(DVec3),
-    /// The world position of a scene node (animatable).
-    Node(usize),
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum IkSolver {
-    TwoBone,
-    Transpose,
-    Dls,
-}
-
-#[derive(Debug, Clone)]
-pub struct IkChain {
-    pub name: String,
-    /// Root joint first, end effector last; each the parent of the next.
-    pub joints: Vec<usize>,
-    pub target: IkTarget,
-    pub pole: Option<IkTarget>,
-    pub solver: IkSolver,
-    pub iterations: u32,
-    /// Stop when the end effector is this close to the target (world units).
-    pub tolerance: f64,
-    /// λ of damped least squares (world units).
-    pub damping: f64,
-    /// Per joint but the last: the largest angle (radians) away from its FK rotation.
-    pub limits: Vec<Option<f64>>,
-}
+use crate::model::rig::{IkChain, IkSolver, IkTarget};
 
 /// What a solve did (for tests and benchmarks).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

@@ -1,4 +1,5 @@
-//! The `rig` stage: between animation (a [`Pose`]) and world geometry. It owns
+//! The `rig` stage: between animation (a [`Pose`]) and world geometry. It owns the algorithms
+//! over the rig data of `model::rig`:
 //! inverse kinematics (edits the pose's joint transforms after forward kinematics),
 //! blend shapes and skinning (deform a mesh's vertices for the pose).
 //!
@@ -17,25 +18,10 @@ pub mod weights;
 use glam::{Mat3, Vec3};
 
 use crate::anim::Pose;
-use crate::scene::Object;
+use crate::model::Object;
+use crate::model::rig::MorphTargets;
 
-pub use ik::{IkChain, IkSolver, IkTarget, solve_ik};
-pub use skin::{Influences, Skin, SkinningMethod};
-
-/// Blend shapes of one mesh: per target, position deltas and optional normal deltas.
-#[derive(Debug, Clone, Default)]
-pub struct MorphTargets {
-    pub names: Vec<String>,
-    pub positions: Vec<Vec<Vec3>>,
-    pub normals: Vec<Option<Vec<Vec3>>>,
-}
-
-/// How an object's vertices move beyond its rigid transform.
-#[derive(Debug, Clone, Default)]
-pub struct Deformer {
-    pub morph: Option<MorphTargets>,
-    pub skin: Option<Skin>,
-}
+pub use ik::{IkReport, solve_ik};
 
 /// An object's vertices and normals in world space for a pose, in the mesh's vertex order.
 #[derive(Debug, Clone, Default)]
@@ -111,11 +97,7 @@ mod tests {
 
     #[test]
     fn morph_adds_weighted_deltas() {
-        let m = MorphTargets {
-            names: vec!["a".into(), "b".into()],
-            positions: vec![vec![Vec3::X], vec![Vec3::Y]],
-            normals: vec![None, None],
-        };
+        let m = MorphTargets { positions: vec![vec![Vec3::X], vec![Vec3::Y]], normals: vec![None, None] };
         let mut p = [Vec3::ZERO];
         apply_morph(&m, &[0.5, -2.0], &mut p, None);
         assert_eq!(p[0], Vec3::new(0.5, -2.0, 0.0));

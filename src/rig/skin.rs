@@ -9,52 +9,7 @@
 use glam::{DMat4, DQuat, Mat4, Quat, Vec3, Vec4};
 use rayon::prelude::*;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum SkinningMethod {
-    #[default]
-    Linear,
-    DualQuaternion,
-}
-
-/// Per-vertex joint influences, `per_vertex` slots per vertex (4 or 8), weights summing to 1.
-#[derive(Debug, Clone, Default)]
-pub struct Influences {
-    pub per_vertex: usize,
-    /// Index into the skin's joint list.
-    pub joints: Vec<u16>,
-    pub weights: Vec<f32>,
-}
-
-impl Influences {
-    pub fn len(&self) -> usize {
-        self.joints.len().checked_div(self.per_vertex).unwrap_or(0)
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// Joint slots and weights of vertex v.
-    #[inline]
-    pub fn of(&self, v: usize) -> (&[u16], &[f32]) {
-        let k = self.per_vertex;
-        (&self.joints[v * k..v * k + k], &self.weights[v * k..v * k + k])
-    }
-}
-
-/// A skin binding of one mesh.
-#[derive(Debug, Clone)]
-pub struct Skin {
-    /// Scene node of each joint.
-    pub joints: Vec<usize>,
-    /// Bind-space → joint-space at the bind pose, per joint.
-    pub inverse_bind: Vec<DMat4>,
-    /// Applied to the mesh before skinning (for rigs built on an OBJ: its placement at the
-    /// bind pose). `None` = identity, as in glTF 2.0.
-    pub bind_shape: Option<Mat4>,
-    pub influences: Influences,
-    pub method: SkinningMethod,
-}
+pub use crate::model::rig::{Influences, Skin, SkinningMethod};
 
 /// Vertices per parallel task: large enough that scheduling is noise, small enough to balance.
 const CHUNK: usize = 8192;

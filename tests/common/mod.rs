@@ -60,20 +60,20 @@ pub fn check_golden(name: &str, actual_png: &Path) {
 }
 
 pub fn write_png(img: &Image, path: &Path) {
-    let disp = bake::output::DisplaySettings { tonemap: bake::scene::ToneMap::Clamp, exposure: 0.0 };
+    let disp = bake::post::display::DisplaySettings { tonemap: bake::model::ToneMap::Clamp, exposure: 0.0 };
     let bytes = bake::output::encode_png(img, 8, disp).unwrap();
     bake::output::write_atomic(path, &bytes).unwrap();
 }
 
 /// Renders frame `frame` of a scene through the library (no process).
-pub fn render_scene(scene: &bake::scene::Scene, frame: i64) -> Image {
-    let settings = bake::render::RenderSettings::from_scene(scene);
-    let r = bake::render::Renderer::new(bake::world::World::from_scene(scene), settings);
+pub fn render_scene(scene: &bake::model::Scene, frame: i64) -> Image {
+    let settings = bake::render::Settings::new(&scene.render, &scene.output);
+    let r = bake::render::Renderer::new(bake::eval::World::at_frame(scene, 0), settings);
     r.render(frame, &|_| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap().0
 }
 
-pub fn scene_from_str(text: &str) -> bake::scene::Scene {
-    bake::scene::load_scene_str(&repo().join("tests/scenes/inline.toml"), text).unwrap_or_else(|e| panic!("{e}"))
+pub fn scene_from_str(text: &str) -> bake::model::Scene {
+    bake::io::load_scene_str(&repo().join("tests/scenes/inline.toml"), text).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Arguments of a small, fast render of `scene` to the pattern `out`.

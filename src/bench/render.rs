@@ -1,0 +1,103 @@
+//! Render benchmark: a scene's frame 0 at each of several sample counts, timed, with its
+//! RMSE against a reference image when one is given.
+
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::BenchError;
+use crate::eval::World;
+use crate::model::{ExrPrecision, Scene};
+use crate::render::film::Image;
+use crate::render::{self, Renderer};
+
+#[derive(Debug, Serialize)]
+pub struct RenderRun {
+    pub spp: u32,
+    pub wall_s: f64,
+    pub samples_per_s: f64,
+    pub rmse: Option<f64>,
+    pub mean: [f32; 3],
+}
+
+#[derive(Debug, Serialize)]
+pub struct RenderReport {
+    pub scene: String,
+    pub width: u32,
+    pub height: u32,
+    pub threads: usize,
+    pub triangles: usize,
+    pub build_s: f64,
+    /// Of the first run.
+    pub samples_per_s: f64,
+    pub wall_s: f64,
+    pub runs: Vec<RenderRun>,
+}
+
+/// Renders frame 0 of a scene at each spp; RMSE against `reference` (linear) if given; each
+/// render saved as `render-<spp>spp.exr` in `save` if given.
+pub fn run(
+    scene: &Scene,
+    spps: &[u32],
+    reference: Option<&Image>,
+    save: Option<&Path>,
+) -> Result<RenderReport, BenchError> {
+    let t0 = Instant::now();
+    let mut settings = render::Settings::new(&scene.render, &scene.output);
+    let mut renderer = Renderer::new(World::at_frame(scene, 0), settings);
+    let build_s = t0.elapsed().as_secs_f64();
+    let cancel = AtomicBool::new(false);
+    let mut runs = Vec::new();
+    for &spp in spps {
+        settings.spp = spp;
+        renderer.settings = settings;
+        let t = Instant::now();
+        let (img, _) = renderer.render(0, &|_| {}, &cancel).ok_or(BenchError::Cancelled)?;
+        let wall_s = t.elapsed().as_secs_f64();
+        let samples = settings.width as f64 * settings.height as f64 * spp as f64;
+        let rmse = reference.map(|r| crate::compare::rmse(&img, r)).transpose()?;
+        if let Some(dir) = save {
+            let bytes = crate::output::encode_exr(&img, ExrPrecision::F32)?;
+            crate::output::write_atomic(&dir.join(format!("render-{spp}spp.exr")), &bytes)?;
+        }
+        runs.push(RenderRun { spp, wall_s, samples_per_s: samples / wall_s, rmse, mean: img.mean().to_array() });
+    }
+    Ok(RenderReport {
+        scene: scene.source.display().to_string(),
+        width: settings.width,
+        height: settings.height,
+        threads: rayon::current_num_threads(),
+        triangles: renderer.accel.len(),
+        build_s,
+        samples_per_s: runs.first().map_or(0.0, |r| r.samples_per_s),
+        wall_s: runs.first().map_or(0.0, |r| r.wall_s),
+        runs,
+    })
+}
+
+impl std::fmt::Display for RenderReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let r = self;
+        write!(
+            f,
+            "{} at {}x{}, {} triangles, {} thread(s); BVH + lights {:.3} s",
+            r.scene, r.width, r.height, r.triangles, r.threads, r.build_s
+        )?;
+        for run in &r.runs {
+            let rmse = run.rmse.map(|e| format!("  RMSE {e:.5}")).unwrap_or_default();
+            write!(
+                f,
+                "\n  {:5} spp: {:8.3} s  {:6.2} Msamples/s  mean ({:.5}, {:.5}, {:.5}){rmse}",
+                run.spp,
+                run.wall_s,
+                run.samples_per_s / 1e6,
+                run.mean[0],
+                run.mean[1],
+                run.mean[2]
+            )?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,11 @@
+//! Evaluation: the scene at a time t. `pose.rs` evaluates the animation and solves IK;
+//! `world.rs` deforms the meshes for that pose and flattens them into the world-space
+//! triangles, materials, camera and lights the renderer takes; `framing.rs` places a camera
+//! on the animated bounds (the default scene of a `.glb`).
+
+pub mod framing;
+pub mod pose;
+pub mod world;
+
+pub use pose::pose;
+pub use world::{World, WorldTriangle};

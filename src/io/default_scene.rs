@@ -1,0 +1,127 @@
+//! The default scene for a `.glb` / `.gltf` given to `bake` in place of a scene file: the
+//! file's first camera if it has one, else a camera framing the animated bounds (which the
+//! caller computes with `eval::framing`, as framing needs the evaluated poses); a sun and a
+//! constant sky; the chosen (default: first) animation over its whole key range at 24 fps.
+
+use std::path::Path;
+
+use glam::{DQuat, DVec3, Vec3};
+
+use super::SceneError;
+use super::gltf::{ClipChoice, InstanceOptions, sanitize};
+use crate::anim::camera::{Aim, CameraRig, Position};
+use crate::anim::{Animation, Extrapolation, MaterialTracks, RotationMode};
+use crate::model::rig::SkinningMethod;
+use crate::model::*;
+
+/// The frame rate of the default scene.
+pub const FPS: f64 = 24.0;
+
+/// A default scene, and the view to frame when the file has no camera of its own.
+pub struct DefaultScene {
+    pub scene: Scene,
+    /// Frame the animated bounds from this direction with this vertical field of view
+    /// (degrees) and set the camera; `None` when the file's camera is used.
+    pub framing: Option<Framing>,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct Framing {
+    /// The clip's key range in seconds.
+    pub start: f64,
+    pub end: f64,
+    pub vfov_deg: f32,
+    /// Unit direction from the bounds' centre towards the camera.
+    pub direction: Vec3,
+}
+
+/// Loads `file` with the default scene around it.
+pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, SceneError> {
+    let abs =
+        std::fs::canonicalize(file).map_err(|e| SceneError::whole_file(file, format!("cannot read glTF file: {e}")))?;
+    let stem = sanitize(&abs.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default());
+    let clip = match animation {
+        None => ClipChoice::First,
+        Some(a) => match a.parse::<usize>() {
+            Ok(i) => ClipChoice::Index(i),
+            Err(_) => ClipChoice::Name(a.to_string()),
+        },
+    };
+    let opts = InstanceOptions {
+        name: stem.clone(),
+        transform: glam::DMat4::IDENTITY,
+        parent: None,
+        clip,
+        time_offset: 0.0,
+        speed: 1.0,
+        mode: Extrapolation::Hold,
+        rotation: RotationMode::Slerp,
+        skinning: SkinningMethod::Linear,
+        material_override: None,
+    };
+    let imp = super::gltf::import(&abs, &opts, 0, 0).map_err(|e| SceneError::whole_file(file, e.to_string()))?;
+    // The clip's key range, over every animated node.
+    let (mut start, mut end) = (0.0f64, 0.0f64);
+    for n in &imp.nodes {
+        if let Some(c) = n.clock {
+            (start, end) = (c.start.min(start), c.end.max(end));
+        }
+    }
+    let last = (end * FPS).ceil().max(0.0) as i64;
+    let first = (start * FPS).floor().min(last as f64) as i64;
+    let (camera, framing) = match imp.camera {
+        Some((node, yfov)) => (
+            CameraRig {
+                parent: Some(node),
+                position: Position::Static(DVec3::ZERO),
+                aim: Aim::Fixed(DQuat::IDENTITY),
+                vfov_deg: yfov,
+                ..CameraRig::default()
+            },
+            None,
+        ),
+        None => (
+            CameraRig::default(),
+            Some(Framing { start, end, vfov_deg: 35.0, direction: Vec3::new(0.35, 0.25, 1.0).normalize() }),
+        ),
+    };
+    let cwd = std::env::current_dir().unwrap_or_default();
+    let sun = DVec3::new(0.4, 1.0, 0.6).normalize().as_vec3();
+    let scene = Scene {
+        source: file.to_path_buf(),
+        output: OutputSettings {
+            pattern: cwd.join("out").join(format!("{stem}_{{frame:04}}.png")).to_string_lossy().into_owned(),
+            formats: vec![ImageFormat::Png],
+            width: 640,
+            height: 360,
+            corners: None,
+            frames: (first..=last).collect(),
+            fps: FPS,
+            png_depth: 8,
+            exr_precision: ExrPrecision::F32,
+        },
+        render: RenderSettings {
+            spp: 64,
+            max_depth: Some(8),
+            rr_depth: 5,
+            seed: 0,
+            tonemap: ToneMap::Aces,
+            exposure: 0.0,
+            light_sampling: LightSampling::Power,
+            sampler: SamplerKind::Sobol,
+        },
+        environment: Environment { radiance: Vec3::new(0.35, 0.4, 0.5) },
+        lights: vec![Light::Distant { direction: sun, irradiance: Vec3::new(2.5, 2.4, 2.2) }],
+        post: Vec::new(),
+        animation: Animation {
+            nodes: imp.nodes,
+            camera,
+            materials: imp.materials.iter().map(|_| MaterialTracks::default()).collect(),
+        },
+        materials: imp.materials,
+        objects: imp.objects,
+        warnings: imp.warnings.iter().map(|w| format!("{}: {w}", abs.display())).collect(),
+        ik: Vec::new(),
+    };
+    Ok(DefaultScene { scene, framing })
+}

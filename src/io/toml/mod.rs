@@ -1,0 +1,176 @@
+//! The TOML scene format: parse, validate with `file:line:column` errors, and assemble the
+//! plain [`Scene`]. This file only orchestrates; each table has a file of its own:
+//!
+//! - `doc.rs`: spans of keys and values, the located-error context;
+//! - `schema.rs`: the format as serde structs (every key documented);
+//! - `settings.rs`: `[output]`, `[render]`; `objects.rs`: `[[material]]`, `[[mesh]]`;
+//! - `transform.rs`: transform and rotation tables; `environment.rs`: `[environment]`;
+//! - `animation.rs`: `[[node]]`, `[camera]` and every track; `rigging.rs`: `[[gltf]]`,
+//!   `[[rig]]`, `[[ik]]`; `post.rs`: `[[post]]`.
+
+mod animation;
+mod doc;
+mod environment;
+mod objects;
+mod post;
+mod rigging;
+pub(crate) mod schema;
+mod settings;
+mod transform;
+
+use std::path::Path;
+
+use toml::de::DeTable;
+
+use crate::io::error::{SceneError, explain_serde_message};
+use crate::model::Scene;
+use doc::Ctx;
+use schema::{SceneFile, TOP_LEVEL_KEYS};
+
+/// Reads and validates the scene at `path`.
+pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| SceneError::whole_file(path, format!("cannot read scene file: {e}")))?;
+    load_scene_str(path, &text)
+}
+
+/// Validates scene text as if read from `path` (relative paths resolve against its folder).
+pub fn load_scene_str(path: &Path, text: &str) -> Result<Scene, SceneError> {
+    let doc = DeTable::parse(text)
+        .map_err(|e| SceneError::at(path, text, e.span(), format!("invalid TOML: {}", e.message().trim())))?;
+    // Unknown top-level tables, with a suggestion (serde's message lists them too, but the
+    // span is better here: it points at the key).
+    for (key, _) in doc.get_ref().iter() {
+        let k: &str = key.get_ref();
+        if !TOP_LEVEL_KEYS.contains(&k) {
+            let hint = crate::suggest::closest(k, TOP_LEVEL_KEYS)
+                .map(|s| format!("; did you mean `{s}`?"))
+                .unwrap_or_default();
+            return Err(SceneError::at(
+                path,
+                text,
+                Some(key.span()),
+                format!("unknown table `{k}`{hint} (valid: {})", TOP_LEVEL_KEYS.join(", ")),
+            ));
+        }
+    }
+    let file: SceneFile = toml::from_str(text).map_err(|e| {
+        let msg = explain_serde_message(e.message());
+        let msg = if msg.contains("untagged enum ScaleSpec") {
+            "expected a number or an array of 3 numbers".to_string()
+        } else {
+            msg
+        };
+        SceneError::at(path, text, e.span(), msg)
+    })?;
+    let ctx = Ctx { file: path, text, doc: &doc };
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    build(&ctx, &dir, file)
+}
+
+fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
+    let output = settings::output(ctx, dir, &f.output)?;
+    let render = settings::render(ctx, &f.render)?;
+    let (mut nodes, mut node_by_name) = animation::nodes(ctx, &f.nodes, output.fps)?;
+    let (mut materials, by_name) = objects::materials(ctx, &f.materials)?;
+    let mut material_tracks = Vec::new();
+    for (i, m) in f.materials.iter().enumerate() {
+        material_tracks.push(animation::material(ctx, i, m, output.fps)?);
+    }
+    let mut gltf_objects = Vec::new();
+    let warnings = rigging::gltf_instances(
+        ctx,
+        dir,
+        &f.gltf,
+        output.fps,
+        rigging::Parts {
+            nodes: &mut nodes,
+            node_by_name: &mut node_by_name,
+            materials: &mut materials,
+            material_tracks: &mut material_tracks,
+            material_by_name: &by_name,
+            objects: &mut gltf_objects,
+        },
+    )?;
+    let camera = animation::camera(ctx, &f.camera, &node_by_name, output.fps)?;
+    let node_ref = |at: &[doc::Seg], name: &str| animation::node_ref(ctx, at, name, &node_by_name);
+    let mut objects = objects::meshes(ctx, dir, &f.meshes, &f.materials, &by_name, &node_ref)?;
+    rigging::rigs(ctx, &f.rig, &nodes, &node_by_name, &mut objects)?;
+    objects.extend(gltf_objects);
+    let ik = rigging::ik_chains(ctx, &f.ik, &nodes, &node_by_name)?;
+    let (environment, lights) = environment::environment(ctx, &f.environment)?;
+    Ok(Scene {
+        warnings,
+        lights,
+        source: ctx.file.to_path_buf(),
+        output,
+        render,
+        materials,
+        objects,
+        environment,
+        post: post::post_passes(ctx, &f.post)?,
+        animation: crate::anim::Animation { nodes, camera, materials: material_tracks },
+        ik,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::rotation::euler_order;
+    use glam::DQuat;
+
+    fn err(text: &str) -> String {
+        load_scene_str(Path::new("t.toml"), text).unwrap_err().to_string()
+    }
+
+    const CAM: &str = "[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n";
+
+    #[test]
+    fn unknown_key_names_line_column_and_suggestion() {
+        let e = err(&format!("{CAM}[render]\nsppp = 4\n"));
+        assert!(e.starts_with("t.toml:5:1:"), "{e}");
+        assert!(e.contains("did you mean `spp`"), "{e}");
+    }
+
+    #[test]
+    fn negative_spp_is_located() {
+        let e = err(&format!("{CAM}[render]\nspp = -3\n"));
+        assert!(e.starts_with("t.toml:5:7:"), "{e}");
+        assert!(e.contains("render.spp"), "{e}");
+    }
+
+    #[test]
+    fn nan_is_refused() {
+        let e = err(&format!("{CAM}[environment]\nradiance = [nan, 0, 0]\n"));
+        assert!(e.contains("environment.radiance") && e.contains("finite"), "{e}");
+        assert!(e.starts_with("t.toml:5:"), "{e}");
+    }
+
+    #[test]
+    fn unknown_material_is_suggested() {
+        let e =
+            err(&format!("{CAM}[[material]]\nname = \"white\"\n[[mesh]]\nshape = \"sphere\"\nmaterial = \"whte\"\n"));
+        assert!(e.contains("did you mean \"white\""), "{e}");
+        assert!(e.starts_with("t.toml:8:12:"), "{e}");
+    }
+
+    #[test]
+    fn second_mesh_error_points_at_second_mesh() {
+        let e = err(&format!(
+            "{CAM}[[material]]\nname = \"w\"\n[[mesh]]\nshape = \"plane\"\nmaterial = \"w\"\n[[mesh]]\nshape = \"plane\"\nmaterial = \"w\"\ntransform = {{ scale = [1, nan, 1] }}\n"
+        ));
+        assert!(e.contains("mesh[1].transform.scale"), "{e}");
+        assert!(e.starts_with("t.toml:12:"), "{e}");
+    }
+
+    #[test]
+    fn euler_order_is_intrinsic() {
+        // Intrinsic XYZ = Rx * Ry * Rz on column vectors.
+        let q = DQuat::from_euler(euler_order("XYZ").unwrap(), 0.3, -0.7, 1.1);
+        let m =
+            glam::DMat3::from_rotation_x(0.3) * glam::DMat3::from_rotation_y(-0.7) * glam::DMat3::from_rotation_z(1.1);
+        let d = glam::DMat3::from_quat(q) - m;
+        assert!(d.to_cols_array().iter().all(|x| x.abs() < 1e-12));
+    }
+}

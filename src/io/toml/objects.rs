@@ -1,0 +1,217 @@
+//! `[[material]]` and `[[mesh]]`: materials by name, meshes from OBJ files or built-in
+//! shapes (each file read once), their placement, and `align_to` scans (read here; the
+//! registration itself runs after loading, in `align`).
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use glam::Vec3;
+
+use super::doc::{Ctx, Seg};
+use super::schema::*;
+use super::transform::transform_matrix;
+use crate::io::error::SceneError;
+use crate::io::{obj, points, shapes};
+use crate::model::points::{IcpMethod, IcpSettings};
+use crate::model::{AlignRequest, Material, Object, TriMesh};
+use Seg::{I, K};
+
+pub(super) fn v3(a: [f64; 3]) -> Vec3 {
+    Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32)
+}
+
+/// The scene's materials and a name → index map.
+pub(super) fn materials(
+    ctx: &Ctx,
+    specs: &[MaterialSpec],
+) -> Result<(Vec<Material>, HashMap<String, u32>), SceneError> {
+    let mut materials = Vec::new();
+    let mut by_name: HashMap<String, u32> = HashMap::new();
+    for (i, m) in specs.iter().enumerate() {
+        let p = |k| [K("material"), I(i), K(k)];
+        if m.name.is_empty() {
+            return Err(ctx.err(&p("name"), "expected a non-empty name"));
+        }
+        if by_name.insert(m.name.clone(), i as u32).is_some() {
+            return Err(ctx.err(&p("name"), format!("material \"{}\" is defined twice", m.name)));
+        }
+        ctx.non_negative(&p("albedo"), &m.albedo)?;
+        if m.albedo.iter().any(|&a| a > 1.0) {
+            return Err(ctx.err(
+                &p("albedo"),
+                format!(
+                    "expected values in 0..1 (a Lambertian surface cannot reflect more than it receives), found {:?}",
+                    m.albedo
+                ),
+            ));
+        }
+        ctx.non_negative(&p("emission"), &m.emission)?;
+        ctx.non_negative(&p("emission_strength"), &[m.emission_strength])?;
+        materials.push(Material {
+            name: m.name.clone(),
+            albedo: v3(m.albedo),
+            emission: v3(m.emission) * m.emission_strength as f32,
+            emission_color: v3(m.emission),
+            emission_strength: m.emission_strength as f32,
+            texture: None,
+        });
+    }
+    Ok((materials, by_name))
+}
+
+/// Resolves a node name at a key path.
+pub(super) type NodeRef<'a> = &'a dyn Fn(&[Seg], &str) -> Result<usize, SceneError>;
+
+/// The `[[mesh]]` objects, with their materials resolved by name and nodes by `node_ref`.
+pub(super) fn meshes(
+    ctx: &Ctx,
+    dir: &Path,
+    specs: &[MeshSpec],
+    material_specs: &[MaterialSpec],
+    material_by_name: &HashMap<String, u32>,
+    node_ref: NodeRef,
+) -> Result<Vec<Object>, SceneError> {
+    let mut objects = Vec::new();
+    let mut cache: HashMap<(PathBuf, bool), Arc<TriMesh>> = HashMap::new();
+    for (i, m) in specs.iter().enumerate() {
+        let p = |k| [K("mesh"), I(i), K(k)];
+        let material = match material_by_name.get(&m.material) {
+            Some(&id) => id,
+            None => {
+                let names: Vec<&str> = material_specs.iter().map(|m| m.name.as_str()).collect();
+                let hint = crate::suggest::closest(&m.material, &names)
+                    .map(|s| format!("; did you mean \"{s}\"?"))
+                    .unwrap_or_default();
+                let known = if names.is_empty() {
+                    "no [[material]] is defined".to_string()
+                } else {
+                    format!("defined: {}", names.join(", "))
+                };
+                return Err(ctx.err(&p("material"), format!("unknown material \"{}\"{hint} ({known})", m.material)));
+            }
+        };
+        let mesh = match (&m.file, m.shape) {
+            (Some(_), Some(_)) => {
+                return Err(ctx.err(&p("shape"), "give either `file` or `shape`, not both"));
+            }
+            (None, None) => {
+                return Err(ctx.err(
+                    &[K("mesh"), I(i)],
+                    "expected `file = \"...obj\"` or `shape = \"sphere\" | \"plane\" | \"cube\"`",
+                ));
+            }
+            (Some(file), None) => {
+                let full = dir.join(file);
+                if crate::io::is_gltf(Path::new(file)) {
+                    return Err(ctx.err(
+                        &p("file"),
+                        format!(
+                            "\"{file}\" is a glTF file: place it with a [[gltf]] table (file = \"{file}\"), which also imports its skins, morph targets and animations"
+                        ),
+                    ));
+                }
+                let key = (full.clone(), m.smooth);
+                match cache.get(&key) {
+                    Some(mesh) => mesh.clone(),
+                    None => {
+                        if !full.is_file() {
+                            return Err(ctx.err(
+                                &p("file"),
+                                format!(
+                                    "mesh file not found: {} (paths are relative to the scene file)",
+                                    full.display()
+                                ),
+                            ));
+                        }
+                        let mesh =
+                            Arc::new(obj::load_obj(&full, m.smooth).map_err(|e| ctx.err(&p("file"), e.to_string()))?);
+                        cache.insert(key, mesh.clone());
+                        mesh
+                    }
+                }
+            }
+            (None, Some(Shape::Sphere)) => {
+                if m.subdivisions > 7 {
+                    return Err(ctx.err(&p("subdivisions"), format!("expected 0..=7, found {}", m.subdivisions)));
+                }
+                Arc::new(shapes::icosphere(m.subdivisions))
+            }
+            (None, Some(Shape::Plane)) => Arc::new(shapes::plane()),
+            (None, Some(Shape::Cube)) => Arc::new(shapes::cube()),
+        };
+        let mesh = if !m.smooth && mesh.normals.is_some() {
+            Arc::new(TriMesh { normals: None, ..(*mesh).clone() })
+        } else {
+            mesh
+        };
+        let object_to_world = transform_matrix(ctx, &[K("mesh"), I(i), K("transform")], &m.transform)?;
+        let align = match (&m.align_to, &m.align) {
+            (Some(scan), a) => Some(align_request(ctx, dir, i, scan, a.as_ref(), object_to_world)?),
+            (None, Some(_)) => return Err(ctx.err(&p("align"), "`align` options need `align_to = \"scan.ply\"`")),
+            (None, None) => None,
+        };
+        // A registered transform is rigid; only the one the file gives can be singular.
+        if align.is_none() && object_to_world.determinant().abs() < 1e-12 {
+            return Err(ctx.err(&p("transform"), "the transform is singular (a scale of zero?)"));
+        }
+        let name = m.name.clone().unwrap_or_else(|| match &m.file {
+            Some(f) => {
+                Path::new(f).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| format!("mesh{i}"))
+            }
+            None => format!("mesh{i}"),
+        });
+        let node = match &m.node {
+            Some(n) => Some(node_ref(&p("node"), n)?),
+            None => None,
+        };
+        objects.push(Object {
+            name,
+            mesh,
+            material,
+            node,
+            object_to_world: object_to_world.as_mat4(),
+            flip_normals: m.flip_normals,
+            uvs: None,
+            deform: None,
+            align,
+        });
+    }
+    Ok(objects)
+}
+
+/// Reads the scan of an `align_to` and its ICP options.
+fn align_request(
+    ctx: &Ctx,
+    dir: &Path,
+    i: usize,
+    scan: &str,
+    a: Option<&AlignSpec>,
+    init: glam::DMat4,
+) -> Result<AlignRequest, SceneError> {
+    let p = |k| [K("mesh"), I(i), K(k)];
+    let full = dir.join(scan);
+    if !full.is_file() {
+        return Err(ctx.err(
+            &p("align_to"),
+            format!("scan not found: {} (paths are relative to the scene file)", full.display()),
+        ));
+    }
+    let target = points::load(&full).map_err(|e| ctx.err(&p("align_to"), e.to_string()))?;
+    let settings = IcpSettings {
+        method: a.and_then(|a| a.method).map(|m| match m {
+            AlignMethodSpec::PointToPoint => IcpMethod::PointToPoint,
+            AlignMethodSpec::PointToPlane => IcpMethod::PointToPlane,
+        }),
+        max_distance: a.and_then(|a| a.max_distance),
+        max_iterations: a.and_then(|a| a.max_iterations),
+        trim: a.and_then(|a| a.trim),
+    };
+    Ok(AlignRequest {
+        target: Arc::new(target),
+        settings,
+        init,
+        origin: ctx.origin(&p("align_to")),
+        scan: scan.to_string(),
+    })
+}

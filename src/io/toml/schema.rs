@@ -1,0 +1,593 @@
+//! The scene file as written: one serde struct per TOML table, documented key by key.
+//!
+//! These types mirror `docs/scene-format.md`. They accept only what the format defines
+//! (`deny_unknown_fields`), and hold raw values; range checks and references between
+//! tables (a mesh's material name, say) are done in `load.rs`, which knows where each
+//! value sits in the file.
+
+use serde::Deserialize;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    #[serde(default)]
+    pub output: OutputSpec,
+    #[serde(default)]
+    pub render: RenderSpec,
+    pub camera: CameraSpec,
+    #[serde(default, rename = "material")]
+    pub materials: Vec<MaterialSpec>,
+    #[serde(default, rename = "mesh")]
+    pub meshes: Vec<MeshSpec>,
+    #[serde(default, rename = "node")]
+    pub nodes: Vec<NodeSpec>,
+    /// glTF 2.0 instances (`.glb` / `.gltf`): nodes, skinned and morphing meshes, clips.
+    #[serde(default)]
+    pub gltf: Vec<GltfSpec>,
+    /// Skeletons over `[[node]]`s that skin a `[[mesh]]` with automatic weights.
+    #[serde(default)]
+    pub rig: Vec<RigSpec>,
+    /// Inverse-kinematics chains, solved every frame after the tracks.
+    #[serde(default)]
+    pub ik: Vec<IkSpec>,
+    /// Post passes applied in order to every frame: `pass = "NAME"` and its parameters.
+    #[serde(default)]
+    pub post: Vec<toml::Table>,
+    #[serde(default)]
+    pub environment: EnvironmentSpec,
+}
+
+/// `[[node]]`: a transform in the scene graph; meshes and the camera attach to nodes.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeSpec {
+    pub name: String,
+    /// Name of the parent node; world = parent world × local.
+    pub parent: Option<String>,
+    /// The rest (unanimated) local transform; tracks replace its components.
+    #[serde(default)]
+    pub transform: TransformSpec,
+    /// Animated properties: translation, rotation, scale.
+    #[serde(default, rename = "track")]
+    pub tracks: Vec<TrackSpec>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InterpSpec {
+    Step,
+    Linear,
+    Bezier,
+    Cubic,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RotationInterpSpec {
+    Slerp,
+    Nlerp,
+    Squad,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExtrapolationSpec {
+    Hold,
+    Loop,
+    PingPong,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeUnit {
+    Seconds,
+    Frames,
+}
+
+/// Timing handles of a `bezier` key: a CSS name or `[x1, y1, x2, y2]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum EaseSpec {
+    Named(String),
+    Points([f64; 4]),
+}
+
+/// `[[node.track]]`, `[[camera.track]]`, `[[material.track]]`: keys of one property.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackSpec {
+    pub property: String,
+    pub keys: Vec<KeySpec>,
+    /// Default interpolation of keys that do not set their own.
+    pub interpolation: Option<InterpSpec>,
+    /// Default easing of `bezier` keys.
+    pub ease: Option<EaseSpec>,
+    /// Rotation tracks: slerp (default), nlerp or squad.
+    pub rotation_interpolation: Option<RotationInterpSpec>,
+    pub extrapolation: Option<ExtrapolationSpec>,
+    /// Unit of `time` in the keys (`frame` keys are always frames).
+    pub time_unit: Option<TimeUnit>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KeySpec {
+    /// Key time in the track's `time_unit` (seconds by default).
+    pub time: Option<f64>,
+    /// Key time in frames (time = frame / fps).
+    pub frame: Option<f64>,
+    pub value: toml::Value,
+    pub interpolation: Option<InterpSpec>,
+    pub ease: Option<EaseSpec>,
+    /// `cubic` keys: tangents in value units per second.
+    pub in_tangent: Option<toml::Value>,
+    pub out_tangent: Option<toml::Value>,
+}
+
+/// `[camera.path]`: a composite cubic Bézier the camera travels along.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathSpec {
+    /// Control points: 3n+1 points (P0 P1 P2 P3 P4 P5 P6 ...), or with `through = true`
+    /// points the curve passes through (C1, automatic tangents).
+    pub points: Vec<[f64; 3]>,
+    #[serde(default)]
+    pub through: bool,
+    /// Seconds at which the camera is at the first and the last point.
+    #[serde(default)]
+    pub start: f64,
+    pub end: f64,
+    /// "constant" (default), "parameter", a CSS easing name, or [x1, y1, x2, y2].
+    pub speed: Option<EaseSpec>,
+    pub extrapolation: Option<ExtrapolationSpec>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FormatSpec {
+    Png,
+    Exr,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ExrPrecisionSpec {
+    F32,
+    F16,
+}
+
+/// `[output]`: where frames go and how large they are.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Path pattern, relative to the scene file; `{frame}` or `{frame:04}` is the frame number.
+    #[serde(default = "default_output_path")]
+    pub path: String,
+    /// Formats to write; the pattern's extension is replaced per format. Default: from the extension.
+    pub formats: Option<Vec<FormatSpec>>,
+    /// `[width, height]` in pixels.
+    #[serde(default = "default_resolution")]
+    pub resolution: [u32; 2],
+    /// Frames baked when the command line gives no `--frames` (same syntax). Default "0".
+    #[serde(default = "default_frames")]
+    pub frames: String,
+    /// Frames per second: frame f is evaluated at time f / fps.
+    #[serde(default = "default_fps")]
+    pub fps: f64,
+    /// 8 or 16 bits per channel for PNG.
+    #[serde(default = "default_png_depth")]
+    pub png_depth: u32,
+    /// Where a Harris pass's corners go per frame, as JSON (pattern with `{frame}`).
+    pub corners: Option<String>,
+    /// Sample type of EXR channels.
+    #[serde(default = "default_exr_precision")]
+    pub exr_precision: ExrPrecisionSpec,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec {
+            path: default_output_path(),
+            formats: None,
+            resolution: default_resolution(),
+            frames: default_frames(),
+            corners: None,
+            fps: default_fps(),
+            png_depth: default_png_depth(),
+            exr_precision: default_exr_precision(),
+        }
+    }
+}
+
+fn default_output_path() -> String {
+    "out/frame_{frame:04}.png".into()
+}
+fn default_resolution() -> [u32; 2] {
+    [640, 360]
+}
+fn default_frames() -> String {
+    "0".into()
+}
+fn default_fps() -> f64 {
+    24.0
+}
+fn default_png_depth() -> u32 {
+    8
+}
+fn default_exr_precision() -> ExrPrecisionSpec {
+    ExrPrecisionSpec::F32
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ToneMapSpec {
+    /// Clamp to [0, 1] then sRGB encode (Blender's "Standard").
+    Clamp,
+    /// Narkowicz's fit of the ACES filmic curve, then sRGB encode.
+    Aces,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LightSamplingSpec {
+    /// Pick an emissive triangle in proportion to its area.
+    Area,
+    /// Pick in proportion to emitted power (area x mean radiance).
+    Power,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SamplerSpec {
+    /// A hashed random number per dimension (Mitsuba's `independent`).
+    Independent,
+    /// Owen-scrambled Sobol pairs with shuffled indices (pbrt-v4's `paddedsobol`).
+    Sobol,
+}
+
+/// `[render]`: integrator settings.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderSpec {
+    #[serde(default = "default_spp")]
+    pub spp: i64,
+    /// Path segments including the camera ray (Mitsuba's convention); -1 = no limit.
+    #[serde(default = "default_max_depth")]
+    pub max_depth: i64,
+    /// Depth (in segments) from which Russian roulette may end a path.
+    #[serde(default = "default_rr_depth")]
+    pub rr_depth: i64,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default = "default_tonemap")]
+    pub tonemap: ToneMapSpec,
+    /// Exposure in stops applied before tone mapping (PNG only; EXR stays linear and unscaled).
+    #[serde(default)]
+    pub exposure: f64,
+    #[serde(default = "default_light_sampling")]
+    pub light_sampling: LightSamplingSpec,
+    #[serde(default = "default_sampler")]
+    pub sampler: SamplerSpec,
+}
+
+impl Default for RenderSpec {
+    fn default() -> Self {
+        RenderSpec {
+            spp: default_spp(),
+            max_depth: default_max_depth(),
+            rr_depth: default_rr_depth(),
+            seed: 0,
+            tonemap: default_tonemap(),
+            exposure: 0.0,
+            light_sampling: default_light_sampling(),
+            sampler: default_sampler(),
+        }
+    }
+}
+
+fn default_spp() -> i64 {
+    16
+}
+fn default_max_depth() -> i64 {
+    8
+}
+fn default_rr_depth() -> i64 {
+    5
+}
+fn default_tonemap() -> ToneMapSpec {
+    ToneMapSpec::Clamp
+}
+fn default_sampler() -> SamplerSpec {
+    SamplerSpec::Sobol
+}
+fn default_light_sampling() -> LightSamplingSpec {
+    LightSamplingSpec::Power
+}
+
+/// `[camera]`: a pinhole camera, given by look-at or by a full transform.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    pub position: Option<[f64; 3]>,
+    pub look_at: Option<[f64; 3]>,
+    pub up: Option<[f64; 3]>,
+    /// Vertical field of view in degrees.
+    #[serde(default = "default_vfov")]
+    pub vfov: f64,
+    /// Camera-to-world transform; the camera looks down its local -Z with +Y up.
+    pub transform: Option<TransformSpec>,
+    /// A node the camera rides on (its transform is applied after the camera's own).
+    pub parent: Option<String>,
+    /// Travel along a Bézier path (replaces `position`).
+    pub path: Option<PathSpec>,
+    /// Animated position, look_at, vfov or orientation.
+    #[serde(default, rename = "track")]
+    pub tracks: Vec<TrackSpec>,
+}
+
+fn default_vfov() -> f64 {
+    40.0
+}
+
+/// `[[material]]`: a two-sided Lambertian surface, optionally emitting on its front side.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    pub name: String,
+    #[serde(default = "default_albedo")]
+    pub albedo: [f64; 3],
+    /// Emitted radiance (W sr^-1 m^-2 per channel), on the side the triangle normal faces.
+    #[serde(default)]
+    pub emission: [f64; 3],
+    /// Multiplier on `emission` (Blender's "Strength").
+    #[serde(default = "one")]
+    pub emission_strength: f64,
+    /// Animated albedo, emission or emission_strength.
+    #[serde(default, rename = "track")]
+    pub tracks: Vec<TrackSpec>,
+}
+
+fn default_albedo() -> [f64; 3] {
+    [0.8, 0.8, 0.8]
+}
+fn one() -> f64 {
+    1.0
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Shape {
+    /// An icosphere of radius 1 centred on the origin.
+    Sphere,
+    /// A 2 x 2 square in the XZ plane, centred on the origin, facing +Y.
+    Plane,
+    /// The cube [-1, 1]^3.
+    Cube,
+}
+
+/// `[[mesh]]`: geometry placed in the world.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshSpec {
+    pub name: Option<String>,
+    /// Wavefront OBJ file, relative to the scene file.
+    pub file: Option<String>,
+    /// A built-in shape instead of a file.
+    pub shape: Option<Shape>,
+    /// Icosphere subdivision level for `shape = "sphere"`.
+    #[serde(default = "default_subdivisions")]
+    pub subdivisions: u32,
+    pub material: String,
+    /// The node the mesh is attached to: world = node world × `transform`.
+    pub node: Option<String>,
+    /// Reverse the triangles' orientation (which side emits).
+    #[serde(default)]
+    pub flip_normals: bool,
+    /// Use the OBJ's vertex normals for shading when it has them.
+    #[serde(default = "yes")]
+    pub smooth: bool,
+    #[serde(default)]
+    pub transform: TransformSpec,
+    /// A scan (OBJ, PLY, glTF, .npy) to place this mesh onto by ICP at load time;
+    /// `transform` is the initial guess and is replaced by the registered transform.
+    pub align_to: Option<String>,
+    /// ICP settings for `align_to`.
+    pub align: Option<AlignSpec>,
+}
+
+/// `align = { ... }` of a mesh: ICP options (as `bake align`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlignSpec {
+    pub method: Option<AlignMethodSpec>,
+    pub max_distance: Option<f64>,
+    pub max_iterations: Option<usize>,
+    pub trim: Option<f64>,
+}
+
+/// ICP's error metric.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AlignMethodSpec {
+    PointToPoint,
+    PointToPlane,
+}
+
+fn default_subdivisions() -> u32 {
+    3
+}
+fn yes() -> bool {
+    true
+}
+
+/// A transform: either TRS (applied scale, then rotation, then translation) or a matrix.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransformSpec {
+    pub translation: Option<[f64; 3]>,
+    pub rotation: Option<RotationSpec>,
+    pub scale: Option<ScaleSpec>,
+    /// 4x4 row-major matrix acting on column vectors; excludes the TRS keys.
+    pub matrix: Option<[[f64; 4]; 4]>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(untagged)]
+pub enum ScaleSpec {
+    Uniform(f64),
+    PerAxis([f64; 3]),
+}
+
+/// A rotation: exactly one of `euler` (+ `order`), `quaternion`, or `axis` + `angle`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotationSpec {
+    /// Angles in degrees about the axes named by `order`, in that order.
+    pub euler: Option<[f64; 3]>,
+    /// Intrinsic order of the Euler angles: XYZ (default), XZY, YXZ, YZX, ZXY, ZYX.
+    pub order: Option<String>,
+    /// `[w, x, y, z]`, normalised on load.
+    pub quaternion: Option<[f64; 4]>,
+    pub axis: Option<[f64; 3]>,
+    /// Degrees about `axis`.
+    pub angle: Option<f64>,
+}
+
+/// `[environment]`: light arriving from infinitely far away.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentSpec {
+    /// Constant radiance from every direction.
+    #[serde(default)]
+    pub radiance: [f64; 3],
+    /// A sun: direction the light travels *towards the scene from* (pointing at the sun).
+    pub sun_direction: Option<[f64; 3]>,
+    /// The sun's irradiance on a surface facing it (W m^-2 per channel).
+    pub sun_irradiance: Option<[f64; 3]>,
+}
+
+/// How skinned vertices blend their joints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SkinningSpec {
+    Linear,
+    DualQuaternion,
+}
+
+/// `[[gltf]]`: an instance of a glTF 2.0 file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GltfSpec {
+    /// Instance name (default: the file stem); prefixes its nodes, materials and meshes.
+    pub name: Option<String>,
+    /// `.glb` or `.gltf`, relative to the scene file.
+    pub file: String,
+    /// Placement of the whole file (its root nodes hang under it).
+    #[serde(default)]
+    pub transform: TransformSpec,
+    /// A `[[node]]` the instance rides on.
+    pub node: Option<String>,
+    /// The clip to play: a name, an index, or `false` for the rest pose (default: the first).
+    pub animation: Option<toml::Value>,
+    /// Scene time (seconds) at which the clip's time 0 plays.
+    #[serde(default)]
+    pub time_offset: f64,
+    /// Clip seconds per scene second.
+    #[serde(default = "one")]
+    pub speed: f64,
+    /// Outside the clip's key range: "hold" (default, as glTF), "loop" or "ping-pong".
+    #[serde(rename = "loop")]
+    pub loop_mode: Option<ExtrapolationSpec>,
+    /// LINEAR rotation keys: "slerp" (the glTF spec, default) or "nlerp" (as Blender).
+    pub rotation_interpolation: Option<RotationInterpSpec>,
+    /// "linear" (default) or "dual-quaternion".
+    pub skinning: Option<SkinningSpec>,
+    /// A scene material for every primitive instead of the file's.
+    pub material: Option<String>,
+    /// Morph weight tracks: `property = "weight:<target name or index>"`.
+    #[serde(default, rename = "track")]
+    pub tracks: Vec<TrackSpec>,
+}
+
+/// `[[rig]]`: skins an OBJ `[[mesh]]` to a chain of `[[node]]`s with automatic weights.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigSpec {
+    /// The `[[mesh]]` (by name) to deform; it must not sit on a node itself.
+    pub mesh: String,
+    /// Node names, root first; bone i runs from joint i to joint i + 1 at the rest pose
+    /// (the nodes' untracked transforms) and is driven by joint i.
+    pub joints: Vec<String>,
+    /// Weight ∝ 1 / distance^falloff to each bone, nearest 4 kept; 0 = rigid (nearest bone only).
+    #[serde(default = "default_falloff")]
+    pub falloff: f64,
+    pub skinning: Option<SkinningSpec>,
+}
+
+fn default_falloff() -> f64 {
+    4.0
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum IkSolverSpec {
+    TwoBone,
+    Dls,
+    Transpose,
+}
+
+/// `[[ik]]`: moves a joint chain so its last joint reaches a target.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IkSpec {
+    pub name: Option<String>,
+    /// Node names from the root joint to the end effector, each the parent of the next.
+    pub chain: Vec<String>,
+    /// A fixed world-space target, or `target_node` (a node's world position, animatable).
+    pub target: Option<[f64; 3]>,
+    pub target_node: Option<String>,
+    /// Two-bone: the elbow bends towards this point (or node).
+    pub pole: Option<[f64; 3]>,
+    pub pole_node: Option<String>,
+    /// "two-bone" (3 joints; default for 3), "dls" (default otherwise) or "transpose".
+    pub solver: Option<IkSolverSpec>,
+    #[serde(default = "default_ik_iterations")]
+    pub iterations: u32,
+    #[serde(default = "default_ik_tolerance")]
+    pub tolerance: f64,
+    #[serde(default = "default_ik_damping")]
+    pub damping: f64,
+    /// Per joint but the last: the largest angle (degrees) away from its animated rotation.
+    pub limits: Option<Vec<f64>>,
+}
+
+fn default_ik_iterations() -> u32 {
+    100
+}
+fn default_ik_tolerance() -> f64 {
+    1e-5
+}
+fn default_ik_damping() -> f64 {
+    0.05
+}
+
+/// Keys of each table, for suggestions where serde has no list (the top level).
+pub const TOP_LEVEL_KEYS: &[&str] =
+    &["output", "render", "camera", "material", "mesh", "node", "gltf", "rig", "ik", "environment", "post"];
+
+macro_rules! into_model {
+    ($spec:ident => $model:path { $($v:ident),* }) => {
+        impl From<$spec> for $model {
+            fn from(s: $spec) -> Self {
+                match s {
+                    $($spec::$v => <$model>::$v,)*
+                }
+            }
+        }
+    };
+}
+into_model!(FormatSpec => crate::model::ImageFormat { Png, Exr });
+into_model!(ExrPrecisionSpec => crate::model::ExrPrecision { F32, F16 });
+into_model!(ToneMapSpec => crate::model::ToneMap { Clamp, Aces });
+into_model!(LightSamplingSpec => crate::model::LightSampling { Area, Power });
+into_model!(SamplerSpec => crate::model::SamplerKind { Independent, Sobol });

@@ -1,0 +1,110 @@
+//! `[output]` and `[render]`: resolution, frames, formats, path patterns; samples, depth,
+//! seeds, tone mapping.
+
+use std::path::{Path, PathBuf};
+
+use super::doc::{Ctx, Seg};
+use super::schema::*;
+use crate::io::error::SceneError;
+use crate::model::{ImageFormat, OutputSettings, RenderSettings};
+use Seg::K;
+
+pub(super) fn output(ctx: &Ctx, dir: &Path, o: &OutputSpec) -> Result<OutputSettings, SceneError> {
+    let p = |k| [K("output"), K(k)];
+    let [w, h] = o.resolution;
+    if w == 0 || h == 0 {
+        return Err(ctx.err(&p("resolution"), format!("expected a width and height of at least 1, found [{w}, {h}]")));
+    }
+    if !(o.fps.is_finite() && o.fps > 0.0) {
+        return Err(ctx.err(&p("fps"), format!("expected a positive number of frames per second, found {}", o.fps)));
+    }
+    if o.png_depth != 8 && o.png_depth != 16 {
+        return Err(ctx.err(&p("png_depth"), format!("expected 8 or 16, found {}", o.png_depth)));
+    }
+    crate::output::pattern::check(&o.path).map_err(|e| ctx.err(&p("path"), e))?;
+    let formats = match &o.formats {
+        Some(list) if list.is_empty() => {
+            return Err(ctx.err(&p("formats"), "expected at least one of \"png\", \"exr\""));
+        }
+        Some(list) => {
+            let mut v: Vec<ImageFormat> = list.iter().map(|&f| f.into()).collect();
+            v.dedup();
+            v
+        }
+        None => match ImageFormat::from_path(&o.path) {
+            Some(f) => vec![f],
+            None => {
+                return Err(
+                    ctx.err(&p("path"), "expected a path ending in .png or .exr, or an explicit `formats` list")
+                );
+            }
+        },
+    };
+    let frames = crate::frames::parse(&o.frames, 1).map_err(|e| ctx.err(&p("frames"), e))?;
+    let pattern = normalize_lexically(&dir.join(&o.path)).to_string_lossy().into_owned();
+    let corners = match &o.corners {
+        Some(c) => {
+            crate::output::pattern::check(c).map_err(|e| ctx.err(&p("corners"), e))?;
+            Some(normalize_lexically(&dir.join(c)).to_string_lossy().into_owned())
+        }
+        None => None,
+    };
+    Ok(OutputSettings {
+        pattern,
+        formats,
+        width: w,
+        height: h,
+        frames,
+        corners,
+        fps: o.fps,
+        png_depth: o.png_depth,
+        exr_precision: o.exr_precision.into(),
+    })
+}
+
+/// Removes `.` and `dir/..` pairs without touching the file system (the folder may not exist yet).
+fn normalize_lexically(p: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in p.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir if matches!(out.components().next_back(), Some(Component::Normal(_))) => {
+                out.pop();
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+pub(super) fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneError> {
+    let p = |k| [K("render"), K(k)];
+    if r.spp < 1 || r.spp > u32::MAX as i64 {
+        return Err(ctx.err(&p("spp"), format!("expected a number of samples per pixel >= 1, found {}", r.spp)));
+    }
+    let max_depth = match r.max_depth {
+        -1 => None,
+        d if (1..=1_000_000).contains(&d) => Some(d as u32),
+        d => {
+            return Err(ctx.err(
+                &p("max_depth"),
+                format!("expected -1 (no limit) or a depth >= 1 (path segments including the camera ray), found {d}"),
+            ));
+        }
+    };
+    if r.rr_depth < 1 || r.rr_depth > 1_000_000 {
+        return Err(ctx.err(&p("rr_depth"), format!("expected a depth >= 1, found {}", r.rr_depth)));
+    }
+    ctx.finite(&p("exposure"), &[r.exposure])?;
+    Ok(RenderSettings {
+        spp: r.spp as u32,
+        max_depth,
+        rr_depth: r.rr_depth as u32,
+        seed: r.seed,
+        tonemap: r.tonemap.into(),
+        exposure: r.exposure as f32,
+        light_sampling: r.light_sampling.into(),
+        sampler: r.sampler.into(),
+    })
+}

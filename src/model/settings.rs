@@ -1,0 +1,87 @@
+//! Output and render settings, as validated from the scene file and the command line.
+
+/// Where frames go and how large they are.
+#[derive(Debug, Clone)]
+pub struct OutputSettings {
+    /// Path pattern with the `{frame}` placeholder, already resolved against the scene folder.
+    pub pattern: String,
+    pub formats: Vec<ImageFormat>,
+    pub width: u32,
+    pub height: u32,
+    /// Corner-list JSON pattern (resolved), if any.
+    pub corners: Option<String>,
+    /// Default frame list (from `output.frames`).
+    pub frames: Vec<i64>,
+    pub fps: f64,
+    pub png_depth: u32,
+    pub exr_precision: ExrPrecision,
+}
+
+/// Integrator and display settings.
+#[derive(Debug, Clone)]
+pub struct RenderSettings {
+    pub spp: u32,
+    /// Maximum path segments including the camera ray; `None` = unlimited.
+    pub max_depth: Option<u32>,
+    pub rr_depth: u32,
+    pub seed: u64,
+    pub tonemap: ToneMap,
+    pub exposure: f32,
+    pub light_sampling: LightSampling,
+    pub sampler: SamplerKind,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ImageFormat {
+    Png,
+    Exr,
+}
+
+impl ImageFormat {
+    /// The format an extension names (`.png`, `.exr`, case-insensitive).
+    pub fn from_path(path: &str) -> Option<ImageFormat> {
+        let ext = std::path::Path::new(path).extension()?.to_str()?.to_ascii_lowercase();
+        match ext.as_str() {
+            "png" => Some(ImageFormat::Png),
+            "exr" => Some(ImageFormat::Exr),
+            _ => None,
+        }
+    }
+
+    pub fn extension(self) -> &'static str {
+        match self {
+            ImageFormat::Png => "png",
+            ImageFormat::Exr => "exr",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExrPrecision {
+    F32,
+    F16,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ToneMap {
+    /// Clamp to [0, 1] then sRGB encode (Blender's "Standard").
+    Clamp,
+    /// Narkowicz's fit of the ACES filmic curve, then sRGB encode.
+    Aces,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LightSampling {
+    /// Pick an emissive triangle in proportion to its area.
+    Area,
+    /// Pick in proportion to emitted power (area x mean radiance).
+    Power,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SamplerKind {
+    /// A hashed random number per dimension (Mitsuba's `independent`).
+    Independent,
+    /// Owen-scrambled Sobol pairs with shuffled indices (pbrt-v4's `paddedsobol`).
+    Sobol,
+}

@@ -1,0 +1,235 @@
+//! The per-node and per-pack tests: 8 slab tests at once (float or quantised boxes) and 4
+//! ray-triangle tests at once, with an AVX2 path and the portable path it must equal.
+
+use glam::Vec3;
+
+use super::RawHit;
+use super::layout::*;
+
+/// Bit s set when the ray enters child s's box at t < tmax; tn gets the entry distances.
+#[inline(always)]
+pub(super) fn node_hits(node: &Node, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+    {
+        // SAFETY: the features are enabled at compile time; Node is 32-byte aligned and each
+        // bounds row is 32 bytes, so the aligned loads are in bounds.
+        unsafe { node_hits_avx2(node, ray, tmax, tn) }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma")))]
+    {
+        node_hits_scalar(node, ray, tmax, tn)
+    }
+}
+
+#[allow(dead_code)] // the portable path, and the AVX2 path's test oracle
+pub(super) fn node_hits_scalar(node: &Node, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+    slabs_scalar(|k, row, s| node.bounds[row][s].mul_add(ray.rdir[k], -ray.org_rdir[k]), ray, tmax, tn)
+}
+
+/// The slab test of 8 boxes: `plane(axis, row, child)` is the ray distance to a bounds row
+/// (min or max of that axis); the row order is Node::bounds'.
+#[inline(always)]
+pub(super) fn slabs_scalar(
+    plane: impl Fn(usize, usize, usize) -> f32,
+    ray: &Ray8,
+    tmax: f32,
+    tn: &mut [f32; 8],
+) -> u32 {
+    let mut mask = 0;
+    for (s, t) in tn.iter_mut().enumerate() {
+        let mut near = 0.0f32;
+        let mut far = tmax;
+        for k in 0..3 {
+            near = near.max(plane(k, ray.near[k], s));
+            far = far.min(plane(k, ray.near[k] ^ 1, s));
+        }
+        *t = near;
+        if near <= far {
+            mask |= 1 << s;
+        }
+    }
+    mask
+}
+
+/// `slabs_scalar` 8 children at a time; `plane(axis, row)` gives the 8 distances.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+#[inline(always)]
+pub(super) unsafe fn slabs_avx2(
+    plane: impl Fn(usize, usize) -> std::arch::x86_64::__m256,
+    ray: &Ray8,
+    tmax: f32,
+    tn: &mut [f32; 8],
+) -> u32 {
+    use std::arch::x86_64::*;
+    unsafe {
+        let nx = plane(0, ray.near[0]);
+        let fx = plane(0, ray.near[0] ^ 1);
+        let ny = plane(1, ray.near[1]);
+        let fy = plane(1, ray.near[1] ^ 1);
+        let nz = plane(2, ray.near[2]);
+        let fz = plane(2, ray.near[2] ^ 1);
+        let near = _mm256_max_ps(_mm256_max_ps(nx, ny), _mm256_max_ps(nz, _mm256_setzero_ps()));
+        let far = _mm256_min_ps(_mm256_min_ps(fx, fy), _mm256_min_ps(fz, _mm256_set1_ps(tmax)));
+        _mm256_storeu_ps(tn.as_mut_ptr(), near);
+        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(near, far)) as u32
+    }
+}
+
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+#[inline(always)]
+pub(super) unsafe fn node_hits_avx2(node: &Node, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+    use std::arch::x86_64::*;
+    unsafe {
+        let b = node.bounds.as_ptr() as *const f32;
+        let plane = |axis: usize, which: usize| {
+            let v = _mm256_load_ps(b.add(which * 8));
+            _mm256_fmsub_ps(v, _mm256_set1_ps(ray.rdir[axis]), _mm256_set1_ps(ray.org_rdir[axis]))
+        };
+        slabs_avx2(plane, ray, tmax, tn)
+    }
+}
+
+#[inline(always)]
+pub(super) fn qnode_hits(node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+    {
+        // SAFETY: the features are enabled at compile time; each q row is 8 bytes.
+        unsafe { qnode_hits_avx2(node, ray, tmax, tn) }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma")))]
+    {
+        qnode_hits_scalar(node, ray, tmax, tn)
+    }
+}
+
+/// Plane distance per axis for a quantised node: q * (scale rdir) + (lo rdir - o rdir).
+#[inline(always)]
+pub(super) fn qnode_affine(node: &QNode, ray: &Ray8, axis: usize) -> (f32, f32) {
+    (node.scale[axis] * ray.rdir[axis], node.lo[axis].mul_add(ray.rdir[axis], -ray.org_rdir[axis]))
+}
+
+#[allow(dead_code)]
+pub(super) fn qnode_hits_scalar(node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+    let plane = |k, row: usize, s: usize| {
+        let (m, c) = qnode_affine(node, ray, k);
+        (node.q[row][s] as f32).mul_add(m, c)
+    };
+    slabs_scalar(plane, ray, tmax, tn)
+}
+
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+#[inline(always)]
+pub(super) unsafe fn qnode_hits_avx2(node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+    use std::arch::x86_64::*;
+    unsafe {
+        let plane = |axis: usize, which: usize| {
+            let (m, c) = qnode_affine(node, ray, axis);
+            let q = _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(node.q[which].as_ptr() as *const __m128i)));
+            _mm256_fmadd_ps(q, _mm256_set1_ps(m), _mm256_set1_ps(c))
+        };
+        slabs_avx2(plane, ray, tmax, tn)
+    }
+}
+
+/// Nearest lane hit with t in [0, tmax).
+#[inline(always)]
+pub(super) fn tri4_closest(p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+    {
+        // SAFETY: SSE4.1 is implied by AVX2; Tri4 is 16-byte aligned with 16-byte rows.
+        unsafe { tri4_closest_sse(p, ray, tmax) }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma")))]
+    {
+        tri4_closest_scalar(p, ray, tmax)
+    }
+}
+
+/// The obvhs `RtTriangle::intersect` arithmetic, lane by lane.
+#[allow(dead_code)]
+pub(super) fn tri4_closest_scalar(p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
+    let mut best: Option<RawHit> = None;
+    let mut tmax = tmax;
+    for l in 0..4 {
+        let g = |a: &[[f32; 4]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
+        let (v0, ne1, e2) = (g(&p.v0), g(&p.ne1), g(&p.e2));
+        let ng = ne1.cross(e2);
+        let c = v0 - ray.o;
+        let r = ray.d.cross(c);
+        let inv_det = 1.0 / ng.dot(ray.d);
+        let u = r.dot(e2) * inv_det;
+        let v = r.dot(ne1) * inv_det;
+        let w = 1.0 - u - v;
+        let signs = u.to_bits() | v.to_bits() | w.to_bits();
+        if inv_det != 0.0 && signs & 0x8000_0000 == 0 {
+            let t = ng.dot(c) * inv_det;
+            if t >= 0.0 && t < tmax {
+                tmax = t;
+                best = Some((t, p.id[l], u, v));
+            }
+        }
+    }
+    best
+}
+
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+#[inline(always)]
+pub(super) unsafe fn tri4_closest_sse(p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
+    use std::arch::x86_64::*;
+    unsafe {
+        let ld = |a: &[f32; 4]| _mm_load_ps(a.as_ptr());
+        let (ox, oy, oz) = (_mm_set1_ps(ray.o.x), _mm_set1_ps(ray.o.y), _mm_set1_ps(ray.o.z));
+        let (dx, dy, dz) = (_mm_set1_ps(ray.d.x), _mm_set1_ps(ray.d.y), _mm_set1_ps(ray.d.z));
+        let cx = _mm_sub_ps(ld(&p.v0[0]), ox);
+        let cy = _mm_sub_ps(ld(&p.v0[1]), oy);
+        let cz = _mm_sub_ps(ld(&p.v0[2]), oz);
+        // r = d x c
+        let rx = _mm_sub_ps(_mm_mul_ps(dy, cz), _mm_mul_ps(dz, cy));
+        let ry = _mm_sub_ps(_mm_mul_ps(dz, cx), _mm_mul_ps(dx, cz));
+        let rz = _mm_sub_ps(_mm_mul_ps(dx, cy), _mm_mul_ps(dy, cx));
+        let dot = |ax: __m128, ay: __m128, az: __m128, b: [__m128; 3]| {
+            _mm_add_ps(_mm_add_ps(_mm_mul_ps(ax, b[0]), _mm_mul_ps(ay, b[1])), _mm_mul_ps(az, b[2]))
+        };
+        let ne1 = [ld(&p.ne1[0]), ld(&p.ne1[1]), ld(&p.ne1[2])];
+        let e2 = [ld(&p.e2[0]), ld(&p.e2[1]), ld(&p.e2[2])];
+        // ng = ne1 x e2, as glam's cross computes it.
+        let ng = [
+            _mm_sub_ps(_mm_mul_ps(ne1[1], e2[2]), _mm_mul_ps(e2[1], ne1[2])),
+            _mm_sub_ps(_mm_mul_ps(ne1[2], e2[0]), _mm_mul_ps(e2[2], ne1[0])),
+            _mm_sub_ps(_mm_mul_ps(ne1[0], e2[1]), _mm_mul_ps(e2[0], ne1[1])),
+        ];
+        let den = dot(dx, dy, dz, ng);
+        let inv_det = _mm_div_ps(_mm_set1_ps(1.0), den);
+        let u = _mm_mul_ps(dot(rx, ry, rz, e2), inv_det);
+        let v = _mm_mul_ps(dot(rx, ry, rz, ne1), inv_det);
+        let w = _mm_sub_ps(_mm_sub_ps(_mm_set1_ps(1.0), u), v);
+        let t = _mm_mul_ps(dot(cx, cy, cz, ng), inv_det);
+        // Sign bits of u, v, w clear (so -0 fails, as in obvhs), det finite and non-zero.
+        let signs = _mm_or_ps(_mm_or_ps(u, v), w);
+        let ok = _mm_andnot_ps(
+            _mm_or_ps(signs, _mm_cmpeq_ps(inv_det, _mm_setzero_ps())),
+            _mm_and_ps(_mm_cmpge_ps(t, _mm_setzero_ps()), _mm_cmplt_ps(t, _mm_set1_ps(tmax))),
+        );
+        let mut m = _mm_movemask_ps(ok) as u32;
+        if m == 0 {
+            return None;
+        }
+        let mut ta = [0f32; 4];
+        let mut ua = [0f32; 4];
+        let mut va = [0f32; 4];
+        _mm_storeu_ps(ta.as_mut_ptr(), t);
+        _mm_storeu_ps(ua.as_mut_ptr(), u);
+        _mm_storeu_ps(va.as_mut_ptr(), v);
+        let mut best: Option<RawHit> = None;
+        let mut tmax = tmax;
+        while m != 0 {
+            let l = m.trailing_zeros() as usize;
+            m &= m - 1;
+            if ta[l] < tmax {
+                tmax = ta[l];
+                best = Some((ta[l], p.id[l], ua[l], va[l]));
+            }
+        }
+        best
+    }
+}

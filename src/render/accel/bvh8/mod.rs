@@ -1,0 +1,200 @@
+//! An 8-wide BVH with 4-triangle leaf packs, traversed one ray at a time with AVX2:
+//! Embree's BVH8 + Triangle4 layout. obvhs builds the tree (its BVH2, with its SAH leaf
+//! collapse); this module lays it out 8 wide and traverses it. Why not obvhs's traversal:
+//! its CWBVH is the GPU layout (8-bit child boxes decoded with scalar code, one triangle at
+//! a time) and measured 0.43-0.53x Embree single-thread on `bake bench rays`, this layout
+//! 0.8-1.0x (figures in the README).
+//!
+//! Child boxes are f32 while the nodes fit in a core's L2 cache; above that they are
+//! quantised to 8 bits against the node's box (128-byte nodes instead of 224), because on
+//! a large mesh a ray's few node visits are cache misses and bytes, not arithmetic, set the
+//! rate (bunny-1m incoherent rays: +15-20%).
+//!
+//! Nodes are stored depth first, so a child's index is always greater than its parent's
+//! (refit walks the array backwards). A pack holds 4 triangles intersected together with
+//! obvhs's `RtTriangle::intersect` arithmetic; a short leaf is padded by repeating a
+//! triangle, which can only find the same hit again.
+
+mod build;
+mod kernels;
+mod layout;
+mod traverse;
+
+use super::huge_pages;
+use huge_pages::HugePageBuf;
+use layout::{Node, QNode, Tri4};
+
+#[derive(Clone)]
+pub struct Bvh8 {
+    nodes: HugePageBuf<Node>,
+    qnodes: HugePageBuf<QNode>,
+    packs: HugePageBuf<Tri4>,
+    /// Deepest root-to-leaf node count, sizing the traversal stack.
+    depth: usize,
+}
+
+/// Closest hit in a pack run: t, input triangle index, barycentrics of p1 and p2.
+pub type RawHit = (f32, u32, f32, f32);
+
+#[cfg(test)]
+mod tests {
+    use super::kernels::*;
+    use super::layout::*;
+    use super::*;
+    use glam::Vec3;
+    use obvhs::BvhBuildParams;
+    use obvhs::bvh2::builder::build_bvh2_from_tris;
+    use obvhs::triangle::Triangle;
+    use std::time::Duration;
+
+    fn soup(n: usize, seed: u64) -> Vec<[Vec3; 3]> {
+        let mut s = seed;
+        let mut r = move || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 40) as f32) / (1u64 << 24) as f32
+        };
+        (0..n)
+            .map(|_| {
+                let c = Vec3::new(r(), r(), r()) * 10.0;
+                [c, c + Vec3::new(r(), r(), r()), c + Vec3::new(r(), r(), r())]
+            })
+            .collect()
+    }
+
+    fn build(tris: &[[Vec3; 3]], quantised: bool) -> Bvh8 {
+        let input: Vec<Triangle> =
+            tris.iter().map(|t| Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() }).collect();
+        let b2 = build_bvh2_from_tris(&input, BvhBuildParams::very_fast_build(), &mut Duration::default());
+        let mut bvh = Bvh8::from_bvh2(&b2, tris).unwrap();
+        bvh.quantise(quantised);
+        bvh
+    }
+
+    /// Closest hit by testing every triangle with the scalar pack arithmetic.
+    fn brute(tris: &[[Vec3; 3]], o: Vec3, d: Vec3, tmax: f32) -> Option<RawHit> {
+        let ray = Ray8::new(o, d);
+        let mut best: Option<RawHit> = None;
+        for (i, _) in tris.iter().enumerate() {
+            let p = pack(tris, &[i as u32]);
+            if let Some(h) = tri4_closest_scalar(&p, &ray, best.map_or(tmax, |b| b.0)) {
+                best = Some(h);
+            }
+        }
+        best
+    }
+
+    fn check_against_brute_force(bvh: &Bvh8, tris: &[[Vec3; 3]], seed: u64) {
+        let mut hits = 0;
+        for r in soup(2000, seed) {
+            let o = r[0] * 1.5 - Vec3::splat(2.0);
+            let d = (r[1] - r[0] + Vec3::new(0.3, -0.2, 0.1)).normalize();
+            let want = brute(tris, o, d, 1e30);
+            let got = bvh.intersect(o, d, 1e30);
+            assert_eq!(want.map(|h| (h.0, h.1)), got.map(|h| (h.0, h.1)), "ray {o} {d}");
+            match want {
+                Some(h) => {
+                    hits += 1;
+                    assert!(bvh.occluded(o, d, h.0));
+                    assert!(!bvh.occluded(o, d, h.0 * 0.999));
+                }
+                None => assert!(!bvh.occluded(o, d, 1e30)),
+            }
+        }
+        assert!(hits > 200, "{hits}");
+    }
+
+    #[test]
+    fn traversal_finds_the_brute_force_hit_before_and_after_a_refit() {
+        let tris = soup(3000, 7);
+        for quantised in [false, true] {
+            let mut bvh = build(&tris, quantised);
+            check_against_brute_force(&bvh, &tris, 11);
+            let moved: Vec<[Vec3; 3]> =
+                tris.iter().map(|t| [t[0] * 0.9 + Vec3::new(0.4, 0.1, -0.3), t[1] * 1.1, t[2] + Vec3::Y]).collect();
+            bvh.refit(&moved);
+            assert_eq!(bvh.qnodes.is_empty(), !quantised);
+            check_against_brute_force(&bvh, &moved, 13);
+        }
+    }
+
+    #[test]
+    fn quantised_boxes_contain_the_float_ones() {
+        let bvh = build(&soup(2000, 17), false);
+        for n in &bvh.nodes {
+            let q = QNode::from_node(n);
+            for s in (0..8).filter(|&s| n.child[s] != EMPTY) {
+                for a in 0..3 {
+                    let lo = q.lo[a] + q.q[2 * a][s] as f32 * q.scale[a];
+                    let hi = q.lo[a] + q.q[2 * a + 1][s] as f32 * q.scale[a];
+                    assert!(lo <= n.bounds[2 * a][s] && hi >= n.bounds[2 * a + 1][s]);
+                    // Loose by at most two grid steps a side.
+                    assert!(hi - lo <= n.bounds[2 * a + 1][s] - n.bounds[2 * a][s] + 4.0 * q.scale[a]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn flat_geometry_and_axis_parallel_rays() {
+        // A floor of 2 x 40 x 40 triangles in z = 0 (zero extent on z, as Cornell box walls).
+        let mut tris = Vec::new();
+        for i in 0..40 {
+            for j in 0..40 {
+                let p = Vec3::new(i as f32, j as f32, 0.0);
+                tris.push([p, p + Vec3::X, p + Vec3::Y]);
+                tris.push([p + Vec3::X, p + Vec3::X + Vec3::Y, p + Vec3::Y]);
+            }
+        }
+        for quantised in [false, true] {
+            let bvh = build(&tris, quantised);
+            // k = 77 starts exactly on x = 15, the face between two leaves' boxes.
+            for k in 0..200 {
+                let o = Vec3::new(0.37 + k as f32 * 0.19, 0.11 + k as f32 * 0.173, 2.0);
+                let h = bvh.intersect(o, Vec3::NEG_Z, f32::INFINITY).expect("straight down hits the floor");
+                assert_eq!(h.0, 2.0);
+                assert_eq!(Some(h.1), brute(&tris, o, Vec3::NEG_Z, f32::INFINITY).map(|b| b.1));
+                assert!(bvh.intersect(o, Vec3::Z, f32::INFINITY).is_none());
+                // Parallel to the floor, above it: nothing.
+                assert!(bvh.intersect(o, Vec3::X, f32::INFINITY).is_none());
+            }
+        }
+    }
+
+    #[test]
+    fn simd_kernels_equal_the_scalar_ones() {
+        let tris = soup(400, 3);
+        let bvh = build(&tris, true);
+        for r in soup(300, 5) {
+            let o = r[0] - Vec3::splat(1.0);
+            let d = (r[1] - r[0] + Vec3::new(0.01, 0.0, -0.02)).normalize();
+            let ray = Ray8::new(o, d);
+            for n in &bvh.nodes {
+                let (mut a, mut b) = ([0f32; 8], [0f32; 8]);
+                assert_eq!(node_hits(n, &ray, 1e30, &mut a), node_hits_scalar(n, &ray, 1e30, &mut b));
+                assert_eq!(a, b);
+            }
+            for n in &bvh.qnodes {
+                let (mut a, mut b) = ([0f32; 8], [0f32; 8]);
+                assert_eq!(qnode_hits(n, &ray, 1e30, &mut a), qnode_hits_scalar(n, &ray, 1e30, &mut b));
+                assert_eq!(a, b);
+            }
+            for p in &bvh.packs {
+                let a = tri4_closest(p, &ray, 1e30).map(|h| (h.0.to_bits(), h.1));
+                let b = tri4_closest_scalar(p, &ray, 1e30).map(|h| (h.0.to_bits(), h.1));
+                assert_eq!(a, b);
+            }
+        }
+    }
+
+    #[test]
+    fn a_single_triangle_and_axis_parallel_rays() {
+        let tri = [[Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0)]];
+        let bvh = build(&tri, false);
+        let h = bvh.intersect(Vec3::new(0.2, 0.3, 1.0), Vec3::new(0.0, 0.0, -1.0), f32::INFINITY).unwrap();
+        assert_eq!(h.1, 0);
+        assert!((h.0 - 1.0).abs() < 1e-6 && (h.2 - 0.2).abs() < 1e-6 && (h.3 - 0.3).abs() < 1e-6, "{h:?}");
+        assert!(bvh.intersect(Vec3::new(0.2, 0.3, 1.0), Vec3::new(0.0, 0.0, 1.0), f32::INFINITY).is_none());
+        assert!(bvh.occluded(Vec3::new(0.2, 0.3, 1.0), Vec3::new(0.0, 0.0, -1.0), 1.0));
+        assert!(!bvh.occluded(Vec3::new(0.2, 0.3, 1.0), Vec3::new(0.0, 0.0, -1.0), 0.99));
+    }
+}

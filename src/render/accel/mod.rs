@@ -1,0 +1,302 @@
+//! The accelerator: ray queries over world triangles; obvhs builds the trees.
+//!
+//! - `bvh8/`: the 8-wide layout (layout, build, traversal, kernels) and its traversal;
+//! - `huge_pages.rs`: its arrays in 2 MB pages;
+//! - `refit.rs`: when an animated frame refits the frame-0 tree and when it builds anew.
+//!
+//! Three layouts, compared with `bake bench rays --layout` (numbers in the README): our
+//! 8-wide BVH over obvhs's BVH2 (`bvh8`, the default: the fastest on every ray set measured),
+//! and obvhs's own compressed wide BVH (CWBVH) and binary BVH2 with obvhs's traversal. For
+//! those two, triangles are reordered once after the build so the leaf slot id the
+//! traversal reports indexes our arrays directly (obvhs reports slots, not input indices).
+
+use std::time::Duration;
+
+use glam::{Vec3, Vec3A};
+use obvhs::BvhBuildParams;
+use obvhs::bvh2::Bvh2;
+use obvhs::bvh2::builder::build_bvh2_from_tris;
+use obvhs::cwbvh::CwBvh;
+use obvhs::cwbvh::builder::build_cwbvh_from_tris;
+use obvhs::ray::{Ray, RayHit};
+use obvhs::rt_triangle::RtTriangle;
+use obvhs::triangle::Triangle;
+
+mod bvh8;
+mod huge_pages;
+pub mod refit;
+
+use bvh8::Bvh8;
+
+/// Build presets (obvhs's, from fastest build to best tree).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum BuildQuality {
+    VeryFast,
+    /// The default for every tree bake builds: in paired runs of `bake bench rays` it built as
+    /// fast as `very-fast` (bunny-1m 0.7-0.9 s) and traced 4-20% faster (fewer leaf packs
+    /// tested per ray: 1.69 against 1.80 on bunny-1m incoherent rays); `medium` and `slow` took
+    /// 1.2-3x as long to build for no gain beyond the noise.
+    #[default]
+    Fast,
+    Medium,
+    Slow,
+}
+
+impl BuildQuality {
+    pub fn name(self) -> &'static str {
+        match self {
+            BuildQuality::VeryFast => "very-fast",
+            BuildQuality::Fast => "fast",
+            BuildQuality::Medium => "medium",
+            BuildQuality::Slow => "slow",
+        }
+    }
+
+    pub fn params(self) -> BvhBuildParams {
+        match self {
+            BuildQuality::VeryFast => BvhBuildParams::very_fast_build(),
+            BuildQuality::Fast => BvhBuildParams::fast_build(),
+            BuildQuality::Medium => BvhBuildParams::medium_build(),
+            BuildQuality::Slow => BvhBuildParams::slow_build(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// 8-wide BVH with 4-triangle packs (Embree's layout) over obvhs's BVH2; f32 child boxes,
+    /// 8-bit quantised ones on large meshes (see `bvh8.rs`).
+    Bvh8,
+    /// Compressed 8-wide BVH (Ylitie et al. 2017), traversed 4 nodes at a time with SIMD.
+    Cwbvh,
+    /// Binary BVH.
+    Bvh2,
+}
+
+impl Layout {
+    pub fn name(self) -> &'static str {
+        match self {
+            Layout::Bvh8 => "bvh8",
+            Layout::Cwbvh => "cwbvh",
+            Layout::Bvh2 => "bvh2",
+        }
+    }
+}
+
+#[derive(Clone)]
+enum Tree {
+    Eight(Bvh8),
+    Wide(CwBvh),
+    Binary(Bvh2),
+}
+
+#[derive(Clone)]
+pub struct Bvh {
+    tree: Tree,
+    /// Triangles in BVH leaf order.
+    tris: Vec<RtTriangle>,
+    /// Input index of each leaf-order triangle.
+    original_index: Vec<u32>,
+    /// Input triangle count.
+    count: usize,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct Hit {
+    pub t: f32,
+    /// Index into the input triangle list.
+    pub triangle: u32,
+    /// Barycentrics: p = (1 - u - v) p0 + u p1 + v p2.
+    pub u: f32,
+    pub v: f32,
+}
+
+impl Bvh {
+    pub fn build(triangles: &[[Vec3; 3]], params: BvhBuildParams) -> Bvh {
+        Self::build_with(triangles, params, Layout::Bvh8)
+    }
+
+    pub fn build_with(triangles: &[[Vec3; 3]], params: BvhBuildParams, layout: Layout) -> Bvh {
+        let input: Vec<Triangle> =
+            triangles.iter().map(|t| Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() }).collect();
+        if input.is_empty() {
+            return Bvh { tree: Tree::Wide(CwBvh::default()), tris: Vec::new(), original_index: Vec::new(), count: 0 };
+        }
+        let (tree, original_index) = match layout {
+            Layout::Bvh8 => {
+                let b = build_bvh2_from_tris(&input, params, &mut Duration::default());
+                match Bvh8::from_bvh2(&b, triangles) {
+                    // Packs carry input indices, so no leaf-order copy is kept.
+                    Some(t) => {
+                        return Bvh {
+                            tree: Tree::Eight(t),
+                            tris: Vec::new(),
+                            original_index: Vec::new(),
+                            count: input.len(),
+                        };
+                    }
+                    None => return Self::build_with(triangles, params, Layout::Cwbvh),
+                }
+            }
+            Layout::Cwbvh => {
+                let b = build_cwbvh_from_tris(&input, params, &mut Duration::default());
+                let idx = b.primitive_indices.clone();
+                (Tree::Wide(b), idx)
+            }
+            Layout::Bvh2 => {
+                let b = build_bvh2_from_tris(&input, params, &mut Duration::default());
+                let idx = b.primitive_indices.clone();
+                (Tree::Binary(b), idx)
+            }
+        };
+        let tris = original_index.iter().map(|&i| RtTriangle::from(&input[i as usize])).collect();
+        Bvh { tree, tris, original_index, count: input.len() }
+    }
+
+    /// Moves the triangles (same count and order as at the build) and refits the boxes
+    /// bottom-up, keeping the topology: for deforming meshes, the alternative to a rebuild.
+    /// The CWBVH cannot refit (obvhs has no CWBVH refit): `false` then, or if the count changed.
+    pub fn refit(&mut self, triangles: &[[Vec3; 3]]) -> bool {
+        if triangles.len() != self.count {
+            return false;
+        }
+        let b = match &mut self.tree {
+            Tree::Eight(t) => {
+                t.refit(triangles);
+                return true;
+            }
+            Tree::Wide(_) => return false,
+            Tree::Binary(b) => b,
+        };
+        for (slot, &orig) in self.original_index.iter().enumerate() {
+            let t = triangles[orig as usize];
+            self.tris[slot] = RtTriangle::from(&Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() });
+        }
+        let src = triangles;
+        for node in b.nodes.iter_mut().filter(|n| n.is_leaf()) {
+            let mut aabb = obvhs::aabb::Aabb::empty();
+            for slot in node.first_index..node.first_index + node.prim_count {
+                for v in src[self.original_index[slot as usize] as usize] {
+                    aabb.extend(v.into());
+                }
+            }
+            node.set_aabb(aabb);
+        }
+        b.refit_all();
+        true
+    }
+
+    /// Sum of the node surface areas of a binary tree (the SAH's traversal term up to a
+    /// constant); `None` for the CWBVH. Measures how much a refit has loosened a tree.
+    pub fn node_area(&self) -> Option<f64> {
+        match &self.tree {
+            Tree::Eight(t) => Some(t.node_area()),
+            Tree::Wide(_) => None,
+            Tree::Binary(b) => Some(b.nodes.iter().map(|n| n.aabb().half_area() as f64).sum()),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.count
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.count == 0
+    }
+
+    /// Closest hit with t in [0, tmax).
+    #[inline]
+    pub fn intersect(&self, origin: Vec3, dir: Vec3, tmax: f32) -> Option<Hit> {
+        let ray = || Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
+        let tris = &self.tris;
+        let mut hit = RayHit::none();
+        let found = match &self.tree {
+            Tree::Eight(t) => {
+                return t.intersect(origin, dir, tmax).map(|(t, triangle, u, v)| Hit { t, triangle, u, v });
+            }
+            _ if tris.is_empty() => return None,
+            Tree::Wide(b) => b.ray_traverse(ray(), &mut hit, |r, id| tris[id].intersect(r)),
+            Tree::Binary(b) => b.ray_traverse(ray(), &mut hit, |r, id| tris[id].intersect(r)),
+        };
+        found.then(|| {
+            let slot = hit.primitive_id as usize;
+            let bary = tris[slot].compute_barycentric(&ray());
+            Hit { t: hit.t, triangle: self.original_index[slot], u: bary.x, v: bary.y }
+        })
+    }
+
+    /// Whether anything lies on the segment origin + t dir, t in [0, tmax].
+    #[inline]
+    pub fn occluded(&self, origin: Vec3, dir: Vec3, tmax: f32) -> bool {
+        let ray = || Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
+        let tris = &self.tris;
+        match &self.tree {
+            Tree::Eight(t) => t.occluded(origin, dir, tmax),
+            _ if tris.is_empty() => false,
+            Tree::Wide(b) => !b.ray_traverse_miss(ray(), |r, id| tris[id].intersect(r)),
+            Tree::Binary(b) => !b.ray_traverse_miss(ray(), |r, id| tris[id].intersect(r)),
+        }
+    }
+}
+
+/// Moves a point off a surface along the normal by a few ULPs, so a ray leaving it does not
+/// hit the surface it starts on, at any scene scale (Wächter and Binder, "A Fast and Robust
+/// Method for Avoiding Self-Intersection", Ray Tracing Gems, 2019).
+#[inline]
+pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
+    const ORIGIN: f32 = 1.0 / 32.0;
+    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+    const INT_SCALE: f32 = 256.0;
+    let of_i = (n * INT_SCALE).to_array().map(|x| x as i32);
+    let pa = p.to_array();
+    let na = n.to_array();
+    let mut out = [0.0f32; 3];
+    for k in 0..3 {
+        let bits = pa[k].to_bits() as i32;
+        let moved = f32::from_bits((bits + if pa[k] < 0.0 { -of_i[k] } else { of_i[k] }) as u32);
+        out[k] = if pa[k].abs() < ORIGIN { pa[k] + FLOAT_SCALE * na[k] } else { moved };
+    }
+    Vec3::from_array(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn barycentrics_locate_the_hit() {
+        let tri = [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0)];
+        let bvh = Bvh::build(&[tri], BvhBuildParams::very_fast_build());
+        let h = bvh.intersect(Vec3::new(0.2, 0.3, 1.0), Vec3::new(0.0, 0.0, -1.0), f32::INFINITY).unwrap();
+        let p = (1.0 - h.u - h.v) * tri[0] + h.u * tri[1] + h.v * tri[2];
+        assert!((p - Vec3::new(0.2, 0.3, 0.0)).length() < 1e-6, "{p}");
+        assert!((h.t - 1.0).abs() < 1e-6);
+        assert!(bvh.occluded(Vec3::new(0.2, 0.3, 1.0), Vec3::new(0.0, 0.0, -1.0), 2.0));
+        assert!(!bvh.occluded(Vec3::new(0.2, 0.3, 1.0), Vec3::new(0.0, 0.0, -1.0), 0.5));
+    }
+
+    #[test]
+    fn a_refitted_tree_finds_the_moved_triangles() {
+        let tri = |x: f32| [Vec3::new(x, 0.0, 0.0), Vec3::new(x + 1.0, 0.0, 0.0), Vec3::new(x, 1.0, 0.0)];
+        let tris: Vec<[Vec3; 3]> = (0..64).map(|i| tri(i as f32 * 2.0)).collect();
+        let mut bvh = Bvh::build_with(&tris, BvhBuildParams::very_fast_build(), Layout::Bvh2);
+        let moved: Vec<[Vec3; 3]> = tris.iter().map(|t| t.map(|v| v + Vec3::new(0.5, 3.0, -1.0))).collect();
+        assert!(bvh.refit(&moved));
+        for i in [0usize, 17, 63] {
+            let o = Vec3::new(i as f32 * 2.0 + 0.7, 3.2, 1.0);
+            let h = bvh.intersect(o, Vec3::new(0.0, 0.0, -1.0), f32::INFINITY).expect("hit after refit");
+            assert_eq!(h.triangle as usize, i);
+            assert!((h.t - 2.0).abs() < 1e-5);
+        }
+        assert!(bvh.intersect(Vec3::new(0.7, 0.2, 1.0), Vec3::new(0.0, 0.0, -1.0), f32::INFINITY).is_none());
+    }
+
+    #[test]
+    fn offset_leaves_the_surface_on_the_normal_side() {
+        for p in [Vec3::new(500.0, 548.8, -3.0), Vec3::new(0.001, -0.02, 0.0), Vec3::new(-1e4, 2.0, 7.0)] {
+            let n = Vec3::new(0.0, -1.0, 0.0);
+            let q = offset_ray_origin(p, n);
+            assert!(q.y < p.y && (q - p).length() < 1e-2 * p.length().max(1.0));
+        }
+    }
+}

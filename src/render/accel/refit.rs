@@ -1,0 +1,45 @@
+//! The BVH of each frame of an animated bake: the tree built at frame 0, refitted to the
+//! frame's triangles, unless that loosens it too much.
+
+use super::{BuildQuality, Bvh, Layout};
+
+/// How much looser than at frame 0 (node area) a refitted tree may get before the frame gets
+/// its own tree instead.
+const MAX_REFIT_LOOSENING: f64 = 2.0;
+
+/// The tree built over frame 0's triangles and its node area there.
+pub struct FrameTrees {
+    base: Option<(Bvh, f64)>,
+}
+
+impl FrameTrees {
+    pub fn new() -> Self {
+        FrameTrees { base: None }
+    }
+
+    /// The BVH of an animated frame: the tree built at frame 0 (`frame0` gives its triangles,
+    /// whatever frames the bake covers, so a subset bake gets the same trees as a full one and
+    /// frames stay bit-identical) refitted to this frame's triangles; a fresh tree where the
+    /// triangle count differs or the refit has loosened the tree more than
+    /// `MAX_REFIT_LOOSENING` (large rigid motions). Measured with `bake bench skin` (CesiumMan
+    /// 320x240 16 spp, per frame): refit 0.17-0.19 ms vs CWBVH rebuild 1.7-2.0 ms, and refit +
+    /// render 3-8 % faster in total (with obvhs's BVH2; the 8-wide tree refits the same way).
+    pub fn tree_for(&mut self, tris: &[[glam::Vec3; 3]], frame0: impl FnOnce() -> Vec<[glam::Vec3; 3]>) -> Bvh {
+        let (base, area) = self.base.get_or_insert_with(|| {
+            let bvh = Bvh::build_with(&frame0(), BuildQuality::default().params(), Layout::Bvh8);
+            let area = bvh.node_area().unwrap_or(0.0);
+            (bvh, area)
+        });
+        let mut bvh = base.clone();
+        if bvh.refit(tris) && bvh.node_area().is_some_and(|a| a <= MAX_REFIT_LOOSENING * *area) {
+            return bvh;
+        }
+        Bvh::build(tris, BuildQuality::default().params())
+    }
+}
+
+impl Default for FrameTrees {
+    fn default() -> Self {
+        Self::new()
+    }
+}

@@ -1,0 +1,99 @@
+//! The film: the pixel filter, per-pixel accumulation of a pixel's samples, the AOV buffers
+//! (first-hit albedo and normal, the denoiser's guides), and the linear RGB image.
+
+use glam::Vec3;
+
+use super::integrator::PathResult;
+
+/// Linear RGB, one `Vec3` per pixel, row 0 at the top.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<Vec3>,
+}
+
+impl Image {
+    pub fn new(width: u32, height: u32) -> Self {
+        Image { width, height, pixels: vec![Vec3::ZERO; width as usize * height as usize] }
+    }
+
+    pub fn get(&self, x: u32, y: u32) -> Vec3 {
+        self.pixels[y as usize * self.width as usize + x as usize]
+    }
+
+    /// Per-channel mean over the image.
+    pub fn mean(&self) -> Vec3 {
+        let sum = self.pixels.iter().fold(glam::DVec3::ZERO, |s, p| s + p.as_dvec3());
+        (sum / self.pixels.len().max(1) as f64).as_vec3()
+    }
+}
+
+/// The pixel filter: where in (and around) the pixel a sample lands, and its weight.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Filter {
+    /// Uniform over the pixel square, equal weights: a pixel is the mean of its samples.
+    Box,
+}
+
+impl Filter {
+    /// The film offset from the pixel's corner for the 2D number `u`.
+    #[inline]
+    pub fn sample(self, u: (f32, f32)) -> (f32, f32) {
+        match self {
+            Filter::Box => u,
+        }
+    }
+}
+
+/// One pixel's sums over its samples.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct PixelSum {
+    radiance: Vec3,
+    albedo: Vec3,
+    normal: Vec3,
+    /// Samples whose radiance was NaN or infinite (dropped, as pbrt does).
+    pub invalid: u64,
+}
+
+impl PixelSum {
+    #[inline]
+    pub fn add(&mut self, r: &PathResult) {
+        if let Some(f) = r.first {
+            self.albedo += f.albedo;
+            self.normal += f.normal;
+        }
+        if r.radiance.is_finite() {
+            self.radiance += r.radiance;
+        } else {
+            self.invalid += 1;
+        }
+    }
+
+    /// The pixel's value (box filter: the mean) over `spp` samples.
+    #[inline]
+    pub fn radiance(&self, spp: u32) -> Vec3 {
+        self.radiance / spp as f32
+    }
+
+    /// The guides: mean albedo and the direction of the summed normals.
+    #[inline]
+    pub fn guides(&self, spp: u32) -> (Vec3, Vec3) {
+        (self.albedo / spp as f32, self.normal.normalize_or_zero())
+    }
+}
+
+/// A rendered frame: the image and, when asked for, its AOVs.
+pub struct Frame {
+    pub image: Image,
+    pub albedo: Option<Image>,
+    pub normal: Option<Image>,
+    pub stats: FrameStats,
+}
+
+/// Counts of what went wrong in a frame without stopping it.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct FrameStats {
+    /// Samples whose radiance was NaN or infinite (dropped, as pbrt does).
+    pub invalid_samples: u64,
+}
