@@ -96,9 +96,11 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> 
 
     let display = DisplaySettings { tonemap: scene.render.tonemap, exposure: scene.render.exposure };
     let needs_guides = scene.post.iter().any(|p| p.needs_guides());
-    // A static scene builds one world and one BVH for every frame; an animated one is
-    // evaluated per frame and its BVH refitted (see `accel::refit`).
+    // A static scene builds one world and one BVH for every frame; one where only the camera
+    // or materials move keeps its BVH and gets a new world per frame; one whose geometry
+    // moves gets the frame-0 tree refitted per frame (see `accel::refit`).
     let is_static = scene.animation.is_static();
+    let geometry_static = scene.animation.geometry_is_static();
     let mut renderer: Option<Renderer> = None;
     let mut trees = FrameTrees::new();
     for &f in &todo {
@@ -115,12 +117,14 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> 
             }
             if new_world {
                 let world = World::from_pose(scene, &pose, &deformed);
-                renderer = Some(if is_static {
-                    Renderer::new(world, settings)
-                } else {
-                    let tris = world.triangle_positions();
-                    let bvh = trees.tree_for(&tris, || World::at_frame(scene, 0).triangle_positions());
-                    Renderer::with_accel(world, settings, bvh)
+                renderer = Some(match (renderer.take(), geometry_static) {
+                    (None, true) => Renderer::new(world, settings),
+                    (Some(r), true) => Renderer::with_accel(world, settings, r.into_accel()),
+                    (_, false) => {
+                        let tris = world.triangle_positions();
+                        let bvh = trees.tree_for(&tris, || World::at_frame(scene, 0).triangle_positions());
+                        Renderer::with_accel(world, settings, bvh)
+                    }
                 });
             }
         }

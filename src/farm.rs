@@ -14,14 +14,26 @@ pub fn shard(frames: &[i64], k: usize, n: usize) -> Vec<i64> {
     frames.get(start..(start + size).min(len)).map(|s| s.to_vec()).unwrap_or_default()
 }
 
+/// A `--shard` that is not `K/N` with 0 <= K < N.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ShardError {
+    #[error("--shard \"{0}\": expected K/N, e.g. 0/4 (K counts from 0)")]
+    Syntax(String),
+    #[error("--shard \"{0}\": K is not a number")]
+    K(String),
+    #[error("--shard \"{0}\": N is not a number")]
+    N(String),
+    #[error("--shard \"{0}\": need 0 <= K < N")]
+    Range(String),
+}
+
 /// Parses `K/N` (0 <= K < N).
-pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
-    let (k, n) =
-        s.split_once('/').ok_or_else(|| format!("--shard \"{s}\": expected K/N, e.g. 0/4 (K counts from 0)"))?;
-    let k: usize = k.trim().parse().map_err(|_| format!("--shard \"{s}\": K is not a number"))?;
-    let n: usize = n.trim().parse().map_err(|_| format!("--shard \"{s}\": N is not a number"))?;
+pub fn parse_shard(s: &str) -> Result<(usize, usize), ShardError> {
+    let (k, n) = s.split_once('/').ok_or_else(|| ShardError::Syntax(s.to_string()))?;
+    let k: usize = k.trim().parse().map_err(|_| ShardError::K(s.to_string()))?;
+    let n: usize = n.trim().parse().map_err(|_| ShardError::N(s.to_string()))?;
     if n == 0 || k >= n {
-        return Err(format!("--shard \"{s}\": need 0 <= K < N"));
+        return Err(ShardError::Range(s.to_string()));
     }
     Ok((k, n))
 }

@@ -11,20 +11,39 @@
 /// Most frames one list may name (a bound on memory for absurd requests).
 pub const MAX_FRAMES: u64 = 10_000_000;
 
+/// A frame list that cannot be read.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FrameListError {
+    #[error("the step must be at least 1")]
+    ZeroStep,
+    #[error("empty item in frame list \"{0}\"")]
+    EmptyItem(String),
+    #[error("cannot read \"{0}\" as frames: expected N, A..B (half-open), A..=B (inclusive), or a comma list of these")]
+    Syntax(String),
+    #[error("frame number too large")]
+    TooLarge,
+    #[error("frame range \"{0}\" is empty (A..B runs from A up to but not including B; A..=B includes B)")]
+    EmptyRange(String),
+    #[error("frame range \"{0}\" has more than 10 million frames")]
+    LongRange(String),
+    #[error("frame list \"{0}\" has more than {MAX_FRAMES} frames")]
+    TooMany(String),
+}
+
 /// Parses a frame list. `step` must be at least 1.
-pub fn parse(spec: &str, step: u32) -> Result<Vec<i64>, String> {
+pub fn parse(spec: &str, step: u32) -> Result<Vec<i64>, FrameListError> {
     if step == 0 {
-        return Err("the step must be at least 1".into());
+        return Err(FrameListError::ZeroStep);
     }
     let mut out = Vec::new();
     let mut seen = std::collections::HashSet::new();
     for part in spec.split(',') {
         let part = part.trim();
         if part.is_empty() {
-            return Err(format!("empty item in frame list \"{spec}\""));
+            return Err(FrameListError::EmptyItem(spec.to_string()));
         }
         let (a, b) = if let Some((a, b)) = part.split_once("..=") {
-            (num(a, part)?, num(b, part)?.checked_add(1).ok_or("frame number too large")?)
+            (num(a, part)?, num(b, part)?.checked_add(1).ok_or(FrameListError::TooLarge)?)
         } else if let Some((a, b)) = part.split_once("..") {
             (num(a, part)?, num(b, part)?)
         } else {
@@ -32,15 +51,13 @@ pub fn parse(spec: &str, step: u32) -> Result<Vec<i64>, String> {
             (n, n + 1)
         };
         if b <= a {
-            return Err(format!(
-                "frame range \"{part}\" is empty (A..B runs from A up to but not including B; A..=B includes B)"
-            ));
+            return Err(FrameListError::EmptyRange(part.to_string()));
         }
         if (b - a) as u64 > 10_000_000 {
-            return Err(format!("frame range \"{part}\" has more than 10 million frames"));
+            return Err(FrameListError::LongRange(part.to_string()));
         }
         if out.len() as u64 + ((b - a) as u64).div_ceil(step as u64) > MAX_FRAMES {
-            return Err(format!("frame list \"{spec}\" has more than {MAX_FRAMES} frames"));
+            return Err(FrameListError::TooMany(spec.to_string()));
         }
         let mut f = a;
         while f < b {
@@ -53,10 +70,8 @@ pub fn parse(spec: &str, step: u32) -> Result<Vec<i64>, String> {
     Ok(out)
 }
 
-fn num(s: &str, part: &str) -> Result<i64, String> {
-    s.trim().parse::<i64>().map_err(|_| {
-        format!("cannot read \"{part}\" as frames: expected N, A..B (half-open), A..=B (inclusive), or a comma list of these")
-    })
+fn num(s: &str, part: &str) -> Result<i64, FrameListError> {
+    s.trim().parse::<i64>().map_err(|_| FrameListError::Syntax(part.to_string()))
 }
 
 #[cfg(test)]
@@ -81,10 +96,10 @@ mod tests {
 
     #[test]
     fn errors_explain_the_syntax() {
-        assert!(parse("5..5", 1).unwrap_err().contains("empty"));
-        assert!(parse("a..b", 1).unwrap_err().contains("A..B"));
+        assert!(parse("5..5", 1).unwrap_err().to_string().contains("empty"));
+        assert!(parse("a..b", 1).unwrap_err().to_string().contains("A..B"));
         assert!(parse("1,,2", 1).is_err());
         assert!(parse("0..4", 0).is_err());
-        assert!(parse("0..9000000,9000000..18000000", 1).unwrap_err().contains("more than"));
+        assert!(parse("0..9000000,9000000..18000000", 1).unwrap_err().to_string().contains("more than"));
     }
 }

@@ -10,8 +10,8 @@
 
 pub mod align;
 pub mod anim;
-pub mod bake;
-pub mod bench;
+pub(crate) mod bake;
+pub(crate) mod bench;
 pub mod cli;
 pub mod compare;
 pub mod eval;
@@ -21,8 +21,9 @@ pub mod io;
 pub mod math;
 pub mod model;
 pub mod output;
+mod par;
 pub mod post;
 pub mod render;
 pub mod rig;
-pub mod simd;
+pub(crate) mod simd;
 mod suggest;

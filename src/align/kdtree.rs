@@ -41,18 +41,6 @@ impl KdTree {
             .map(|r| r.item as usize)
             .collect()
     }
-
-    /// Indices of all points within `radius` (unsorted).
-    pub fn within(&self, p: &[f64; 3], radius: f64) -> Vec<usize> {
-        self.tree
-            .query(p)
-            .within::<SquaredEuclidean<f64>>(radius * radius)
-            .unsorted()
-            .execute()
-            .into_iter()
-            .map(|r| r.item as usize)
-            .collect()
-    }
 }
 
 #[cfg(test)]
@@ -74,12 +62,6 @@ mod tests {
         let (i, d) = tree.nearest(&q);
         assert_eq!(i, brute);
         assert_eq!(d, d2(&pts[brute]));
-        let r = d.sqrt() * 3.0;
-        let mut w = tree.within(&q, r);
-        w.sort();
-        let mut b: Vec<usize> = (0..pts.len()).filter(|&k| d2(&pts[k]) <= r * r).collect();
-        b.sort();
-        assert_eq!(w, b);
         assert_eq!(tree.nearest_k(&q, 3)[0], brute);
     }
 }

@@ -7,8 +7,8 @@
 //! - `icp.rs`: point-to-point (Besl-McKay with the SVD/Kabsch step), point-to-plane,
 //!   trimmed ICP, coarse-to-fine subsampling, normal estimation.
 
-pub mod icp;
-pub mod kdtree;
+mod icp;
+pub(crate) mod kdtree;
 pub mod place;
 
-pub use icp::{IcpError, IcpOptions, IcpResult, Method, icp};
+pub use icp::{IcpError, IcpOptions, IcpResult, IterationStats, Method, icp};

@@ -9,8 +9,8 @@
 //!   or an eased speed profile, looking at a target or following keyed orientations.
 
 pub mod camera;
-pub mod graph;
-pub mod track;
+pub(crate) mod graph;
+pub(crate) mod track;
 
 use glam::{DMat4, DVec3};
 

@@ -3,7 +3,7 @@
 //! triangles, materials, camera and lights the renderer takes; `framing.rs` places a camera
 //! on the animated bounds (the default scene of a `.glb`).
 
-pub mod framing;
+pub(crate) mod framing;
 pub mod pose;
 pub mod world;
 

@@ -8,12 +8,12 @@
 //! - `default_scene.rs`: the scene around a `.glb` given in place of a scene file;
 //! - `error.rs`: the located error type.
 
-pub mod default_scene;
-pub mod error;
+pub(crate) mod default_scene;
+mod error;
 pub mod gltf;
-pub mod obj;
+pub(crate) mod obj;
 pub mod points;
-pub mod shapes;
+pub(crate) mod shapes;
 mod toml;
 
 use std::path::Path;

@@ -5,4 +5,4 @@
 
 pub mod bezier;
 pub mod rotation;
-pub mod srgb;
+pub(crate) mod srgb;

@@ -5,7 +5,7 @@
 
 pub mod geometry;
 pub mod pattern;
-pub mod transforms;
+pub(crate) mod transforms;
 
 use std::io::{Cursor, Write};
 use std::path::{Path, PathBuf};

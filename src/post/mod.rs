@@ -16,8 +16,8 @@
 pub mod display;
 pub mod features;
 pub mod filters;
-pub mod overlay;
-pub mod pipeline;
+pub(crate) mod overlay;
+pub(crate) mod pipeline;
 
 /// An 8-bit image with 1 or 3 interleaved channels.
 #[derive(Debug, Clone, PartialEq)]

@@ -11,8 +11,6 @@ use crate::eval::World;
 pub struct SurfaceInteraction {
     /// The hit point, from the barycentrics (see `new`).
     pub p: Vec3,
-    /// Unit geometric normal of the front (winding) side.
-    pub ng_front: Vec3,
     /// Cosine between the front normal and the direction back along the ray: > 0 when the
     /// ray arrives on the front side.
     pub cos_out: f32,
@@ -50,7 +48,6 @@ impl SurfaceInteraction {
         let uv = tri.uv.map(|uv| uv[0] * w0 + uv[1] * w1 + uv[2] * w2);
         SurfaceInteraction {
             p,
-            ng_front,
             cos_out,
             frame: Frame { ns, ng },
             uv,

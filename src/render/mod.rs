@@ -12,16 +12,16 @@
 //! only on (seed, frame, pixel, sample, dimension), so the result is the same for any thread
 //! count.
 
-pub mod accel;
-pub mod bsdf;
-pub mod camera;
+pub(crate) mod accel;
+pub(crate) mod bsdf;
+pub(crate) mod camera;
 pub mod film;
-pub mod integrator;
-pub mod interaction;
-pub mod light;
-pub mod material;
+pub(crate) mod integrator;
+pub(crate) mod interaction;
+pub(crate) mod light;
+pub(crate) mod material;
 pub mod sampler;
-pub mod texture;
+pub(crate) mod texture;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -67,13 +67,13 @@ impl Settings {
 
 /// A world prepared for rendering: accelerator built, materials and lights collected.
 pub struct Renderer {
-    pub world: World,
-    pub accel: Bvh,
+    pub(crate) world: World,
+    pub(crate) accel: Bvh,
     materials: Vec<Material>,
     lights: Lights,
     light_sampler: LightSampler,
     filter: Filter,
-    pub settings: Settings,
+    pub(crate) settings: Settings,
 }
 
 /// Tile edge in pixels: small enough to balance two cores, large enough to amortise scheduling.
@@ -86,7 +86,7 @@ impl Renderer {
     }
 
     /// With a BVH the caller built (or refitted) over `world.triangles`, in their order.
-    pub fn with_accel(world: World, settings: Settings, accel: Bvh) -> Renderer {
+    pub(crate) fn with_accel(world: World, settings: Settings, accel: Bvh) -> Renderer {
         let materials: Vec<Material> = world.materials.iter().map(Material::from_model).collect();
         let lights = Lights::new(&world, &materials);
         let light_sampler = LightSampler::new(&lights.area, settings.light_sampling);
@@ -94,7 +94,7 @@ impl Renderer {
     }
 
     /// Gives the BVH back (to refit it for the next frame).
-    pub fn into_accel(self) -> Bvh {
+    pub(crate) fn into_accel(self) -> Bvh {
         self.accel
     }
 

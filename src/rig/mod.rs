@@ -11,9 +11,9 @@
 //! Everything here keeps the mesh's vertex order, so the geometry cache export can write
 //! deformed vertices row for row against the source.
 
-pub mod ik;
-pub mod skin;
-pub mod weights;
+pub(crate) mod ik;
+pub(crate) mod skin;
+pub(crate) mod weights;
 
 use glam::{Mat3, Vec3};
 

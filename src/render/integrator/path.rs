@@ -30,6 +30,9 @@ impl Renderer {
         let mut first = None;
         let mut throughput = Vec3::ONE;
         let mut prev_bsdf_pdf = 0.0f32;
+        // After a delta lobe, an emitter the ray hits gets the whole weight (light sampling
+        // could not have found it).
+        let mut prev_delta = false;
         let mut depth: u32 = 0; // index of the current path vertex; segments so far = depth + 1
         loop {
             let Some(hit) = self.accel.intersect(origin, dir, f32::INFINITY) else {
@@ -44,7 +47,7 @@ impl Renderer {
             // previous vertex.
             let emission = mat.emission();
             if si.cos_out > 0.0 && emission.max_element() > 0.0 {
-                let w = if depth == 0 {
+                let w = if depth == 0 || prev_delta {
                     1.0
                 } else {
                     let pdf_area =
@@ -65,12 +68,14 @@ impl Renderer {
             let wo = -dir;
             let p_off = si.spawn_point();
 
-            // Next-event estimation: one point on one area light.
+            // Next-event estimation: one point on one area light (a delta BSDF has nothing
+            // to evaluate it with).
             let u_pick = sampler.next_1d();
             let u_light = sampler.next_2d();
-            if !self.light_sampler.is_empty() {
+            let delta_bsdf = bsdf.flags().delta;
+            if !self.light_sampler.is_empty() && !delta_bsdf {
                 let k = self.light_sampler.pick(u_pick);
-                let ls = self.lights.area[k].sample(u_light);
+                let ls = self.lights.area[k].sample_point(u_light).expect("the sampler picks area lights");
                 let to_light = ls.point - p_off;
                 let dist2 = to_light.length_squared();
                 let dist = dist2.sqrt();
@@ -89,7 +94,7 @@ impl Renderer {
             }
 
             // Delta lights (the sun): only a shadow ray can find them.
-            for light in &self.lights.delta {
+            for light in self.lights.delta.iter().filter(|_| !delta_bsdf) {
                 let Some(ds) = light.sample_delta() else { continue };
                 let f = bsdf.f(&frame, wo, ds.wi);
                 if f != Vec3::ZERO && !self.accel.occluded(p_off, ds.wi, ds.dist) {
@@ -99,6 +104,7 @@ impl Renderer {
 
             let Some(bs) = bsdf.sample_f(&frame, wo, sampler.next_2d()) else { break };
             prev_bsdf_pdf = bs.pdf;
+            prev_delta = bs.flags.delta;
             throughput *= bs.weight;
             depth += 1;
 

@@ -16,8 +16,6 @@ use crate::eval::World;
 /// An emissive triangle: one-sided, emitting on its front (winding) side.
 #[derive(Debug, Clone, Copy)]
 pub struct AreaLight {
-    /// World-triangle index.
-    pub triangle: u32,
     pub p: [Vec3; 3],
     /// Unit front normal.
     pub normal: Vec3,
@@ -66,6 +64,36 @@ impl Light {
         }
     }
 
+    /// A point on an area light for the 2D number `u`, uniform over its area; `None` for the
+    /// other kinds.
+    #[inline]
+    pub fn sample_point(&self, u: (f32, f32)) -> Option<AreaSample> {
+        match self {
+            Light::Area(a) => Some(a.sample(u)),
+            Light::Distant { .. } | Light::Constant { .. } => None,
+        }
+    }
+
+    /// The area of an area light (0 for the others).
+    pub fn area(&self) -> f32 {
+        match self {
+            Light::Area(a) => a.area,
+            Light::Distant { .. } | Light::Constant { .. } => 0.0,
+        }
+    }
+
+    /// Area times the mean of the radiance's channels: the emitted power up to a factor π,
+    /// what the light sampler weighs by (area lights; 0 for the others).
+    pub fn power(&self) -> f64 {
+        match self {
+            Light::Area(a) => {
+                let le = a.radiance;
+                a.area as f64 * (le.x + le.y + le.z) as f64 / 3.0
+            }
+            Light::Distant { .. } | Light::Constant { .. } => 0.0,
+        }
+    }
+
     /// The delta light's contribution at a point; `None` for the other kinds.
     #[inline]
     pub fn sample_delta(&self) -> Option<DeltaSample> {
@@ -111,7 +139,8 @@ impl AreaLight {
 /// The lights of a world: area lights from its emissive materials, its delta lights, its
 /// environment.
 pub struct Lights {
-    pub area: Vec<AreaLight>,
+    /// The area lights, in world-triangle order (the light sampler's indices).
+    pub area: Vec<Light>,
     pub delta: Vec<Light>,
     pub environment: Light,
     /// For each world triangle, its area light index or u32::MAX.
@@ -129,21 +158,16 @@ impl Lights {
             }
             let e = (t.p[1] - t.p[0]).cross(t.p[2] - t.p[0]);
             area_of[i] = area.len() as u32;
-            area.push(AreaLight {
-                triangle: i as u32,
-                p: t.p,
-                normal: e.normalize(),
-                radiance: le,
-                area: 0.5 * e.length(),
-            });
+            area.push(Light::Area(AreaLight { p: t.p, normal: e.normalize(), radiance: le, area: 0.5 * e.length() }));
         }
-        let delta = world
+        let delta: Vec<Light> = world
             .lights
             .iter()
             .map(|l| match *l {
                 crate::model::Light::Distant { direction, irradiance } => Light::Distant { direction, irradiance },
             })
             .collect();
+        debug_assert!(delta.iter().all(Light::is_delta));
         Lights { area, delta, environment: Light::Constant { radiance: world.environment.radiance }, area_of }
     }
 

@@ -1,7 +1,7 @@
 //! Choosing the area light a path vertex samples: in proportion to area or to emitted power
 //! (area x mean radiance), by inverting a cumulative table.
 
-use super::AreaLight;
+use super::Light;
 use crate::model::LightSampling;
 
 pub struct LightSampler {
@@ -12,15 +12,12 @@ pub struct LightSampler {
 }
 
 impl LightSampler {
-    pub fn new(lights: &[AreaLight], mode: LightSampling) -> LightSampler {
+    pub fn new(lights: &[Light], mode: LightSampling) -> LightSampler {
         let weight: Vec<f64> = lights
             .iter()
             .map(|l| match mode {
-                LightSampling::Area => l.area as f64,
-                LightSampling::Power => {
-                    let le = l.radiance;
-                    l.area as f64 * (le.x + le.y + le.z) as f64 / 3.0
-                }
+                LightSampling::Area => l.area() as f64,
+                LightSampling::Power => l.power(),
             })
             .collect();
         let total: f64 = weight.iter().sum();
@@ -33,7 +30,7 @@ impl LightSampler {
         if let Some(last) = cdf.last_mut() {
             *last = 1.0;
         }
-        let pdf_area = weight.iter().zip(lights).map(|(w, l)| ((w / total) / l.area as f64) as f32).collect();
+        let pdf_area = weight.iter().zip(lights).map(|(w, l)| ((w / total) / l.area() as f64) as f32).collect();
         LightSampler { cdf, pdf_area }
     }
 

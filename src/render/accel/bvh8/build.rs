@@ -83,6 +83,7 @@ impl Bvh8 {
             qnodes: HugePageBuf::default(),
             packs: HugePageBuf::from_slice(&packs),
             depth: max_depth,
+            isa: super::Isa::detect(),
         };
         out.quantise(nodes.len() * std::mem::size_of::<Node>() > QUANTISE_ABOVE);
         Some(out)

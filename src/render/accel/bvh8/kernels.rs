@@ -1,27 +1,18 @@
 //! The per-node and per-pack tests: 8 slab tests at once (float or quantised boxes) and 4
 //! ray-triangle tests at once, with an AVX2 path and the portable path it must equal.
+//!
+//! The kernels are chosen at run time (`crate::simd`): a traversal is compiled once per
+//! kernel set, generic over [`Kernels`], and the AVX2 one inside a function compiled for
+//! AVX2 and FMA, so its kernels inline. An [`Avx2`] value exists only where the CPU has
+//! those features, which is what makes its methods safe to call.
 
 use glam::Vec3;
 
 use super::RawHit;
 use super::layout::*;
 
-/// Bit s set when the ray enters child s's box at t < tmax; tn gets the entry distances.
+/// The portable node test (and the AVX2 one's test oracle).
 #[inline(always)]
-pub(super) fn node_hits(node: &Node, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
-    {
-        // SAFETY: the features are enabled at compile time; Node is 32-byte aligned and each
-        // bounds row is 32 bytes, so the aligned loads are in bounds.
-        unsafe { node_hits_avx2(node, ray, tmax, tn) }
-    }
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma")))]
-    {
-        node_hits_scalar(node, ray, tmax, tn)
-    }
-}
-
-#[allow(dead_code)] // the portable path, and the AVX2 path's test oracle
 pub(super) fn node_hits_scalar(node: &Node, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
     slabs_scalar(|k, row, s| node.bounds[row][s].mul_add(ray.rdir[k], -ray.org_rdir[k]), ray, tmax, tn)
 }
@@ -52,16 +43,17 @@ pub(super) fn slabs_scalar(
 }
 
 /// `slabs_scalar` 8 children at a time; `plane(axis, row)` gives the 8 distances.
-#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
-#[inline(always)]
-pub(super) unsafe fn slabs_avx2(
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn slabs_avx2(
     plane: impl Fn(usize, usize) -> std::arch::x86_64::__m256,
     ray: &Ray8,
     tmax: f32,
     tn: &mut [f32; 8],
 ) -> u32 {
     use std::arch::x86_64::*;
-    unsafe {
+    {
         let nx = plane(0, ray.near[0]);
         let fx = plane(0, ray.near[0] ^ 1);
         let ny = plane(1, ray.near[1]);
@@ -70,36 +62,24 @@ pub(super) unsafe fn slabs_avx2(
         let fz = plane(2, ray.near[2] ^ 1);
         let near = _mm256_max_ps(_mm256_max_ps(nx, ny), _mm256_max_ps(nz, _mm256_setzero_ps()));
         let far = _mm256_min_ps(_mm256_min_ps(fx, fy), _mm256_min_ps(fz, _mm256_set1_ps(tmax)));
-        _mm256_storeu_ps(tn.as_mut_ptr(), near);
+        // SAFETY: tn holds 8 f32s, the 32 bytes an unaligned store writes.
+        unsafe { _mm256_storeu_ps(tn.as_mut_ptr(), near) };
         _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(near, far)) as u32
     }
 }
 
-#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
-#[inline(always)]
-pub(super) unsafe fn node_hits_avx2(node: &Node, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+/// `node_hits_scalar` with AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn node_hits_avx2(node: &Node, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
     use std::arch::x86_64::*;
-    unsafe {
-        let b = node.bounds.as_ptr() as *const f32;
-        let plane = |axis: usize, which: usize| {
-            let v = _mm256_load_ps(b.add(which * 8));
-            _mm256_fmsub_ps(v, _mm256_set1_ps(ray.rdir[axis]), _mm256_set1_ps(ray.org_rdir[axis]))
-        };
-        slabs_avx2(plane, ray, tmax, tn)
-    }
-}
-
-#[inline(always)]
-pub(super) fn qnode_hits(node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
-    {
-        // SAFETY: the features are enabled at compile time; each q row is 8 bytes.
-        unsafe { qnode_hits_avx2(node, ray, tmax, tn) }
-    }
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma")))]
-    {
-        qnode_hits_scalar(node, ray, tmax, tn)
-    }
+    let plane = |axis: usize, which: usize| {
+        // SAFETY: Node is 32-byte aligned and bounds[which] is a 32-byte row of 8 f32s.
+        let v = unsafe { _mm256_load_ps(node.bounds[which].as_ptr()) };
+        _mm256_fmsub_ps(v, _mm256_set1_ps(ray.rdir[axis]), _mm256_set1_ps(ray.org_rdir[axis]))
+    };
+    slabs_avx2(plane, ray, tmax, tn)
 }
 
 /// Plane distance per axis for a quantised node: q * (scale rdir) + (lo rdir - o rdir).
@@ -108,7 +88,7 @@ pub(super) fn qnode_affine(node: &QNode, ray: &Ray8, axis: usize) -> (f32, f32) 
     (node.scale[axis] * ray.rdir[axis], node.lo[axis].mul_add(ray.rdir[axis], -ray.org_rdir[axis]))
 }
 
-#[allow(dead_code)]
+#[inline(always)]
 pub(super) fn qnode_hits_scalar(node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
     let plane = |k, row: usize, s: usize| {
         let (m, c) = qnode_affine(node, ray, k);
@@ -117,36 +97,25 @@ pub(super) fn qnode_hits_scalar(node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f
     slabs_scalar(plane, ray, tmax, tn)
 }
 
-#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
-#[inline(always)]
-pub(super) unsafe fn qnode_hits_avx2(node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+/// `qnode_hits_scalar` with AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn qnode_hits_avx2(node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
     use std::arch::x86_64::*;
-    unsafe {
-        let plane = |axis: usize, which: usize| {
-            let (m, c) = qnode_affine(node, ray, axis);
-            let q = _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(node.q[which].as_ptr() as *const __m128i)));
-            _mm256_fmadd_ps(q, _mm256_set1_ps(m), _mm256_set1_ps(c))
-        };
-        slabs_avx2(plane, ray, tmax, tn)
-    }
+    let plane = |axis: usize, which: usize| {
+        let (m, c) = qnode_affine(node, ray, axis);
+        // SAFETY: q[which] is 8 bytes, what the 64-bit load reads (no alignment needed).
+        let q8 = unsafe { _mm_loadl_epi64(node.q[which].as_ptr() as *const __m128i) };
+        let q = _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(q8));
+        _mm256_fmadd_ps(q, _mm256_set1_ps(m), _mm256_set1_ps(c))
+    };
+    slabs_avx2(plane, ray, tmax, tn)
 }
 
-/// Nearest lane hit with t in [0, tmax).
+/// Nearest lane hit with t in [0, tmax): the obvhs `RtTriangle::intersect` arithmetic,
+/// lane by lane.
 #[inline(always)]
-pub(super) fn tri4_closest(p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
-    {
-        // SAFETY: SSE4.1 is implied by AVX2; Tri4 is 16-byte aligned with 16-byte rows.
-        unsafe { tri4_closest_sse(p, ray, tmax) }
-    }
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma")))]
-    {
-        tri4_closest_scalar(p, ray, tmax)
-    }
-}
-
-/// The obvhs `RtTriangle::intersect` arithmetic, lane by lane.
-#[allow(dead_code)]
 pub(super) fn tri4_closest_scalar(p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
     let mut best: Option<RawHit> = None;
     let mut tmax = tmax;
@@ -172,12 +141,15 @@ pub(super) fn tri4_closest_scalar(p: &Tri4, ray: &Ray8, tmax: f32) -> Option<Raw
     best
 }
 
-#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
-#[inline(always)]
-pub(super) unsafe fn tri4_closest_sse(p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
+/// `tri4_closest_scalar` 4 lanes at a time (SSE4.1, part of every AVX2 CPU).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn tri4_closest_sse(p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
     use std::arch::x86_64::*;
-    unsafe {
-        let ld = |a: &[f32; 4]| _mm_load_ps(a.as_ptr());
+    {
+        // SAFETY: Tri4 is 16-byte aligned and each of its rows is 4 f32s (16 bytes).
+        let ld = |a: &[f32; 4]| unsafe { _mm_load_ps(a.as_ptr()) };
         let (ox, oy, oz) = (_mm_set1_ps(ray.o.x), _mm_set1_ps(ray.o.y), _mm_set1_ps(ray.o.z));
         let (dx, dy, dz) = (_mm_set1_ps(ray.d.x), _mm_set1_ps(ray.d.y), _mm_set1_ps(ray.d.z));
         let cx = _mm_sub_ps(ld(&p.v0[0]), ox);
@@ -217,9 +189,12 @@ pub(super) unsafe fn tri4_closest_sse(p: &Tri4, ray: &Ray8, tmax: f32) -> Option
         let mut ta = [0f32; 4];
         let mut ua = [0f32; 4];
         let mut va = [0f32; 4];
-        _mm_storeu_ps(ta.as_mut_ptr(), t);
-        _mm_storeu_ps(ua.as_mut_ptr(), u);
-        _mm_storeu_ps(va.as_mut_ptr(), v);
+        // SAFETY: each array holds the 4 f32s an unaligned 128-bit store writes.
+        unsafe {
+            _mm_storeu_ps(ta.as_mut_ptr(), t);
+            _mm_storeu_ps(ua.as_mut_ptr(), u);
+            _mm_storeu_ps(va.as_mut_ptr(), v);
+        }
         let mut best: Option<RawHit> = None;
         let mut tmax = tmax;
         while m != 0 {
@@ -231,5 +206,71 @@ pub(super) unsafe fn tri4_closest_sse(p: &Tri4, ray: &Ray8, tmax: f32) -> Option
             }
         }
         best
+    }
+}
+
+/// The three tests a traversal needs, for one instruction set.
+pub(super) trait Kernels: Copy {
+    /// Bit s set when the ray enters child s's box at t <= tmax; tn gets the entry distances.
+    fn node_hits(self, node: &Node, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32;
+    fn qnode_hits(self, node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32;
+    /// Nearest lane hit with t in [0, tmax).
+    fn tri4_closest(self, p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit>;
+}
+
+/// The portable kernels (any CPU).
+#[derive(Clone, Copy)]
+pub(super) struct Portable;
+
+impl Kernels for Portable {
+    #[inline(always)]
+    fn node_hits(self, node: &Node, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+        node_hits_scalar(node, ray, tmax, tn)
+    }
+    #[inline(always)]
+    fn qnode_hits(self, node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+        qnode_hits_scalar(node, ray, tmax, tn)
+    }
+    #[inline(always)]
+    fn tri4_closest(self, p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
+        tri4_closest_scalar(p, ray, tmax)
+    }
+}
+
+/// The AVX2 kernels; a value is proof that the CPU has AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+pub(super) struct Avx2(());
+
+#[cfg(target_arch = "x86_64")]
+impl Avx2 {
+    /// The kernels, if the CPU has AVX2 and FMA and `BAKE_SIMD` allows them.
+    pub(super) fn detect() -> Option<Avx2> {
+        (crate::simd::level() >= crate::simd::Level::Avx2).then_some(Avx2(()))
+    }
+
+    /// The kernels if the CPU has them, whatever `BAKE_SIMD` says (for tests of both paths).
+    #[cfg(test)]
+    pub(super) fn detect_cpu() -> Option<Avx2> {
+        (std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")).then_some(Avx2(()))
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Kernels for Avx2 {
+    #[inline(always)]
+    fn node_hits(self, node: &Node, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+        // SAFETY: an Avx2 value exists only where the CPU has AVX2 and FMA (`detect`).
+        unsafe { node_hits_avx2(node, ray, tmax, tn) }
+    }
+    #[inline(always)]
+    fn qnode_hits(self, node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+        // SAFETY: as in node_hits.
+        unsafe { qnode_hits_avx2(node, ray, tmax, tn) }
+    }
+    #[inline(always)]
+    fn tri4_closest(self, p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
+        // SAFETY: as in node_hits.
+        unsafe { tri4_closest_sse(p, ray, tmax) }
     }
 }

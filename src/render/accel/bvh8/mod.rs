@@ -31,6 +31,26 @@ pub struct Bvh8 {
     packs: HugePageBuf<Tri4>,
     /// Deepest root-to-leaf node count, sizing the traversal stack.
     depth: usize,
+    /// The kernels traversals run with, chosen when the tree is built.
+    isa: Isa,
+}
+
+/// Which kernels a traversal uses.
+#[derive(Clone, Copy)]
+enum Isa {
+    Portable,
+    #[cfg(target_arch = "x86_64")]
+    Avx2(kernels::Avx2),
+}
+
+impl Isa {
+    fn detect() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(k) = kernels::Avx2::detect() {
+            return Isa::Avx2(k);
+        }
+        Isa::Portable
+    }
 }
 
 /// Closest hit in a pack run: t, input triangle index, barycentrics of p1 and p2.
@@ -106,8 +126,12 @@ mod tests {
     #[test]
     fn traversal_finds_the_brute_force_hit_before_and_after_a_refit() {
         let tris = soup(3000, 7);
-        for quantised in [false, true] {
+        // Both kernel sets: the portable one explicitly, and whatever this CPU runs.
+        for (quantised, portable) in [(false, false), (true, false), (false, true), (true, true)] {
             let mut bvh = build(&tris, quantised);
+            if portable {
+                bvh.isa = Isa::Portable;
+            }
             check_against_brute_force(&bvh, &tris, 11);
             let moved: Vec<[Vec3; 3]> =
                 tris.iter().map(|t| [t[0] * 0.9 + Vec3::new(0.4, 0.1, -0.3), t[1] * 1.1, t[2] + Vec3::Y]).collect();
@@ -160,8 +184,13 @@ mod tests {
         }
     }
 
+    #[cfg(target_arch = "x86_64")]
     #[test]
     fn simd_kernels_equal_the_scalar_ones() {
+        let Some(k) = Avx2::detect_cpu() else {
+            eprintln!("simd_kernels_equal_the_scalar_ones: skipped, this CPU has no AVX2 + FMA");
+            return;
+        };
         let tris = soup(400, 3);
         let bvh = build(&tris, true);
         for r in soup(300, 5) {
@@ -170,16 +199,16 @@ mod tests {
             let ray = Ray8::new(o, d);
             for n in &bvh.nodes {
                 let (mut a, mut b) = ([0f32; 8], [0f32; 8]);
-                assert_eq!(node_hits(n, &ray, 1e30, &mut a), node_hits_scalar(n, &ray, 1e30, &mut b));
+                assert_eq!(k.node_hits(n, &ray, 1e30, &mut a), node_hits_scalar(n, &ray, 1e30, &mut b));
                 assert_eq!(a, b);
             }
             for n in &bvh.qnodes {
                 let (mut a, mut b) = ([0f32; 8], [0f32; 8]);
-                assert_eq!(qnode_hits(n, &ray, 1e30, &mut a), qnode_hits_scalar(n, &ray, 1e30, &mut b));
+                assert_eq!(k.qnode_hits(n, &ray, 1e30, &mut a), qnode_hits_scalar(n, &ray, 1e30, &mut b));
                 assert_eq!(a, b);
             }
             for p in &bvh.packs {
-                let a = tri4_closest(p, &ray, 1e30).map(|h| (h.0.to_bits(), h.1));
+                let a = k.tri4_closest(p, &ray, 1e30).map(|h| (h.0.to_bits(), h.1));
                 let b = tri4_closest_scalar(p, &ray, 1e30).map(|h| (h.0.to_bits(), h.1));
                 assert_eq!(a, b);
             }

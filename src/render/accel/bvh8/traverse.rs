@@ -5,42 +5,76 @@ use std::mem::MaybeUninit;
 
 use glam::Vec3;
 
-use super::kernels::{node_hits, qnode_hits, tri4_closest};
+#[cfg(target_arch = "x86_64")]
+use super::kernels::Avx2;
+use super::kernels::{Kernels, Portable};
 use super::layout::*;
-use super::{Bvh8, RawHit};
+use super::{Bvh8, Isa, RawHit};
 
 impl Bvh8 {
     /// Closest hit with t in [0, tmax).
     #[inline]
     pub fn intersect(&self, o: Vec3, d: Vec3, tmax: f32) -> Option<RawHit> {
-        let ray = Ray8::new(o, d);
-        let n = self.depth * 7 + 1;
-        match (self.qnodes.is_empty(), n <= STACK) {
-            (true, true) => self.closest(&self.nodes, &ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
-            (false, true) => self.closest(&self.qnodes, &ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
-            (true, false) => self.closest(&self.nodes, &ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
-            (false, false) => self.closest(&self.qnodes, &ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
+        match self.isa {
+            // SAFETY: the token proves the CPU has AVX2 and FMA.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2(k) => unsafe { self.intersect_avx2(k, o, d, tmax) },
+            Isa::Portable => self.intersect_with(Portable, &Ray8::new(o, d), tmax),
         }
     }
 
     /// Whether any triangle lies at t in [0, tmax].
     #[inline]
     pub fn occluded(&self, o: Vec3, d: Vec3, tmax: f32) -> bool {
-        let ray = Ray8::new(o, d);
         // Accept t == tmax, as obvhs's miss query does.
         let tmax = tmax.next_up();
+        match self.isa {
+            // SAFETY: the token proves the CPU has AVX2 and FMA.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2(k) => unsafe { self.occluded_avx2(k, o, d, tmax) },
+            Isa::Portable => self.occluded_with(Portable, &Ray8::new(o, d), tmax),
+        }
+    }
+
+    /// The traversal compiled for AVX2, so that its kernels inline.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn intersect_avx2(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32) -> Option<RawHit> {
+        self.intersect_with(k, &Ray8::new(o, d), tmax)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn occluded_avx2(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32) -> bool {
+        self.occluded_with(k, &Ray8::new(o, d), tmax)
+    }
+
+    #[inline(always)]
+    fn intersect_with<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32) -> Option<RawHit> {
         let n = self.depth * 7 + 1;
         match (self.qnodes.is_empty(), n <= STACK) {
-            (true, true) => self.any(&self.nodes, &ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
-            (false, true) => self.any(&self.qnodes, &ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
-            (true, false) => self.any(&self.nodes, &ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
-            (false, false) => self.any(&self.qnodes, &ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
+            (true, true) => self.closest(k, &self.nodes, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
+            (false, true) => self.closest(k, &self.qnodes, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
+            (true, false) => self.closest(k, &self.nodes, ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
+            (false, false) => self.closest(k, &self.qnodes, ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
         }
     }
 
     #[inline(always)]
-    fn closest<N: WideNode>(
+    fn occluded_with<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32) -> bool {
+        let n = self.depth * 7 + 1;
+        match (self.qnodes.is_empty(), n <= STACK) {
+            (true, true) => self.any(k, &self.nodes, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
+            (false, true) => self.any(k, &self.qnodes, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
+            (true, false) => self.any(k, &self.nodes, ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
+            (false, false) => self.any(k, &self.qnodes, ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
+        }
+    }
+
+    #[inline(always)]
+    fn closest<K: Kernels, N: WideNode>(
         &self,
+        k: K,
         nodes: &[N],
         ray: &Ray8,
         tmax: f32,
@@ -54,7 +88,7 @@ impl Bvh8 {
             if cur & LEAF == 0 {
                 let node = &nodes[cur as usize];
                 let mut tn = [0f32; 8];
-                let mut m = node.hits(ray, tmax, &mut tn);
+                let mut m = node.hits(k, ray, tmax, &mut tn);
                 if m != 0 {
                     let i = m.trailing_zeros() as usize;
                     m &= m - 1;
@@ -93,7 +127,7 @@ impl Bvh8 {
             } else {
                 let (first, count) = leaf_range(cur);
                 for p in &self.packs[first..first + count] {
-                    if let Some(h) = tri4_closest(p, ray, tmax) {
+                    if let Some(h) = k.tri4_closest(p, ray, tmax) {
                         tmax = h.0;
                         best = Some(h);
                     }
@@ -128,14 +162,21 @@ impl Bvh8 {
     }
 
     #[inline(always)]
-    fn any<N: WideNode>(&self, nodes: &[N], ray: &Ray8, tmax: f32, stack: &mut [MaybeUninit<u32>]) -> bool {
+    fn any<K: Kernels, N: WideNode>(
+        &self,
+        k: K,
+        nodes: &[N],
+        ray: &Ray8,
+        tmax: f32,
+        stack: &mut [MaybeUninit<u32>],
+    ) -> bool {
         let mut sp = 0usize;
         let mut cur = 0u32;
         loop {
             if cur & LEAF == 0 {
                 let node = &nodes[cur as usize];
                 let mut tn = [0f32; 8];
-                let mut m = node.hits(ray, tmax, &mut tn);
+                let mut m = node.hits(k, ray, tmax, &mut tn);
                 if m.count_ones() > 1 {
                     // As in closest: all but the last pushed wait on the stack, so start their loads.
                     let mut rest = m;
@@ -152,7 +193,7 @@ impl Bvh8 {
                 }
             } else {
                 let (first, count) = leaf_range(cur);
-                if self.packs[first..first + count].iter().any(|p| tri4_closest(p, ray, tmax).is_some()) {
+                if self.packs[first..first + count].iter().any(|p| k.tri4_closest(p, ray, tmax).is_some()) {
                     return true;
                 }
             }
@@ -168,14 +209,14 @@ impl Bvh8 {
 /// The two node layouts' common face for the traversal loops.
 trait WideNode {
     /// Bit s set when the ray enters child s's box at t <= tmax; tn gets the entry distances.
-    fn hits(&self, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32;
+    fn hits<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32;
     fn child(&self, s: usize) -> u32;
 }
 
 impl WideNode for Node {
     #[inline(always)]
-    fn hits(&self, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
-        node_hits(self, ray, tmax, tn)
+    fn hits<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+        k.node_hits(self, ray, tmax, tn)
     }
     #[inline(always)]
     fn child(&self, s: usize) -> u32 {
@@ -185,8 +226,8 @@ impl WideNode for Node {
 
 impl WideNode for QNode {
     #[inline(always)]
-    fn hits(&self, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
-        qnode_hits(self, ray, tmax, tn)
+    fn hits<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+        k.qnode_hits(self, ray, tmax, tn)
     }
     #[inline(always)]
     fn child(&self, s: usize) -> u32 {
