@@ -1,6 +1,7 @@
 //! Our EXR files read by an independent reader: the OpenEXR project's own Python bindings
-//! (C++ library, not the `exr` crate we write with). `.ci/run` installs them; elsewhere the
-//! test skips with a printed reason unless BAKE_REQUIRE_PEERS=1.
+//! (C++ library, not the `exr` crate we write with). It needs them installed, so it is
+//! ignored by a plain `cargo test`; `bash tests/run.sh` (the README's test command, which CI
+//! runs) installs them and runs it with `--ignored`, where a missing reader is a failure.
 
 use std::process::Command;
 
@@ -32,16 +33,13 @@ fn reader_available() -> Result<(), String> {
 }
 
 #[test]
+#[ignore = "needs the OpenEXR Python bindings: bash tests/run.sh installs them and runs this"]
 fn openexr_reads_our_files() {
     if let Err(why) = reader_available() {
-        if std::env::var("BAKE_REQUIRE_PEERS").is_ok_and(|v| v == "1") {
-            panic!("BAKE_REQUIRE_PEERS=1 but the OpenEXR Python module is missing ({}): {why}", python());
-        }
-        eprintln!(
-            "SKIPPED openexr_reads_our_files: no OpenEXR Python module for {} ({why}); pip install OpenEXR numpy",
+        panic!(
+            "no OpenEXR Python module for {} ({why}); pip install OpenEXR numpy, or run bash tests/run.sh",
             python()
         );
-        return;
     }
     let (w, h) = (7u32, 5u32);
     let mut img = Image::new(w, h);

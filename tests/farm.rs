@@ -1,6 +1,6 @@
 //! Render farms and faults, with the real binary: shards, the Slurm job array on a real
-//! cluster (skipped with a reason where Slurm is absent, unless BAKE_REQUIRE_SLURM=1, as in
-//! CI), Ctrl-C, SIGKILL at random points with resume, and the safety limits.
+//! cluster (ignored by a plain `cargo test`; `.ci/run` starts a cluster and runs it), Ctrl-C,
+//! SIGKILL at random points with resume, and the safety limits.
 
 mod common;
 use common::*;
@@ -114,13 +114,10 @@ fn slurm_available() -> Result<(), String> {
 }
 
 #[test]
+#[ignore = "needs a running Slurm cluster: .ci/run starts one and runs this with --ignored"]
 fn slurm_array_bake_equals_local_bake() {
     if let Err(why) = slurm_available() {
-        if std::env::var("BAKE_REQUIRE_SLURM").is_ok_and(|v| v == "1") {
-            panic!("BAKE_REQUIRE_SLURM=1 but Slurm is not usable: {why}");
-        }
-        eprintln!("SKIPPED slurm_array_bake_equals_local_bake: {why}");
-        return;
+        panic!("Slurm is not usable: {why}");
     }
     // Job output must be on a path the (local) node sees: a temp dir on this machine.
     let dir = tempfile::tempdir().unwrap();

@@ -119,9 +119,17 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
 
     #[test]
-    fn random_documents_never_panic(doc in document()) {
+    fn random_documents_never_panic_and_errors_are_located(doc in document()) {
         if let Err(e) = bake::io::load_scene_str(std::path::Path::new("/nonexistent/p.toml"), &doc) {
             prop_assert!(!e.message.is_empty());
+            // Every error in a document's text names a line and column inside it, and the
+            // message shows that line under it.
+            let (line, col) = e.line_col.ok_or_else(|| TestCaseError::fail(format!("unlocated: {e}")))?;
+            let lines = doc.lines().count().max(1);
+            prop_assert!(line >= 1 && line <= lines + 1 && col >= 1, "{line}:{col} outside the document: {e}");
+            let shown = e.to_string();
+            prop_assert!(shown.starts_with(&format!("/nonexistent/p.toml:{line}:{col}: ")), "{shown}");
+            prop_assert!(shown.lines().count() >= 3, "no source line shown: {shown}");
         }
     }
 
@@ -133,7 +141,11 @@ proptest! {
             let mut at = cut.min(text.len());
             while !text.is_char_boundary(at) { at -= 1; }
             let doc = format!("{}{}{}", &text[..at], junk, &text[at..]);
-            let _ = bake::io::load_scene_str(&path, &doc);
+            if let Err(e) = bake::io::load_scene_str(&path, &doc) {
+                // Problems in the text are located; a referenced file that cannot be read is
+                // located at the key that names it.
+                prop_assert!(e.line_col.is_some(), "unlocated: {e}");
+            }
         }
     }
 }

@@ -25,38 +25,47 @@ pub fn stderr(o: &Output) -> String {
 pub const GOLDEN_THRESHOLD: f32 = 0.016;
 pub const GOLDEN_FAIL_FRACTION: f64 = 0.01;
 
-/// Compares a rendered PNG against `golden/<name>.png`. With `BAKE_BLESS=1` the golden file
-/// is replaced instead. On failure the actual image and a diff (|a-b| x 16) are written
-/// under `target/golden-failures/` and their paths are printed.
+/// Compares a rendered PNG against `golden/<name>.png`. With `BAKE_BLESS=1` a golden that
+/// fails (or is missing) is replaced by the render; one within the tolerance is left as it
+/// is, so re-blessing does not churn last-bit noise into git. On failure the actual image
+/// and a diff (|a-b| x 16) are written under `target/golden-failures/` and their paths are
+/// printed.
 pub fn check_golden(name: &str, actual_png: &Path) {
     let golden = repo().join("golden").join(format!("{name}.png"));
-    if std::env::var("BAKE_BLESS").is_ok_and(|v| v == "1") {
+    let bless = std::env::var("BAKE_BLESS").is_ok_and(|v| v == "1");
+    if !golden.is_file() {
+        assert!(bless, "missing golden image {}; run BAKE_BLESS=1 cargo test to create it", golden.display());
         std::fs::copy(actual_png, &golden).expect("bless golden image");
-        eprintln!("blessed {}", golden.display());
+        eprintln!("blessed new {}", golden.display());
         return;
     }
-    assert!(golden.is_file(), "missing golden image {}; run BAKE_BLESS=1 cargo test to create it", golden.display());
     let a = bake::output::read_png(actual_png).expect("read actual");
     let g = bake::output::read_png(&golden).expect("read golden");
     let d = compare::diff(&a, &g, GOLDEN_THRESHOLD);
     let ok = matches!(&d, Ok(d) if d.failing_fraction <= GOLDEN_FAIL_FRACTION);
-    if !ok {
-        let dir = repo().join("target").join("golden-failures");
-        std::fs::create_dir_all(&dir).unwrap();
-        let actual_out = dir.join(format!("{name}.actual.png"));
-        std::fs::copy(actual_png, &actual_out).unwrap();
-        let mut msg = format!(
-            "golden image {name} differs: {d:?}\n  golden: {}\n  actual: {}",
-            golden.display(),
-            actual_out.display()
-        );
-        if d.is_ok() {
-            let diff_out = dir.join(format!("{name}.diff.png"));
-            write_png(&compare::diff_image(&a, &g), &diff_out);
-            msg.push_str(&format!("\n  diff:   {}", diff_out.display()));
-        }
-        panic!("{msg}\n  (if the change is intended: BAKE_BLESS=1 cargo test)");
+    if ok {
+        return;
     }
+    if bless {
+        std::fs::copy(actual_png, &golden).expect("bless golden image");
+        eprintln!("blessed {} (it differed: {d:?})", golden.display());
+        return;
+    }
+    let dir = repo().join("target").join("golden-failures");
+    std::fs::create_dir_all(&dir).unwrap();
+    let actual_out = dir.join(format!("{name}.actual.png"));
+    std::fs::copy(actual_png, &actual_out).unwrap();
+    let mut msg = format!(
+        "golden image {name} differs: {d:?}\n  golden: {}\n  actual: {}",
+        golden.display(),
+        actual_out.display()
+    );
+    if d.is_ok() {
+        let diff_out = dir.join(format!("{name}.diff.png"));
+        write_png(&compare::diff_image(&a, &g), &diff_out);
+        msg.push_str(&format!("\n  diff:   {}", diff_out.display()));
+    }
+    panic!("{msg}\n  (if the change is intended: BAKE_BLESS=1 cargo test)");
 }
 
 pub fn write_png(img: &Image, path: &Path) {

@@ -231,15 +231,7 @@ fn rgb_f32_row(ps: &[Vec<f32>], w: usize, r: usize, win: &[(isize, isize, f32)],
 /// Needs w >= 16.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn rgb_f32_row_avx512(
-    ps: &[Vec<f32>],
-    w: usize,
-    r: usize,
-    taps: &[(isize, f32)],
-    cc: f32,
-    y: usize,
-    row: &mut [f32],
-) {
+fn rgb_f32_row_avx512(ps: &[Vec<f32>], w: usize, r: usize, taps: &[(isize, f32)], cc: f32, y: usize, row: &mut [f32]) {
     use std::arch::x86_64::*;
     let pw = w + 2 * r;
     assert!(w >= 16 && row.len() == 3 * w && ps.len() == 3);
@@ -395,7 +387,7 @@ impl GreyBilateral<'_> {
     /// chains overlap); the last block overlaps the one before it. Needs w >= 32.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512dq")]
-    unsafe fn row_avx512<const SAME: bool>(&self, y: usize, row: &mut [MaybeUninit<f32>]) {
+    fn row_avx512<const SAME: bool>(&self, y: usize, row: &mut [MaybeUninit<f32>]) {
         use std::arch::x86_64::*;
         let &GreyBilateral { s, g, w, r, scale, taps } = self;
         assert!(w >= 16 * GREY_REGS && row.len() == w);

@@ -117,7 +117,7 @@ impl U8BilateralWide<'_> {
     /// Output row y of the band (padded row y + r) of a C-channel image (1 or 3), 16 pixels at
     /// a time (the last block overlaps the one before it).
     #[target_feature(enable = "avx512f,avx512dq")]
-    unsafe fn row_avx512<const C: usize>(&self, y: usize, row: &mut [MaybeUninit<u8>]) {
+    fn row_avx512<const C: usize>(&self, y: usize, row: &mut [MaybeUninit<u8>]) {
         use std::arch::x86_64::*;
         let &U8BilateralWide { planes, w, r, taps, kc } = self;
         let pw = planes.pitch;

@@ -16,8 +16,10 @@ pub struct HugePageBuf<T: Copy> {
     layout: Layout,
 }
 
-// It owns its elements as a Vec does.
+// SAFETY: the buffer owns its elements as a Vec does (no sharing of the pointer), so sending
+// it sends the elements.
 unsafe impl<T: Copy + Send> Send for HugePageBuf<T> {}
+// SAFETY: &HugePageBuf gives only &[T], so sharing it shares the elements.
 unsafe impl<T: Copy + Sync> Sync for HugePageBuf<T> {}
 
 impl<T: Copy> HugePageBuf<T> {

@@ -113,7 +113,9 @@ impl Bvh8 {
                         m &= m - 1;
                         let e = (node.child(i), tn[i]);
                         let mut j = sp;
-                        while j > base && read(stack, j - 1).1 < e.1 {
+                        // SAFETY: j - 1 < sp: slots below the stack pointer are written (pushes
+                        // write stack[sp] before sp grows; this sort only moves written slots).
+                        while j > base && unsafe { read(stack, j - 1) }.1 < e.1 {
                             stack[j] = stack[j - 1];
                             j -= 1;
                         }
@@ -121,7 +123,8 @@ impl Bvh8 {
                         sp += 1;
                     }
                     sp -= 1;
-                    cur = read(stack, sp).0;
+                    // SAFETY: sp was decremented from a pushed slot, so stack[sp] is written.
+                    cur = unsafe { read(stack, sp) }.0;
                     continue;
                 }
             } else {
@@ -139,7 +142,8 @@ impl Bvh8 {
                     return best;
                 }
                 sp -= 1;
-                let (c, t) = read(stack, sp);
+                // SAFETY: as above: sp < the count of pushed, written slots.
+                let (c, t) = unsafe { read(stack, sp) };
                 if t < tmax {
                     cur = c;
                     break;
@@ -201,7 +205,8 @@ impl Bvh8 {
                 return false;
             }
             sp -= 1;
-            cur = read(stack, sp);
+            // SAFETY: sp < the count of pushed (written) slots.
+            cur = unsafe { read(stack, sp) };
         }
     }
 }
@@ -247,12 +252,14 @@ pub(super) fn prefetch_line(p: *const u8) {
     let _ = p;
 }
 
-/// Stack entry i, which the traversal wrote before (it reads only below its stack pointer).
-/// The traversal stacks are left uninitialised: zeroing 1 KB per ray was 3% of the
-/// incoherent-ray time on bunny-1m in a profile.
+/// Stack entry i. The traversal stacks are left uninitialised: zeroing 1 KB per ray was 3%
+/// of the incoherent-ray time on bunny-1m in a profile.
+///
+/// # Safety
+///
+/// `stack[i]` must have been written.
 #[inline(always)]
-pub(super) fn read<T: Copy>(stack: &[MaybeUninit<T>], i: usize) -> T {
-    // SAFETY: every read index is below the stack pointer, and each slot below it was written
-    // (pushes write stack[sp] before sp grows; the insertion sort only moves written slots).
+unsafe fn read<T: Copy>(stack: &[MaybeUninit<T>], i: usize) -> T {
+    // SAFETY: the caller guarantees the slot was written.
     unsafe { stack[i].assume_init() }
 }
