@@ -171,7 +171,7 @@ fn no_temp_files(dir: &Path) {
     if let Ok(rd) = std::fs::read_dir(dir) {
         for e in rd.flatten() {
             let n = e.file_name().to_string_lossy().into_owned();
-            assert!(!n.contains(".tmp-"), "leftover temporary file {n}");
+            assert!(!n.ends_with(".tmp"), "leftover temporary file {n}");
         }
     }
 }
