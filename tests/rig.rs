@@ -322,8 +322,17 @@ fn gltf_materials_bring_their_base_colour_texture() {
     let s = bake::io::load_scene(&repo().join("scenes/cesium-man/cesium-man.toml")).unwrap();
     let man: Vec<_> = s.materials.iter().filter(|m| m.name.starts_with("man/")).collect();
     assert_eq!(man.len(), 1, "{:?}", s.materials.iter().map(|m| &m.name).collect::<Vec<_>>());
-    let tex = man[0].texture.as_ref().expect("CesiumMan has a base colour texture");
-    assert!(tex.width >= 256 && tex.height >= 256 && tex.texels.len() == (tex.width * tex.height) as usize);
+    let bake::model::MaterialKind::Pbr(pbr) = &man[0].kind else { panic!("a glTF material is metallic-roughness") };
+    let tex = &pbr.base_texture.as_ref().expect("CesiumMan has a base colour texture").texture;
+    let texels = match &tex.texels {
+        bake::model::Texels::U8(t) => t.len(),
+        bake::model::Texels::U16(t) => t.len(),
+        bake::model::Texels::F32(t) => t.len(),
+    };
+    assert!(
+        tex.width >= 256 && tex.height >= 256 && texels == (tex.width * tex.height) as usize * tex.channels as usize
+    );
+    assert_eq!(tex.color_space, bake::model::ColorSpace::Srgb);
     let o = s.objects.iter().find(|o| o.name.starts_with("man.")).unwrap();
     assert_eq!(o.uvs.as_ref().unwrap().len(), o.mesh.positions.len());
     // A .glb under [[mesh]] is pointed to [[gltf]].
@@ -350,6 +359,7 @@ fn fuzzer_findings_import_without_panicking() {
         rotation: bake::anim::RotationMode::Slerp,
         skinning: bake::model::rig::SkinningMethod::Linear,
         material_override: None,
+        multiscatter: false,
     };
     let mut n = 0;
     for e in std::fs::read_dir(repo().join("tests/data/gltf-fuzz")).unwrap() {

@@ -16,6 +16,7 @@ fuzz_target!(|data: &[u8]| {
         rotation: bake::anim::RotationMode::Slerp,
         skinning: bake::model::rig::SkinningMethod::Linear,
         material_override: None,
+        multiscatter: false,
     };
     if let Ok(imp) = bake::io::gltf::import_slice(data, &opts) {
         let anim = bake::anim::Animation { nodes: imp.nodes, ..Default::default() };

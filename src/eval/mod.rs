@@ -8,4 +8,4 @@ pub mod pose;
 pub mod world;
 
 pub use pose::pose;
-pub use world::{World, WorldTriangle};
+pub use world::{ATTR_NORMALS, ATTR_TANGENTS, ATTR_UV0, ATTR_UV1, World, WorldTriangle};

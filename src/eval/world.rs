@@ -1,34 +1,54 @@
 //! World geometry: the scene in one pose, flattened into world-space triangles.
 //!
 //! This is the hand-off between evaluation and the renderer: plain triangles with a material
-//! index, the camera, materials and lights of that moment, nothing that refers back to the
-//! scene file.
+//! index and per-vertex attributes (shading normals, texture coordinates, tangents) in
+//! shared arrays, the camera, materials, lights and environment of that moment; nothing
+//! that refers back to the scene file.
 
-use glam::{DMat4, Vec2, Vec3};
+use glam::{DMat4, Mat3, Vec2, Vec3, Vec4};
 
 use crate::anim::Pose;
-use crate::model::{Camera, Environment, Light, Material, Scene};
+use crate::model::{Camera, Environment, Light, LightKind, Material, Scene};
 use crate::rig::Deformed;
 
 #[derive(Debug, Clone, Copy)]
 pub struct WorldTriangle {
     /// Vertices; the winding (v1 - v0) x (v2 - v0) is the front (emitting) side.
     pub p: [Vec3; 3],
-    /// Per-vertex shading normals, oriented to the front side, if the mesh is smooth.
-    pub n: Option<[Vec3; 3]>,
-    /// Texture coordinates, for textured materials.
-    pub uv: Option<[Vec2; 3]>,
+    /// Indices of the vertices in the world's attribute arrays.
+    pub v: [u32; 3],
     pub material: u32,
+    /// Which attributes the triangle's object has (`ATTR_*`).
+    pub attrs: u8,
 }
+
+/// The triangle's object has shading normals.
+pub const ATTR_NORMALS: u8 = 1;
+/// … texture coordinates (set 0).
+pub const ATTR_UV0: u8 = 2;
+/// … a second set of texture coordinates.
+pub const ATTR_UV1: u8 = 4;
+/// … tangents.
+pub const ATTR_TANGENTS: u8 = 8;
+
+/// A light placed in the world for one frame.
+#[derive(Debug, Clone, Copy)]
+pub struct WorldLight(pub LightKind);
 
 /// Everything the renderer needs for one frame.
 #[derive(Debug, Clone)]
 pub struct World {
     pub triangles: Vec<WorldTriangle>,
+    /// Per-vertex attributes in world space, indexed by `WorldTriangle::v` (zeros for the
+    /// vertices of objects without the attribute).
+    pub normals: Vec<Vec3>,
+    pub uv0: Vec<Vec2>,
+    pub uv1: Vec<Vec2>,
+    pub tangents: Vec<Vec4>,
     pub materials: Vec<Material>,
     pub camera: Camera,
     pub environment: Environment,
-    pub lights: Vec<Light>,
+    pub lights: Vec<WorldLight>,
 }
 
 impl World {
@@ -47,8 +67,55 @@ impl World {
     /// [`deform_all`] gives). Degenerate (zero-area) triangles are dropped: they can be
     /// neither hit nor sampled.
     pub fn from_pose(scene: &Scene, pose: &Pose, deformed: &[Deformed]) -> World {
+        let total: usize = deformed.iter().map(|d| d.positions.len()).sum();
+        let any = |f: &dyn Fn(usize) -> bool| (0..scene.objects.len()).any(f);
+        let has_normals = any(&|i| deformed[i].normals.is_some());
+        let has_uv0 = any(&|i| scene.objects[i].uvs.is_some());
+        let has_uv1 = any(&|i| scene.objects[i].uvs1.is_some());
+        let has_tangents = any(&|i| deformed[i].tangents.is_some());
+        let sized = |on: bool, n: usize| if on { n } else { 0 };
+        let mut normals = Vec::with_capacity(sized(has_normals, total));
+        let mut uv0 = Vec::with_capacity(sized(has_uv0, total));
+        let mut uv1 = Vec::with_capacity(sized(has_uv1, total));
+        let mut tangents = Vec::with_capacity(sized(has_tangents, total));
         let mut triangles = Vec::new();
+        let mut base = 0u32;
         for (obj, d) in scene.objects.iter().zip(deformed) {
+            let n = d.positions.len();
+            // A flipped object's normals turn with its faces.
+            let sign = if obj.flip_normals { -1.0 } else { 1.0 };
+            let mut attrs = 0;
+            if has_normals {
+                match &d.normals {
+                    Some(ns) => {
+                        normals.extend(ns.iter().map(|&v| v * sign));
+                        attrs |= ATTR_NORMALS;
+                    }
+                    None => normals.extend(std::iter::repeat_n(Vec3::ZERO, n)),
+                }
+            }
+            let mut push_uv = |dst: &mut Vec<Vec2>, src: &Option<std::sync::Arc<Vec<Vec2>>>, on: bool, flag: u8| {
+                if on {
+                    match src {
+                        Some(uv) => {
+                            dst.extend(uv.iter().copied());
+                            attrs |= flag;
+                        }
+                        None => dst.extend(std::iter::repeat_n(Vec2::ZERO, n)),
+                    }
+                }
+            };
+            push_uv(&mut uv0, &obj.uvs, has_uv0, ATTR_UV0);
+            push_uv(&mut uv1, &obj.uvs1, has_uv1, ATTR_UV1);
+            if has_tangents {
+                match &d.tangents {
+                    Some(ts) => {
+                        tangents.extend(ts.iter().copied());
+                        attrs |= ATTR_TANGENTS;
+                    }
+                    None => tangents.extend(std::iter::repeat_n(Vec4::ZERO, n)),
+                }
+            }
             for &[a, b, c] in &obj.mesh.indices {
                 let idx = if obj.flip_normals { [a, c, b] } else { [a, b, c] };
                 let p = idx.map(|i| d.positions[i as usize]);
@@ -56,21 +123,15 @@ impl World {
                 if ng.length_squared() <= 0.0 || !ng.is_finite() {
                     continue;
                 }
-                let n = d.normals.as_ref().map(|ns| {
-                    idx.map(|i| {
-                        let n = ns[i as usize];
-                        if n.dot(ng) < 0.0 { -n } else { n }
-                    })
-                });
-                let uv = obj.uvs.as_ref().map(|uv| idx.map(|i| uv[i as usize]));
-                triangles.push(WorldTriangle { p, n, uv, material: obj.material });
+                triangles.push(WorldTriangle { p, v: idx.map(|i| base + i), material: obj.material, attrs });
             }
+            base += n as u32;
         }
         let mut materials = scene.materials.clone();
         for (mat, anim) in materials.iter_mut().zip(&pose.materials) {
             if let Some((albedo, emission, strength)) = anim {
                 if let Some(a) = albedo {
-                    mat.albedo = a.as_vec3();
+                    mat.kind.set_base_color(a.as_vec3());
                 }
                 let color = emission.map(|e| e.as_vec3()).unwrap_or(mat.emission_color);
                 let strength = strength.map(|s| s as f32).unwrap_or(mat.emission_strength);
@@ -79,11 +140,49 @@ impl World {
         }
         let c = pose.camera;
         let camera = Camera { camera_to_world: DMat4::as_mat4(&c.camera_to_world), vfov_deg: c.vfov_deg as f32 };
-        World { triangles, materials, camera, environment: scene.environment, lights: scene.lights.clone() }
+        let lights = scene.lights.iter().map(|l| place_light(l, pose)).collect();
+        World {
+            triangles,
+            normals,
+            uv0,
+            uv1,
+            tangents,
+            materials,
+            camera,
+            environment: scene.environment.clone(),
+            lights,
+        }
     }
+}
+
+/// A light in world space at the pose: its node's transform applied.
+fn place_light(l: &Light, pose: &Pose) -> WorldLight {
+    let Some(n) = l.node else { return WorldLight(l.kind) };
+    let m = pose.node_world[n].as_mat4();
+    let dir = |d: Vec3| m.transform_vector3(d).normalize_or_zero();
+    WorldLight(match l.kind {
+        LightKind::Point { position, intensity } => {
+            LightKind::Point { position: m.transform_point3(position), intensity }
+        }
+        LightKind::Spot { position, direction, intensity, inner_angle, outer_angle } => LightKind::Spot {
+            position: m.transform_point3(position),
+            direction: dir(direction),
+            intensity,
+            inner_angle,
+            outer_angle,
+        },
+        LightKind::Distant { direction, irradiance, angle } => {
+            LightKind::Distant { direction: dir(direction), irradiance, angle }
+        }
+    })
 }
 
 /// Every object's world-space vertices in `pose`, in the scene's object order.
 pub fn deform_all(scene: &Scene, pose: &Pose) -> Vec<Deformed> {
     scene.objects.iter().map(|o| crate::rig::deform(o, pose)).collect()
+}
+
+/// Transforms tangents (xyz, w the handedness) by the linear part `m`.
+pub fn transform_tangents(m: Mat3, t: &[Vec4]) -> Vec<Vec4> {
+    t.iter().map(|t| (m * t.truncate()).normalize_or_zero().extend(t.w)).collect()
 }

@@ -58,6 +58,7 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
         rotation: RotationMode::Slerp,
         skinning: SkinningMethod::Linear,
         material_override: None,
+        multiscatter: false,
     };
     let imp = super::gltf::import(&abs, &opts, 0, 0).map_err(|e| SceneError::whole_file(file, e.to_string()))?;
     // The clip's key range, over every animated node.
@@ -110,8 +111,14 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
             light_sampling: LightSampling::Power,
             sampler: SamplerKind::Sobol,
         },
-        environment: Environment { radiance: Vec3::new(0.35, 0.4, 0.5) },
-        lights: vec![Light::Distant { direction: sun, irradiance: Vec3::new(2.5, 2.4, 2.2) }],
+        environment: Environment::constant(Vec3::new(0.35, 0.4, 0.5)),
+        lights: vec![Light {
+            kind: LightKind::Distant { direction: sun, irradiance: Vec3::new(2.5, 2.4, 2.2), angle: 0.0 },
+            node: None,
+        }]
+        .into_iter()
+        .chain(imp.lights.iter().copied())
+        .collect(),
         post: Vec::new(),
         animation: Animation {
             nodes: imp.nodes,

@@ -11,6 +11,7 @@
 pub(crate) mod default_scene;
 mod error;
 pub mod gltf;
+pub(crate) mod images;
 pub(crate) mod obj;
 pub mod points;
 pub(crate) mod shapes;

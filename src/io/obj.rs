@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 use crate::model::TriMesh;
 
@@ -32,6 +32,12 @@ pub enum ObjError {
 /// Loads every model of an OBJ file into one triangle mesh. Materials (`.mtl`) are ignored:
 /// the scene file assigns materials.
 pub fn load_obj(path: &Path, smooth: bool) -> Result<TriMesh, ObjError> {
+    load_obj_uv(path, smooth).map(|(m, _)| m)
+}
+
+/// As `load_obj`, with the texture coordinates (`vt`, v flipped so that v = 0 is the top row
+/// of an image, as glTF and the texture lookup address it) when every vertex has them.
+pub fn load_obj_uv(path: &Path, smooth: bool) -> Result<(TriMesh, Option<Vec<Vec2>>), ObjError> {
     let opts = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
     let invalid = |what: String| ObjError::Invalid { path: path.to_path_buf(), what };
     let file = std::fs::File::open(path).map_err(|source| ObjError::Read { path: path.to_path_buf(), source })?;
@@ -47,6 +53,8 @@ pub fn load_obj(path: &Path, smooth: bool) -> Result<TriMesh, ObjError> {
     let mut mesh = TriMesh::default();
     let mut normals: Vec<Vec3> = Vec::new();
     let mut all_have_normals = smooth;
+    let mut uvs: Vec<Vec2> = Vec::new();
+    let mut all_have_uvs = true;
     for model in &models {
         let m = &model.mesh;
         let base = mesh.positions.len() as u64;
@@ -60,6 +68,11 @@ pub fn load_obj(path: &Path, smooth: bool) -> Result<TriMesh, ObjError> {
             }
         } else {
             all_have_normals = false;
+        }
+        if m.texcoords.len() / 2 == nverts {
+            uvs.extend(m.texcoords.chunks_exact(2).map(|t| Vec2::new(t[0], 1.0 - t[1])));
+        } else {
+            all_have_uvs = false;
         }
         for tri in m.indices.chunks_exact(3) {
             let mut t = [0u32; 3];
@@ -84,5 +97,6 @@ pub fn load_obj(path: &Path, smooth: bool) -> Result<TriMesh, ObjError> {
     if all_have_normals && normals.iter().all(|n| n.is_finite() && *n != Vec3::ZERO) {
         mesh.normals = Some(normals);
     }
-    Ok(mesh)
+    let uvs = (all_have_uvs && !uvs.is_empty() && uvs.iter().all(|t| t.is_finite())).then_some(uvs);
+    Ok((mesh, uvs))
 }

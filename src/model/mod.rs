@@ -24,8 +24,11 @@ pub mod settings;
 use std::path::PathBuf;
 
 pub use camera::Camera;
-pub use light::{Environment, Light};
-pub use material::{Material, Texture, TextureWrap};
+pub use light::{EnvMap, Environment, Light, LightKind};
+pub use material::{
+    Alpha, ColorSpace, Material, MaterialKind, NormalMap, Texels, Texture, TextureFilter, TextureRef, TextureWrap,
+    UvTransform,
+};
 pub use object::{AlignRequest, Object, TriMesh};
 pub use settings::{ExrPrecision, ImageFormat, LightSampling, OutputSettings, RenderSettings, SamplerKind, ToneMap};
 

@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use glam::{Mat4, Vec2, Vec3};
+use glam::{Mat4, Vec2, Vec3, Vec4};
 
 use super::points::{IcpSettings, PointSet};
 use super::rig::Deformer;
@@ -26,8 +26,14 @@ pub struct Object {
     pub node: Option<usize>,
     pub object_to_world: Mat4,
     pub flip_normals: bool,
-    /// Per-vertex texture coordinates (glTF TEXCOORD_0), for textured materials.
+    /// Per-vertex texture coordinates (glTF TEXCOORD_0, OBJ vt with v flipped so 0 is the
+    /// top row), for textured materials.
     pub uvs: Option<Arc<Vec<Vec2>>>,
+    /// A second set (glTF TEXCOORD_1).
+    pub uvs1: Option<Arc<Vec<Vec2>>>,
+    /// Per-vertex tangents in object space, w = ±1 the handedness of the bitangent
+    /// (glTF TANGENT, or MikkTSpace's), for normal maps.
+    pub tangents: Option<Arc<Vec<Vec4>>>,
     /// Skin and blend shapes, if the mesh deforms.
     pub deform: Option<Arc<Deformer>>,
     /// Register onto a scan before baking (`align_to`): `object_to_world` is the initial

@@ -1,26 +1,49 @@
-//! The surface interaction a ray hit makes: the point, its normals (geometric, front and on
-//! the arrival side; shading), texture coordinates and material.
+//! The surface interaction a ray hit makes: the point, its geometric and shading normals (on
+//! the triangle's front side; the material turns them to the side light leaves from),
+//! texture coordinates, tangent and material.
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 
 use super::accel::Hit;
-use super::bsdf::Frame;
-use crate::eval::World;
+use crate::eval::{ATTR_NORMALS, ATTR_TANGENTS, ATTR_UV0, ATTR_UV1, World, WorldTriangle};
 
 #[derive(Debug, Clone, Copy)]
 pub struct SurfaceInteraction {
     /// The hit point, from the barycentrics (see `new`).
     pub p: Vec3,
-    /// Cosine between the front normal and the direction back along the ray: > 0 when the
-    /// ray arrives on the front side.
+    /// Unit geometric normal of the front side (the winding's, (v1 − v0) × (v2 − v0)).
+    pub ng: Vec3,
+    /// Unit shading normal (interpolated vertex normals, or `ng`), turned to the front side.
+    pub ns: Vec3,
+    /// Cosine between `ng` and the direction back along the ray: > 0 when the ray arrives on
+    /// the front side.
     pub cos_out: f32,
-    /// Shading frame, on the side the ray arrives from (surfaces are two-sided).
-    pub frame: Frame,
-    pub uv: Option<Vec2>,
+    pub uv0: Vec2,
+    pub uv1: Vec2,
+    /// The object has texture coordinates.
+    pub has_uv: bool,
+    /// Interpolated tangent (xyz) and bitangent sign (w), if the object has tangents.
+    pub tangent: Option<Vec4>,
     pub material: u32,
     pub triangle: u32,
-    /// Ray distance to the hit.
-    pub t: f32,
+}
+
+/// Interpolates a per-vertex attribute with barycentrics (w0, w1, w2).
+#[inline]
+fn lerp3<T>(a: &[T], v: [u32; 3], w: [f32; 3]) -> T
+where
+    T: Copy + std::ops::Mul<f32, Output = T> + std::ops::Add<Output = T>,
+{
+    a[v[0] as usize] * w[0] + a[v[1] as usize] * w[1] + a[v[2] as usize] * w[2]
+}
+
+/// The texture coordinates (sets 0 and 1) at barycentrics `w` of a triangle (zero where the
+/// object has none).
+#[inline]
+pub fn interpolate_uvs(world: &World, tri: &WorldTriangle, w: [f32; 3]) -> (Vec2, Vec2) {
+    let uv0 = if tri.attrs & ATTR_UV0 != 0 { lerp3(&world.uv0, tri.v, w) } else { Vec2::ZERO };
+    let uv1 = if tri.attrs & ATTR_UV1 != 0 { lerp3(&world.uv1, tri.v, w) } else { Vec2::ZERO };
+    (uv0, uv1)
 }
 
 impl SurfaceInteraction {
@@ -32,34 +55,39 @@ impl SurfaceInteraction {
         // to the vertices (a point on the plane y = 0 has y = 0 exactly), which is what the
         // origin offset assumes. o + t dir can land a few ULPs of |o| + t below the surface,
         // past the offset, and the next ray then hits the surface it leaves.
-        let (w0, w1, w2) = (1.0 - hit.u - hit.v, hit.u, hit.v);
-        let p = w0 * tri.p[0] + w1 * tri.p[1] + w2 * tri.p[2];
-        let ng_front = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]).normalize();
-        let cos_out = -dir.dot(ng_front);
-        let ng = if cos_out > 0.0 { ng_front } else { -ng_front };
-        let ns = match tri.n {
-            Some(n) => {
-                let n = (w0 * n[0] + w1 * n[1] + w2 * n[2]).normalize_or_zero();
-                let n = if n.dot(ng) < 0.0 { -n } else { n };
-                if n == Vec3::ZERO { ng } else { n }
-            }
-            None => ng,
+        let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
+        let p = w[0] * tri.p[0] + w[1] * tri.p[1] + w[2] * tri.p[2];
+        let ng = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]).normalize();
+        let cos_out = -dir.dot(ng);
+        let ns = if tri.attrs & ATTR_NORMALS != 0 {
+            // Vertex normals as the file gives them (outwards on closed meshes), not turned
+            // towards the ray: a material decides the side from them, as Mitsuba does.
+            let n = lerp3(&world.normals, tri.v, w).normalize_or_zero();
+            if n == Vec3::ZERO { ng } else { n }
+        } else {
+            ng
         };
-        let uv = tri.uv.map(|uv| uv[0] * w0 + uv[1] * w1 + uv[2] * w2);
+        let (uv0, uv1) = interpolate_uvs(world, tri, w);
+        let tangent = (tri.attrs & ATTR_TANGENTS != 0).then(|| lerp3(&world.tangents, tri.v, w));
         SurfaceInteraction {
             p,
+            ng,
+            ns,
             cos_out,
-            frame: Frame { ns, ng },
-            uv,
+            uv0,
+            uv1,
+            has_uv: tri.attrs & ATTR_UV0 != 0,
+            tangent,
             material: tri.material,
             triangle: hit.triangle,
-            t: hit.t,
         }
     }
 
-    /// The origin of a ray leaving the surface on the arrival side.
+    /// The origin of a ray leaving the surface along `dir`: offset to the geometric side
+    /// `dir` goes to.
     #[inline]
-    pub fn spawn_point(&self) -> Vec3 {
-        super::accel::offset_ray_origin(self.p, self.frame.ng)
+    pub fn spawn_point(&self, dir: Vec3) -> Vec3 {
+        let n = if dir.dot(self.ng) >= 0.0 { self.ng } else { -self.ng };
+        super::accel::offset_ray_origin(self.p, n)
     }
 }

@@ -21,6 +21,8 @@ pub(crate) mod interaction;
 pub(crate) mod light;
 pub(crate) mod material;
 pub mod sampler;
+#[cfg(test)]
+pub(crate) mod stats;
 pub(crate) mod texture;
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -72,6 +74,8 @@ pub struct Renderer {
     materials: Vec<Material>,
     lights: Lights,
     light_sampler: LightSampler,
+    /// Some material is not opaque: rays test coverage at every hit.
+    has_alpha: bool,
     filter: Filter,
     pub(crate) settings: Settings,
 }
@@ -89,8 +93,9 @@ impl Renderer {
     pub(crate) fn with_accel(world: World, settings: Settings, accel: Bvh) -> Renderer {
         let materials: Vec<Material> = world.materials.iter().map(Material::from_model).collect();
         let lights = Lights::new(&world, &materials);
-        let light_sampler = LightSampler::new(&lights.area, settings.light_sampling);
-        Renderer { world, accel, materials, lights, light_sampler, filter: Filter::Box, settings }
+        let light_sampler = LightSampler::new(&lights.all, settings.light_sampling, lights.radius);
+        let has_alpha = materials.iter().any(|m| !m.is_opaque());
+        Renderer { world, accel, materials, lights, light_sampler, has_alpha, filter: Filter::Box, settings }
     }
 
     /// Gives the BVH back (to refit it for the next frame).

@@ -15,7 +15,7 @@ pub(crate) mod ik;
 pub(crate) mod skin;
 pub(crate) mod weights;
 
-use glam::{Mat3, Vec3};
+use glam::{Mat3, Vec3, Vec4};
 
 use crate::anim::Pose;
 use crate::model::Object;
@@ -28,6 +28,8 @@ pub use ik::{IkReport, solve_ik};
 pub struct Deformed {
     pub positions: Vec<Vec3>,
     pub normals: Option<Vec<Vec3>>,
+    /// Tangents (w = handedness), when the mesh has them (normal-mapped materials).
+    pub tangents: Option<Vec<Vec4>>,
 }
 
 /// P = P_neutral + Σ_k w_k ΔP_k (and the same for normals, re-normalised later).
@@ -64,7 +66,11 @@ pub fn deform(obj: &Object, pose: &Pose) -> Deformed {
     }
     if let Some(skin) = d.and_then(|d| d.skin.as_ref()) {
         let mats = skin.joint_matrices(&pose.node_world);
-        let mut out = Deformed { positions: vec![Vec3::ZERO; positions.len()], normals: None };
+        let mut out = Deformed {
+            positions: vec![Vec3::ZERO; positions.len()],
+            normals: None,
+            tangents: obj.tangents.as_ref().map(|t| skin_tangents(skin, &mats, t)),
+        };
         match &normals {
             Some(ns) => {
                 let mut on = vec![Vec3::ZERO; ns.len()];
@@ -88,7 +94,28 @@ pub fn deform(obj: &Object, pose: &Pose) -> Deformed {
             *n = (nm * *n).normalize_or_zero();
         }
     }
-    Deformed { positions, normals }
+    let tangents = obj.tangents.as_ref().map(|t| crate::eval::world::transform_tangents(Mat3::from_mat4(m), t));
+    Deformed { positions, normals, tangents }
+}
+
+/// Tangents moved by the skin: each by its vertex's blended joint matrix (linear blending,
+/// also under dual-quaternion skinning: a tangent only orients the normal map).
+fn skin_tangents(skin: &crate::model::rig::Skin, mats: &[glam::Mat4], t: &[Vec4]) -> Vec<Vec4> {
+    let bind = skin.bind_shape.map(Mat3::from_mat4);
+    t.iter()
+        .enumerate()
+        .map(|(v, t)| {
+            let (js, ws) = skin.influences.of(v);
+            let mut m = Mat3::ZERO;
+            for (&j, &w) in js.iter().zip(ws) {
+                if w != 0.0 {
+                    m += Mat3::from_mat4(mats[j as usize]) * w;
+                }
+            }
+            let d = bind.map_or(t.truncate(), |b| b * t.truncate());
+            (m * d).normalize_or_zero().extend(t.w)
+        })
+        .collect()
 }
 
 #[cfg(test)]

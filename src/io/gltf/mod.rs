@@ -25,7 +25,7 @@ use std::sync::Arc;
 
 use crate::anim::{Extrapolation, Node, RotationMode};
 use crate::model::rig::{Deformer, SkinningMethod};
-use crate::model::{Material, Object};
+use crate::model::{Light, LightKind, Material, Object};
 
 pub(crate) use nodes::sanitize;
 
@@ -87,6 +87,9 @@ pub struct InstanceOptions {
     pub skinning: SkinningMethod,
     /// Use this scene material for every primitive instead of the file's materials.
     pub material_override: Option<u32>,
+    /// Give the metallic-roughness materials Kulla-Conty multiple scattering (off: the
+    /// specification's single-scattering BRDF).
+    pub multiscatter: bool,
 }
 
 /// What one instance adds to the scene (indices already global).
@@ -102,10 +105,18 @@ pub struct Imported {
     pub target_names: Vec<(usize, Vec<String>)>,
     /// The first perspective camera of the default scene: (scene node, yfov in degrees).
     pub camera: Option<(usize, f64)>,
+    /// KHR_lights_punctual lights on the default scene's nodes.
+    pub lights: Vec<crate::model::Light>,
 }
 
-/// Extensions that change nothing bake renders, so a file requiring them still imports.
-const SUPPORTED_REQUIRED: &[&str] = &[];
+/// Required extensions bake renders as specified (any other required one is an error).
+const SUPPORTED_REQUIRED: &[&str] = &[
+    "KHR_materials_emissive_strength",
+    "KHR_materials_ior",
+    "KHR_materials_transmission",
+    "KHR_texture_transform",
+    "KHR_lights_punctual",
+];
 
 /// Imports `path` as an instance. `node_base` / `material_base` are the scene's current
 /// counts: the instance's nodes and materials are numbered after them.
@@ -166,6 +177,28 @@ fn build(
     clips::apply(doc, &get, opts, &tree, node_base, &mut out)?;
     out.camera = tree.first_camera(doc).map(|(g, yfov)| (tree.scene_index(node_base, g), yfov));
 
+    // KHR_lights_punctual lights, on their nodes (they shine along the node's -Z).
+    for n in doc.nodes().filter(|n| tree.in_scene[n.index()]) {
+        let Some(l) = n.light() else { continue };
+        let c = glam::Vec3::from_array(l.color()) * l.intensity();
+        if !c.is_finite() || c.min_element() < 0.0 {
+            return Err(bad(format!("light {}: color x intensity {c} is not a non-negative number", l.index())));
+        }
+        use gltf::khr_lights_punctual::Kind;
+        let kind = match l.kind() {
+            Kind::Point => LightKind::Point { position: glam::Vec3::ZERO, intensity: c },
+            Kind::Spot { inner_cone_angle, outer_cone_angle } => LightKind::Spot {
+                position: glam::Vec3::ZERO,
+                direction: glam::Vec3::NEG_Z,
+                intensity: c,
+                inner_angle: inner_cone_angle,
+                outer_angle: outer_cone_angle,
+            },
+            Kind::Directional => LightKind::Distant { direction: glam::Vec3::Z, irradiance: c, angle: 0.0 },
+        };
+        out.lights.push(Light { kind, node: Some(tree.scene_index(node_base, n.index())) });
+    }
+
     // Meshes on the nodes of the default scene.
     let mut materials = materials::Table::new(opts, material_base);
     let mut weight_fixes = (0usize, 0usize); // (rows renormalised, rows with zero sum)
@@ -216,6 +249,8 @@ fn build(
                 object_to_world: glam::Mat4::IDENTITY,
                 flip_normals: false,
                 uvs: data.uvs.map(Arc::new),
+                uvs1: data.uvs1.map(Arc::new),
+                tangents: data.tangents.map(Arc::new),
                 deform,
                 align: None,
             });

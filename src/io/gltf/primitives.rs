@@ -2,7 +2,7 @@
 //! strips and fans), skin influences and morph targets, every accessor checked against the
 //! vertex count.
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 
 use super::{GltfError, bad};
 use crate::model::TriMesh;
@@ -30,6 +30,9 @@ pub(super) type RawInfluences = (Vec<[u16; 8]>, Vec<[f32; 8]>, usize);
 pub(super) struct Primitive {
     pub mesh: TriMesh,
     pub uvs: Option<Vec<Vec2>>,
+    pub uvs1: Option<Vec<Vec2>>,
+    /// TANGENT (xyz, w the bitangent sign).
+    pub tangents: Option<Vec<Vec4>>,
     pub influences: Option<RawInfluences>,
     pub morph: Option<MorphTargets>,
 }
@@ -68,6 +71,22 @@ where
         Some(it) => {
             let v: Vec<Vec2> = it.into_f32().map(Vec2::from_array).collect();
             check(v.len(), "TEXCOORD_0")?;
+            Some(v)
+        }
+        None => None,
+    };
+    let uvs1: Option<Vec<Vec2>> = match reader.read_tex_coords(1) {
+        Some(it) => {
+            let v: Vec<Vec2> = it.into_f32().map(Vec2::from_array).collect();
+            check(v.len(), "TEXCOORD_1")?;
+            Some(v)
+        }
+        None => None,
+    };
+    let tangents: Option<Vec<Vec4>> = match reader.read_tangents() {
+        Some(it) => {
+            let v: Vec<Vec4> = it.map(Vec4::from_array).collect();
+            check(v.len(), "TANGENT")?;
             Some(v)
         }
         None => None,
@@ -141,5 +160,5 @@ where
         m.positions.push(dp);
         m.normals.push(dn);
     }
-    Ok(Some(Primitive { mesh: TriMesh { positions, normals, indices }, uvs, influences, morph }))
+    Ok(Some(Primitive { mesh: TriMesh { positions, normals, indices }, uvs, uvs1, tangents, influences, morph }))
 }

@@ -72,12 +72,13 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
     let output = settings::output(ctx, dir, &f.output)?;
     let render = settings::render(ctx, &f.render)?;
     let (mut nodes, mut node_by_name) = animation::nodes(ctx, &f.nodes, output.fps)?;
-    let (mut materials, by_name) = objects::materials(ctx, &f.materials)?;
+    let (mut materials, by_name) = objects::materials(ctx, dir, &f.materials)?;
     let mut material_tracks = Vec::new();
     for (i, m) in f.materials.iter().enumerate() {
         material_tracks.push(animation::material(ctx, i, m, output.fps)?);
     }
     let mut gltf_objects = Vec::new();
+    let mut gltf_lights = Vec::new();
     let warnings = rigging::gltf_instances(
         ctx,
         dir,
@@ -90,6 +91,7 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
             material_tracks: &mut material_tracks,
             material_by_name: &by_name,
             objects: &mut gltf_objects,
+            lights: &mut gltf_lights,
         },
     )?;
     let camera = animation::camera(ctx, &f.camera, &node_by_name, output.fps)?;
@@ -98,7 +100,9 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
     rigging::rigs(ctx, &f.rig, &nodes, &node_by_name, &mut objects)?;
     objects.extend(gltf_objects);
     let ik = rigging::ik_chains(ctx, &f.ik, &nodes, &node_by_name)?;
-    let (environment, lights) = environment::environment(ctx, &f.environment)?;
+    let (environment, mut lights) = environment::environment(ctx, dir, &f.environment)?;
+    lights.extend(environment::lights(ctx, &f.lights, &node_ref)?);
+    lights.extend(gltf_lights);
     Ok(Scene {
         warnings,
         lights,

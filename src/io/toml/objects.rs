@@ -12,9 +12,10 @@ use super::doc::{Ctx, Seg};
 use super::schema::*;
 use super::transform::transform_matrix;
 use crate::io::error::SceneError;
-use crate::io::{obj, points, shapes};
+use crate::io::{images, obj, points, shapes};
+use crate::model::material::Pbr;
 use crate::model::points::{IcpMethod, IcpSettings};
-use crate::model::{AlignRequest, Material, Object, TriMesh};
+use crate::model::{AlignRequest, Alpha, Material, MaterialKind, NormalMap, Object, Texture, TextureRef, TriMesh};
 use Seg::{I, K};
 
 pub(super) fn v3(a: [f64; 3]) -> Vec3 {
@@ -24,10 +25,12 @@ pub(super) fn v3(a: [f64; 3]) -> Vec3 {
 /// The scene's materials and a name → index map.
 pub(super) fn materials(
     ctx: &Ctx,
+    dir: &Path,
     specs: &[MaterialSpec],
 ) -> Result<(Vec<Material>, HashMap<String, u32>), SceneError> {
     let mut materials = Vec::new();
     let mut by_name: HashMap<String, u32> = HashMap::new();
+    let mut textures: HashMap<(PathBuf, bool), Arc<Texture>> = HashMap::new();
     for (i, m) in specs.iter().enumerate() {
         let p = |k| [K("material"), I(i), K(k)];
         if m.name.is_empty() {
@@ -41,20 +44,130 @@ pub(super) fn materials(
             return Err(ctx.err(
                 &p("albedo"),
                 format!(
-                    "expected values in 0..1 (a Lambertian surface cannot reflect more than it receives), found {:?}",
+                    "expected values in 0..1 (a surface cannot reflect more than it receives), found {:?}",
                     m.albedo
                 ),
             ));
         }
         ctx.non_negative(&p("emission"), &m.emission)?;
         ctx.non_negative(&p("emission_strength"), &[m.emission_strength])?;
+        let unit = |key: &'static str, v: Option<f64>| -> Result<Option<f32>, SceneError> {
+            match v {
+                Some(x) if !(0.0..=1.0).contains(&x) => {
+                    Err(ctx.err(&p(key), format!("expected a value in [0, 1], found {x}")))
+                }
+                v => Ok(v.map(|x| x as f32)),
+            }
+        };
+        let ior = |key: &'static str, v: Option<f64>, default: f64| -> Result<f32, SceneError> {
+            let x = v.unwrap_or(default);
+            if !(x.is_finite() && x > 0.0) {
+                return Err(ctx.err(&p(key), format!("expected an index of refraction > 0, found {x}")));
+            }
+            Ok(x as f32)
+        };
+        let mut image =
+            |key: &'static str, file: &Option<String>, srgb: bool| -> Result<Option<TextureRef>, SceneError> {
+                let Some(f) = file else { return Ok(None) };
+                let full = dir.join(f);
+                if !full.is_file() {
+                    return Err(ctx.err(
+                        &p(key),
+                        format!("texture not found: {} (paths are relative to the scene file)", full.display()),
+                    ));
+                }
+                let t = match textures.get(&(full.clone(), srgb)) {
+                    Some(t) => t.clone(),
+                    None => {
+                        let t =
+                            Arc::new(images::load_texture(&full, srgb).map_err(|e| ctx.err(&p(key), e.to_string()))?);
+                        textures.insert((full, srgb), t.clone());
+                        t
+                    }
+                };
+                Ok(Some(TextureRef::new(t)))
+            };
+        // roughness (glTF's, squared) and alpha are two ways of saying one thing.
+        let alpha_of = |m: &MaterialSpec| -> Result<f32, SceneError> {
+            match (m.alpha, unit("roughness", m.roughness)?) {
+                (Some(_), Some(_)) => {
+                    Err(ctx.err(&p("alpha"), "give `alpha` or `roughness` (alpha = roughness²), not both"))
+                }
+                (Some(a), None) if !(0.0..=1.0).contains(&a) => {
+                    Err(ctx.err(&p("alpha"), format!("expected a GGX alpha in [0, 1], found {a}")))
+                }
+                (Some(a), None) => Ok(a as f32),
+                (None, Some(r)) => Ok(r * r),
+                (None, None) => Ok(0.0),
+            }
+        };
+        let base = v3(m.albedo);
+        let texture = image("texture", &m.texture, true)?;
+        let kind = match m.kind {
+            MaterialType::Diffuse => MaterialKind::Diffuse { albedo: base, texture },
+            MaterialType::Pbr => {
+                if m.alpha.is_some() {
+                    return Err(ctx.err(&p("alpha"), "a pbr material takes `roughness` (glTF's), not `alpha`"));
+                }
+                MaterialKind::Pbr(Pbr {
+                    base_color: base,
+                    base_alpha: 1.0,
+                    base_texture: texture,
+                    metallic: unit("metallic", Some(m.metallic))?.unwrap_or(0.0),
+                    roughness: unit("roughness", m.roughness)?.unwrap_or(1.0),
+                    metallic_roughness_texture: image(
+                        "metallic_roughness_texture",
+                        &m.metallic_roughness_texture,
+                        false,
+                    )?,
+                    ior: ior("ior", m.ior, 1.5)?,
+                    multiscatter: m.multiscatter,
+                    transmission: 0.0,
+                })
+            }
+            MaterialType::Conductor => {
+                let (eta, k) = match (m.eta, m.k) {
+                    (Some(e), Some(k)) => {
+                        ctx.finite(&p("eta"), &e)?;
+                        ctx.non_negative(&p("k"), &k)?;
+                        if e.iter().any(|&x| x <= 0.0) {
+                            return Err(ctx.err(&p("eta"), format!("expected an index of refraction > 0, found {e:?}")));
+                        }
+                        (v3(e), v3(k))
+                    }
+                    _ => {
+                        return Err(
+                            ctx.err(&p("eta"), "a conductor needs `eta` and `k` (its complex index per channel)")
+                        );
+                    }
+                };
+                MaterialKind::Conductor { eta, k, alpha: alpha_of(m)? }
+            }
+            MaterialType::Dielectric => MaterialKind::Dielectric {
+                int_ior: ior("int_ior", m.int_ior.or(m.ior), 1.5)?,
+                ext_ior: ior("ext_ior", m.ext_ior, 1.0)?,
+                alpha: alpha_of(m)?,
+            },
+            MaterialType::ThinDielectric => MaterialKind::ThinDielectric { ior: ior("ior", m.ior, 1.5)? },
+        };
+        let normal_map = image("normal_map", &m.normal_map, false)?
+            .map(|texture| NormalMap { texture, scale: m.normal_scale as f32 });
+        let alpha = match m.alpha_mode {
+            None | Some(AlphaModeSpec::Opaque) => Alpha::Opaque,
+            Some(AlphaModeSpec::Mask) => Alpha::Mask { cutoff: m.alpha_cutoff as f32 },
+            Some(AlphaModeSpec::Blend) => Alpha::Blend,
+        };
         materials.push(Material {
             name: m.name.clone(),
-            albedo: v3(m.albedo),
+            kind,
             emission: v3(m.emission) * m.emission_strength as f32,
             emission_color: v3(m.emission),
             emission_strength: m.emission_strength as f32,
-            texture: None,
+            emission_texture: image("emission_texture", &m.emission_texture, true)?,
+            normal_map,
+            alpha,
+            two_sided: m.two_sided,
+            emission_two_sided: m.emission_two_sided,
         });
     }
     Ok((materials, by_name))
@@ -73,7 +186,8 @@ pub(super) fn meshes(
     node_ref: NodeRef,
 ) -> Result<Vec<Object>, SceneError> {
     let mut objects = Vec::new();
-    let mut cache: HashMap<(PathBuf, bool), Arc<TriMesh>> = HashMap::new();
+    type Uvs = Option<Arc<Vec<glam::Vec2>>>;
+    let mut cache: HashMap<(PathBuf, bool), (Arc<TriMesh>, Uvs)> = HashMap::new();
     for (i, m) in specs.iter().enumerate() {
         let p = |k| [K("mesh"), I(i), K(k)];
         let material = match material_by_name.get(&m.material) {
@@ -91,6 +205,7 @@ pub(super) fn meshes(
                 return Err(ctx.err(&p("material"), format!("unknown material \"{}\"{hint} ({known})", m.material)));
             }
         };
+        let mut uvs: Uvs = None;
         let mesh = match (&m.file, m.shape) {
             (Some(_), Some(_)) => {
                 return Err(ctx.err(&p("shape"), "give either `file` or `shape`, not both"));
@@ -113,7 +228,10 @@ pub(super) fn meshes(
                 }
                 let key = (full.clone(), m.smooth);
                 match cache.get(&key) {
-                    Some(mesh) => mesh.clone(),
+                    Some((mesh, u)) => {
+                        uvs = u.clone();
+                        mesh.clone()
+                    }
                     None => {
                         if !full.is_file() {
                             return Err(ctx.err(
@@ -124,9 +242,11 @@ pub(super) fn meshes(
                                 ),
                             ));
                         }
-                        let mesh =
-                            Arc::new(obj::load_obj(&full, m.smooth).map_err(|e| ctx.err(&p("file"), e.to_string()))?);
-                        cache.insert(key, mesh.clone());
+                        let (mesh, u) =
+                            obj::load_obj_uv(&full, m.smooth).map_err(|e| ctx.err(&p("file"), e.to_string()))?;
+                        let mesh = Arc::new(mesh);
+                        uvs = u.map(Arc::new);
+                        cache.insert(key, (mesh.clone(), uvs.clone()));
                         mesh
                     }
                 }
@@ -172,7 +292,9 @@ pub(super) fn meshes(
             node,
             object_to_world: object_to_world.as_mat4(),
             flip_normals: m.flip_normals,
-            uvs: None,
+            uvs,
+            uvs1: None,
+            tangents: None,
             deform: None,
             align,
         });

@@ -32,6 +32,7 @@ pub(super) struct Parts<'a> {
     pub material_tracks: &'a mut Vec<MaterialTracks>,
     pub material_by_name: &'a HashMap<String, u32>,
     pub objects: &'a mut Vec<Object>,
+    pub lights: &'a mut Vec<crate::model::Light>,
 }
 
 pub(super) fn gltf_instances(
@@ -106,6 +107,7 @@ pub(super) fn gltf_instances(
             },
             skinning: skinning(g.skinning),
             material_override,
+            multiscatter: g.multiscatter,
         };
         let node_base = parts.nodes.len();
         let imp = crate::io::gltf::import(&full, &opts, node_base, parts.materials.len() as u32)
@@ -120,6 +122,7 @@ pub(super) fn gltf_instances(
         parts.material_tracks.extend(imp.materials.iter().map(|_| MaterialTracks::default()));
         parts.materials.extend(imp.materials);
         parts.objects.extend(imp.objects);
+        parts.lights.extend(imp.lights);
         // Scene-file weight tracks: `weight:<target>` on every mesh node with that target.
         for (j, tr) in g.tracks.iter().enumerate() {
             let base = [K("gltf"), I(i), K("track"), I(j)];

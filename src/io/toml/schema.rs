@@ -35,6 +35,8 @@ pub struct SceneFile {
     pub post: Vec<toml::Table>,
     #[serde(default)]
     pub environment: EnvironmentSpec,
+    #[serde(default, rename = "light")]
+    pub lights: Vec<LightSpec>,
 }
 
 /// `[[node]]`: a transform in the scene graph; meshes and the camera attach to nodes.
@@ -329,13 +331,67 @@ fn default_vfov() -> f64 {
     40.0
 }
 
-/// `[[material]]`: a two-sided Lambertian surface, optionally emitting on its front side.
+/// `type` of a `[[material]]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MaterialType {
+    #[default]
+    Diffuse,
+    Pbr,
+    Conductor,
+    Dielectric,
+    ThinDielectric,
+}
+
+/// `[[material]]`: a surface (Lambertian by default), optionally emitting on its front side.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialSpec {
     pub name: String,
-    #[serde(default = "default_albedo")]
+    #[serde(default, rename = "type")]
+    pub kind: MaterialType,
+    /// Diffuse albedo, or the pbr base colour (linear RGB).
+    #[serde(default = "default_albedo", alias = "base_color")]
     pub albedo: [f64; 3],
+    /// An image multiplying `albedo` (sRGB-decoded; its alpha is the coverage of `alpha_mode`).
+    pub texture: Option<String>,
+    /// pbr: metalness, 0..1.
+    #[serde(default)]
+    pub metallic: f64,
+    /// pbr: glTF (perceptual) roughness 0..1, alpha = roughness². conductor/dielectric:
+    /// another way to give `alpha`.
+    pub roughness: Option<f64>,
+    /// pbr: metalness in B, roughness in G (linear), multiplying the factors.
+    pub metallic_roughness_texture: Option<String>,
+    /// A tangent-space normal map (glTF convention); the mesh needs texture coordinates.
+    pub normal_map: Option<String>,
+    #[serde(default = "one")]
+    pub normal_scale: f64,
+    /// conductor/dielectric: GGX alpha (0 = smooth).
+    pub alpha: Option<f64>,
+    /// conductor: complex index of refraction per channel.
+    pub eta: Option<[f64; 3]>,
+    pub k: Option<[f64; 3]>,
+    /// dielectric: interior and exterior index (the normal points to the exterior).
+    pub int_ior: Option<f64>,
+    pub ext_ior: Option<f64>,
+    /// pbr and thin-dielectric: index of refraction (1.5).
+    pub ior: Option<f64>,
+    /// pbr: Kulla-Conty multiple-scattering compensation (off: the glTF specification).
+    #[serde(default)]
+    pub multiscatter: bool,
+    /// Reflect on both sides (default true; dielectrics are interfaces and ignore it).
+    #[serde(default = "yes")]
+    pub two_sided: bool,
+    /// Emit on both sides (default: only on the side the triangle normal faces).
+    #[serde(default)]
+    pub emission_two_sided: bool,
+    /// An image multiplying `emission` (sRGB-decoded).
+    pub emission_texture: Option<String>,
+    /// "opaque" (default), "mask" (cut out below `alpha_cutoff`) or "blend".
+    pub alpha_mode: Option<AlphaModeSpec>,
+    #[serde(default = "half")]
+    pub alpha_cutoff: f64,
     /// Emitted radiance (W sr^-1 m^-2 per channel), on the side the triangle normal faces.
     #[serde(default)]
     pub emission: [f64; 3],
@@ -345,6 +401,18 @@ pub struct MaterialSpec {
     /// Animated albedo, emission or emission_strength.
     #[serde(default, rename = "track")]
     pub tracks: Vec<TrackSpec>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AlphaModeSpec {
+    Opaque,
+    Mask,
+    Blend,
+}
+
+fn half() -> f64 {
+    0.5
 }
 
 fn default_albedo() -> [f64; 3] {
@@ -464,6 +532,62 @@ pub struct EnvironmentSpec {
     pub sun_direction: Option<[f64; 3]>,
     /// The sun's irradiance on a surface facing it (W m^-2 per channel).
     pub sun_irradiance: Option<[f64; 3]>,
+    /// The sun's angular diameter in degrees (0: a delta light).
+    #[serde(default)]
+    pub sun_angle: f64,
+    /// A lat-long HDR environment map (OpenEXR or Radiance .hdr), replacing `radiance`.
+    pub map: Option<String>,
+    /// Multiplies the map's radiance.
+    #[serde(default = "one")]
+    pub scale: f64,
+    /// Rotation of the map about +y, degrees (positive turns its +z towards +x).
+    #[serde(default)]
+    pub rotation: f64,
+}
+
+/// `type` of a `[[light]]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LightType {
+    Point,
+    Spot,
+    #[serde(alias = "sun")]
+    Directional,
+}
+
+/// `[[light]]`: a point, spot or directional light.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightSpec {
+    #[serde(rename = "type")]
+    pub kind: LightType,
+    #[serde(default)]
+    pub position: [f64; 3],
+    /// Spot: the way it shines; directional: the way the light travels.
+    pub direction: Option<[f64; 3]>,
+    /// Point and spot: W/sr per channel (times `power`-free `intensity`).
+    #[serde(default = "rgb_one")]
+    pub color: [f64; 3],
+    #[serde(default = "one")]
+    pub intensity: f64,
+    /// Spot cone angles (degrees, from the axis), KHR_lights_punctual's smooth falloff.
+    #[serde(default)]
+    pub inner_angle: f64,
+    #[serde(default = "default_outer")]
+    pub outer_angle: f64,
+    /// Directional: angular diameter in degrees (0: a delta light).
+    #[serde(default)]
+    pub angle: f64,
+    /// A `[[node]]` the light rides on.
+    pub node: Option<String>,
+}
+
+fn rgb_one() -> [f64; 3] {
+    [1.0, 1.0, 1.0]
+}
+
+fn default_outer() -> f64 {
+    45.0
 }
 
 /// How skinned vertices blend their joints.
@@ -504,6 +628,9 @@ pub struct GltfSpec {
     pub skinning: Option<SkinningSpec>,
     /// A scene material for every primitive instead of the file's.
     pub material: Option<String>,
+    /// Kulla-Conty multiple scattering for the file's metallic-roughness materials.
+    #[serde(default)]
+    pub multiscatter: bool,
     /// Morph weight tracks: `property = "weight:<target name or index>"`.
     #[serde(default, rename = "track")]
     pub tracks: Vec<TrackSpec>,

@@ -1,16 +1,29 @@
 //! Unidirectional path tracing with next-event estimation and multiple importance sampling
 //! (power heuristic), following Mitsuba 3's `path` integrator so results are comparable:
-//! `max_depth` counts path segments including the camera ray, Russian roulette starts at
-//! `rr_depth` with continuation probability min(max throughput, 0.95).
+//! `max_depth` counts path segments including the camera ray; Russian roulette starts at
+//! `rr_depth` with continuation probability min(max throughput × η², 0.95), η the product of
+//! the refractions' relative indices (so a path inside glass is not killed for the 1/η² its
+//! radiance carries).
+//!
+//! At each vertex one light is picked (by power, `light/sampler.rs`) and sampled; a delta
+//! light gets weight 1, any other is weighted against BSDF sampling, and a BSDF-sampled ray
+//! that finds an emitter or escapes to a light at infinity is weighted the other way. A
+//! delta BSDF (mirror, smooth glass) does no next-event estimation.
 //!
 //! Sample dimensions per path vertex, in order: light pick (1D), point on the light (2D),
-//! BSDF direction (2D), Russian roulette (1D). They are drawn whether or not the scene has
-//! area lights, so the dimensions stay aligned.
+//! BSDF lobe (1D), BSDF direction (2D), Russian roulette (1D). They are drawn whether or not
+//! they are used, so the dimensions stay aligned from path to path.
+//!
+//! Alpha (mask and blend): a ray passes through a surface where its coverage says so (a
+//! stochastic choice for blend, by a hash that takes no sampler dimension) without counting a
+//! bounce; shadow rays multiply the transmittance of every such surface they cross.
 
 use glam::Vec3;
 
 use super::super::Renderer;
+use super::super::accel::{Hit, offset_ray_origin};
 use super::super::interaction::SurfaceInteraction;
+use super::super::light::LightCtx;
 use super::super::sampler::Sampler;
 use super::{FirstHit, PathResult};
 
@@ -20,106 +33,172 @@ fn power_heuristic(a: f32, b: f32) -> f32 {
     if a2 + b2 > 0.0 { a2 / (a2 + b2) } else { 0.0 }
 }
 
+/// Surfaces a ray may pass through before it is given up (a stack of leaves).
+const MAX_ALPHA_CROSSINGS: u32 = 64;
+
 impl Renderer {
+    /// The first surface the ray stops at (alpha taken into account), with the distance from
+    /// `origin` to it.
+    #[inline]
+    fn trace(&self, mut origin: Vec3, dir: Vec3, sampler: &Sampler) -> Option<(Hit, f32)> {
+        let mut travelled = 0.0f32;
+        for crossing in 0..MAX_ALPHA_CROSSINGS {
+            let hit = self.accel.intersect(origin, dir, f32::INFINITY)?;
+            if !self.has_alpha {
+                return Some((hit, hit.t));
+            }
+            let tri = &self.world.triangles[hit.triangle as usize];
+            let mat = &self.materials[tri.material as usize];
+            if mat.is_opaque() {
+                return Some((hit, travelled + hit.t));
+            }
+            let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
+            let (uv0, uv1) = super::super::interaction::interpolate_uvs(&self.world, tri, w);
+            let c = mat.coverage(uv0, uv1);
+            if c >= 1.0 || (c > 0.0 && sampler.hash_1d(crossing as u64) < c) {
+                return Some((hit, travelled + hit.t));
+            }
+            let p = w[0] * tri.p[0] + w[1] * tri.p[1] + w[2] * tri.p[2];
+            let ng = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]);
+            let next = offset_ray_origin(p, if ng.dot(dir) > 0.0 { ng.normalize() } else { -ng.normalize() });
+            travelled += (next - origin).length();
+            origin = next;
+        }
+        None
+    }
+
+    /// The fraction of light that passes from `origin` along `dir` for `tmax`: 0 or 1, or in
+    /// between through blended surfaces.
+    #[inline]
+    fn transmittance(&self, mut origin: Vec3, dir: Vec3, mut tmax: f32) -> f32 {
+        if !self.has_alpha {
+            return if self.accel.occluded(origin, dir, tmax) { 0.0 } else { 1.0 };
+        }
+        let mut tr = 1.0f32;
+        for _ in 0..MAX_ALPHA_CROSSINGS {
+            let Some(hit) = self.accel.intersect(origin, dir, tmax) else { return tr };
+            let tri = &self.world.triangles[hit.triangle as usize];
+            let mat = &self.materials[tri.material as usize];
+            if mat.is_opaque() {
+                return 0.0;
+            }
+            let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
+            let (uv0, uv1) = super::super::interaction::interpolate_uvs(&self.world, tri, w);
+            tr *= 1.0 - mat.coverage(uv0, uv1);
+            if tr <= 0.0 {
+                return 0.0;
+            }
+            let p = w[0] * tri.p[0] + w[1] * tri.p[1] + w[2] * tri.p[2];
+            let ng = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]);
+            let next = offset_ray_origin(p, if ng.dot(dir) > 0.0 { ng.normalize() } else { -ng.normalize() });
+            tmax -= (next - origin).length();
+            origin = next;
+            if tmax <= 0.0 {
+                return tr;
+            }
+        }
+        0.0
+    }
+
     /// Radiance arriving at the camera along the ray (origin, dir), and the first hit's
-    /// albedo and shading normal (zero on a miss) for denoising guides.
+    /// albedo and shading normal (none on a miss) for denoising guides.
     pub(crate) fn li(&self, mut origin: Vec3, mut dir: Vec3, sampler: &mut Sampler) -> PathResult {
         let max_depth = self.settings.max_depth.unwrap_or(u32::MAX);
         let rr_depth = self.settings.rr_depth;
+        let ctx = LightCtx { world: &self.world, materials: &self.materials };
         let mut l = Vec3::ZERO;
         let mut first = None;
         let mut throughput = Vec3::ONE;
+        let mut eta = 1.0f32;
         let mut prev_bsdf_pdf = 0.0f32;
-        // After a delta lobe, an emitter the ray hits gets the whole weight (light sampling
-        // could not have found it).
-        let mut prev_delta = false;
+        // After a delta lobe (or at the camera), an emitter the ray finds gets the whole
+        // weight: light sampling could not have found it.
+        let mut prev_delta = true;
         let mut depth: u32 = 0; // index of the current path vertex; segments so far = depth + 1
         loop {
-            let Some(hit) = self.accel.intersect(origin, dir, f32::INFINITY) else {
-                // The environment is not light-sampled, so BSDF sampling carries full weight.
-                l += throughput * self.lights.environment.le(dir);
+            let Some((hit, dist)) = self.trace(origin, dir, sampler) else {
+                for &k in &self.lights.infinite {
+                    let light = &self.lights.all[k as usize];
+                    let le = light.le(dir);
+                    if le == Vec3::ZERO {
+                        continue;
+                    }
+                    let w = if prev_delta {
+                        1.0
+                    } else {
+                        power_heuristic(prev_bsdf_pdf, self.light_sampler.pmf(k as usize) * light.pdf_li(dir, 0.0, 1.0))
+                    };
+                    l += throughput * le * w;
+                }
                 break;
             };
             let si = SurfaceInteraction::new(&self.world, &hit, dir);
             let mat = &self.materials[si.material as usize];
 
-            // Emission (front side only), MIS-weighted against the light sample taken at the
-            // previous vertex.
-            let emission = mat.emission();
-            if si.cos_out > 0.0 && emission.max_element() > 0.0 {
-                let w = if depth == 0 || prev_delta {
+            let le = mat.emitted(&si);
+            if le != Vec3::ZERO {
+                let w = if prev_delta {
                     1.0
                 } else {
-                    let pdf_area =
-                        self.lights.area_light_of(si.triangle).map_or(0.0, |k| self.light_sampler.pdf_area(k as usize));
-                    let pdf_light = pdf_area * si.t * si.t / si.cos_out;
+                    let pdf_light = self.lights.area_light_of(si.triangle).map_or(0.0, |k| {
+                        self.light_sampler.pmf(k as usize) * self.lights.all[k as usize].pdf_li(dir, dist, si.cos_out)
+                    });
                     power_heuristic(prev_bsdf_pdf, pdf_light)
                 };
-                l += throughput * emission * w;
+                l += throughput * le * w;
             }
             if depth + 1 >= max_depth {
                 break;
             }
-            let Some(bsdf) = mat.bsdf(si.uv) else { break };
-            let frame = si.frame;
+            let wo = -dir;
+            let u_pick = sampler.next_1d();
+            let u_light = sampler.next_2d();
+            let mut uc = sampler.next_1d();
+            let Some((bsdf, frame)) = mat.bsdf(&si, wo, &mut uc) else { break };
             if depth == 0 {
                 first = Some(FirstHit { albedo: bsdf.albedo(), normal: frame.ns });
             }
-            let wo = -dir;
-            let p_off = si.spawn_point();
 
-            // Next-event estimation: one point on one area light (a delta BSDF has nothing
-            // to evaluate it with).
-            let u_pick = sampler.next_1d();
-            let u_light = sampler.next_2d();
+            // Next-event estimation: one light, picked by power.
             let delta_bsdf = bsdf.flags().delta;
-            if !self.light_sampler.is_empty() && !delta_bsdf {
-                let k = self.light_sampler.pick(u_pick);
-                let ls = self.lights.area[k].sample_point(u_light).expect("the sampler picks area lights");
-                let to_light = ls.point - p_off;
-                let dist2 = to_light.length_squared();
-                let dist = dist2.sqrt();
-                let wi = to_light / dist;
-                let cos_light = -wi.dot(ls.normal);
-                if cos_light > 0.0 && dist > 0.0 {
-                    let f = bsdf.f(&frame, wo, wi);
-                    let pdf_light = self.light_sampler.pdf_area(k) * dist2 / cos_light;
-                    if f != Vec3::ZERO && pdf_light.is_finite() && !self.accel.occluded(p_off, wi, dist * (1.0 - 1e-4))
-                    {
-                        let cos_surf = wi.dot(frame.ns).abs();
-                        let w = power_heuristic(pdf_light, bsdf.pdf(&frame, wo, wi));
-                        l += throughput * f * ls.radiance * (cos_surf * w / pdf_light);
+            if !delta_bsdf && !self.light_sampler.is_empty() {
+                let (k, pmf) = self.light_sampler.pick(u_pick);
+                let light = &self.lights.all[k];
+                if let Some(ls) = light.sample_li(&ctx, si.p, u_light) {
+                    let f = bsdf.f(&frame, wo, ls.wi);
+                    if f != Vec3::ZERO && pmf > 0.0 {
+                        let o = si.spawn_point(ls.wi);
+                        let tmax = if ls.dist.is_finite() { ls.dist * (1.0 - 1e-4) } else { f32::INFINITY };
+                        let tr = self.transmittance(o, ls.wi, tmax);
+                        if tr > 0.0 {
+                            let pdf_l = pmf * ls.pdf;
+                            let w = if ls.delta { 1.0 } else { power_heuristic(pdf_l, bsdf.pdf(&frame, wo, ls.wi)) };
+                            l += throughput * f * ls.li * (tr * ls.wi.dot(frame.ns).abs() * w / pdf_l);
+                        }
                     }
                 }
             }
 
-            // Delta lights (the sun): only a shadow ray can find them.
-            for light in self.lights.delta.iter().filter(|_| !delta_bsdf) {
-                let Some(ds) = light.sample_delta() else { continue };
-                let f = bsdf.f(&frame, wo, ds.wi);
-                if f != Vec3::ZERO && !self.accel.occluded(p_off, ds.wi, ds.dist) {
-                    l += throughput * f * ds.li * ds.wi.dot(frame.ns).abs();
-                }
-            }
-
-            let Some(bs) = bsdf.sample_f(&frame, wo, sampler.next_2d()) else { break };
+            let u_bsdf = sampler.next_2d();
+            let rr_u = sampler.next_1d();
+            let Some(bs) = bsdf.sample_f(&frame, wo, uc, u_bsdf) else { break };
             prev_bsdf_pdf = bs.pdf;
             prev_delta = bs.flags.delta;
             throughput *= bs.weight;
+            eta *= bs.eta;
             depth += 1;
 
-            let rr_u = sampler.next_1d();
             if depth >= rr_depth {
-                let q = throughput.max_element().min(0.95);
+                let q = (throughput.max_element() * eta * eta).min(0.95);
                 if rr_u >= q {
                     break;
                 }
                 throughput /= q;
             }
-            if throughput.max_element() <= 0.0 {
+            if throughput.max_element() <= 0.0 || throughput.is_nan() {
                 break;
             }
-            origin = p_off;
+            origin = si.spawn_point(bs.wi);
             dir = bs.wi;
         }
         PathResult { radiance: l, first }

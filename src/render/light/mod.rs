@@ -1,125 +1,243 @@
-//! Lights, as a closed enum: emissive triangles (area lights), a distant sun (a delta
-//! light), the constant environment. `sampler.rs` picks the area light a path vertex
-//! samples.
+//! Lights, as a closed enum: emissive triangles (area lights, their radiance the material's
+//! emission, textured or not), point and spot lights, a distant sun (a delta light, or a disc
+//! of an angular diameter), and the environment (constant, or an HDR map importance-sampled
+//! by luminance × sin θ). `sampler.rs` picks the light a path vertex samples, by power.
 //!
-//! The integrator's strategy (see `integrator/path.rs`): at each vertex, one area light is
-//! picked by the light sampler and a point on it sampled, MIS-weighted against BSDF sampling;
-//! every delta light is evaluated with one shadow ray (it uses no random numbers); the
-//! environment is found by BSDF sampling only.
+//! The integrator (`integrator/path.rs`): at each vertex one light is picked and sampled
+//! (`sample_li`), MIS-weighted against BSDF sampling with the power heuristic unless it is a
+//! delta light; a BSDF-sampled ray that finds an emitter or escapes to an infinite light is
+//! weighted the other way (`pdf_li`).
 
+mod envmap;
 pub mod sampler;
+
+use std::f32::consts::PI;
 
 use glam::Vec3;
 
-use crate::eval::World;
+pub use envmap::ImageEnv;
 
-/// An emissive triangle: one-sided, emitting on its front (winding) side.
+use super::material::Material;
+use crate::eval::World;
+use crate::model::LightKind;
+
+/// An emissive triangle.
 #[derive(Debug, Clone, Copy)]
 pub struct AreaLight {
+    pub triangle: u32,
     pub p: [Vec3; 3],
     /// Unit front normal.
     pub normal: Vec3,
-    pub radiance: Vec3,
     pub area: f32,
+    /// Emits on both sides (else only towards the front).
+    pub two_sided: bool,
+    /// Emission without a texture, or the texture's mean times it (for the power).
+    pub mean_radiance: Vec3,
 }
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub enum Light {
     Area(AreaLight),
-    /// Parallel light towards `direction` (unit, pointing at the light) with `irradiance`.
+    Point {
+        position: Vec3,
+        intensity: Vec3,
+    },
+    Spot {
+        position: Vec3,
+        direction: Vec3,
+        intensity: Vec3,
+        cos_inner: f32,
+        cos_outer: f32,
+    },
+    /// A delta sun: `direction` towards it.
     Distant {
         direction: Vec3,
         irradiance: Vec3,
     },
-    /// The same radiance from every direction, infinitely far away.
+    /// A sun disc of half-angle acos(cos_max), uniform radiance.
+    Sun {
+        direction: Vec3,
+        radiance: Vec3,
+        cos_max: f32,
+        t: Vec3,
+        b: Vec3,
+    },
+    /// The same radiance from every direction.
     Constant {
         radiance: Vec3,
     },
+    Image(Box<ImageEnv>),
 }
 
-/// A sampled point on a light, with its density over the light's area.
+/// Light arriving at a point from a sampled point or direction of a light.
 #[derive(Debug, Clone, Copy)]
-pub struct AreaSample {
-    pub point: Vec3,
-    /// Unit normal on the emitting side.
-    pub normal: Vec3,
-    pub radiance: Vec3,
-}
-
-/// Incident light from a delta light at a point: unit direction towards it, the distance
-/// (infinite for a distant light) and the radiance (irradiance for a distant light) arriving.
-#[derive(Debug, Clone, Copy)]
-pub struct DeltaSample {
+pub struct LightSample {
+    /// Unit direction towards the light.
     pub wi: Vec3,
+    /// Distance to the sampled point (infinite for lights at infinity).
     pub dist: f32,
+    /// Incident radiance (for a delta light: the incident irradiance or intensity / r²).
     pub li: Vec3,
+    /// Solid-angle density of `wi` (1 for a delta light), without the light's pick probability.
+    pub pdf: f32,
+    pub delta: bool,
+}
+
+/// What light samples need from the frame's world: geometry and materials (for textured
+/// emission).
+pub struct LightCtx<'a> {
+    pub world: &'a World,
+    pub materials: &'a [Material],
 }
 
 impl Light {
-    /// Whether the light is a Dirac delta (found only by sampling it, never by a ray).
-    pub fn is_delta(&self) -> bool {
+    /// At infinity: found by rays that escape (`le`).
+    pub fn is_infinite(&self) -> bool {
+        matches!(self, Light::Sun { .. } | Light::Constant { .. } | Light::Image(_))
+    }
+
+    /// Emitted power, up to the same constant for every kind (the mean of the channels), for
+    /// the light sampler. `radius` bounds the scene (lights at infinity illuminate a disc of it).
+    pub fn power(&self, radius: f32) -> f64 {
+        let mean = |c: Vec3| ((c.x + c.y + c.z) / 3.0) as f64;
+        let r2 = (radius * radius) as f64;
+        let pi = std::f64::consts::PI;
         match self {
-            Light::Area(_) | Light::Constant { .. } => false,
-            Light::Distant { .. } => true,
+            Light::Area(a) => a.area as f64 * mean(a.mean_radiance) * if a.two_sided { 2.0 } else { 1.0 },
+            Light::Point { intensity, .. } => 4.0 * pi * mean(*intensity),
+            Light::Spot { intensity, cos_inner, cos_outer, .. } => {
+                2.0 * pi * mean(*intensity) * (1.0 - 0.5 * (*cos_inner + *cos_outer) as f64)
+            }
+            Light::Distant { irradiance, .. } => pi * r2 * mean(*irradiance),
+            Light::Sun { radiance, cos_max, .. } => {
+                pi * r2 * mean(*radiance) * pi * (1.0 - (*cos_max * *cos_max) as f64)
+            }
+            Light::Constant { radiance } => 4.0 * pi * pi * r2 * mean(*radiance),
+            Light::Image(e) => 4.0 * pi * pi * r2 * e.mean_radiance(),
         }
     }
 
-    /// A point on an area light for the 2D number `u`, uniform over its area; `None` for the
-    /// other kinds.
+    /// Samples light arriving at `p` with the 2D number `u`; `None` if it carries none.
     #[inline]
-    pub fn sample_point(&self, u: (f32, f32)) -> Option<AreaSample> {
-        match self {
-            Light::Area(a) => Some(a.sample(u)),
-            Light::Distant { .. } | Light::Constant { .. } => None,
-        }
-    }
-
-    /// The area of an area light (0 for the others).
-    pub fn area(&self) -> f32 {
-        match self {
-            Light::Area(a) => a.area,
-            Light::Distant { .. } | Light::Constant { .. } => 0.0,
-        }
-    }
-
-    /// Area times the mean of the radiance's channels: the emitted power up to a factor π,
-    /// what the light sampler weighs by (area lights; 0 for the others).
-    pub fn power(&self) -> f64 {
+    pub fn sample_li(&self, ctx: &LightCtx, p: Vec3, u: (f32, f32)) -> Option<LightSample> {
         match self {
             Light::Area(a) => {
-                let le = a.radiance;
-                a.area as f64 * (le.x + le.y + le.z) as f64 / 3.0
+                let (q, bary) = a.sample_point(u);
+                let to = q - p;
+                let dist2 = to.length_squared();
+                let dist = dist2.sqrt();
+                if dist <= 0.0 {
+                    return None;
+                }
+                let wi = to / dist;
+                let cos_l = -wi.dot(a.normal);
+                if !(cos_l > 0.0 || (a.two_sided && cos_l < 0.0)) {
+                    return None;
+                }
+                let li = area_radiance(ctx, a, bary);
+                let pdf = dist2 / (cos_l.abs() * a.area);
+                pdf.is_finite().then_some(LightSample { wi, dist, li, pdf, delta: false })
             }
-            Light::Distant { .. } | Light::Constant { .. } => 0.0,
-        }
-    }
-
-    /// The delta light's contribution at a point; `None` for the other kinds.
-    #[inline]
-    pub fn sample_delta(&self) -> Option<DeltaSample> {
-        match *self {
+            Light::Point { position, intensity } => {
+                let to = *position - p;
+                let d2 = to.length_squared();
+                let dist = d2.sqrt();
+                (dist > 0.0).then(|| LightSample { wi: to / dist, dist, li: *intensity / d2, pdf: 1.0, delta: true })
+            }
+            Light::Spot { position, direction, intensity, cos_inner, cos_outer } => {
+                let to = *position - p;
+                let d2 = to.length_squared();
+                let dist = d2.sqrt();
+                if dist <= 0.0 {
+                    return None;
+                }
+                let wi = to / dist;
+                let fall = spot_falloff(-wi.dot(*direction), *cos_inner, *cos_outer);
+                (fall > 0.0).then(|| LightSample { wi, dist, li: *intensity * (fall / d2), pdf: 1.0, delta: true })
+            }
             Light::Distant { direction, irradiance } => {
-                Some(DeltaSample { wi: direction, dist: f32::INFINITY, li: irradiance })
+                Some(LightSample { wi: *direction, dist: f32::INFINITY, li: *irradiance, pdf: 1.0, delta: true })
             }
-            Light::Area(_) | Light::Constant { .. } => None,
+            Light::Sun { direction, radiance, cos_max, t, b } => {
+                // Uniform in the cone.
+                let cos = 1.0 - u.0 * (1.0 - cos_max);
+                let sin = (1.0 - cos * cos).max(0.0).sqrt();
+                let (sp, cp) = (2.0 * PI * u.1).sin_cos();
+                let wi = (*t * (sin * cp) + *b * (sin * sp) + *direction * cos).normalize();
+                let pdf = 1.0 / (2.0 * PI * (1.0 - cos_max));
+                Some(LightSample { wi, dist: f32::INFINITY, li: *radiance, pdf, delta: false })
+            }
+            Light::Constant { radiance } => {
+                let wi = uniform_sphere(u);
+                Some(LightSample { wi, dist: f32::INFINITY, li: *radiance, pdf: 1.0 / (4.0 * PI), delta: false })
+            }
+            Light::Image(e) => {
+                let (wi, pdf) = e.sample(u)?;
+                Some(LightSample { wi, dist: f32::INFINITY, li: e.le(wi), pdf, delta: false })
+            }
         }
     }
 
-    /// Radiance a ray leaving along `dir` receives from an infinite light.
+    /// The solid-angle density with which `sample_li` from `p` gives the direction `wi` that
+    /// reaches this light (an area light at distance `dist` with cosine `cos_l` between its
+    /// normal and -wi; ignored by the others).
     #[inline]
-    pub fn le(&self, _dir: Vec3) -> Vec3 {
-        match *self {
-            Light::Constant { radiance } => radiance,
-            Light::Area(_) | Light::Distant { .. } => Vec3::ZERO,
+    pub fn pdf_li(&self, wi: Vec3, dist: f32, cos_l: f32) -> f32 {
+        match self {
+            Light::Area(a) => dist * dist / (cos_l.abs() * a.area),
+            Light::Point { .. } | Light::Spot { .. } | Light::Distant { .. } => 0.0,
+            Light::Sun { direction, cos_max, .. } => {
+                if wi.dot(*direction) >= *cos_max {
+                    1.0 / (2.0 * PI * (1.0 - cos_max))
+                } else {
+                    0.0
+                }
+            }
+            Light::Constant { .. } => 1.0 / (4.0 * PI),
+            Light::Image(e) => e.pdf(wi),
+        }
+    }
+
+    /// Radiance a ray escaping along `dir` receives from a light at infinity.
+    #[inline]
+    pub fn le(&self, dir: Vec3) -> Vec3 {
+        match self {
+            Light::Sun { direction, radiance, cos_max, .. } => {
+                if dir.dot(*direction) >= *cos_max {
+                    *radiance
+                } else {
+                    Vec3::ZERO
+                }
+            }
+            Light::Constant { radiance } => *radiance,
+            Light::Image(e) => e.le(dir),
+            Light::Area(_) | Light::Point { .. } | Light::Spot { .. } | Light::Distant { .. } => Vec3::ZERO,
         }
     }
 }
 
+/// KHR_lights_punctual's smooth spot falloff (squared), by the cosine to the spot's axis.
+#[inline]
+pub fn spot_falloff(cos: f32, cos_inner: f32, cos_outer: f32) -> f32 {
+    let scale = 1.0 / (cos_inner - cos_outer).max(1e-3);
+    let x = ((cos - cos_outer) * scale).clamp(0.0, 1.0);
+    x * x
+}
+
+/// Uniform on the unit sphere.
+#[inline]
+pub fn uniform_sphere((u1, u2): (f32, f32)) -> Vec3 {
+    let z = 1.0 - 2.0 * u1;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let (s, c) = (2.0 * PI * u2).sin_cos();
+    Vec3::new(r * c, r * s, z)
+}
+
 impl AreaLight {
-    /// Uniform point on the triangle from (u1, u2) (pbrt-v4's SampleUniformTriangle,
-    /// area-preserving).
+    /// A uniform point on the triangle (pbrt-v4's SampleUniformTriangle, area-preserving),
+    /// with its barycentrics (b0, b1, b2) for the vertices.
     #[inline]
-    pub fn sample(&self, (u1, u2): (f32, f32)) -> AreaSample {
+    pub fn sample_point(&self, (u1, u2): (f32, f32)) -> (Vec3, [f32; 3]) {
         let (b0, b1) = if u1 < u2 {
             let b0 = u1 / 2.0;
             (b0, u2 - b0)
@@ -127,51 +245,94 @@ impl AreaLight {
             let b1 = u2 / 2.0;
             (u1 - b1, b1)
         };
+        let b2 = 1.0 - b0 - b1;
         let t = &self.p;
-        AreaSample {
-            point: b0 * t[0] + b1 * t[1] + (1.0 - b0 - b1) * t[2],
-            normal: self.normal,
-            radiance: self.radiance,
-        }
+        (b0 * t[0] + b1 * t[1] + b2 * t[2], [b0, b1, b2])
     }
 }
 
-/// The lights of a world: area lights from its emissive materials, its delta lights, its
-/// environment.
+/// The emitted radiance at barycentrics `bary` of an area light's triangle.
+#[inline]
+fn area_radiance(ctx: &LightCtx, a: &AreaLight, bary: [f32; 3]) -> Vec3 {
+    let tri = &ctx.world.triangles[a.triangle as usize];
+    let m = &ctx.materials[tri.material as usize];
+    let (uv0, uv1) = super::interaction::interpolate_uvs(ctx.world, tri, bary);
+    m.emission_at(uv0, uv1)
+}
+
+/// The lights of a world, and the per-triangle index of its area lights.
 pub struct Lights {
-    /// The area lights, in world-triangle order (the light sampler's indices).
-    pub area: Vec<Light>,
-    pub delta: Vec<Light>,
-    pub environment: Light,
-    /// For each world triangle, its area light index or u32::MAX.
+    pub all: Vec<Light>,
+    /// For each world triangle, its light index or u32::MAX.
     area_of: Vec<u32>,
+    /// Indices of the lights at infinity (found by escaping rays).
+    pub infinite: Vec<u32>,
+    /// Bounding-sphere radius of the geometry.
+    pub radius: f32,
 }
 
 impl Lights {
-    pub fn new(world: &World, materials: &[super::material::Material]) -> Lights {
-        let mut area = Vec::new();
+    pub fn new(world: &World, materials: &[Material]) -> Lights {
+        let mut all = Vec::new();
         let mut area_of = vec![u32::MAX; world.triangles.len()];
         for (i, t) in world.triangles.iter().enumerate() {
-            let le = materials[t.material as usize].emission();
-            if le.max_element() <= 0.0 {
+            let m = &materials[t.material as usize];
+            let mean = m.mean_emission();
+            if mean.max_element() <= 0.0 {
                 continue;
             }
             let e = (t.p[1] - t.p[0]).cross(t.p[2] - t.p[0]);
-            area_of[i] = area.len() as u32;
-            area.push(Light::Area(AreaLight { p: t.p, normal: e.normalize(), radiance: le, area: 0.5 * e.length() }));
+            area_of[i] = all.len() as u32;
+            all.push(Light::Area(AreaLight {
+                triangle: i as u32,
+                p: t.p,
+                normal: e.normalize(),
+                area: 0.5 * e.length(),
+                two_sided: m.emits_both_sides(),
+                mean_radiance: mean,
+            }));
         }
-        let delta: Vec<Light> = world
-            .lights
-            .iter()
-            .map(|l| match *l {
-                crate::model::Light::Distant { direction, irradiance } => Light::Distant { direction, irradiance },
-            })
-            .collect();
-        debug_assert!(delta.iter().all(Light::is_delta));
-        Lights { area, delta, environment: Light::Constant { radiance: world.environment.radiance }, area_of }
+        for l in &world.lights {
+            all.push(match l.0 {
+                LightKind::Point { position, intensity } => Light::Point { position, intensity },
+                LightKind::Spot { position, direction, intensity, inner_angle, outer_angle } => Light::Spot {
+                    position,
+                    direction: direction.normalize(),
+                    intensity,
+                    cos_inner: inner_angle.cos(),
+                    cos_outer: outer_angle.cos(),
+                },
+                LightKind::Distant { direction, irradiance, angle } => {
+                    let half = 0.5 * angle;
+                    if half <= 0.0 {
+                        Light::Distant { direction, irradiance }
+                    } else {
+                        // E = L π sin² θmax on a surface facing the disc.
+                        let s = half.sin();
+                        let (t, b) = super::bsdf::basis(direction);
+                        Light::Sun { direction, radiance: irradiance / (PI * s * s), cos_max: half.cos(), t, b }
+                    }
+                }
+            });
+        }
+        let env = &world.environment;
+        match &env.map {
+            Some(map) => all.push(Light::Image(Box::new(ImageEnv::new(map.clone(), env.scale, env.rotation_y)))),
+            None if env.radiance.max_element() > 0.0 => all.push(Light::Constant { radiance: env.radiance }),
+            None => {}
+        }
+        let infinite = all.iter().enumerate().filter(|(_, l)| l.is_infinite()).map(|(i, _)| i as u32).collect();
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for t in &world.triangles {
+            for p in t.p {
+                (lo, hi) = (lo.min(p), hi.max(p));
+            }
+        }
+        let radius = if lo.is_finite() { 0.5 * (hi - lo).length() } else { 1.0 };
+        Lights { all, area_of, infinite, radius: radius.max(1e-3) }
     }
 
-    /// The area light on world triangle `tri`, if it emits.
+    /// The light on world triangle `tri`, if it emits.
     #[inline]
     pub fn area_light_of(&self, tri: u32) -> Option<u32> {
         match self.area_of.get(tri as usize) {

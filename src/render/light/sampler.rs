@@ -1,5 +1,12 @@
-//! Choosing the area light a path vertex samples: in proportion to area or to emitted power
-//! (area x mean radiance), by inverting a cumulative table.
+//! Choosing the light a path vertex samples, among all lights (area, point, spot, sun,
+//! environment), by inverting a cumulative table. `power` (the default) weighs each light by
+//! its emitted power, pbrt-v4's `PowerLightSampler`; `area` weighs the emissive triangles by
+//! their area instead (within the share of the power they have together), which suits a few
+//! large emitters of similar radiance.
+//!
+//! A constant environment is never picked: for it the BSDF's own sampling is at least as
+//! good a proposal as any light sample (a uniform sphere), so rays that escape carry it
+//! with full weight, and a diffuse object in a white furnace renders exactly its albedo.
 
 use super::Light;
 use crate::model::LightSampling;
@@ -7,20 +14,33 @@ use crate::model::LightSampling;
 pub struct LightSampler {
     /// Cumulative selection probabilities (last = 1).
     cdf: Vec<f32>,
-    /// Selection probability / area, per light: the area density of a sampled point.
-    pdf_area: Vec<f32>,
+    /// Selection probability per light.
+    pmf: Vec<f32>,
 }
 
 impl LightSampler {
-    pub fn new(lights: &[Light], mode: LightSampling) -> LightSampler {
-        let weight: Vec<f64> = lights
+    /// `radius` bounds the scene (for the power of lights at infinity).
+    pub fn new(lights: &[Light], mode: LightSampling, radius: f32) -> LightSampler {
+        let mut weight: Vec<f64> = lights
             .iter()
-            .map(|l| match mode {
-                LightSampling::Area => l.area() as f64,
-                LightSampling::Power => l.power(),
-            })
+            .map(|l| if matches!(l, Light::Constant { .. }) { 0.0 } else { l.power(radius).max(0.0) })
             .collect();
+        if mode == LightSampling::Area {
+            let is_area = |l: &Light| matches!(l, Light::Area(_));
+            let area_power: f64 = lights.iter().zip(&weight).filter(|(l, _)| is_area(l)).map(|(_, w)| w).sum();
+            let area_sum: f64 =
+                lights.iter().filter_map(|l| if let Light::Area(a) = l { Some(a.area as f64) } else { None }).sum();
+            for (l, w) in lights.iter().zip(weight.iter_mut()) {
+                if let Light::Area(a) = l {
+                    *w = if area_sum > 0.0 { area_power * a.area as f64 / area_sum } else { 0.0 };
+                }
+            }
+        }
         let total: f64 = weight.iter().sum();
+        if !(total > 0.0 && total.is_finite()) {
+            // Nothing to sample: no next-event estimation, every pick probability 0.
+            return LightSampler { cdf: Vec::new(), pmf: vec![0.0; lights.len()] };
+        }
         let mut cdf = Vec::with_capacity(weight.len());
         let mut acc = 0.0f64;
         for w in &weight {
@@ -30,23 +50,49 @@ impl LightSampler {
         if let Some(last) = cdf.last_mut() {
             *last = 1.0;
         }
-        let pdf_area = weight.iter().zip(lights).map(|(w, l)| ((w / total) / l.area() as f64) as f32).collect();
-        LightSampler { cdf, pdf_area }
+        let pmf = weight.iter().map(|w| (w / total) as f32).collect();
+        LightSampler { cdf, pmf }
     }
 
     pub fn is_empty(&self) -> bool {
         self.cdf.is_empty()
     }
 
-    /// The light `u` picks.
+    /// The light `u` picks, and its probability.
     #[inline]
-    pub fn pick(&self, u: f32) -> usize {
-        self.cdf.partition_point(|&c| c <= u).min(self.cdf.len() - 1)
+    pub fn pick(&self, u: f32) -> (usize, f32) {
+        let k = self.cdf.partition_point(|&c| c <= u).min(self.cdf.len() - 1);
+        // A zero-probability light sits on a flat step of the cdf and is never returned.
+        (k, self.pmf[k])
     }
 
-    /// The density over area with which picking then sampling produces a point on light k.
+    /// The probability of picking light `k`.
     #[inline]
-    pub fn pdf_area(&self, k: usize) -> f32 {
-        self.pdf_area[k]
+    pub fn pmf(&self, k: usize) -> f32 {
+        self.pmf[k]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3;
+
+    use super::*;
+
+    #[test]
+    fn picks_in_proportion_to_power() {
+        let lights = [
+            Light::Point { position: Vec3::ZERO, intensity: Vec3::splat(1.0) },
+            Light::Point { position: Vec3::ZERO, intensity: Vec3::splat(3.0) },
+            Light::Point { position: Vec3::ZERO, intensity: Vec3::ZERO },
+        ];
+        let s = LightSampler::new(&lights, LightSampling::Power, 1.0);
+        assert!((s.pmf(0) - 0.25).abs() < 1e-6 && (s.pmf(1) - 0.75).abs() < 1e-6 && s.pmf(2) == 0.0);
+        let n = 10_000;
+        let mut count = [0usize; 3];
+        for i in 0..n {
+            count[s.pick((i as f32 + 0.5) / n as f32).0] += 1;
+        }
+        assert_eq!(count, [2500, 7500, 0]);
     }
 }

@@ -42,6 +42,14 @@ impl Sampler {
         Sampler { kind, pixel_key: hash(&[seed, frame as u64, pixel]), sample, spp, dim: 0 }
     }
 
+    /// A number in [0, 1) from a hash of this sample's key, the current dimension and `salt`,
+    /// without taking a dimension: for choices whose count varies from path to path (alpha
+    /// crossings), which must not shift the dimensions of what follows.
+    #[inline]
+    pub fn hash_1d(&self, salt: u64) -> f32 {
+        to_unit(hash(&[self.pixel_key, self.sample as u64, self.dim as u64, salt ^ 0xA1FA_0000]) as u32)
+    }
+
     /// One number in [0, 1).
     #[inline]
     pub fn next_1d(&mut self) -> f32 {

@@ -1,0 +1,340 @@
+//! An HDR environment map as a light: radiance looked up bilinearly in a lat-long image
+//! (Mitsuba 3's `envmap` mapping, see `model::EnvMap`), sampled by luminance × sin θ over a
+//! piecewise-constant 2D distribution (marginal over rows, conditional over columns).
+//!
+//! The distribution's cells are the squares between texel centres (columns at (i + ½)/W,
+//! rows at j/(H − 1)): inside one, the bilinear lookup blends exactly its four corner texels,
+//! so a cell weighted by their mean is non-zero wherever the radiance is, and the estimator
+//! is unbiased however bright a single texel is (a sun).
+
+use std::f32::consts::PI;
+use std::sync::Arc;
+
+use glam::{Mat3, Vec3};
+
+use crate::model::EnvMap;
+
+/// A piecewise-constant 1D distribution on [0, 1).
+#[derive(Debug, Clone)]
+pub(crate) struct Distribution1d {
+    /// Cell weights (non-negative).
+    func: Vec<f32>,
+    /// cdf[i] = sum of func[..i] / total; cdf[n] = 1.
+    cdf: Vec<f32>,
+    total: f64,
+}
+
+impl Distribution1d {
+    pub(crate) fn new(func: Vec<f32>) -> Distribution1d {
+        let mut cdf = Vec::with_capacity(func.len() + 1);
+        let total: f64 = func.iter().map(|&f| f as f64).sum();
+        let mut acc = 0.0f64;
+        cdf.push(0.0);
+        for &f in &func {
+            acc += f as f64;
+            cdf.push(if total > 0.0 { (acc / total) as f32 } else { 0.0 });
+        }
+        if let Some(last) = cdf.last_mut() {
+            *last = 1.0;
+        }
+        Distribution1d { func, cdf, total }
+    }
+
+    /// Picks a cell for `u`: (cell, position in the cell in [0, 1), probability of the cell).
+    #[inline]
+    pub(crate) fn sample(&self, u: f32) -> (usize, f32, f32) {
+        let n = self.func.len();
+        // The last i with cdf[i] <= u, skipping empty cells (cdf flat there).
+        let i = (self.cdf.partition_point(|&c| c <= u).max(1) - 1).min(n - 1);
+        let w = self.cdf[i + 1] - self.cdf[i];
+        let du = if w > 0.0 { ((u - self.cdf[i]) / w).clamp(0.0, 1.0 - f32::EPSILON) } else { 0.5 };
+        (i, du, self.pmf(i))
+    }
+
+    /// Probability of cell `i`.
+    #[inline]
+    pub(crate) fn pmf(&self, i: usize) -> f32 {
+        if self.total > 0.0 { (self.func[i] as f64 / self.total) as f32 } else { 0.0 }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct ImageEnv {
+    map: Arc<EnvMap>,
+    scale: f32,
+    /// World from map space (rotation about +y).
+    to_world: Mat3,
+    /// Rows of cells (H − 1), then a conditional over the W columns of each.
+    marginal: Distribution1d,
+    conditional: Vec<Distribution1d>,
+    /// Mean radiance over the sphere (mean of the channels), times the scale.
+    mean: f64,
+}
+
+impl ImageEnv {
+    /// The light of `map` times `scale`, turned by `rotation_y` radians about +y. The map has
+    /// at least 2 rows and 1 column (the loader checks).
+    pub fn new(map: Arc<EnvMap>, scale: f32, rotation_y: f32) -> ImageEnv {
+        let (w, h) = (map.width as usize, map.height as usize);
+        let rows = h - 1;
+        let lum = |i: usize, j: usize| {
+            let k = 3 * (j * w + i);
+            let t = &map.texels[k..k + 3];
+            (0.2126 * t[0] + 0.7152 * t[1] + 0.0722 * t[2]).max(0.0)
+        };
+        let mean_rgb = |i: usize, j: usize| {
+            let k = 3 * (j * w + i);
+            let t = &map.texels[k..k + 3];
+            ((t[0] + t[1] + t[2]) / 3.0).max(0.0) as f64
+        };
+        let mut conditional = Vec::with_capacity(rows);
+        let mut row_weight = Vec::with_capacity(rows);
+        let mut mean = 0.0f64;
+        for j in 0..rows {
+            let sin = (PI * (j as f32 + 0.5) / rows as f32).sin();
+            let mut func = Vec::with_capacity(w);
+            let mut rgb_row = 0.0f64;
+            for i in 0..w {
+                let i1 = (i + 1) % w;
+                let corners = lum(i, j) + lum(i1, j) + lum(i, j + 1) + lum(i1, j + 1);
+                func.push(0.25 * corners * sin);
+                rgb_row += 0.25 * (mean_rgb(i, j) + mean_rgb(i1, j) + mean_rgb(i, j + 1) + mean_rgb(i1, j + 1));
+            }
+            mean += rgb_row * sin as f64;
+            let d = Distribution1d::new(func);
+            row_weight.push(d.total as f32);
+            conditional.push(d);
+        }
+        // ∫ L dω / 4π with dω = 2π² sin θ du dv over cells of area 1 / (W (H − 1)).
+        let mean = mean * (2.0 * std::f64::consts::PI.powi(2)) / (w * rows) as f64 / (4.0 * std::f64::consts::PI);
+        let (s, c) = rotation_y.sin_cos();
+        let to_world = Mat3::from_cols(Vec3::new(c, 0.0, -s), Vec3::Y, Vec3::new(s, 0.0, c));
+        ImageEnv {
+            map,
+            scale,
+            to_world,
+            marginal: Distribution1d::new(row_weight),
+            conditional,
+            mean: mean * scale as f64,
+        }
+    }
+
+    /// Mean radiance over the sphere (mean of the channels).
+    pub fn mean_radiance(&self) -> f64 {
+        self.mean
+    }
+
+    /// The map's (u, v) of a world direction.
+    #[inline]
+    fn uv(&self, dir: Vec3) -> (f32, f32) {
+        let l = self.to_world.transpose() * dir;
+        let mut u = l.x.atan2(-l.z) * (0.5 / PI);
+        u -= u.floor();
+        let v = l.y.clamp(-1.0, 1.0).acos() * (1.0 / PI);
+        (u, v)
+    }
+
+    /// Radiance arriving from world direction `dir` (unit).
+    #[inline]
+    pub fn le(&self, dir: Vec3) -> Vec3 {
+        let (u, v) = self.uv(dir);
+        self.lookup(u, v) * self.scale
+    }
+
+    /// Bilinear lookup: columns centred and wrapping, rows on the corners, clamped.
+    #[inline]
+    fn lookup(&self, u: f32, v: f32) -> Vec3 {
+        let (w, h) = (self.map.width as usize, self.map.height as usize);
+        let fu = u * w as f32 - 0.5;
+        let fl = fu.floor();
+        let tu = fu - fl;
+        let i0 = (fl as i64).rem_euclid(w as i64) as usize;
+        let i1 = (i0 + 1) % w;
+        let fv = (v * (h - 1) as f32).clamp(0.0, (h - 1) as f32);
+        let j0 = (fv as usize).min(h - 2);
+        let tv = fv - j0 as f32;
+        let t = |i: usize, j: usize| {
+            let k = 3 * (j * w + i);
+            Vec3::new(self.map.texels[k], self.map.texels[k + 1], self.map.texels[k + 2])
+        };
+        let top = t(i0, j0) * (1.0 - tu) + t(i1, j0) * tu;
+        let bottom = t(i0, j0 + 1) * (1.0 - tu) + t(i1, j0 + 1) * tu;
+        top * (1.0 - tv) + bottom * tv
+    }
+
+    /// A direction towards the map and its solid-angle density, for the 2D number `u`.
+    #[inline]
+    pub fn sample(&self, u: (f32, f32)) -> Option<(Vec3, f32)> {
+        let (w, h) = (self.map.width as usize, self.map.height as usize);
+        let (j, dv, pv) = self.marginal.sample(u.0);
+        let (i, du, pu) = self.conditional[j].sample(u.1);
+        let pdf_uv = pu * pv * (w * (h - 1)) as f32;
+        let mut uu = (i as f32 + 0.5 + du) / w as f32;
+        if uu >= 1.0 {
+            uu -= 1.0;
+        }
+        let vv = (j as f32 + dv) / (h - 1) as f32;
+        let (st, ct) = (PI * vv).sin_cos();
+        if st <= 0.0 || pdf_uv <= 0.0 {
+            return None;
+        }
+        let (sp, cp) = (2.0 * PI * uu).sin_cos();
+        let local = Vec3::new(st * sp, ct, -st * cp);
+        let pdf = pdf_uv / (2.0 * PI * PI * st);
+        Some(((self.to_world * local).normalize(), pdf))
+    }
+
+    /// The solid-angle density with which `sample` gives `dir`.
+    #[inline]
+    pub fn pdf(&self, dir: Vec3) -> f32 {
+        let (w, h) = (self.map.width as usize, self.map.height as usize);
+        let (u, v) = self.uv(dir);
+        let st = (PI * v).sin();
+        if st <= 0.0 {
+            return 0.0;
+        }
+        // The cell holding (u, v): columns start half a texel in.
+        let fu = u * w as f32 - 0.5;
+        let i = (fu.floor() as i64).rem_euclid(w as i64) as usize;
+        let j = ((v * (h - 1) as f32) as usize).min(h - 2);
+        let pdf_uv = self.marginal.pmf(j) * self.conditional[j].pmf(i) * (w * (h - 1)) as f32;
+        pdf_uv / (2.0 * PI * PI * st)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::sampler::hash;
+
+    fn unit(h: u64) -> f32 {
+        (h >> 40) as f32 * (1.0 / 16_777_216.0)
+    }
+
+    /// A small map with a bright spot, a dim band and black texels.
+    fn test_map() -> Arc<EnvMap> {
+        let (w, h) = (16u32, 9u32);
+        let mut texels = Vec::new();
+        for j in 0..h {
+            for i in 0..w {
+                let v = if (i, j) == (5, 3) {
+                    [200.0, 150.0, 100.0]
+                } else if j == 6 {
+                    [0.0, 0.0, 0.0]
+                } else {
+                    [0.2 + 0.05 * i as f32, 0.3, 0.1 + 0.1 * j as f32]
+                };
+                texels.extend(v);
+            }
+        }
+        Arc::new(EnvMap { width: w, height: h, texels })
+    }
+
+    #[test]
+    fn mapping_follows_mitsuba() {
+        // The centre column looks along +z, a quarter from the left along +x, the top row up.
+        let (w, h) = (8u32, 5u32);
+        let mut texels = vec![0.0; (w * h * 3) as usize];
+        let set = |t: &mut Vec<f32>, i: u32, j: u32, v: f32| t[(3 * (j * w + i)) as usize] = v;
+        set(&mut texels, 3, 2, 1.0); // column 3 is centred at u = 3.5/8 (φ just below π)
+        set(&mut texels, 4, 2, 1.0);
+        set(&mut texels, 1, 2, 2.0);
+        set(&mut texels, 2, 2, 2.0);
+        for i in 0..w {
+            set(&mut texels, i, 0, 3.0);
+        }
+        let env = ImageEnv::new(Arc::new(EnvMap { width: w, height: h, texels }), 1.0, 0.0);
+        assert!((env.le(Vec3::Z).x - 1.0).abs() < 1e-5);
+        assert!((env.le(Vec3::X).x - 2.0).abs() < 1e-5);
+        assert!((env.le(Vec3::Y).x - 3.0).abs() < 1e-5);
+        // Rotating by +90° turns the map's +z to world +x.
+        let rot = ImageEnv::new(env.map.clone(), 1.0, std::f32::consts::FRAC_PI_2);
+        assert!((rot.le(Vec3::X).x - 1.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn pdf_integrates_to_one_and_matches_sampling() {
+        let env = ImageEnv::new(test_map(), 1.0, 0.7);
+        // ∫ pdf dω over the sphere, by a fine midpoint rule in (cos θ, φ).
+        let (nt, np) = (400, 800);
+        let mut total = 0.0f64;
+        for a in 0..nt {
+            let z = -1.0 + 2.0 * (a as f64 + 0.5) / nt as f64;
+            let r = (1.0 - z * z).sqrt();
+            for b in 0..np {
+                let phi = 2.0 * std::f64::consts::PI * (b as f64 + 0.5) / np as f64;
+                let d = Vec3::new((r * phi.cos()) as f32, z as f32, (r * phi.sin()) as f32);
+                total += env.pdf(d) as f64;
+            }
+        }
+        total *= 4.0 * std::f64::consts::PI / (nt * np) as f64;
+        assert!((total - 1.0).abs() < 0.01, "∫pdf = {total}");
+        for k in 0..2000u64 {
+            let u = (unit(hash(&[k, 1])), unit(hash(&[k, 2])));
+            let Some((d, pdf)) = env.sample(u) else { continue };
+            let p = env.pdf(d);
+            assert!((p - pdf).abs() <= 2e-3 * pdf.max(1.0), "sample {k}: {pdf} vs pdf() {p}");
+            assert!(env.le(d).max_element() > 0.0 || pdf == 0.0);
+        }
+    }
+
+    /// Chi-square goodness of fit of `sample` against `pdf` (pbrt's and Mitsuba's method).
+    /// The histogram's bins are quarters of the distribution's cells in (u, v), where the
+    /// density in uv is constant, so each bin's expected count is exact: pdf(d) at the bin's
+    /// centre times the Jacobian 2π² sin θ times the bin's area.
+    #[test]
+    fn sampling_matches_pdf_chi_square() {
+        let env = ImageEnv::new(test_map(), 1.0, -1.2);
+        let (w, h) = (env.map.width as usize, env.map.height as usize);
+        let (bu, bv) = (2 * w, 2 * (h - 1));
+        // Bins start where the cells do: half a texel into the columns.
+        let bin_of = |u: f32, v: f32| {
+            let mut x = u * w as f32 - 0.5;
+            if x < 0.0 {
+                x += w as f32;
+            }
+            let i = ((x * 2.0) as usize).min(bu - 1);
+            let j = ((v * (h - 1) as f32 * 2.0) as usize).min(bv - 1);
+            j * bu + i
+        };
+        let n = 1_000_000u64;
+        let mut observed = vec![0f64; bu * bv];
+        for k in 0..n {
+            let Some((d, _)) = env.sample((unit(hash(&[k, 5])), unit(hash(&[k, 6])))) else { continue };
+            let (u, v) = env.uv(d);
+            observed[bin_of(u, v)] += 1.0;
+        }
+        let mut expected = vec![0f64; bu * bv];
+        for j in 0..bv {
+            for i in 0..bu {
+                let mut u = ((i as f32 + 0.5) / 2.0 + 0.5) / w as f32;
+                if u >= 1.0 {
+                    u -= 1.0;
+                }
+                let v = (j as f32 + 0.5) / 2.0 / (h - 1) as f32;
+                let (st, ct) = (PI * v).sin_cos();
+                let (sp, cp) = (2.0 * PI * u).sin_cos();
+                let d = env.to_world * Vec3::new(st * sp, ct, -st * cp);
+                let pdf_uv = env.pdf(d) as f64 * 2.0 * (PI as f64).powi(2) * st as f64;
+                expected[j * bu + i] = pdf_uv / (bu * bv) as f64 * n as f64;
+            }
+        }
+        let p = crate::render::stats::chi2_p_value(&observed, &expected);
+        eprintln!("environment map: chi-square p-value {p:.3}");
+        assert!(p > 0.01, "p-value {p:.3e}: sampling disagrees with the pdf");
+    }
+
+    #[test]
+    fn mean_radiance_is_the_spherical_mean() {
+        let env = ImageEnv::new(test_map(), 2.0, 0.3);
+        let n = 200_000u64;
+        let mut s = 0.0f64;
+        for k in 0..n {
+            let d = crate::render::light::uniform_sphere((unit(hash(&[k, 3])), unit(hash(&[k, 4]))));
+            let l = env.le(d);
+            s += ((l.x + l.y + l.z) / 3.0) as f64;
+        }
+        let mc = s / n as f64;
+        assert!((mc - env.mean_radiance()).abs() < 0.03 * mc, "{mc} vs {}", env.mean_radiance());
+    }
+}
