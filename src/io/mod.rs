@@ -15,6 +15,7 @@ pub(crate) mod images;
 pub(crate) mod obj;
 pub mod points;
 pub(crate) mod shapes;
+pub(crate) mod tangents;
 mod toml;
 
 use std::path::Path;

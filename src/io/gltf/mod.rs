@@ -241,6 +241,16 @@ fn build(
             } else {
                 None
             };
+            // A normal map without TANGENT: MikkTSpace's, as the specification says.
+            let needs_tangents = material
+                .checked_sub(material_base)
+                .and_then(|i| out.materials.get(i as usize))
+                .is_some_and(|m| m.normal_map.is_some());
+            let tangents = match (data.tangents, &data.uvs) {
+                (Some(t), _) => Some(t),
+                (None, Some(uv)) if needs_tangents => super::tangents::generate(&data.mesh, uv),
+                _ => None,
+            };
             out.objects.push(Object {
                 name: sanitize(&label),
                 mesh: Arc::new(data.mesh),
@@ -250,7 +260,7 @@ fn build(
                 flip_normals: false,
                 uvs: data.uvs.map(Arc::new),
                 uvs1: data.uvs1.map(Arc::new),
-                tangents: data.tangents.map(Arc::new),
+                tangents: tangents.map(Arc::new),
                 deform,
                 align: None,
             });

@@ -285,6 +285,20 @@ pub(super) fn meshes(
             Some(n) => Some(node_ref(&p("node"), n)?),
             None => None,
         };
+        // A normal map needs texture coordinates, and tangents (MikkTSpace's) from them.
+        let mut tangents = None;
+        if material_specs[material as usize].normal_map.is_some() {
+            let Some(uv) = &uvs else {
+                return Err(ctx.err(
+                    &p("material"),
+                    format!(
+                        "material \"{}\" has a normal map, but this mesh has no texture coordinates (vt in the OBJ)",
+                        m.material
+                    ),
+                ));
+            };
+            tangents = crate::io::tangents::generate(&mesh, uv).map(Arc::new);
+        }
         objects.push(Object {
             name,
             mesh,
@@ -294,7 +308,7 @@ pub(super) fn meshes(
             flip_normals: m.flip_normals,
             uvs,
             uvs1: None,
-            tangents: None,
+            tangents,
             deform: None,
             align,
         });

@@ -700,7 +700,7 @@ fn default_ik_damping() -> f64 {
 
 /// Keys of each table, for suggestions where serde has no list (the top level).
 pub const TOP_LEVEL_KEYS: &[&str] =
-    &["output", "render", "camera", "material", "mesh", "node", "gltf", "rig", "ik", "environment", "post"];
+    &["output", "render", "camera", "material", "mesh", "node", "gltf", "rig", "ik", "environment", "light", "post"];
 
 macro_rules! into_model {
     ($spec:ident => $model:path { $($v:ident),* }) => {
