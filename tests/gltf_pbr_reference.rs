@@ -134,3 +134,30 @@ fn spheres_match_the_appendix_b_reference() {
     }
     eprintln!("gltf-pbr: worst env inside-mean error {:.3}%, worst sun pixel error {worst_sun:.2e}", worst_env * 100.0);
 }
+
+/// Golden images (small, few samples) of every model in scenes/assets/gltf-pbr, each baked as
+/// `bake model.gltf` bakes it (the default camera, sun and sky).
+#[test]
+fn golden_gltf_pbr_models() {
+    let models = [
+        "FlightHelmet/FlightHelmet.gltf",
+        "WaterBottle/WaterBottle.gltf",
+        "MetalRoughSpheresNoTextures/MetalRoughSpheresNoTextures.glb",
+        "NormalTangentTest/NormalTangentTest.glb",
+        "NormalTangentMirrorTest/NormalTangentMirrorTest.glb",
+        "TextureTransformTest/TextureTransformTest.gltf",
+        "EmissiveStrengthTest/EmissiveStrengthTest.glb",
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    for m in models {
+        let path = repo().join("scenes/assets/gltf-pbr").join(m);
+        let name = std::path::Path::new(m).file_stem().unwrap().to_string_lossy().into_owned();
+        let out = format!("{name}.png");
+        let o = bake(
+            dir.path(),
+            &[path.to_str().unwrap(), "--frames", "0", "--spp", "16", "--resolution", "96x72", "-o", &out, "-q"],
+        );
+        assert!(o.status.success(), "{m}: {}", stderr(&o));
+        check_golden(&format!("gltf-pbr-{name}-96x72-16spp"), &dir.path().join(&out));
+    }
+}

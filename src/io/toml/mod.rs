@@ -152,6 +152,45 @@ mod tests {
     }
 
     #[test]
+    fn bad_materials_lights_and_maps_are_located() {
+        let m = |body: &str| err(&format!("{CAM}[[material]]\nname = \"m\"\n{body}"));
+        let e = m("type = \"plastic\"\n");
+        assert!(e.starts_with("t.toml:6:8:") && e.contains("pbr") && e.contains("thin-dielectric"), "{e}");
+        let e = m("type = \"pbr\"\nroughness = 1.5\n");
+        assert!(e.starts_with("t.toml:7:13:") && e.contains("roughness") && e.contains("[0, 1]"), "{e}");
+        let e = m("type = \"dielectric\"\nint_ior = 0\n");
+        assert!(e.starts_with("t.toml:7:11:") && e.contains("> 0"), "{e}");
+        let e = m("type = \"conductor\"\n");
+        assert!(e.contains("eta") && e.contains("k"), "{e}");
+        let e = m("texture = \"nope.png\"\n");
+        assert!(e.starts_with("t.toml:6:11:") && e.contains("texture not found"), "{e}");
+        let e = m("normal_map = \"tests/data/gltf-pbr/scene.json\"\n");
+        assert!(e.contains("material[0].normal_map") && e.contains("cannot read image"), "{e}");
+        let e = err(&format!("{CAM}[environment]\nmap = \"sky.exr\"\n"));
+        assert!(e.starts_with("t.toml:5:7:") && e.contains("environment map not found"), "{e}");
+        let e = err(&format!("{CAM}[[light]]\ntype = \"spot\"\nposition = [0, 1, 0]\n"));
+        assert!(e.contains("light[0].direction") && e.contains("needs a `direction`"), "{e}");
+        let e = err(&format!("{CAM}[[light]]\ntype = \"area\"\n"));
+        assert!(e.starts_with("t.toml:5:8:") && e.contains("point"), "{e}");
+    }
+
+    #[test]
+    fn a_normal_map_needs_texture_coordinates() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let png = root.join("scenes/materials/lights-texture/checker.png");
+        let e = load_scene_str(
+            &root.join("t.toml"),
+            &format!(
+                "{CAM}[[material]]\nname = \"m\"\nnormal_map = \"{}\"\n[[mesh]]\nshape = \"sphere\"\nmaterial = \"m\"\n",
+                png.display()
+            ),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("has a normal map") && e.contains("no texture coordinates"), "{e}");
+    }
+
+    #[test]
     fn unknown_material_is_suggested() {
         let e =
             err(&format!("{CAM}[[material]]\nname = \"white\"\n[[mesh]]\nshape = \"sphere\"\nmaterial = \"whte\"\n"));

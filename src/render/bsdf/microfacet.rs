@@ -28,10 +28,12 @@ impl Ggx {
         if m.z <= 0.0 {
             return 0.0;
         }
+        // 1 / (π α² cos⁴θ (1 + tan²θ / α²)²), written without 1 − cos²θ: at a small α that
+        // difference cancels in f32 near the peak and D came out infinite or zero (a smooth
+        // glTF metal rendered dark).
         let a2 = self.alpha * self.alpha;
-        let c2 = m.z * m.z;
-        let t = c2 * (a2 - 1.0) + 1.0;
-        a2 / (PI * t * t)
+        let t = (m.x * m.x + m.y * m.y) / a2 + m.z * m.z;
+        1.0 / (PI * a2 * t * t)
     }
 
     /// Smith's Λ(w).
@@ -41,7 +43,7 @@ impl Ggx {
         if c2 <= 0.0 {
             return f32::INFINITY;
         }
-        let tan2 = ((1.0 - c2) / c2).max(0.0);
+        let tan2 = (w.x * w.x + w.y * w.y) / c2;
         0.5 * ((1.0 + self.alpha * self.alpha * tan2).sqrt() - 1.0)
     }
 
