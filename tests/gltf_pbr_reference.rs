@@ -1,5 +1,5 @@
 //! The glTF metallic-roughness material through glTF import against the exact images of
-//! ../shared/references/gltf-pbr (the specification's Appendix B BRDF integrated by
+//! shared/references/gltf-pbr beside the repository (the specification's Appendix B BRDF integrated by
 //! quadrature; copied to tests/data/gltf-pbr with its scene.json): 14 spheres (metallic 0 and
 //! 1, seven roughnesses) under a constant sky of radiance 1 and under a sun, 64 x 64, with the
 //! tolerances of its README §4:

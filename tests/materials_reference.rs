@@ -1,7 +1,7 @@
 //! The material kits of the shared benchmark (scenes/materials/*: conductors, glass, an HDR
 //! environment map, a texture, point and sun lights) against Mitsuba 3's references
 //! (tests/data/materials/<kit>/reference.exr, 10,000+ spp; copied with their spp tables from
-//! ../shared/bench/materials). At the kit's resolution and 256 spp: every channel mean within
+//! shared/bench/materials beside the repository). At the kit's resolution and 256 spp: every channel mean within
 //! 1 % (2 % for cornell-glass-metal, whose caustics converge slowly), and an RMSE at most 1.2x
 //! Mitsuba's own at 256 spp (the lower of its llvm_ad_rgb and scalar_rgb rows). For
 //! spheres-envmap, whose error is almost all in a few sun highlights and caustics
