@@ -16,14 +16,20 @@ pub enum ImageError {
     Invalid { path: PathBuf, what: String },
 }
 
+/// Any image the `image` crate reads, by its content (not its extension).
+fn decode(path: &Path) -> Result<image::DynamicImage, ImageError> {
+    let io = |e| ImageError::Decode { path: path.into(), source: image::ImageError::IoError(e) };
+    image::ImageReader::open(path)
+        .map_err(io)?
+        .with_guessed_format()
+        .map_err(io)?
+        .decode()
+        .map_err(|source| ImageError::Decode { path: path.into(), source })
+}
+
 /// A texture from a PNG or JPEG file; `srgb` says how its colour channels are encoded.
 pub fn load_texture(path: &Path, srgb: bool) -> Result<Texture, ImageError> {
-    let img = image::ImageReader::open(path)
-        .map_err(|e| ImageError::Decode { path: path.into(), source: image::ImageError::IoError(e) })?
-        .with_guessed_format()
-        .map_err(|e| ImageError::Decode { path: path.into(), source: image::ImageError::IoError(e) })?
-        .decode()
-        .map_err(|source| ImageError::Decode { path: path.into(), source })?;
+    let img = decode(path)?;
     let (width, height) = (img.width(), img.height());
     use image::DynamicImage as D;
     let (channels, texels) = match img {
@@ -77,12 +83,7 @@ pub fn load_envmap(path: &Path) -> Result<EnvMap, ImageError> {
         let size = img.layer_data.size;
         (size.width() as u32, size.height() as u32, img.layer_data.channel_data.pixels.1)
     } else {
-        let img = image::ImageReader::open(path)
-            .map_err(|e| ImageError::Decode { path: path.into(), source: image::ImageError::IoError(e) })?
-            .with_guessed_format()
-            .map_err(|e| ImageError::Decode { path: path.into(), source: image::ImageError::IoError(e) })?
-            .decode()
-            .map_err(|source| ImageError::Decode { path: path.into(), source })?;
+        let img = decode(path)?;
         if !img.color().has_color() {
             return Err(invalid("an environment map must be RGB, not grey".into()));
         }

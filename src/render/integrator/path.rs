@@ -37,6 +37,19 @@ fn power_heuristic(a: f32, b: f32) -> f32 {
 const MAX_ALPHA_CROSSINGS: u32 = 64;
 
 impl Renderer {
+    /// A non-opaque surface a ray along `dir` hits: its coverage there, and the origin of the
+    /// ray that goes on through it.
+    #[inline]
+    fn crossing(&self, hit: &Hit, dir: Vec3) -> (f32, Vec3) {
+        let tri = &self.world.triangles[hit.triangle as usize];
+        let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
+        let (uv0, uv1) = super::super::interaction::interpolate_uvs(&self.world, tri, w);
+        let c = self.materials[tri.material as usize].coverage(uv0, uv1);
+        let p = w[0] * tri.p[0] + w[1] * tri.p[1] + w[2] * tri.p[2];
+        let ng = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]).normalize();
+        (c, offset_ray_origin(p, if ng.dot(dir) > 0.0 { ng } else { -ng }))
+    }
+
     /// The first surface the ray stops at (alpha taken into account), with the distance from
     /// `origin` to it.
     #[inline]
@@ -52,15 +65,10 @@ impl Renderer {
             if mat.is_opaque() {
                 return Some((hit, travelled + hit.t));
             }
-            let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
-            let (uv0, uv1) = super::super::interaction::interpolate_uvs(&self.world, tri, w);
-            let c = mat.coverage(uv0, uv1);
+            let (c, next) = self.crossing(&hit, dir);
             if c >= 1.0 || (c > 0.0 && sampler.hash_1d(crossing as u64) < c) {
                 return Some((hit, travelled + hit.t));
             }
-            let p = w[0] * tri.p[0] + w[1] * tri.p[1] + w[2] * tri.p[2];
-            let ng = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]);
-            let next = offset_ray_origin(p, if ng.dot(dir) > 0.0 { ng.normalize() } else { -ng.normalize() });
             travelled += (next - origin).length();
             origin = next;
         }
@@ -82,15 +90,11 @@ impl Renderer {
             if mat.is_opaque() {
                 return 0.0;
             }
-            let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
-            let (uv0, uv1) = super::super::interaction::interpolate_uvs(&self.world, tri, w);
-            tr *= 1.0 - mat.coverage(uv0, uv1);
+            let (c, next) = self.crossing(&hit, dir);
+            tr *= 1.0 - c;
             if tr <= 0.0 {
                 return 0.0;
             }
-            let p = w[0] * tri.p[0] + w[1] * tri.p[1] + w[2] * tri.p[2];
-            let ng = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]);
-            let next = offset_ray_origin(p, if ng.dot(dir) > 0.0 { ng.normalize() } else { -ng.normalize() });
             tmax -= (next - origin).length();
             origin = next;
             if tmax <= 0.0 {
