@@ -120,9 +120,10 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> 
                 renderer = Some(match (renderer.take(), geometry_static) {
                     (None, true) => Renderer::new(world, settings),
                     (Some(r), true) => Renderer::with_accel(world, settings, r.into_accel()),
-                    (_, false) => {
+                    (previous, false) => {
                         let tris = world.triangle_positions();
-                        let bvh = trees.tree_for(&tris, || World::at_frame(scene, 0).triangle_positions());
+                        let previous = previous.map(Renderer::into_accel);
+                        let bvh = trees.tree_for(&tris, previous, || World::at_frame(scene, 0).triangle_positions());
                         Renderer::with_accel(world, settings, bvh)
                     }
                 });

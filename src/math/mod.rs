@@ -6,3 +6,4 @@
 pub mod bezier;
 pub mod rotation;
 pub(crate) mod srgb;
+pub(crate) mod trig;

@@ -84,4 +84,6 @@ pub enum SamplerKind {
     Independent,
     /// Owen-scrambled Sobol pairs with shuffled indices (pbrt-v4's `paddedsobol`).
     Sobol,
+    /// One Sobol sequence over the image along a Morton curve (pbrt-v4's `zsobol`).
+    ZSobol,
 }

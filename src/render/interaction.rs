@@ -7,6 +7,12 @@ use glam::{Vec2, Vec3, Vec4};
 use super::accel::Hit;
 use crate::eval::{ATTR_NORMALS, ATTR_TANGENTS, ATTR_UV0, ATTR_UV1, World, WorldTriangle};
 
+/// The unit geometric normal of a triangle's front side ((v1 − v0) × (v2 − v0)).
+#[inline]
+pub fn geometric_normal(tri: &WorldTriangle) -> Vec3 {
+    (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]).normalize()
+}
+
 #[derive(Debug, Clone, Copy)]
 pub struct SurfaceInteraction {
     /// The hit point, from the barycentrics (see `new`).
@@ -47,9 +53,11 @@ pub fn interpolate_uvs(world: &World, tri: &WorldTriangle, w: [f32; 3]) -> (Vec2
 }
 
 impl SurfaceInteraction {
-    /// The interaction of `hit` on a ray with direction `dir`.
+    /// The interaction of `hit` on a ray with direction `dir`; `ng` is the triangle's unit
+    /// geometric normal (the renderer keeps them per triangle: a normalisation per hit, its
+    /// square root and division, was the costliest line of a Cornell-box vertex).
     #[inline]
-    pub fn new(world: &World, hit: &Hit, dir: Vec3) -> SurfaceInteraction {
+    pub fn new(world: &World, hit: &Hit, dir: Vec3, ng: Vec3) -> SurfaceInteraction {
         let tri = &world.triangles[hit.triangle as usize];
         // The hit point from the barycentrics, not origin + t dir: its error is then relative
         // to the vertices (a point on the plane y = 0 has y = 0 exactly), which is what the
@@ -57,7 +65,6 @@ impl SurfaceInteraction {
         // past the offset, and the next ray then hits the surface it leaves.
         let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
         let p = w[0] * tri.p[0] + w[1] * tri.p[1] + w[2] * tri.p[2];
-        let ng = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]).normalize();
         let cos_out = -dir.dot(ng);
         let ns = if tri.attrs & ATTR_NORMALS != 0 {
             // Vertex normals as the file gives them (outwards on closed meshes), not turned
@@ -81,13 +88,5 @@ impl SurfaceInteraction {
             material: tri.material,
             triangle: hit.triangle,
         }
-    }
-
-    /// The origin of a ray leaving the surface along `dir`: offset to the geometric side
-    /// `dir` goes to.
-    #[inline]
-    pub fn spawn_point(&self, dir: Vec3) -> Vec3 {
-        let n = if dir.dot(self.ng) >= 0.0 { self.ng } else { -self.ng };
-        super::accel::offset_ray_origin(self.p, n)
     }
 }

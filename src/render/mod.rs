@@ -37,7 +37,7 @@ use film::{Filter, Frame, FrameStats, Image, PixelSum};
 use light::Lights;
 use light::sampler::LightSampler;
 use material::Material;
-use sampler::Sampler;
+use sampler::FrameSampler;
 
 /// What the renderer needs to know, independent of the scene file.
 #[derive(Debug, Clone, Copy)]
@@ -72,6 +72,8 @@ pub struct Renderer {
     pub(crate) world: World,
     pub(crate) accel: Bvh,
     materials: Vec<Material>,
+    /// Unit geometric normal per world triangle.
+    normals: Vec<glam::Vec3>,
     lights: Lights,
     light_sampler: LightSampler,
     /// Some material is not opaque: rays test coverage at every hit.
@@ -95,7 +97,8 @@ impl Renderer {
         let lights = Lights::new(&world, &materials);
         let light_sampler = LightSampler::new(&lights.all, settings.light_sampling, lights.radius);
         let has_alpha = materials.iter().any(|m| !m.is_opaque());
-        Renderer { world, accel, materials, lights, light_sampler, has_alpha, filter: Filter::Box, settings }
+        let normals = world.triangles.iter().map(interaction::geometric_normal).collect();
+        Renderer { world, accel, materials, normals, lights, light_sampler, has_alpha, filter: Filter::Box, settings }
     }
 
     /// Gives the BVH back (to refit it for the next frame).
@@ -116,6 +119,7 @@ impl Renderer {
     ) -> Option<Frame> {
         let s = self.settings;
         let cam = Camera::new(&self.world.camera, s.width, s.height);
+        let fs = FrameSampler::new(s.sampler, s.seed, frame, s.spp, s.width, s.height);
         let tiles_x = s.width.div_ceil(TILE);
         let tiles_y = s.height.div_ceil(TILE);
         let tiles: Vec<(u32, u32)> = (0..tiles_y).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
@@ -135,7 +139,7 @@ impl Renderer {
                         let pixel = y as u64 * s.width as u64 + x as u64;
                         let mut sum = PixelSum::default();
                         for i in 0..s.spp {
-                            let mut smp = Sampler::new(s.sampler, s.seed, frame, pixel, i, s.spp);
+                            let mut smp = fs.start(x, y, pixel, i);
                             let (jx, jy) = self.filter.sample(smp.next_2d());
                             let (o, d) = cam.generate_ray(x as f32 + jx, y as f32 + jy);
                             sum.add(&self.li(o, d, &mut smp));

@@ -245,6 +245,8 @@ pub enum SamplerSpec {
     Independent,
     /// Owen-scrambled Sobol pairs with shuffled indices (pbrt-v4's `paddedsobol`).
     Sobol,
+    /// A Morton-ordered global Sobol sequence (pbrt-v4's `zsobol`).
+    ZSobol,
 }
 
 /// `[render]`: integrator settings.
@@ -717,4 +719,4 @@ into_model!(FormatSpec => crate::model::ImageFormat { Png, Exr });
 into_model!(ExrPrecisionSpec => crate::model::ExrPrecision { F32, F16 });
 into_model!(ToneMapSpec => crate::model::ToneMap { Clamp, Aces });
 into_model!(LightSamplingSpec => crate::model::LightSampling { Area, Power });
-into_model!(SamplerSpec => crate::model::SamplerKind { Independent, Sobol });
+into_model!(SamplerSpec => crate::model::SamplerKind { Independent, Sobol, ZSobol });

@@ -272,6 +272,30 @@ mod tests {
     }
 
     #[test]
+    fn rays_through_a_shared_edge_never_pass_between_the_triangles() {
+        // Two triangles sharing the edge a-b, at odd coordinates; rays from scattered origins
+        // aimed exactly at points of the edge. Without the edge tolerance of the triangle
+        // test some of them find both barycentrics slightly negative and miss.
+        let (a, b) = (Vec3::new(0.3127, -0.77, 2.219), Vec3::new(1.913, 0.4417, 1.807));
+        let (c, d) = (Vec3::new(-0.41, 1.23, 2.5), Vec3::new(2.7, -1.1, 1.6));
+        let bvh = Bvh::build(&[[a, b, c], [b, a, d]], BvhBuildParams::very_fast_build());
+        let mut h = 7u64;
+        let mut next = || {
+            h = crate::render::sampler::mix64(h);
+            (h >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut missed = 0;
+        for _ in 0..200_000 {
+            let target = a + (b - a) * next();
+            let o = Vec3::new(next() * 4.0 - 2.0, next() * 4.0 - 2.0, 6.0 + next());
+            if bvh.intersect(o, (target - o).normalize(), f32::INFINITY).is_none() {
+                missed += 1;
+            }
+        }
+        assert_eq!(missed, 0, "rays through the shared edge passed between the triangles");
+    }
+
+    #[test]
     fn a_refitted_tree_finds_the_moved_triangles() {
         let tri = |x: f32| [Vec3::new(x, 0.0, 0.0), Vec3::new(x + 1.0, 0.0, 0.0), Vec3::new(x, 1.0, 0.0)];
         let tris: Vec<[Vec3; 3]> = (0..64).map(|i| tri(i as f32 * 2.0)).collect();

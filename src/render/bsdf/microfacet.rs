@@ -87,8 +87,7 @@ impl Ggx {
         let t1 = if len2 > 0.0 { Vec3::new(-vh.y, vh.x, 0.0) / len2.sqrt() } else { Vec3::X };
         let t2 = vh.cross(t1);
         let r = u1.sqrt();
-        let phi = 2.0 * PI * u2;
-        let (sp, cp) = phi.sin_cos();
+        let (sp, cp) = crate::math::trig::sin_cos_turns(u2);
         let p1 = r * cp;
         let s = 0.5 * (1.0 + vh.z);
         let p2 = (1.0 - s) * (1.0 - p1 * p1).max(0.0).sqrt() + s * r * sp;

@@ -122,27 +122,48 @@ impl Bsdf {
     }
 
     /// f(wo, wi), without the cosine (world directions).
+    #[cfg(test)]
     #[inline]
     pub fn f(&self, frame: &Frame, wo: Vec3, wi: Vec3) -> Vec3 {
-        let (lo, li) = (frame.to_local(wo), frame.to_local(wi));
+        self.eval(frame, frame.to_local(wo), wi).0
+    }
+
+    /// The solid-angle density with which `sample_f` returns wi.
+    #[cfg(test)]
+    #[inline]
+    pub fn pdf(&self, frame: &Frame, wo: Vec3, wi: Vec3) -> f32 {
+        self.eval(frame, frame.to_local(wo), wi).1
+    }
+
+    /// f(wo, wi) without the cosine, and the density of sampling wi, at once (what next-event
+    /// estimation with MIS needs), for `lo` = wo in the frame (world `wi`).
+    #[inline]
+    pub fn eval(&self, frame: &Frame, lo: Vec3, wi: Vec3) -> (Vec3, f32) {
+        let li = frame.to_local(wi);
         let reflection = li.z * lo.z > 0.0;
         if !frame.geometric_side_ok(wi, reflection) {
-            return Vec3::ZERO;
+            return (Vec3::ZERO, 0.0);
         }
         match self {
-            Bsdf::Diffuse(d) => d.f(lo, li),
-            Bsdf::Pbr(p) => p.f(lo, li),
-            Bsdf::Conductor(c) => c.f(lo, li),
-            Bsdf::Dielectric(d) => d.f(lo, li),
-            Bsdf::ThinDielectric(_) => Vec3::ZERO,
+            Bsdf::Diffuse(d) => (d.f(lo, li), d.pdf(lo, li)),
+            Bsdf::Pbr(p) => (p.f(lo, li), p.pdf(lo, li)),
+            Bsdf::Conductor(c) => (c.f(lo, li), c.pdf(lo, li)),
+            Bsdf::Dielectric(d) => (d.f(lo, li), d.pdf(lo, li)),
+            Bsdf::ThinDielectric(_) => (Vec3::ZERO, 0.0),
         }
     }
 
     /// Samples wi for `wo` with the 1D number `uc` (choosing a lobe) and the 2D number `u`;
     /// `None` when the sample carries no light.
+    #[cfg(test)]
     #[inline]
     pub fn sample_f(&self, frame: &Frame, wo: Vec3, uc: f32, u: (f32, f32)) -> Option<BsdfSample> {
-        let lo = frame.to_local(wo);
+        self.sample_local(frame, frame.to_local(wo), uc, u)
+    }
+
+    /// `sample_f` for `lo` = wo in the frame.
+    #[inline]
+    pub fn sample_local(&self, frame: &Frame, lo: Vec3, uc: f32, u: (f32, f32)) -> Option<BsdfSample> {
         let s = match self {
             Bsdf::Diffuse(d) => d.sample_f(lo, u),
             Bsdf::Pbr(p) => p.sample_f(lo, uc, u),
@@ -150,29 +171,13 @@ impl Bsdf {
             Bsdf::Dielectric(d) => d.sample_f(lo, uc, u),
             Bsdf::ThinDielectric(t) => t.sample_f(lo, uc),
         }?;
-        let wi = frame.to_world(s.wi).normalize();
+        // Unit already: the frame is orthonormal (no renormalisation, as Mitsuba).
+        let wi = frame.to_world(s.wi);
         let reflection = s.wi.z * lo.z > 0.0;
         if !frame.geometric_side_ok(wi, reflection) {
             return None;
         }
         Some(BsdfSample { wi, ..s })
-    }
-
-    /// The solid-angle density with which `sample_f` returns wi.
-    #[inline]
-    pub fn pdf(&self, frame: &Frame, wo: Vec3, wi: Vec3) -> f32 {
-        let (lo, li) = (frame.to_local(wo), frame.to_local(wi));
-        let reflection = li.z * lo.z > 0.0;
-        if !frame.geometric_side_ok(wi, reflection) {
-            return 0.0;
-        }
-        match self {
-            Bsdf::Diffuse(d) => d.pdf(lo, li),
-            Bsdf::Pbr(p) => p.pdf(lo, li),
-            Bsdf::Conductor(c) => c.pdf(lo, li),
-            Bsdf::Dielectric(d) => d.pdf(lo, li),
-            Bsdf::ThinDielectric(_) => 0.0,
-        }
     }
 
     /// The reflectance a denoiser's albedo guide (and the albedo AOV) shows.

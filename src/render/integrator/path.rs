@@ -10,9 +10,10 @@
 //! that finds an emitter or escapes to a light at infinity is weighted the other way. A
 //! delta BSDF (mirror, smooth glass) does no next-event estimation.
 //!
-//! Sample dimensions per path vertex, in order: light pick (1D), point on the light (2D),
-//! BSDF lobe (1D), BSDF direction (2D), Russian roulette (1D). They are drawn whether or not
-//! they are used, so the dimensions stay aligned from path to path.
+//! Sample dimensions per path vertex, three 2D numbers in order: the light (its first
+//! coordinate picks the light and, rescaled, places the point on it with the second), the
+//! BSDF lobe and Russian roulette (together), the BSDF direction. They are drawn whether or
+//! not they are used, so the dimensions stay aligned from path to path.
 //!
 //! Alpha (mask and blend): a ray passes through a surface where its coverage says so (a
 //! stochastic choice for blend, by a hash that takes no sampler dimension) without counting a
@@ -46,7 +47,7 @@ impl Renderer {
         let (uv0, uv1) = super::super::interaction::interpolate_uvs(&self.world, tri, w);
         let c = self.materials[tri.material as usize].coverage(uv0, uv1);
         let p = w[0] * tri.p[0] + w[1] * tri.p[1] + w[2] * tri.p[2];
-        let ng = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]).normalize();
+        let ng = self.normals[hit.triangle as usize];
         (c, offset_ray_origin(p, if ng.dot(dir) > 0.0 { ng } else { -ng }))
     }
 
@@ -136,7 +137,7 @@ impl Renderer {
                 }
                 break;
             };
-            let si = SurfaceInteraction::new(&self.world, &hit, dir);
+            let si = SurfaceInteraction::new(&self.world, &hit, dir, self.normals[hit.triangle as usize]);
             let mat = &self.materials[si.material as usize];
 
             let le = mat.emitted(&si);
@@ -155,28 +156,30 @@ impl Renderer {
                 break;
             }
             let wo = -dir;
-            let u_pick = sampler.next_1d();
             let u_light = sampler.next_2d();
-            let mut uc = sampler.next_1d();
+            let (mut uc, rr_u) = sampler.next_2d();
             let Some((bsdf, frame)) = mat.bsdf(&si, wo, &mut uc) else { break };
             if depth == 0 {
                 first = Some(FirstHit { albedo: bsdf.albedo(), normal: frame.ns });
             }
 
             // Next-event estimation: one light, picked by power.
+            let lo = frame.to_local(wo);
+            // Rays leave from the side of `wo` (every reflection) or the other (transmission).
+            let above = offset_ray_origin(si.p, frame.ng);
+            let spawn = |d: Vec3| if d.dot(frame.ng) >= 0.0 { above } else { offset_ray_origin(si.p, -frame.ng) };
             let delta_bsdf = bsdf.flags().delta;
             if !delta_bsdf && !self.light_sampler.is_empty() {
-                let (k, pmf) = self.light_sampler.pick(u_pick);
+                let (k, pmf, u0) = self.light_sampler.pick(u_light.0);
                 let light = &self.lights.all[k];
-                if let Some(ls) = light.sample_li(&ctx, si.p, u_light) {
-                    let f = bsdf.f(&frame, wo, ls.wi);
+                if let Some(ls) = light.sample_li(&ctx, si.p, (u0, u_light.1)) {
+                    let (f, bsdf_pdf) = bsdf.eval(&frame, lo, ls.wi);
                     if f != Vec3::ZERO && pmf > 0.0 {
-                        let o = si.spawn_point(ls.wi);
                         let tmax = if ls.dist.is_finite() { ls.dist * (1.0 - 1e-4) } else { f32::INFINITY };
-                        let tr = self.transmittance(o, ls.wi, tmax);
+                        let tr = self.transmittance(spawn(ls.wi), ls.wi, tmax);
                         if tr > 0.0 {
                             let pdf_l = pmf * ls.pdf;
-                            let w = if ls.delta { 1.0 } else { power_heuristic(pdf_l, bsdf.pdf(&frame, wo, ls.wi)) };
+                            let w = if ls.delta { 1.0 } else { power_heuristic(pdf_l, bsdf_pdf) };
                             l += throughput * f * ls.li * (tr * ls.wi.dot(frame.ns).abs() * w / pdf_l);
                         }
                     }
@@ -184,8 +187,7 @@ impl Renderer {
             }
 
             let u_bsdf = sampler.next_2d();
-            let rr_u = sampler.next_1d();
-            let Some(bs) = bsdf.sample_f(&frame, wo, uc, u_bsdf) else { break };
+            let Some(bs) = bsdf.sample_local(&frame, lo, uc, u_bsdf) else { break };
             prev_bsdf_pdf = bs.pdf;
             prev_delta = bs.flags.delta;
             throughput *= bs.weight;
@@ -202,7 +204,7 @@ impl Renderer {
             if throughput.max_element() <= 0.0 || throughput.is_nan() {
                 break;
             }
-            origin = si.spawn_point(bs.wi);
+            origin = spawn(bs.wi);
             dir = bs.wi;
         }
         PathResult { radiance: l, first }

@@ -178,7 +178,7 @@ impl ImageEnv {
         if st <= 0.0 || pdf_uv <= 0.0 {
             return None;
         }
-        let (sp, cp) = (2.0 * PI * uu).sin_cos();
+        let (sp, cp) = crate::math::trig::sin_cos_turns(uu);
         let local = Vec3::new(st * sp, ct, -st * cp);
         let pdf = pdf_uv / (2.0 * PI * PI * st);
         Some(((self.to_world * local).normalize(), pdf))

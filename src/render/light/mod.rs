@@ -162,7 +162,7 @@ impl Light {
                 // Uniform in the cone.
                 let cos = 1.0 - u.0 * (1.0 - cos_max);
                 let sin = (1.0 - cos * cos).max(0.0).sqrt();
-                let (sp, cp) = (2.0 * PI * u.1).sin_cos();
+                let (sp, cp) = crate::math::trig::sin_cos_turns(u.1);
                 let wi = (*t * (sin * cp) + *b * (sin * sp) + *direction * cos).normalize();
                 let pdf = 1.0 / (2.0 * PI * (1.0 - cos_max));
                 Some(LightSample { wi, dist: f32::INFINITY, li: *radiance, pdf, delta: false })
@@ -229,7 +229,7 @@ pub fn spot_falloff(cos: f32, cos_inner: f32, cos_outer: f32) -> f32 {
 pub fn uniform_sphere((u1, u2): (f32, f32)) -> Vec3 {
     let z = 1.0 - 2.0 * u1;
     let r = (1.0 - z * z).max(0.0).sqrt();
-    let (s, c) = (2.0 * PI * u2).sin_cos();
+    let (s, c) = crate::math::trig::sin_cos_turns(u2);
     Vec3::new(r * c, r * s, z)
 }
 

@@ -11,6 +11,9 @@
 use super::Light;
 use crate::model::LightSampling;
 
+/// The largest f32 below 1.
+const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON / 2.0;
+
 pub struct LightSampler {
     /// Cumulative selection probabilities (last = 1).
     cdf: Vec<f32>,
@@ -58,12 +61,26 @@ impl LightSampler {
         self.cdf.is_empty()
     }
 
-    /// The light `u` picks, and its probability.
+    /// The light `u` picks, its probability, and `u` rescaled to [0, 1) within the light's
+    /// step of the cumulative table: the rest of a 2D sample's first coordinate, so one
+    /// stratified 2D number both picks the light and places the point on it (over a quad
+    /// made of two triangles the points then stay stratified over the whole quad, which a
+    /// separate pick dimension breaks).
     #[inline]
-    pub fn pick(&self, u: f32) -> (usize, f32) {
-        let k = self.cdf.partition_point(|&c| c <= u).min(self.cdf.len() - 1);
+    pub fn pick(&self, u: f32) -> (usize, f32, f32) {
+        // A few lights: count the steps below u without branches (a binary search's
+        // branches go either way at random, and mispredict half the time).
+        let k = if self.cdf.len() <= 16 {
+            self.cdf.iter().map(|&c| (c <= u) as usize).sum::<usize>()
+        } else {
+            self.cdf.partition_point(|&c| c <= u)
+        }
+        .min(self.cdf.len() - 1);
         // A zero-probability light sits on a flat step of the cdf and is never returned.
-        (k, self.pmf[k])
+        let lo = if k == 0 { 0.0 } else { self.cdf[k - 1] };
+        let pmf = self.pmf[k];
+        let rest = if pmf > 0.0 { ((u - lo) / pmf).clamp(0.0, ONE_MINUS_EPSILON) } else { 0.0 };
+        (k, pmf, rest)
     }
 
     /// The probability of picking light `k`.
@@ -94,5 +111,12 @@ mod tests {
             count[s.pick((i as f32 + 0.5) / n as f32).0] += 1;
         }
         assert_eq!(count, [2500, 7500, 0]);
+        // The rescaled rest of u is uniform within each light's step.
+        let (k, _, rest) = s.pick(0.125);
+        assert_eq!(k, 0);
+        assert!((rest - 0.5).abs() < 1e-6);
+        let (k, _, rest) = s.pick(0.625);
+        assert_eq!(k, 1);
+        assert!((rest - 0.5).abs() < 1e-6);
     }
 }

@@ -3,10 +3,23 @@
 //! so images are bit-identical whatever the thread count or tile order, and a frame
 //! renders the same alone as within a sequence.
 //!
-//! Two samplers: `independent` (a hash per number, like Mitsuba's `independent`) and
-//! `sobol` (default; pbrt-v4's `PaddedSobolSampler`: each pair of dimensions is the
-//! 2D Sobol (0,2)-sequence with Owen scrambling, and the sample index is shuffled per
-//! pair, so dimensions are decorrelated while each pair stays stratified).
+//! Three samplers (docs/sampling.md has their error-vs-spp curves):
+//! - `sobol` (default): pbrt-v4's `PaddedSobolSampler`: each pair of dimensions is the 2D
+//!   Sobol (0,2)-sequence, Owen-scrambled per dimension by Burley's (2020) hash, with the
+//!   sample index shuffled per pair by Kensler's permutation, so dimensions are decorrelated
+//!   while each pair stays a (0,m,2)-net over a pixel's 2^m samples;
+//! - `zsobol`: pbrt-v4's `ZSobolSampler` (Ahmed and Wonka 2020): one global Sobol sequence
+//!   indexed along a Morton curve over the pixels with randomly permuted base-4 digits, so
+//!   neighbouring pixels' errors are negatively correlated (blue-noise error);
+//! - `independent`: a hash per number (Mitsuba's `independent`).
+//!
+//! The Sobol hot path is branch-free: the second Sobol dimension's generator matrix (Pascal's
+//! triangle mod 2) is applied in five shift-and-xor steps, not a loop over index bits whose
+//! random branches the processor mispredicts (the loop made the sampler 37% of a Cornell-box
+//! sample; docs/sampling.md has the profile before and after). Burley's cheaper index shuffle
+//! (a nested uniform scramble of the index bits) was tried and dropped: its dimensions were
+//! correlated enough to raise the error of the deep glass paths of
+//! `scenes/materials/spheres-envmap` by a third over the independent sampler's.
 
 /// SplitMix64's finaliser: a bijective 64-bit mix with good avalanche.
 #[inline]
@@ -28,18 +41,65 @@ pub fn hash(words: &[u64]) -> u64 {
 
 use crate::model::SamplerKind;
 
+/// What a frame's samplers share: the kind, and the seed and frame folded into one key.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameSampler {
+    kind: SamplerKind,
+    frame_key: u64,
+    spp: u32,
+    /// ZSobol: log2 of the samples per pixel (rounded up) and the base-4 digits of a
+    /// Morton-ordered sample index.
+    log2_spp: u32,
+    base4_digits: u32,
+}
+
+impl FrameSampler {
+    pub fn new(kind: SamplerKind, seed: u64, frame: i64, spp: u32, width: u32, height: u32) -> Self {
+        let log2_spp = spp.max(1).next_power_of_two().trailing_zeros();
+        let res = width.max(height).max(1).next_power_of_two();
+        let base4_digits = res.trailing_zeros() + log2_spp.div_ceil(2);
+        FrameSampler { kind, frame_key: hash(&[seed, frame as u64]), spp: spp.max(1), log2_spp, base4_digits }
+    }
+
+    /// The stream of sample `sample` of pixel (x, y); `pixel` is its row-major index.
+    #[inline]
+    pub fn start(&self, x: u32, y: u32, pixel: u64, sample: u32) -> Sampler {
+        let index = match self.kind {
+            SamplerKind::ZSobol => (morton2(x, y) << self.log2_spp) | sample as u64,
+            _ => sample as u64,
+        };
+        Sampler {
+            kind: self.kind,
+            key: mix64(self.frame_key ^ pixel.wrapping_mul(0x9E37_79B9_7F4A_7C15)),
+            frame_key: self.frame_key,
+            index,
+            spp: self.spp,
+            log2_spp: self.log2_spp,
+            base4_digits: self.base4_digits,
+            dim: 0,
+        }
+    }
+}
+
 /// The sample stream of one (pixel, sample) pair.
 pub struct Sampler {
     kind: SamplerKind,
-    pixel_key: u64,
-    sample: u32,
+    /// Hash of (seed, frame, pixel).
+    key: u64,
+    /// Hash of (seed, frame): ZSobol scrambles the same for every pixel.
+    frame_key: u64,
+    /// The sample index (ZSobol: the Morton-ordered index over the whole image).
+    index: u64,
     spp: u32,
+    log2_spp: u32,
+    base4_digits: u32,
     dim: u32,
 }
 
 impl Sampler {
+    /// A sampler for tests and one-off uses: pixel `pixel` of a 1x1-pixel frame layout.
     pub fn new(kind: SamplerKind, seed: u64, frame: i64, pixel: u64, sample: u32, spp: u32) -> Self {
-        Sampler { kind, pixel_key: hash(&[seed, frame as u64, pixel]), sample, spp, dim: 0 }
+        FrameSampler::new(kind, seed, frame, spp, 1, 1).start(0, 0, pixel, sample)
     }
 
     /// A number in [0, 1) from a hash of this sample's key, the current dimension and `salt`,
@@ -47,37 +107,137 @@ impl Sampler {
     /// crossings), which must not shift the dimensions of what follows.
     #[inline]
     pub fn hash_1d(&self, salt: u64) -> f32 {
-        to_unit(hash(&[self.pixel_key, self.sample as u64, self.dim as u64, salt ^ 0xA1FA_0000]) as u32)
+        to_unit(hash(&[self.key, self.index, self.dim as u64, salt ^ 0xA1FA_0000]) as u32)
+    }
+
+    /// The per-dimension hash: 64 bits from the pixel key and the dimension.
+    #[inline]
+    fn dim_hash(&self, d: u32) -> u64 {
+        mix64(self.key ^ (d as u64 + 1).wrapping_mul(0xD6E8_FEB8_6659_FD93))
     }
 
     /// One number in [0, 1).
     #[inline]
     pub fn next_1d(&mut self) -> f32 {
-        self.next_2d().0
+        let d = self.dim;
+        self.dim += 1;
+        match self.kind {
+            SamplerKind::Independent => to_unit(hash(&[self.key, self.index, d as u64]) as u32),
+            SamplerKind::Sobol => {
+                let h = self.dim_hash(d);
+                let j = permutation_element(self.index as u32, self.spp, h as u32);
+                to_unit(owen_core(j, (h >> 32) as u32).reverse_bits())
+            }
+            SamplerKind::ZSobol => {
+                let h = mix64(self.frame_key ^ (d as u64 + 1).wrapping_mul(0xD6E8_FEB8_6659_FD93));
+                let j = self.zsobol_index(d) as u32;
+                to_unit(owen_core(j, h as u32).reverse_bits())
+            }
+        }
     }
 
-    /// Two numbers in [0, 1), stratified together under the Sobol sampler.
+    /// Two numbers in [0, 1), stratified together under the Sobol samplers.
     #[inline]
     pub fn next_2d(&mut self) -> (f32, f32) {
         let d = self.dim;
         self.dim += 1;
         match self.kind {
             SamplerKind::Independent => {
-                let h = hash(&[self.pixel_key, self.sample as u64, d as u64]);
+                let h = hash(&[self.key, self.index, d as u64]);
                 (to_unit(h as u32), to_unit((h >> 32) as u32))
             }
             SamplerKind::Sobol => {
-                let h = hash(&[self.pixel_key, d as u64]);
-                let index = permutation_element(self.sample, self.spp, h as u32);
-                // = owen_scramble(van_der_corput(index), ..) and owen_scramble(sobol_dim1(index), ..)
-                // with the bit reversals that cancel left out (x86 has no bit-reverse
-                // instruction: each costs a dozen); the sampler was a third of a frame.
-                let x = owen_core(index, (h >> 32) as u32).reverse_bits();
-                let y = owen_core(sobol_dim1_reversed(index), mix64(h) as u32).reverse_bits();
+                let h = self.dim_hash(d);
+                let j = permutation_element(self.index as u32, self.spp, h as u32);
+                // x = owen(van_der_corput(j)), y = owen(sobol_dim1(j)), each scramble worked
+                // on the bit-reversed value (reversed in, reversed out).
+                let x = owen_core(j, (h >> 32) as u32).reverse_bits();
+                let y = owen_core(sobol_dim1_reversed(j), lowbias32((h >> 32) as u32 ^ h as u32)).reverse_bits();
+                (to_unit(x), to_unit(y))
+            }
+            SamplerKind::ZSobol => {
+                let h = mix64(self.frame_key ^ (d as u64 + 1).wrapping_mul(0xD6E8_FEB8_6659_FD93));
+                let j = self.zsobol_index(d) as u32;
+                let x = owen_core(j, h as u32).reverse_bits();
+                let y = owen_core(sobol_dim1_reversed(j), (h >> 32) as u32).reverse_bits();
                 (to_unit(x), to_unit(y))
             }
         }
     }
+
+    /// pbrt-v4's `ZSobolSampler::GetSampleIndex`: the Morton index with each base-4 digit
+    /// permuted by a hash of the digits above it and the dimension (so the pixels' sample
+    /// sets stay a (0,2)-sequence's consecutive blocks but the order over the image is
+    /// random), plus a last base-2 digit when spp is an odd power of two. Only the low 32
+    /// bits reach a 24-bit float through the Sobol matrices, which are upper triangular.
+    #[inline]
+    fn zsobol_index(&self, d: u32) -> u64 {
+        const PERMUTATIONS: [[u8; 4]; 24] = [
+            [0, 1, 2, 3],
+            [0, 1, 3, 2],
+            [0, 2, 1, 3],
+            [0, 2, 3, 1],
+            [0, 3, 2, 1],
+            [0, 3, 1, 2],
+            [1, 0, 2, 3],
+            [1, 0, 3, 2],
+            [1, 2, 0, 3],
+            [1, 2, 3, 0],
+            [1, 3, 2, 0],
+            [1, 3, 0, 2],
+            [2, 1, 0, 3],
+            [2, 1, 3, 0],
+            [2, 0, 1, 3],
+            [2, 0, 3, 1],
+            [2, 3, 0, 1],
+            [2, 3, 1, 0],
+            [3, 1, 2, 0],
+            [3, 1, 0, 2],
+            [3, 2, 1, 0],
+            [3, 2, 0, 1],
+            [3, 0, 2, 1],
+            [3, 0, 1, 2],
+        ];
+        let m = self.index;
+        let odd = self.log2_spp & 1;
+        let salt = 0x5555_5555u64.wrapping_mul(d as u64 + 1);
+        let mut out = 0u64;
+        for i in (odd..self.base4_digits).rev() {
+            let shift = 2 * i - odd;
+            let digit = (m >> shift) & 3;
+            let higher = m >> (shift + 2);
+            let p = ((mix64(higher ^ salt) >> 24) % 24) as usize;
+            out |= (PERMUTATIONS[p][digit as usize] as u64) << shift;
+        }
+        if odd == 1 {
+            out |= (m & 1) ^ (mix64((m >> 1) ^ salt) & 1);
+        }
+        out
+    }
+}
+
+/// Interleaves the bits of x and y (x in the even bits).
+#[inline]
+fn morton2(x: u32, y: u32) -> u64 {
+    fn spread(v: u32) -> u64 {
+        let mut v = v as u64;
+        v = (v | (v << 16)) & 0x0000_FFFF_0000_FFFF;
+        v = (v | (v << 8)) & 0x00FF_00FF_00FF_00FF;
+        v = (v | (v << 4)) & 0x0F0F_0F0F_0F0F_0F0F;
+        v = (v | (v << 2)) & 0x3333_3333_3333_3333;
+        (v | (v << 1)) & 0x5555_5555_5555_5555
+    }
+    spread(x) | (spread(y) << 1)
+}
+
+/// A 32-bit hash (Wellons' lowbias32): a second independent seed from the same bits.
+#[inline]
+fn lowbias32(mut x: u32) -> u32 {
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7feb_352d);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846c_a68b);
+    x ^ (x >> 16)
 }
 
 /// 32 random bits to [0, 1) with 24 bits of precision (never 1.0).
@@ -107,9 +267,23 @@ fn sobol_dim1(mut i: u32) -> u32 {
     r
 }
 
-/// `sobol_dim1(i).reverse_bits()`, from the reversed direction numbers.
+/// `sobol_dim1(i).reverse_bits()`, branch-free. The direction numbers of the second Sobol
+/// dimension, reversed, are v_k = (1 + x)^k over GF(2): by Lucas' theorem bit j of v_k is
+/// set iff the bit positions j ⊆ k (as 5-bit sets), so bit j of the result is the xor of the
+/// index bits at positions k ⊇ j: a superset-xor transform, five shift-mask-xor steps.
 #[inline]
-fn sobol_dim1_reversed(mut i: u32) -> u32 {
+fn sobol_dim1_reversed(i: u32) -> u32 {
+    let mut r = i;
+    r ^= (r >> 1) & 0x5555_5555;
+    r ^= (r >> 2) & 0x3333_3333;
+    r ^= (r >> 4) & 0x0F0F_0F0F;
+    r ^= (r >> 8) & 0x00FF_00FF;
+    r ^ ((r >> 16) & 0x0000_FFFF)
+}
+
+/// The textbook loop over index bits, for the test of the transform above.
+#[cfg(test)]
+fn sobol_dim1_reversed_loop(mut i: u32) -> u32 {
     let mut r = 0u32;
     let mut v = 1u32;
     while i != 0 {
@@ -190,38 +364,85 @@ mod tests {
         let mut h = 1u64;
         for _ in 0..100_000 {
             h = mix64(h);
-            let (i, seed) = ((h as u32) & 0xffff, (h >> 32) as u32);
+            let (i, seed) = (h as u32, (h >> 32) as u32);
             assert_eq!(owen_core(i, seed).reverse_bits(), owen_scramble(van_der_corput(i), seed));
-            assert_eq!(owen_core(sobol_dim1_reversed(i), seed).reverse_bits(), owen_scramble(sobol_dim1(i), seed));
+            assert_eq!(sobol_dim1_reversed(i), sobol_dim1_reversed_loop(i));
+            assert_eq!(sobol_dim1_reversed(i).reverse_bits(), sobol_dim1(i));
         }
         // The Sobol second dimension's first points: 0, 1/2, 3/4, 1/4.
         let firsts: Vec<u32> = (0..4).map(|i| sobol_dim1(i) >> 30).collect();
         assert_eq!(firsts, vec![0, 2, 3, 1]);
     }
 
+    /// Counts, per cell of an `nx` x `ny` grid, the points `f(i)` for i in 0..n.
+    fn cells(nx: usize, ny: usize, n: u32, mut f: impl FnMut(u32) -> (f32, f32)) -> Vec<u32> {
+        let mut c = vec![0u32; nx * ny];
+        for i in 0..n {
+            let (x, y) = f(i);
+            assert!((0.0..1.0).contains(&x) && (0.0..1.0).contains(&y));
+            c[(x * nx as f32) as usize + nx * (y * ny as f32) as usize] += 1;
+        }
+        c
+    }
+
     #[test]
-    fn permutation_is_a_bijection() {
-        for n in [1u32, 2, 3, 7, 16, 100, 256] {
-            let mut seen = vec![false; n as usize];
-            for i in 0..n {
-                let j = permutation_element(i, n, 0xdead_beef);
-                assert!(!seen[j as usize]);
-                seen[j as usize] = true;
+    fn every_pair_of_dimensions_is_a_net_for_every_pixel_and_block() {
+        // For 64 samples, every elementary interval of area 1/64 (1x64, 2x32, ..., 64x1) holds
+        // exactly one point: the (0,6,2)-net property, which the index shuffle and Owen
+        // scrambling keep; checked for several pixels and dimensions with both Sobol samplers.
+        for kind in [SamplerKind::Sobol, SamplerKind::ZSobol] {
+            for (px, py) in [(0u32, 0u32), (5, 3), (100, 77)] {
+                let fs = FrameSampler::new(kind, 9, 4, 64, 128, 128);
+                for dim in 0..6 {
+                    let pt = |i: u32| {
+                        let mut s = fs.start(px, py, (py * 128 + px) as u64, i);
+                        for _ in 0..dim {
+                            s.next_2d();
+                        }
+                        s.next_2d()
+                    };
+                    for k in 0..=6 {
+                        let c = cells(1 << k, 1 << (6 - k), 64, pt);
+                        assert!(c.iter().all(|&n| n == 1), "{kind:?} pixel ({px},{py}) dim {dim} {k}: {c:?}");
+                    }
+                }
             }
         }
     }
 
     #[test]
-    fn sobol_pairs_are_stratified() {
-        // 16 samples of one pixel's first pair: one per 4x4 cell (the (0,2)-net property,
-        // which Owen scrambling and index shuffling preserve).
-        let mut cells = [0u32; 16];
-        for s in 0..16 {
-            let mut smp = Sampler::new(SamplerKind::Sobol, 1, 0, 42, s, 16);
-            let (x, y) = smp.next_2d();
-            cells[(x * 4.0) as usize + 4 * (y * 4.0) as usize] += 1;
+    fn one_dimensional_draws_are_stratified_and_dimensions_decorrelated() {
+        let fs = FrameSampler::new(SamplerKind::Sobol, 2, 0, 32, 16, 16);
+        let mut cov2 = 0.0f64;
+        for pixel in 0..256u32 {
+            let mut strata = [0u32; 32];
+            let (mut sxy, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
+            for i in 0..32 {
+                let mut s = fs.start(pixel % 16, pixel / 16, pixel as u64, i);
+                let a = s.next_1d();
+                strata[(a * 32.0) as usize] += 1;
+                let (b, _) = s.next_2d();
+                sxy += (a * b) as f64;
+                sx += a as f64;
+                sy += b as f64;
+            }
+            assert!(strata.iter().all(|&n| n == 1), "{strata:?}");
+            let cov = sxy / 32.0 - (sx / 32.0) * (sy / 32.0);
+            cov2 += cov * cov;
         }
-        assert!(cells.iter().all(|&c| c == 1), "{cells:?}");
+        // The covariance of dimension 0 with dimension 1's x over a pixel's 32 samples: for
+        // independent dimensions its RMS over pixels is (1/12)/sqrt(32) = 0.0147; an index
+        // shared by the dimensions would make each pair a scrambled diagonal (|cov| up to 1/12).
+        let rms = (cov2 / 256.0).sqrt();
+        assert!(rms < 0.02, "{rms}");
+    }
+
+    #[test]
+    fn zsobol_neighbours_draw_different_points() {
+        let fs = FrameSampler::new(SamplerKind::ZSobol, 0, 0, 4, 64, 64);
+        let a: Vec<(f32, f32)> = (0..4).map(|i| fs.start(10, 10, 650, i).next_2d()).collect();
+        let b: Vec<(f32, f32)> = (0..4).map(|i| fs.start(11, 10, 651, i).next_2d()).collect();
+        assert!(a.iter().all(|p| !b.contains(p)));
     }
 
     #[test]

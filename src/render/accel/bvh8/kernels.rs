@@ -113,8 +113,16 @@ fn qnode_hits_avx2(node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u3
     slabs_avx2(plane, ray, tmax, tn)
 }
 
+/// How far outside a triangle (in barycentric units) a hit still counts. Möller-Trumbore
+/// computes the barycentrics of the two triangles that share an edge by different roundings,
+/// so a ray exactly on the edge can find both slightly negative and pass between them (seen:
+/// one ray in 1,024 of a pixel through a glTF sphere's front, which then saw the inside of
+/// its back). A few ulps of tolerance close the crack; a hit this far past an edge moves
+/// the surface by a millionth of the triangle, and the closest of the two hits is kept.
+const EDGE_EPSILON: f32 = 1.0 / (1 << 20) as f32;
+
 /// Nearest lane hit with t in [0, tmax): the obvhs `RtTriangle::intersect` arithmetic,
-/// lane by lane.
+/// lane by lane, with the edge tolerance above.
 #[inline(always)]
 pub(super) fn tri4_closest_scalar(p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
     let mut best: Option<RawHit> = None;
@@ -129,8 +137,7 @@ pub(super) fn tri4_closest_scalar(p: &Tri4, ray: &Ray8, tmax: f32) -> Option<Raw
         let u = r.dot(e2) * inv_det;
         let v = r.dot(ne1) * inv_det;
         let w = 1.0 - u - v;
-        let signs = u.to_bits() | v.to_bits() | w.to_bits();
-        if inv_det != 0.0 && signs & 0x8000_0000 == 0 {
+        if inv_det != 0.0 && u.min(v).min(w) >= -EDGE_EPSILON {
             let t = ng.dot(c) * inv_det;
             if t >= 0.0 && t < tmax {
                 tmax = t;
@@ -176,11 +183,11 @@ fn tri4_closest_sse(p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
         let v = _mm_mul_ps(dot(rx, ry, rz, ne1), inv_det);
         let w = _mm_sub_ps(_mm_sub_ps(_mm_set1_ps(1.0), u), v);
         let t = _mm_mul_ps(dot(cx, cy, cz, ng), inv_det);
-        // Sign bits of u, v, w clear (so -0 fails, as in obvhs), det finite and non-zero.
-        let signs = _mm_or_ps(_mm_or_ps(u, v), w);
+        // u, v, w >= -EDGE_EPSILON, det non-zero, t in [0, tmax).
+        let inside = _mm_cmpge_ps(_mm_min_ps(_mm_min_ps(u, v), w), _mm_set1_ps(-EDGE_EPSILON));
         let ok = _mm_andnot_ps(
-            _mm_or_ps(signs, _mm_cmpeq_ps(inv_det, _mm_setzero_ps())),
-            _mm_and_ps(_mm_cmpge_ps(t, _mm_setzero_ps()), _mm_cmplt_ps(t, _mm_set1_ps(tmax))),
+            _mm_cmpeq_ps(inv_det, _mm_setzero_ps()),
+            _mm_and_ps(inside, _mm_and_ps(_mm_cmpge_ps(t, _mm_setzero_ps()), _mm_cmplt_ps(t, _mm_set1_ps(tmax)))),
         );
         let mut m = _mm_movemask_ps(ok) as u32;
         if m == 0 {

@@ -176,7 +176,13 @@ mod tests {
                 let o = Vec3::new(0.37 + k as f32 * 0.19, 0.11 + k as f32 * 0.173, 2.0);
                 let h = bvh.intersect(o, Vec3::NEG_Z, f32::INFINITY).expect("straight down hits the floor");
                 assert_eq!(h.0, 2.0);
-                assert_eq!(Some(h.1), brute(&tris, o, Vec3::NEG_Z, f32::INFINITY).map(|b| b.1));
+                // The brute-force triangle, or (rays on a shared edge hit both: the edge
+                // tolerance) the other one, at the same t, with the point on its edge.
+                let b = brute(&tris, o, Vec3::NEG_Z, f32::INFINITY).expect("brute force hits");
+                if h.1 != b.1 {
+                    assert_eq!(h.0, b.0);
+                    assert!(h.2.min(h.3).min(1.0 - h.2 - h.3) > -1e-5, "hit {h:?} is off its triangle");
+                }
                 assert!(bvh.intersect(o, Vec3::Z, f32::INFINITY).is_none());
                 // Parallel to the floor, above it: nothing.
                 assert!(bvh.intersect(o, Vec3::X, f32::INFINITY).is_none());
