@@ -3,7 +3,7 @@
 # is shared and noisy: only the ratios in one run mean anything).
 #
 #   bash benches/peers.sh rays      # bake bench rays vs Embree 4.4 (single thread)
-#   bash benches/peers.sh cbox      # Cornell box time-to-RMSE vs Mitsuba 3 (scalar_rgb, llvm_ad_rgb)
+#   bash benches/peers.sh cbox      # Cornell box time-to-RMSE vs Mitsuba 3 llvm_ad_rgb, every sampler of both
 #   bash benches/peers.sh align     # ICP + kd-tree vs Open3D 0.20 and SciPy cKDTree (bunny and 1M points)
 #
 # Needs the project's shared peer scripts beside the repo (../shared/peers; set SHARED=...) with
@@ -39,17 +39,57 @@ for mesh, f in [("bunny", "bake-rays-bunny.json"), ("bunny-1m", "bake-rays-bunny
 PY
     ;;&
 cbox | all)
+    # Mitsuba 3 at its best configuration (llvm_ad_rgb, 2 threads) with each of its samplers,
+    # orthogonal at squares of primes (it rounds spp up to one), then bake with each of its
+    # samplers; the summary gives the lowest Mitsuba RMSE at 64 spp among independent,
+    # multijitter and ldsampler, the fastest Mitsuba render that reaches it, and bake's.
     echo "== cbox: load $(cut -d' ' -f1-3 /proc/loadavg)"
-    ref=tests/data/reference.exr
-    (cd "$out" && $run render mitsuba_table.py --ref "$OLDPWD/$ref" --spp 16 64 256 --variants scalar_rgb llvm_ad_rgb > mitsuba-table.txt 2>&1) || cat "$out/mitsuba-table.txt"
-    $bake bench render scenes/cornell-box/cornell-box.toml --spp 8,16,24,32,64,256 --reference $ref --json > "$out/bake-cbox.json"
+    ref=$PWD/tests/data/reference.exr
+    : > "$out/mitsuba-cbox.jsonl"
+    for s in independent multijitter ldsampler; do
+        for spp in 16 64 128; do
+            (cd "$out" && $run render mitsuba_cbox.py --variant llvm_ad_rgb --threads 2 --sampler $s --spp $spp \
+                --ref "$ref" 2>/dev/null | tail -1 | sed "s/^[^{]*{/{\"sampler\": \"$s\", /" >> mitsuba-cbox.jsonl)
+        done
+    done
+    for spp in 25 49 81 121; do
+        (cd "$out" && $run render mitsuba_cbox.py --variant llvm_ad_rgb --threads 2 --sampler orthogonal --spp $spp \
+            --ref "$ref" 2>/dev/null | tail -1 | sed "s/^[^{]*{/{\"sampler\": \"orthogonal\", /" >> mitsuba-cbox.jsonl)
+    done
+    for s in sobol zsobol independent; do
+        $bake bench render scenes/cornell-box/cornell-box.toml --threads 2 --sampler $s --spp 16,32,48,64,96,128 \
+            --reference "$ref" --json > "$out/bake-cbox-$s.json"
+    done
     echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
-    cat "$out/mitsuba-table.txt" | grep -E "scalar_rgb|llvm_ad_rgb" || true
     python3 - "$out" <<'PY'
 import json, sys
-b = json.load(open(f"{sys.argv[1]}/bake-cbox.json"))
-for r in b["runs"]:
-    print(f"bake {r['spp']:4} spp: {r['wall_s']:.3f} s, RMSE {r['rmse']:.5f}")
+d = sys.argv[1]
+# (a line may start with a terminal colour reset that Mitsuba's logger printed)
+m = [json.loads(l[l.index("{"):]) for l in open(f"{d}/mitsuba-cbox.jsonl") if "{" in l]
+print("renderer, sampler    spp   render s   RMSE     Msamples/s")
+for r in m:
+    print(f"mitsuba {r['sampler']:12} {r['spp']:4} {r['render_s']:8.3f}  {r['rmse']:.5f}  {r['width']*r['height']*r['spp']/r['render_s']/1e6:6.2f}")
+bake = {}
+for s in ["sobol", "zsobol", "independent"]:
+    b = json.load(open(f"{d}/bake-cbox-{s}.json")); bake[s] = b["runs"]
+    for r in b["runs"]:
+        print(f"bake    {s:12} {r['spp']:4} {r['wall_s']:8.3f}  {r['rmse']:.5f}  {r['samples_per_s']/1e6:6.2f}")
+target = min(r["rmse"] for r in m if r["spp"] == 64 and r["sampler"] != "orthogonal")
+reach = [r for r in m if r["rmse"] <= target]
+fast = min(reach, key=lambda r: r["render_s"])
+print(f"target: Mitsuba's lowest 64-spp RMSE {target:.5f}; fastest Mitsuba render reaching it: "
+      f"{fast['sampler']} {fast['spp']} spp in {fast['render_s']:.3f} s")
+for s, runs in bake.items():
+    ok = [r for r in runs if r["rmse"] <= target]
+    if ok:
+        r = min(ok, key=lambda r: r["wall_s"])
+        print(f"bake {s}: {r['spp']} spp in {r['wall_s']:.3f} s = {r['wall_s']/fast['render_s']:.2f}x Mitsuba's time")
+    else:
+        print(f"bake {s}: does not reach it at the spp run")
+ind = [r for r in m if r["sampler"] == "independent" and r["spp"] == 64][0]
+bs = [r for r in bake["sobol"] if r["spp"] == 64][0]
+print(f"samples/s at 64 spp: bake sobol {bs['samples_per_s']/1e6:.2f} M, Mitsuba independent "
+      f"{ind['width']*ind['height']*64/ind['render_s']/1e6:.2f} M")
 PY
     ;;&
 align | all)

@@ -29,6 +29,9 @@ pub struct RenderReport {
     pub height: u32,
     pub threads: usize,
     pub triangles: usize,
+    /// `sobol`, `zsobol` or `independent`.
+    pub sampler: String,
+    pub seed: u64,
     pub build_s: f64,
     /// Of the first run.
     pub samples_per_s: f64,
@@ -70,6 +73,8 @@ pub fn run(
         height: settings.height,
         threads: rayon::current_num_threads(),
         triangles: renderer.accel.len(),
+        sampler: format!("{:?}", settings.sampler).to_lowercase(),
+        seed: settings.seed,
         build_s,
         samples_per_s: runs.first().map_or(0.0, |r| r.samples_per_s),
         wall_s: runs.first().map_or(0.0, |r| r.wall_s),
@@ -82,8 +87,8 @@ impl std::fmt::Display for RenderReport {
         let r = self;
         write!(
             f,
-            "{} at {}x{}, {} triangles, {} thread(s); BVH + lights {:.3} s",
-            r.scene, r.width, r.height, r.triangles, r.threads, r.build_s
+            "{} at {}x{}, {} triangles, {} thread(s), sampler {} seed {}; BVH + lights {:.3} s",
+            r.scene, r.width, r.height, r.triangles, r.threads, r.sampler, r.seed, r.build_s
         )?;
         for run in &r.runs {
             let rmse = run.rmse.map(|e| format!("  RMSE {e:.5}")).unwrap_or_default();

@@ -325,9 +325,34 @@ pub enum BenchCommand {
         /// Save each render as EXR in this folder.
         #[arg(long)]
         save: Option<PathBuf>,
+        /// The sampler instead of the scene's (for error-vs-spp curves per sampler).
+        #[arg(long, value_enum)]
+        sampler: Option<SamplerArg>,
+        /// The seed instead of the scene's.
+        #[arg(long)]
+        seed: Option<u64>,
         #[arg(long)]
         json: bool,
     },
+}
+
+/// The samplers (`bake bench render --sampler`), as `[render] sampler` names them.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SamplerArg {
+    Sobol,
+    Zsobol,
+    Independent,
+}
+
+impl From<SamplerArg> for crate::model::SamplerKind {
+    fn from(s: SamplerArg) -> Self {
+        use crate::model::SamplerKind as K;
+        match s {
+            SamplerArg::Sobol => K::Sobol,
+            SamplerArg::Zsobol => K::ZSobol,
+            SamplerArg::Independent => K::Independent,
+        }
+    }
 }
 
 /// A `--resolution` clap cannot take.

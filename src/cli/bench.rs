@@ -104,9 +104,12 @@ pub(super) fn run(b: BenchCommand) -> Result<(), Error> {
             print(&r, json);
             Ok(())
         }
-        BenchCommand::Render { scene, spp, resolution, threads, reference, save, json } => {
+        BenchCommand::Render { scene, spp, resolution, threads, reference, save, sampler, seed, json } => {
             let mut s = load(&scene)?;
-            apply_overrides(&mut s, &RenderOverrides { spp: None, resolution, seed: None, threads: None })?;
+            apply_overrides(&mut s, &RenderOverrides { spp: None, resolution, seed, threads: None })?;
+            if let Some(k) = sampler {
+                s.render.sampler = k.into();
+            }
             let spps = if spp.is_empty() { vec![s.render.spp] } else { spp };
             if spps.contains(&0) {
                 return Err(usage("--spp must be at least 1"));

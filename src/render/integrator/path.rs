@@ -121,6 +121,9 @@ impl Renderer {
         let mut prev_delta = true;
         let mut depth: u32 = 0; // index of the current path vertex; segments so far = depth + 1
         loop {
+            // This vertex's numbers are drawn before the ray is traced: they do not depend on
+            // the hit, so the processor computes them while the traversal runs.
+            let [u_light, (mut uc, rr_u), u_bsdf] = sampler.next_vertex();
             let Some((hit, dist)) = self.trace(origin, dir, sampler) else {
                 for &k in &self.lights.infinite {
                     let light = &self.lights.all[k as usize];
@@ -156,8 +159,6 @@ impl Renderer {
                 break;
             }
             let wo = -dir;
-            let u_light = sampler.next_2d();
-            let (mut uc, rr_u) = sampler.next_2d();
             let Some((bsdf, frame)) = mat.bsdf(&si, wo, &mut uc) else { break };
             if depth == 0 {
                 first = Some(FirstHit { albedo: bsdf.albedo(), normal: frame.ns });
@@ -186,7 +187,6 @@ impl Renderer {
                 }
             }
 
-            let u_bsdf = sampler.next_2d();
             let Some(bs) = bsdf.sample_local(&frame, lo, uc, u_bsdf) else { break };
             prev_bsdf_pdf = bs.pdf;
             prev_delta = bs.flags.delta;

@@ -17,9 +17,11 @@
 //! triangle mod 2) is applied in five shift-and-xor steps, not a loop over index bits whose
 //! random branches the processor mispredicts (the loop made the sampler 37% of a Cornell-box
 //! sample; docs/sampling.md has the profile before and after). Burley's cheaper index shuffle
-//! (a nested uniform scramble of the index bits) was tried and dropped: its dimensions were
-//! correlated enough to raise the error of the deep glass paths of
-//! `scenes/materials/spheres-envmap` by a third over the independent sampler's.
+//! (a nested uniform scramble of the index bits, as Cycles does) was tried and dropped: on
+//! the deep glass paths of `scenes/materials/spheres-envmap` at 256 spp its masked RMSE over
+//! seeds 1-4 was 0.090, 0.065, 0.049, 0.105 where Kensler's gives 0.068, 0.048, 0.047, 0.069
+//! (and the independent sampler 0.048, 0.082, 0.075, 0.067). A vertex's three 2D numbers
+//! come in one call (`next_vertex`), in AVX2 lanes where the CPU has them.
 
 /// SplitMix64's finaliser: a bijective 64-bit mix with good avalanche.
 #[inline]
@@ -39,6 +41,9 @@ pub fn hash(words: &[u64]) -> u64 {
     h
 }
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+
 use crate::model::SamplerKind;
 
 /// What a frame's samplers share: the kind, and the seed and frame folded into one key.
@@ -51,6 +56,8 @@ pub struct FrameSampler {
     /// Morton-ordered sample index.
     log2_spp: u32,
     base4_digits: u32,
+    /// The CPU has AVX2 (and `BAKE_SIMD` allows it): a vertex's numbers come in one batch.
+    avx2: bool,
 }
 
 impl FrameSampler {
@@ -58,7 +65,8 @@ impl FrameSampler {
         let log2_spp = spp.max(1).next_power_of_two().trailing_zeros();
         let res = width.max(height).max(1).next_power_of_two();
         let base4_digits = res.trailing_zeros() + log2_spp.div_ceil(2);
-        FrameSampler { kind, frame_key: hash(&[seed, frame as u64]), spp: spp.max(1), log2_spp, base4_digits }
+        let avx2 = crate::simd::level() >= crate::simd::Level::Avx2;
+        FrameSampler { kind, frame_key: hash(&[seed, frame as u64]), spp: spp.max(1), log2_spp, base4_digits, avx2 }
     }
 
     /// The stream of sample `sample` of pixel (x, y); `pixel` is its row-major index.
@@ -76,6 +84,7 @@ impl FrameSampler {
             spp: self.spp,
             log2_spp: self.log2_spp,
             base4_digits: self.base4_digits,
+            avx2: self.avx2,
             dim: 0,
         }
     }
@@ -93,6 +102,7 @@ pub struct Sampler {
     spp: u32,
     log2_spp: u32,
     base4_digits: u32,
+    avx2: bool,
     dim: u32,
 }
 
@@ -136,6 +146,21 @@ impl Sampler {
         }
     }
 
+    /// The three 2D numbers of a path vertex: `[next_2d(); 3]`, the same bits, computed in
+    /// one batch of SIMD lanes where the CPU has AVX2.
+    #[inline]
+    pub fn next_vertex(&mut self) -> [(f32, f32); 3] {
+        #[cfg(target_arch = "x86_64")]
+        if self.kind == SamplerKind::Sobol && self.avx2 {
+            let d = self.dim;
+            self.dim += 3;
+            let h = [self.dim_hash(d), self.dim_hash(d + 1), self.dim_hash(d + 2)];
+            // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
+            return unsafe { avx2::vertex_numbers(self.index as u32, self.spp, h) };
+        }
+        [self.next_2d(), self.next_2d(), self.next_2d()]
+    }
+
     /// Two numbers in [0, 1), stratified together under the Sobol samplers.
     #[inline]
     pub fn next_2d(&mut self) -> (f32, f32) {
@@ -163,6 +188,11 @@ impl Sampler {
                 (to_unit(x), to_unit(y))
             }
         }
+    }
+
+    #[cfg(test)]
+    fn clone_for_test(&self) -> Sampler {
+        Sampler { ..*self }
     }
 
     /// pbrt-v4's `ZSobolSampler::GetSampleIndex`: the Morton index with each base-4 digit
@@ -316,6 +346,7 @@ fn owen_core(mut v: u32, seed: u32) -> u32 {
 
 /// Element `i` of a pseudo-random permutation of 0..n (Kensler 2013, "Correlated
 /// Multi-Jittered Sampling"), as used by pbrt-v4's `PermutationElement`.
+#[inline]
 pub fn permutation_element(mut i: u32, n: u32, p: u32) -> u32 {
     if n <= 1 {
         return 0;
@@ -349,10 +380,16 @@ pub fn permutation_element(mut i: u32, n: u32, p: u32) -> u32 {
             break;
         }
     }
-    // A power-of-two n (the usual spp) takes a mask: the same value without a division,
-    // which was a tenth of the sampler's time.
-    let j = i.wrapping_add(p);
-    if n.is_power_of_two() { j & (n - 1) } else { j % n }
+    // The final rotation by p mod n: a mask for a power-of-two n (the usual spp); otherwise
+    // p is reduced by a multiply-high (Lemire's range reduction) and the sum wrapped by a
+    // subtraction, with no division (a 32-bit division was a tenth of the sampler's time).
+    if n.is_power_of_two() {
+        i.wrapping_add(p) & (n - 1)
+    } else {
+        let r = ((p as u64 * n as u64) >> 32) as u32;
+        let j = i + r;
+        if j >= n { j - n } else { j }
+    }
 }
 
 #[cfg(test)]
@@ -435,6 +472,27 @@ mod tests {
         // shared by the dimensions would make each pair a scrambled diagonal (|cov| up to 1/12).
         let rms = (cov2 / 256.0).sqrt();
         assert!(rms < 0.02, "{rms}");
+    }
+
+    #[test]
+    fn the_simd_vertex_batch_equals_three_scalar_draws() {
+        if crate::simd::level() < crate::simd::Level::Avx2 {
+            eprintln!("the_simd_vertex_batch_equals_three_scalar_draws: skipped, no AVX2 on this CPU");
+            return;
+        }
+        for spp in [1u32, 2, 16, 24, 64, 100, 256, 1000] {
+            let fs = FrameSampler::new(SamplerKind::Sobol, 5, 2, spp, 32, 32);
+            for pixel in 0..64u32 {
+                for i in (0..spp).step_by((spp as usize / 8).max(1)) {
+                    let mut a = fs.start(pixel % 32, pixel / 32, pixel as u64, i);
+                    let mut b = a.clone_for_test();
+                    b.avx2 = false;
+                    for _ in 0..4 {
+                        assert_eq!(a.next_vertex(), b.next_vertex(), "spp {spp} pixel {pixel} sample {i}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -1,0 +1,83 @@
+//! The three 2D Sobol numbers of a path vertex at once: the three index permutations in
+//! scalar code, then the second Sobol dimension in four AVX2 lanes and the six Owen
+//! scrambles and bit reversals in eight. Integer
+//! arithmetic only, so the result is bit-identical to the scalar path (a test checks), and
+//! frames do not depend on the CPU. The scalar path was 22% of a flythrough frame (`perf
+//! record`): each number costs a permutation, two scrambles and two bit reversals, which
+//! x86 has no instruction for.
+
+#![cfg(target_arch = "x86_64")]
+
+use std::arch::x86_64::*;
+
+/// `[next_2d(); 3]` of a Sobol sampler whose next dimensions have the per-dimension hashes
+/// `h` (see `Sampler::dim_hash`), for sample `index` of `spp`.
+///
+/// # Safety
+/// The CPU must have AVX2 (the caller checks `crate::simd::level()`).
+#[target_feature(enable = "avx2")]
+pub unsafe fn vertex_numbers(index: u32, spp: u32, h: [u64; 3]) -> [(f32, f32); 3] {
+    // The three permutations in scalar code: three independent chains of 3-cycle multiplies
+    // overlap, where vpmulld's 10-cycle latency would serialise one long chain.
+    let perm = |k: usize| super::permutation_element(index, spp, h[k] as u32) as i32;
+    let j = _mm_setr_epi32(perm(0), perm(1), perm(2), 0);
+    // x: the permuted index itself (van der Corput, reversed domain); y: its second Sobol
+    // dimension. Lanes: x0 y0 x1 y1 x2 y2 - -.
+    let y = sobol_dim1_reversed_x4(j);
+    let v = _mm256_set_m128i(_mm_unpackhi_epi32(j, y), _mm_unpacklo_epi32(j, y));
+    let sx = |k: usize| (h[k] >> 32) as u32;
+    let sy = |k: usize| super::lowbias32(sx(k) ^ h[k] as u32);
+    let seeds =
+        _mm256_setr_epi32(sx(0) as i32, sy(0) as i32, sx(1) as i32, sy(1) as i32, sx(2) as i32, sy(2) as i32, 0, 0);
+    let r = reverse_bits_x8(owen_core_x8(v, seeds));
+    let f = _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_srli_epi32(r, 8)), _mm256_set1_ps(1.0 / 16_777_216.0));
+    let mut out = [0f32; 8];
+    // SAFETY: `out` holds the 8 f32s an unaligned 256-bit store writes.
+    unsafe { _mm256_storeu_ps(out.as_mut_ptr(), f) };
+    [(out[0], out[1]), (out[2], out[3]), (out[4], out[5])]
+}
+
+/// `super::sobol_dim1_reversed` per lane.
+#[target_feature(enable = "avx2")]
+fn sobol_dim1_reversed_x4(i: __m128i) -> __m128i {
+    let step = |r: __m128i, s: i32, m: u32| {
+        _mm_xor_si128(r, _mm_and_si128(_mm_srl_epi32(r, _mm_cvtsi32_si128(s)), _mm_set1_epi32(m as i32)))
+    };
+    let mut r = step(i, 1, 0x5555_5555);
+    r = step(r, 2, 0x3333_3333);
+    r = step(r, 4, 0x0F0F_0F0F);
+    r = step(r, 8, 0x00FF_00FF);
+    step(r, 16, 0x0000_FFFF)
+}
+
+/// `super::owen_core` per lane.
+#[target_feature(enable = "avx2")]
+fn owen_core_x8(v: __m256i, seed: __m256i) -> __m256i {
+    let mul = |a: __m256i, c: u32| _mm256_mullo_epi32(a, _mm256_set1_epi32(c as i32));
+    let mut v = _mm256_xor_si256(v, mul(v, 0x3d20_adea));
+    v = _mm256_add_epi32(v, seed);
+    v = _mm256_mullo_epi32(v, _mm256_or_si256(_mm256_srli_epi32(seed, 16), _mm256_set1_epi32(1)));
+    v = _mm256_xor_si256(v, mul(v, 0x0552_6c56));
+    _mm256_xor_si256(v, mul(v, 0x53a2_2864))
+}
+
+/// `u32::reverse_bits` per lane: bytes reversed by a shuffle, the bits of each byte by two
+/// nibble lookups.
+#[target_feature(enable = "avx2")]
+fn reverse_bits_x8(v: __m256i) -> __m256i {
+    let bswap = _mm256_setr_epi8(
+        3, 2, 1, 0, 7, 6, 5, 4, 11, 10, 9, 8, 15, 14, 13, 12, 3, 2, 1, 0, 7, 6, 5, 4, 11, 10, 9, 8, 15, 14, 13, 12,
+    );
+    let v = _mm256_shuffle_epi8(v, bswap);
+    // rev4(x) for the nibble x, and rev4(x) << 4.
+    let lo_tab = _mm256_setr_epi8(
+        0x0, 0x8, 0x4, 0xC, 0x2, 0xA, 0x6, 0xE, 0x1, 0x9, 0x5, 0xD, 0x3, 0xB, 0x7, 0xF, 0x0, 0x8, 0x4, 0xC, 0x2, 0xA,
+        0x6, 0xE, 0x1, 0x9, 0x5, 0xD, 0x3, 0xB, 0x7, 0xF,
+    );
+    let hi_tab = _mm256_slli_epi16(lo_tab, 4);
+    let m = _mm256_set1_epi8(0x0F);
+    let lo = _mm256_and_si256(v, m);
+    let hi = _mm256_and_si256(_mm256_srli_epi16(v, 4), m);
+    // The low nibble, reversed, becomes the high one, and the other way round.
+    _mm256_or_si256(_mm256_shuffle_epi8(hi_tab, lo), _mm256_shuffle_epi8(lo_tab, hi))
+}
