@@ -142,6 +142,17 @@ fn golden_cornell_box() {
 }
 
 #[test]
+fn golden_depth_of_field() {
+    // The thinlens kit: the red sphere in front and the blue one behind the plane in focus
+    // blurred, the green one sharp.
+    let dir = tempfile::tempdir().unwrap();
+    let scene = repo().join("scenes/materials/thinlens/thinlens.toml");
+    let o = bake(dir.path(), &[scene.to_str().unwrap(), "--spp", "16", "--resolution", "96x96", "-o", "g.png", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    check_golden("thinlens-96-16spp", &dir.path().join("g.png"));
+}
+
+#[test]
 fn golden_bunny() {
     let dir = tempfile::tempdir().unwrap();
     let scene = repo().join("scenes/bunny/bunny.toml");

@@ -91,3 +91,8 @@ fn cornell_glass_metal_matches_mitsuba() {
 fn spheres_envmap_matches_mitsuba() {
     check(Kit { name: "spheres-envmap", mean_tolerance: 0.01, mitsuba_rmse: 0.07183, masked: true });
 }
+
+#[test]
+fn thinlens_matches_mitsuba() {
+    check(Kit { name: "thinlens", mean_tolerance: 0.01, mitsuba_rmse: 0.01261, masked: false });
+}

@@ -66,6 +66,22 @@ pub struct CameraRig {
     pub up: DVec3,
     pub vfov_deg: f64,
     pub vfov_track: Option<Track<f64>>,
+    pub lens: LensRig,
+}
+
+/// A thin lens (depth of field): aperture radius 0 is a pinhole.
+#[derive(Debug, Clone, Default)]
+pub struct LensRig {
+    /// Radius of the lens disk (or of the circle around the aperture polygon), scene units.
+    pub aperture_radius: f64,
+    pub aperture_track: Option<Track<f64>>,
+    /// Distance of the plane in focus along the view direction, scene units.
+    pub focus_distance: f64,
+    pub focus_track: Option<Track<f64>>,
+    /// Aperture blades: 0 a round aperture, 3 or more a regular polygon.
+    pub blades: u32,
+    /// Rotation of the polygon, degrees.
+    pub blade_rotation_deg: f64,
 }
 
 impl Default for CameraRig {
@@ -77,6 +93,7 @@ impl Default for CameraRig {
             up: DVec3::Y,
             vfov_deg: 40.0,
             vfov_track: None,
+            lens: LensRig::default(),
         }
     }
 }
@@ -87,6 +104,11 @@ pub struct CameraState {
     /// Rigid; looks down local -Z, +Y up.
     pub camera_to_world: DMat4,
     pub vfov_deg: f64,
+    /// The lens at this time (aperture radius 0: a pinhole).
+    pub aperture_radius: f64,
+    pub focus_distance: f64,
+    pub blades: u32,
+    pub blade_rotation_deg: f64,
 }
 
 impl CameraState {
@@ -130,7 +152,12 @@ impl CameraRig {
     pub fn is_static(&self) -> bool {
         let pos_static = matches!(self.position, Position::Static(_));
         let aim_static = matches!(self.aim, Aim::LookAt(Position::Static(_)) | Aim::Fixed(_));
-        pos_static && aim_static && self.vfov_track.is_none() && self.parent.is_none()
+        pos_static
+            && aim_static
+            && self.vfov_track.is_none()
+            && self.parent.is_none()
+            && self.lens.aperture_track.is_none()
+            && self.lens.focus_track.is_none()
     }
 
     /// Evaluates the rig; `node_world` are the nodes' world transforms at the same time.
@@ -151,6 +178,16 @@ impl CameraRig {
             None => local,
         };
         let vfov_deg = self.vfov_track.as_ref().map_or(self.vfov_deg, |k| k.sample(t)).clamp(1e-3, 179.0);
-        CameraState { camera_to_world, vfov_deg }
+        let lens = &self.lens;
+        let aperture_radius = lens.aperture_track.as_ref().map_or(lens.aperture_radius, |k| k.sample(t)).max(0.0);
+        let focus_distance = lens.focus_track.as_ref().map_or(lens.focus_distance, |k| k.sample(t)).max(1e-6);
+        CameraState {
+            camera_to_world,
+            vfov_deg,
+            aperture_radius,
+            focus_distance,
+            blades: lens.blades,
+            blade_rotation_deg: lens.blade_rotation_deg,
+        }
     }
 }

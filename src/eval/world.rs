@@ -139,7 +139,14 @@ impl World {
             }
         }
         let c = pose.camera;
-        let camera = Camera { camera_to_world: DMat4::as_mat4(&c.camera_to_world), vfov_deg: c.vfov_deg as f32 };
+        let camera = Camera {
+            camera_to_world: DMat4::as_mat4(&c.camera_to_world),
+            vfov_deg: c.vfov_deg as f32,
+            aperture_radius: c.aperture_radius as f32,
+            focus_distance: c.focus_distance as f32,
+            blades: c.blades,
+            blade_rotation_deg: c.blade_rotation_deg as f32,
+        };
         let lights = scene.lights.iter().map(|l| place_light(l, pose)).collect();
         World {
             triangles,

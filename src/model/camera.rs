@@ -3,9 +3,31 @@
 
 use glam::Mat4;
 
-/// A pinhole camera: camera-to-world transform (rigid; looks down local -Z, +Y up).
+/// A perspective camera: camera-to-world transform (rigid; looks down local -Z, +Y up), and
+/// a thin lens when `aperture_radius` > 0.
 #[derive(Debug, Clone, Copy)]
 pub struct Camera {
     pub camera_to_world: Mat4,
     pub vfov_deg: f32,
+    /// Radius of the lens disk (0: a pinhole, everything sharp).
+    pub aperture_radius: f32,
+    /// Distance of the plane in focus, along the view direction.
+    pub focus_distance: f32,
+    /// 0: a round aperture; n >= 3: a regular n-gon inscribed in the aperture circle.
+    pub blades: u32,
+    pub blade_rotation_deg: f32,
+}
+
+impl Camera {
+    /// A pinhole camera.
+    pub fn pinhole(camera_to_world: Mat4, vfov_deg: f32) -> Camera {
+        Camera {
+            camera_to_world,
+            vfov_deg,
+            aperture_radius: 0.0,
+            focus_distance: 1.0,
+            blades: 0,
+            blade_rotation_deg: 0.0,
+        }
+    }
 }

@@ -5,7 +5,8 @@
 //! - `interaction.rs`: the surface interaction a hit makes;
 //! - `bsdf/`: how surfaces scatter; `material/`: materials, turned into BSDFs at a hit;
 //! - `texture/`: image lookups; `light/`: area, delta and environment lights and the light
-//!   sampler; `camera/`: film positions to rays; `sampler/`: the random numbers;
+//!   sampler; `camera/`: film positions to rays (pinhole and thin lens); `sampler/`: the
+//!   random numbers; `warp.rs`: square-to-disk/polygon/hemisphere maps they share;
 //! - `film/`: pixel filter, accumulation, AOVs; `integrator/`: the path tracer.
 //!
 //! A frame is cut into tiles that rayon renders in parallel; every pixel's samples depend
@@ -24,6 +25,7 @@ pub mod sampler;
 #[cfg(test)]
 pub(crate) mod stats;
 pub(crate) mod texture;
+pub(crate) mod warp;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -141,7 +143,10 @@ impl Renderer {
                         for i in 0..s.spp {
                             let mut smp = fs.start(x, y, pixel, i);
                             let (jx, jy) = self.filter.sample(smp.next_2d());
-                            let (o, d) = cam.generate_ray(x as f32 + jx, y as f32 + jy);
+                            // The lens takes a dimension only where there is one, so pinhole
+                            // renders keep their sample numbers.
+                            let u_lens = if cam.has_lens() { smp.next_2d() } else { (0.5, 0.5) };
+                            let (o, d) = cam.generate_ray(x as f32 + jx, y as f32 + jy, u_lens);
                             sum.add(&self.li(o, d, &mut smp));
                         }
                         out.push(sum);

@@ -371,6 +371,62 @@ pub(super) fn node_ref(
     })
 }
 
+/// The thin lens of `[camera]`: `aperture_radius` or `fstop` with `focal_length`, the focus
+/// distance (default: the distance to a static `look_at`), blades.
+fn lens(ctx: &Ctx, c: &CameraSpec) -> Result<crate::anim::camera::LensRig, SceneError> {
+    let p = |k: &'static str| vec![K("camera"), K(k)];
+    let positive = |key: &'static str, v: Option<f64>, what: &str| -> Result<(), SceneError> {
+        match v {
+            Some(v) if !(v > 0.0 && v.is_finite()) => Err(ctx.err(&p(key), format!("expected {what} > 0, found {v}"))),
+            _ => Ok(()),
+        }
+    };
+    positive("fstop", c.fstop, "an f-number")?;
+    positive("focal_length", c.focal_length, "a focal length (scene units)")?;
+    positive("focus_distance", c.focus_distance, "a distance")?;
+    let radius = match (c.aperture_radius, c.fstop, c.focal_length) {
+        (Some(_), Some(_), _) => {
+            return Err(ctx.err(&p("fstop"), "give either `aperture_radius` or `fstop` with `focal_length`, not both"));
+        }
+        (Some(r), None, _) => {
+            if !(r >= 0.0 && r.is_finite()) {
+                return Err(ctx.err(&p("aperture_radius"), format!("expected a radius >= 0, found {r}")));
+            }
+            r
+        }
+        (None, Some(n), Some(f)) => f / (2.0 * n),
+        (None, Some(_), None) => {
+            return Err(ctx.err(&p("fstop"), "`fstop` needs `focal_length` (in scene units) to give an aperture"));
+        }
+        (None, None, _) => 0.0,
+    };
+    let blades = c.blades.unwrap_or(0);
+    if blades == 1 || blades == 2 {
+        return Err(ctx.err(&p("blades"), format!("expected 0 (a round aperture) or 3 or more blades, found {blades}")));
+    }
+    let rotation = c.blade_rotation.unwrap_or(0.0);
+    ctx.finite(&p("blade_rotation"), &[rotation])?;
+    let focus = match (c.focus_distance, c.position, c.look_at) {
+        (Some(f), _, _) => f,
+        (None, Some(a), Some(b)) => (DVec3::from(a) - DVec3::from(b)).length(),
+        (None, _, _) if radius > 0.0 && !c.tracks.iter().any(|t| t.property == "focus_distance") => {
+            return Err(ctx.err(
+                &p("aperture_radius"),
+                "a thin lens needs `focus_distance` (there is no static `look_at` to focus on)",
+            ));
+        }
+        _ => 1.0,
+    };
+    Ok(crate::anim::camera::LensRig {
+        aperture_radius: radius,
+        aperture_track: None,
+        focus_distance: focus.max(1e-9),
+        focus_track: None,
+        blades,
+        blade_rotation_deg: rotation,
+    })
+}
+
 /// The camera rig: static look-at / transform, keyed tracks, Bézier path, parent node.
 pub(super) fn camera(
     ctx: &Ctx,
@@ -386,6 +442,7 @@ pub(super) fn camera(
         ));
     }
     let mut rig = CameraRig { vfov_deg: c.vfov, ..CameraRig::default() };
+    rig.lens = lens(ctx, c)?;
     if let Some(parent) = &c.parent {
         rig.parent = Some(node_ref(ctx, &p("parent"), parent, by_name)?);
     }
@@ -418,6 +475,28 @@ pub(super) fn camera(
                 dup(look_track.is_some())?;
                 look_track = Some(vec3_track(ctx, &tb, "camera", tr, fps, &vec3)?);
             }
+            "aperture_radius" | "focus_distance" => {
+                let focus = tr.property == "focus_distance";
+                dup(if focus { rig.lens.focus_track.is_some() } else { rig.lens.aperture_track.is_some() })?;
+                let t = scalar_track(ctx, &tb, "camera", tr, fps)?;
+                let bad = |v: f64| if focus { !(v > 0.0 && v.is_finite()) } else { !(v >= 0.0 && v.is_finite()) };
+                if let Some((k, key)) = t.keys().iter().enumerate().find(|(_, k)| bad(k.value)) {
+                    return Err(ctx.err(
+                        &at(&tb, &[K("keys"), I(k), K("value")]),
+                        format!(
+                            "camera track \"{}\", key {k}: expected {}, found {}",
+                            tr.property,
+                            if focus { "a distance > 0" } else { "a radius >= 0" },
+                            key.value
+                        ),
+                    ));
+                }
+                if focus {
+                    rig.lens.focus_track = Some(t);
+                } else {
+                    rig.lens.aperture_track = Some(t);
+                }
+            }
             "vfov" => {
                 dup(rig.vfov_track.is_some())?;
                 let t = scalar_track(ctx, &tb, "camera", tr, fps)?;
@@ -439,7 +518,7 @@ pub(super) fn camera(
                     &tb,
                     "camera",
                     other,
-                    &["position", "look_at", "vfov", "orientation"],
+                    &["position", "look_at", "vfov", "orientation", "aperture_radius", "focus_distance"],
                 ));
             }
         }

@@ -152,6 +152,30 @@ mod tests {
     }
 
     #[test]
+    fn thin_lens_keys_are_checked_and_located() {
+        let c = |body: &str| load_scene_str(Path::new("t.toml"), &format!("{CAM}{body}"));
+        let e = c("aperture_radius = -0.1\n").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:4:19:") && e.contains("radius >= 0"), "{e}");
+        let e = c("fstop = 2.8\n").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:4:9:") && e.contains("focal_length"), "{e}");
+        let e = c("blades = 2\n").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:4:10:") && e.contains("3 or more"), "{e}");
+        let e = c("aperture_radius = 0.1\nfstop = 2\nfocal_length = 0.05\n").unwrap_err().to_string();
+        assert!(e.contains("not both"), "{e}");
+        let e = c("focus_distance = 0\n").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:4:18:") && e.contains("> 0"), "{e}");
+        // fstop and focal length give the radius; the focus defaults to the look_at distance.
+        let s = c("fstop = 2\nfocal_length = 0.05\nblades = 6\n").unwrap();
+        let lens = &s.animation.camera.lens;
+        assert!((lens.aperture_radius - 0.0125).abs() < 1e-12 && (lens.focus_distance - 5.0).abs() < 1e-12);
+        assert_eq!(lens.blades, 6);
+        // Animated focus: a track on focus_distance, checked per key.
+        let track = "[[camera.track]]\nproperty = \"focus_distance\"\nkeys = [{ time = 0, value = 2 }, { time = 1, value = -1 }]\n";
+        let e = c(&format!("aperture_radius = 0.1\n{track}")).unwrap_err().to_string();
+        assert!(e.contains("focus_distance") && e.contains("key 1"), "{e}");
+    }
+
+    #[test]
     fn bad_materials_lights_and_maps_are_located() {
         let m = |body: &str| err(&format!("{CAM}[[material]]\nname = \"m\"\n{body}"));
         let e = m("type = \"plastic\"\n");

@@ -324,9 +324,21 @@ pub struct CameraSpec {
     pub parent: Option<String>,
     /// Travel along a Bézier path (replaces `position`).
     pub path: Option<PathSpec>,
-    /// Animated position, look_at, vfov or orientation.
+    /// Animated position, look_at, vfov, orientation, aperture_radius or focus_distance.
     #[serde(default, rename = "track")]
     pub tracks: Vec<TrackSpec>,
+    /// Thin lens: radius of the aperture (scene units); 0 or absent: a pinhole.
+    pub aperture_radius: Option<f64>,
+    /// Thin lens: the f-number, with `focal_length`, instead of `aperture_radius`.
+    pub fstop: Option<f64>,
+    /// Thin lens: the focal length in scene units (0.05 for 50 mm in a scene in metres).
+    pub focal_length: Option<f64>,
+    /// Distance of the plane in focus along the view direction (default: to `look_at`).
+    pub focus_distance: Option<f64>,
+    /// Aperture blades: 0 (default) round, 3 or more a regular polygon.
+    pub blades: Option<u32>,
+    /// Rotation of the aperture polygon, degrees.
+    pub blade_rotation: Option<f64>,
 }
 
 fn default_vfov() -> f64 {

@@ -5,7 +5,6 @@ use std::f32::consts::PI;
 use glam::Vec3;
 
 use super::{BsdfFlags, BsdfSample};
-use crate::math::trig::sin_cos_small;
 
 #[derive(Debug, Clone, Copy)]
 pub struct Diffuse {
@@ -34,20 +33,9 @@ impl Diffuse {
     }
 }
 
-/// A cosine-weighted direction about +z (Malley's method on Shirley and Chiu's concentric
-/// disk, whose angle is within ±π/4 of an axis, so the short polynomials serve).
+/// A cosine-weighted direction about +z (Malley's method on the concentric disk).
 #[inline]
-pub fn cosine_hemisphere((u1, u2): (f32, f32)) -> Vec3 {
-    let (a, b) = (2.0 * u1 - 1.0, 2.0 * u2 - 1.0);
-    let (x, y) = if a == 0.0 && b == 0.0 {
-        (0.0, 0.0)
-    } else if a.abs() > b.abs() {
-        let (s, c) = sin_cos_small(PI / 4.0 * (b / a));
-        (a * c, a * s)
-    } else {
-        // φ = π/2 − π/4 (a/b): cos φ = sin(π/4 a/b), sin φ = cos(π/4 a/b).
-        let (s, c) = sin_cos_small(PI / 4.0 * (a / b));
-        (b * s, b * c)
-    };
+pub fn cosine_hemisphere(u: (f32, f32)) -> Vec3 {
+    let (x, y) = super::super::warp::concentric_disk(u);
     Vec3::new(x, y, (1.0 - x * x - y * y).max(0.0).sqrt())
 }

@@ -1,0 +1,110 @@
+//! Warps of the unit square onto shapes, shared by BSDFs, lights and cameras: each maps
+//! uniform (and stratified) numbers to uniform (or cosine-weighted) points, with little
+//! distortion so stratification carries over.
+
+use std::f32::consts::PI;
+
+use crate::math::trig::sin_cos_small;
+
+/// A uniform point on the unit disk (Shirley and Chiu's concentric map: its angle is within
+/// ±π/4 of an axis, so the short polynomials serve).
+#[inline]
+pub fn concentric_disk((u1, u2): (f32, f32)) -> (f32, f32) {
+    let (a, b) = (2.0 * u1 - 1.0, 2.0 * u2 - 1.0);
+    if a == 0.0 && b == 0.0 {
+        (0.0, 0.0)
+    } else if a.abs() > b.abs() {
+        let (s, c) = sin_cos_small(PI / 4.0 * (b / a));
+        (a * c, a * s)
+    } else {
+        // φ = π/2 − π/4 (a/b): cos φ = sin(π/4 a/b), sin φ = cos(π/4 a/b).
+        let (s, c) = sin_cos_small(PI / 4.0 * (a / b));
+        (b * s, b * c)
+    }
+}
+
+/// A uniform point in the regular `n`-gon (n >= 3) inscribed in the unit circle with a vertex
+/// at angle `rotation` (radians): one of its n triangles by the first number (rescaled), then
+/// a uniform point in that triangle.
+#[inline]
+pub fn regular_polygon((u1, u2): (f32, f32), n: u32, rotation: f32) -> (f32, f32) {
+    let k = ((u1 * n as f32) as u32).min(n - 1);
+    let u1 = (u1 * n as f32 - k as f32).clamp(0.0, 1.0);
+    let step = 2.0 * PI / n as f32;
+    let (s0, c0) = (rotation + step * k as f32).sin_cos();
+    let (s1, c1) = (rotation + step * (k + 1) as f32).sin_cos();
+    // Uniform in the triangle (centre, v_k, v_k+1): radial coordinate sqrt(u1).
+    let r = u1.sqrt();
+    let (w0, w1) = (r * (1.0 - u2), r * u2);
+    (w0 * c0 + w1 * c1, w0 * s0 + w1 * s1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Chi-square of `n` warped points over a grid of equal-area cells of the square [-1, 1]²
+    /// restricted to the shape (`inside`), against uniform density.
+    fn uniformity_p(warp: impl Fn((f32, f32)) -> (f32, f32), inside: impl Fn(f32, f32) -> bool) -> f64 {
+        let g = 24usize;
+        let cell = |x: f32, y: f32| {
+            let (i, j) = (((x + 1.0) * 0.5 * g as f32) as usize, ((y + 1.0) * 0.5 * g as f32) as usize);
+            i.min(g - 1) + g * j.min(g - 1)
+        };
+        // The expected share of each cell: the fraction of its area inside, by a fine grid.
+        let mut area = vec![0f64; g * g];
+        let f = 16;
+        for i in 0..g * f {
+            for j in 0..g * f {
+                let (x, y) =
+                    (-1.0 + (i as f32 + 0.5) * 2.0 / (g * f) as f32, -1.0 + (j as f32 + 0.5) * 2.0 / (g * f) as f32);
+                if inside(x, y) {
+                    area[cell(x, y)] += 1.0;
+                }
+            }
+        }
+        let total: f64 = area.iter().sum();
+        let n = 400_000u64;
+        let mut count = vec![0f64; g * g];
+        let mut h = 3u64;
+        for _ in 0..n {
+            h = crate::render::sampler::mix64(h);
+            let u = ((h >> 40) as f32 / 16_777_216.0, ((h >> 8) & 0xFF_FFFF) as f32 / 16_777_216.0);
+            let (x, y) = warp(u);
+            count[cell(x, y)] += 1.0;
+        }
+        let mut obs = Vec::new();
+        let mut exp = Vec::new();
+        for k in 0..g * g {
+            // Cells mostly inside (edge cells' share is approximate at this resolution).
+            if area[k] > 0.99 * (f * f) as f64 {
+                obs.push(count[k]);
+                exp.push(area[k] / total * n as f64);
+            } else if area[k] == 0.0 {
+                assert_eq!(count[k], 0.0, "a point outside the shape");
+            }
+        }
+        // Renormalised to the kept cells.
+        let (so, se): (f64, f64) = (obs.iter().sum(), exp.iter().sum());
+        let exp: Vec<f64> = exp.iter().map(|e| e * so / se).collect();
+        crate::render::stats::chi2_p_value(&obs, &exp)
+    }
+
+    #[test]
+    fn the_disk_and_polygon_warps_are_uniform() {
+        let p = uniformity_p(concentric_disk, |x, y| x * x + y * y <= 1.0);
+        assert!(p > 0.001, "disk: p = {p}");
+        for (n, rot) in [(5u32, 0.3f32), (6, 0.0)] {
+            let verts: Vec<(f32, f32)> =
+                (0..n).map(|k| (rot + 2.0 * PI * k as f32 / n as f32).sin_cos()).map(|(s, c)| (c, s)).collect();
+            let inside = |x: f32, y: f32| {
+                (0..n as usize).all(|k| {
+                    let (a, b) = (verts[k], verts[(k + 1) % n as usize]);
+                    (b.0 - a.0) * (y - a.1) - (b.1 - a.1) * (x - a.0) >= 0.0
+                })
+            };
+            let p = uniformity_p(|u| regular_polygon(u, n, rot), inside);
+            assert!(p > 0.001, "{n}-gon: p = {p}");
+        }
+    }
+}
