@@ -59,6 +59,27 @@ pub fn frame_files(scene: &Scene, f: i64) -> Vec<(ImageFormat, PathBuf)> {
     scene.output.formats.iter().map(|&fmt| (fmt, output::frame_path(&scene.output.pattern, f, fmt))).collect()
 }
 
+/// `ids.json` beside the frames: what each object and material ID of the AOV layers names
+/// (ID = 1 + the index below; 0 is the background).
+fn write_id_map(scene: &Scene) -> Result<PathBuf, BakeError> {
+    let dir =
+        std::path::Path::new(&scene.output.pattern).parent().map(std::path::Path::to_path_buf).unwrap_or_default();
+    let path = dir.join("ids.json");
+    let names = |it: &mut dyn Iterator<Item = String>| -> serde_json::Value {
+        serde_json::Value::Object(
+            it.enumerate().map(|(i, n)| ((i + 1).to_string(), serde_json::Value::String(n))).collect(),
+        )
+    };
+    let json = serde_json::json!({
+        "background": 0,
+        "object_id": names(&mut scene.objects.iter().map(|o| o.name.clone())),
+        "material_id": names(&mut scene.materials.iter().map(|m| m.name.clone())),
+    });
+    let text = serde_json::to_string_pretty(&json).expect("JSON of strings");
+    output::write_atomic(&path, text.as_bytes())?;
+    Ok(path)
+}
+
 pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> {
     let start = Instant::now();
     let mut summary = BakeSummary::default();
@@ -72,6 +93,9 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> 
         .filter(|&f| !(opts.skip_existing && frame_files(scene, f).iter().all(|(_, p)| p.is_file())))
         .collect();
     summary.skipped = opts.frames.len() - todo.len();
+    if scene.output.aovs.iter().any(|a| matches!(a, crate::model::Aov::ObjectId | crate::model::Aov::MaterialId)) {
+        summary.written.push(write_id_map(scene)?);
+    }
 
     let settings = render::Settings::new(&scene.render, &scene.output);
     let samples_per_frame = render::samples_per_frame(&settings);
@@ -117,16 +141,20 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> 
             }
             if new_world {
                 let world = World::from_pose(scene, &pose, &deformed);
-                renderer = Some(match (renderer.take(), geometry_static) {
-                    (None, true) => Renderer::new(world, settings),
-                    (Some(r), true) => Renderer::with_accel(world, settings, r.into_accel()),
-                    (previous, false) => {
-                        let tris = world.triangle_positions();
-                        let previous = previous.map(Renderer::into_accel);
-                        let bvh = trees.tree_for(&tris, previous, || World::at_frame(scene, 0).triangle_positions());
-                        Renderer::with_accel(world, settings, bvh)
+                renderer = Some(
+                    match (renderer.take(), geometry_static) {
+                        (None, true) => Renderer::new(world, settings),
+                        (Some(r), true) => Renderer::with_accel(world, settings, r.into_accel()),
+                        (previous, false) => {
+                            let tris = world.triangle_positions();
+                            let previous = previous.map(Renderer::into_accel);
+                            let bvh =
+                                trees.tree_for(&tris, previous, || World::at_frame(scene, 0).triangle_positions());
+                            Renderer::with_accel(world, settings, bvh)
+                        }
                     }
-                });
+                    .with_layers(&scene.output.aovs),
+                );
             }
         }
         let r = renderer.as_ref().expect("built above");
@@ -160,7 +188,7 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> 
                     Some(d) => output::encode_png_u8(d)?,
                     None => output::encode_png(&out.film, scene.output.png_depth, display)?,
                 },
-                ImageFormat::Exr => output::encode_exr(&out.film, scene.output.exr_precision)?,
+                ImageFormat::Exr => output::encode_exr_layers(&out.film, &frame.layers, scene.output.exr_precision)?,
             };
             output::write_atomic(&path, &bytes)?;
             summary.written.push(path);

@@ -67,3 +67,67 @@ fn openexr_reads_our_files() {
         }
     }
 }
+
+const AOV_READER: &str = r#"
+import sys, json, OpenEXR, numpy as np
+with OpenEXR.File(sys.argv[1], separate_channels=True) as f:
+    ch = f.channels()
+    out = {"names": sorted(ch.keys())}
+    h, w = ch["Z"].pixels.shape
+    out["Z_centre"] = float(ch["Z"].pixels[h // 2, w // 2])
+    out["Z_corner"] = str(ch["Z"].pixels[0, 0])
+    out["ids"] = sorted(set(int(v) for v in ch["object_id"].pixels.ravel()))
+    out["id_dtype"] = str(ch["object_id"].pixels.dtype)
+print(json.dumps(out))
+"#;
+
+#[test]
+#[ignore = "needs the OpenEXR Python bindings: bash tests/run.sh installs them and runs this"]
+fn openexr_reads_the_aov_channels_by_their_documented_names() {
+    if let Err(why) = reader_available() {
+        panic!("no OpenEXR Python module for {} ({why}); run bash tests/run.sh", python());
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("a.toml");
+    std::fs::write(
+        &scene,
+        "[output]\npath = \"a_{frame}.exr\"\nresolution = [32, 24]\n\
+         aovs = [\"albedo\", \"normal\", \"depth\", \"position\", \"object_id\", \"material_id\", \"alpha\"]\n\
+         [render]\nspp = 2\n[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\nvfov = 40\n\
+         [[material]]\nname = \"grey\"\nalbedo = [0.5, 0.5, 0.5]\n[[mesh]]\nshape = \"cube\"\nmaterial = \"grey\"\n",
+    )
+    .unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_bake")).args([scene.to_str().unwrap(), "-q"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let exr = dir.path().join("a_0.exr");
+    let o = Command::new(python()).args(["-c", AOV_READER, exr.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let names: Vec<&str> = v["names"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
+    for n in [
+        "R",
+        "G",
+        "B",
+        "A",
+        "albedo.R",
+        "albedo.G",
+        "albedo.B",
+        "N.X",
+        "N.Y",
+        "N.Z",
+        "Z",
+        "P.X",
+        "P.Y",
+        "P.Z",
+        "object_id",
+        "material_id",
+    ] {
+        assert!(names.contains(&n), "channel {n} missing from {names:?}");
+    }
+    // The cube's front face z = 1 is 4 units in front of the camera at the centre.
+    assert!((v["Z_centre"].as_f64().unwrap() - 4.0).abs() < 1e-5, "{}", v["Z_centre"]);
+    assert_eq!(v["Z_corner"], "inf");
+    assert_eq!(v["ids"], serde_json::json!([0, 1]));
+    assert_eq!(v["id_dtype"], "float32");
+    assert!(dir.path().join("ids.json").is_file());
+}

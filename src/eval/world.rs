@@ -18,6 +18,8 @@ pub struct WorldTriangle {
     /// Indices of the vertices in the world's attribute arrays.
     pub v: [u32; 3],
     pub material: u32,
+    /// Index of the triangle's object in the scene (the object ID AOV is this + 1).
+    pub object: u32,
     /// Which attributes the triangle's object has (`ATTR_*`).
     pub attrs: u8,
 }
@@ -80,7 +82,7 @@ impl World {
         let mut tangents = Vec::with_capacity(sized(has_tangents, total));
         let mut triangles = Vec::new();
         let mut base = 0u32;
-        for (obj, d) in scene.objects.iter().zip(deformed) {
+        for (oi, (obj, d)) in scene.objects.iter().zip(deformed).enumerate() {
             let n = d.positions.len();
             // A flipped object's normals turn with its faces.
             let sign = if obj.flip_normals { -1.0 } else { 1.0 };
@@ -123,7 +125,13 @@ impl World {
                 if ng.length_squared() <= 0.0 || !ng.is_finite() {
                     continue;
                 }
-                triangles.push(WorldTriangle { p, v: idx.map(|i| base + i), material: obj.material, attrs });
+                triangles.push(WorldTriangle {
+                    p,
+                    v: idx.map(|i| base + i),
+                    material: obj.material,
+                    object: oi as u32,
+                    attrs,
+                });
             }
             base += n as u32;
         }

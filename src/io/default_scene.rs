@@ -100,6 +100,7 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
             fps: FPS,
             png_depth: 8,
             exr_precision: ExrPrecision::F32,
+            aovs: Vec::new(),
         },
         render: RenderSettings {
             spp: 64,

@@ -30,7 +30,9 @@ pub use material::{
     UvTransform,
 };
 pub use object::{AlignRequest, Object, TriMesh};
-pub use settings::{ExrPrecision, ImageFormat, LightSampling, OutputSettings, RenderSettings, SamplerKind, ToneMap};
+pub use settings::{
+    Aov, ExrPrecision, ImageFormat, LightSampling, OutputSettings, RenderSettings, SamplerKind, ToneMap,
+};
 
 /// A validated scene, ready to be evaluated frame by frame.
 #[derive(Debug, Clone)]

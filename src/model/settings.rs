@@ -15,6 +15,27 @@ pub struct OutputSettings {
     pub fps: f64,
     pub png_depth: u32,
     pub exr_precision: ExrPrecision,
+    /// Extra layers written into the EXR beside R, G, B (docs/aovs.md).
+    pub aovs: Vec<Aov>,
+}
+
+/// An arbitrary output variable: a per-pixel layer beside the image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Aov {
+    /// First-hit reflectance, the mean over the pixel's samples (`albedo.R/G/B`).
+    Albedo,
+    /// World-space shading normal at the pixel centre, facing the camera (`N.X/Y/Z`).
+    Normal,
+    /// Distance along the camera's view axis (-Z) to the surface at the pixel centre (`Z`).
+    Depth,
+    /// World position of the surface at the pixel centre (`P.X/Y/Z`).
+    Position,
+    /// 1 + the index of the object at the pixel centre, 0 for none (`object_id`).
+    ObjectId,
+    /// 1 + the index of the material at the pixel centre, 0 for none (`material_id`).
+    MaterialId,
+    /// The fraction of the pixel's camera rays that hit a surface (`A`).
+    Alpha,
 }
 
 /// Integrator and display settings.

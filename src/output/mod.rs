@@ -164,6 +164,38 @@ pub fn encode_exr(img: &Image, precision: ExrPrecision) -> Result<Vec<u8>, Outpu
     Ok(cursor.into_inner())
 }
 
+/// An EXR with R, G, B (at `precision`) and the AOV layers' channels beside them (always
+/// f32: object and material IDs must stay exact integers), names as docs/aovs.md lists.
+pub fn encode_exr_layers(
+    img: &Image,
+    layers: &[crate::render::film::Layer],
+    precision: ExrPrecision,
+) -> Result<Vec<u8>, OutputError> {
+    use exr::prelude::*;
+    if layers.is_empty() {
+        return encode_exr(img, precision);
+    }
+    let rgb = |k: usize| -> FlatSamples {
+        let v = img.pixels.iter().map(|p| p[k]);
+        match precision {
+            ExrPrecision::F32 => FlatSamples::F32(v.collect()),
+            ExrPrecision::F16 => FlatSamples::F16(v.map(f16::from_f32).collect()),
+        }
+    };
+    let mut list: Vec<AnyChannel<FlatSamples>> =
+        vec![AnyChannel::new("R", rgb(0)), AnyChannel::new("G", rgb(1)), AnyChannel::new("B", rgb(2))];
+    for l in layers {
+        for (name, v) in &l.channels {
+            list.push(AnyChannel::new(*name, FlatSamples::F32(v.clone())));
+        }
+    }
+    let size = (img.width as usize, img.height as usize);
+    let layer = Layer::new(size, LayerAttributes::default(), Encoding::SMALL_LOSSLESS, AnyChannels::sort(list.into()));
+    let mut cursor = Cursor::new(Vec::new());
+    exr::image::Image::from_layer(layer).write().to_buffered(&mut cursor).map_err(OutputError::EncodeExr)?;
+    Ok(cursor.into_inner())
+}
+
 /// Reads the R, G, B channels of an EXR's first layer as linear f32 film.
 pub fn read_exr(path: &Path) -> Result<Image, OutputError> {
     let img = exr::prelude::read_first_rgba_layer_from_file(

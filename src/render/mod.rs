@@ -32,10 +32,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use crate::eval::World;
-use crate::model::{LightSampling, SamplerKind};
+use crate::model::{Aov, LightSampling, SamplerKind};
 use accel::Bvh;
 use camera::Camera;
-use film::{Filter, Frame, FrameStats, Image, PixelSum};
+use film::{Filter, Frame, FrameStats, Image, Layer, PixelSum};
+use integrator::aov::CentreHit;
 use light::Lights;
 use light::sampler::LightSampler;
 use material::Material;
@@ -80,9 +81,14 @@ pub struct Renderer {
     light_sampler: LightSampler,
     /// Some material is not opaque: rays test coverage at every hit.
     has_alpha: bool,
+    /// The AOV layers `render_frame` makes.
+    layers: Vec<Aov>,
     filter: Filter,
     pub(crate) settings: Settings,
 }
+
+/// A pixel's sums over its samples, and the surface at its centre (for the geometric AOVs).
+type PixelResult = (PixelSum, Option<CentreHit>);
 
 /// Tile edge in pixels: small enough to balance two cores, large enough to amortise scheduling.
 const TILE: u32 = 16;
@@ -100,7 +106,24 @@ impl Renderer {
         let light_sampler = LightSampler::new(&lights.all, settings.light_sampling, lights.radius);
         let has_alpha = materials.iter().any(|m| !m.is_opaque());
         let normals = world.triangles.iter().map(interaction::geometric_normal).collect();
-        Renderer { world, accel, materials, normals, lights, light_sampler, has_alpha, filter: Filter::Box, settings }
+        Renderer {
+            world,
+            accel,
+            materials,
+            normals,
+            lights,
+            light_sampler,
+            has_alpha,
+            layers: Vec::new(),
+            filter: Filter::Box,
+            settings,
+        }
+    }
+
+    /// Makes `render_frame` also write these AOV layers (`[output] aovs`).
+    pub fn with_layers(mut self, layers: &[Aov]) -> Renderer {
+        self.layers = layers.to_vec();
+        self
     }
 
     /// Gives the BVH back (to refit it for the next frame).
@@ -125,7 +148,8 @@ impl Renderer {
         let tiles_x = s.width.div_ceil(TILE);
         let tiles_y = s.height.div_ceil(TILE);
         let tiles: Vec<(u32, u32)> = (0..tiles_y).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
-        let results: Vec<Option<Vec<PixelSum>>> = tiles
+        let geometric = self.layers.iter().any(|a| !matches!(a, Aov::Albedo | Aov::Alpha));
+        let results: Vec<Option<Vec<PixelResult>>> = tiles
             .par_iter()
             .map(|&(tx, ty)| {
                 if cancel.load(Ordering::Relaxed) {
@@ -149,7 +173,9 @@ impl Renderer {
                             let (o, d) = cam.generate_ray(x as f32 + jx, y as f32 + jy, u_lens);
                             sum.add(&self.li(o, d, &mut smp));
                         }
-                        out.push(sum);
+                        let centre =
+                            if geometric { self.centre_hit(&cam, x, y, &fs.start(x, y, pixel, 0)) } else { None };
+                        out.push((sum, centre));
                     }
                 }
                 on_tile(((x1 - x0) * (y1 - y0)) as u64 * s.spp as u64);
@@ -162,13 +188,15 @@ impl Renderer {
         } else {
             (None, None)
         };
+        let n = (s.width * s.height) as usize;
+        let mut layers: Vec<Layer> = self.layers.iter().map(|&a| Layer::new(a, n)).collect();
         let mut stats = FrameStats::default();
         for (&(tx, ty), r) in tiles.iter().zip(results) {
             let px = r?;
             let x0 = tx * TILE;
             let y0 = ty * TILE;
             let w = (x0 + TILE).min(s.width) - x0;
-            for (k, p) in px.into_iter().enumerate() {
+            for (k, (p, centre)) in px.into_iter().enumerate() {
                 let x = x0 + k as u32 % w;
                 let y = y0 + k as u32 / w;
                 let i = (y * s.width + x) as usize;
@@ -177,9 +205,21 @@ impl Renderer {
                 if let (Some(a), Some(n)) = (albedo.as_mut(), normal.as_mut()) {
                     (a.pixels[i], n.pixels[i]) = p.guides(s.spp);
                 }
+                for l in layers.iter_mut() {
+                    match (l.aov, centre) {
+                        (Aov::Albedo, _) => l.set(i, &p.guides(s.spp).0.to_array()),
+                        (Aov::Alpha, _) => l.set(i, &[p.alpha(s.spp)]),
+                        (Aov::Normal, Some(c)) => l.set(i, &c.normal.to_array()),
+                        (Aov::Depth, Some(c)) => l.set(i, &[c.depth]),
+                        (Aov::Position, Some(c)) => l.set(i, &c.position.to_array()),
+                        (Aov::ObjectId, Some(c)) => l.set(i, &[(c.object + 1) as f32]),
+                        (Aov::MaterialId, Some(c)) => l.set(i, &[(c.material + 1) as f32]),
+                        (Aov::Normal | Aov::Depth | Aov::Position | Aov::ObjectId | Aov::MaterialId, None) => {}
+                    }
+                }
             }
         }
-        Some(Frame { image: img, albedo, normal, stats })
+        Some(Frame { image: img, albedo, normal, layers, stats })
     }
 
     /// Renders one frame's image (no AOVs).

@@ -184,6 +184,22 @@ pub struct OutputSpec {
     /// Sample type of EXR channels.
     #[serde(default = "default_exr_precision")]
     pub exr_precision: ExrPrecisionSpec,
+    /// Extra EXR layers (docs/aovs.md).
+    #[serde(default)]
+    pub aovs: Vec<AovSpec>,
+}
+
+/// A name in `[output] aovs`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AovSpec {
+    Albedo,
+    Normal,
+    Depth,
+    Position,
+    ObjectId,
+    MaterialId,
+    Alpha,
 }
 
 impl Default for OutputSpec {
@@ -197,6 +213,7 @@ impl Default for OutputSpec {
             fps: default_fps(),
             png_depth: default_png_depth(),
             exr_precision: default_exr_precision(),
+            aovs: Vec::new(),
         }
     }
 }
@@ -730,5 +747,6 @@ macro_rules! into_model {
 into_model!(FormatSpec => crate::model::ImageFormat { Png, Exr });
 into_model!(ExrPrecisionSpec => crate::model::ExrPrecision { F32, F16 });
 into_model!(ToneMapSpec => crate::model::ToneMap { Clamp, Aces });
+into_model!(AovSpec => crate::model::Aov { Albedo, Normal, Depth, Position, ObjectId, MaterialId, Alpha });
 into_model!(LightSamplingSpec => crate::model::LightSampling { Area, Power });
 into_model!(SamplerSpec => crate::model::SamplerKind { Independent, Sobol, ZSobol });

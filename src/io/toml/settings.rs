@@ -59,6 +59,15 @@ pub(super) fn output(ctx: &Ctx, dir: &Path, o: &OutputSpec) -> Result<OutputSett
         fps: o.fps,
         png_depth: o.png_depth,
         exr_precision: o.exr_precision.into(),
+        aovs: {
+            let mut a: Vec<crate::model::Aov> = Vec::new();
+            for s in &o.aovs {
+                if !a.contains(&(*s).into()) {
+                    a.push((*s).into());
+                }
+            }
+            a
+        },
     })
 }
 

@@ -54,6 +54,22 @@ impl Camera {
         }
     }
 
+    fn base(&self) -> &Perspective {
+        match self {
+            Camera::Perspective(c) | Camera::ThinLens { base: c, .. } => c,
+        }
+    }
+
+    /// The centre of projection (of the lens).
+    pub fn origin(&self) -> Vec3 {
+        self.base().origin
+    }
+
+    /// The unit view direction (the camera's -Z).
+    pub fn forward(&self) -> Vec3 {
+        self.base().forward
+    }
+
     /// Whether rays need a point on the lens (a 2D sample of their own).
     #[inline]
     pub fn has_lens(&self) -> bool {

@@ -4,6 +4,7 @@
 use glam::Vec3;
 
 use super::integrator::PathResult;
+use crate::model::Aov;
 
 /// Linear RGB, one `Vec3` per pixel, row 0 at the top.
 #[derive(Debug, Clone, PartialEq)]
@@ -52,6 +53,8 @@ pub struct PixelSum {
     radiance: Vec3,
     albedo: Vec3,
     normal: Vec3,
+    /// Samples whose camera ray hit a surface.
+    hits: u32,
     /// Samples whose radiance was NaN or infinite (dropped, as pbrt does).
     pub invalid: u64,
 }
@@ -63,6 +66,7 @@ impl PixelSum {
             self.albedo += f.albedo;
             self.normal += f.normal;
         }
+        self.hits += r.hit as u32;
         if r.radiance.is_finite() {
             self.radiance += r.radiance;
         } else {
@@ -76,6 +80,12 @@ impl PixelSum {
         self.radiance / spp as f32
     }
 
+    /// The fraction of the samples whose camera ray hit a surface.
+    #[inline]
+    pub fn alpha(&self, spp: u32) -> f32 {
+        self.hits as f32 / spp as f32
+    }
+
     /// The guides: mean albedo and the direction of the summed normals.
     #[inline]
     pub fn guides(&self, spp: u32) -> (Vec3, Vec3) {
@@ -83,12 +93,46 @@ impl PixelSum {
     }
 }
 
-/// A rendered frame: the image and, when asked for, its AOVs.
+/// A rendered frame: the image and, when asked for, the denoiser's guides and AOV layers.
 pub struct Frame {
     pub image: Image,
     pub albedo: Option<Image>,
     pub normal: Option<Image>,
+    /// The `[output] aovs` layers, in the order asked.
+    pub layers: Vec<Layer>,
     pub stats: FrameStats,
+}
+
+/// One AOV as EXR channels: names (docs/aovs.md) and row-major values.
+#[derive(Debug, Clone)]
+pub struct Layer {
+    pub aov: Aov,
+    pub channels: Vec<(&'static str, Vec<f32>)>,
+}
+
+impl Layer {
+    /// An empty layer of `n` pixels with the AOV's channels (their background values).
+    pub fn new(aov: Aov, n: usize) -> Layer {
+        let names: &[&'static str] = match aov {
+            Aov::Albedo => &["albedo.R", "albedo.G", "albedo.B"],
+            Aov::Normal => &["N.X", "N.Y", "N.Z"],
+            Aov::Depth => &["Z"],
+            Aov::Position => &["P.X", "P.Y", "P.Z"],
+            Aov::ObjectId => &["object_id"],
+            Aov::MaterialId => &["material_id"],
+            Aov::Alpha => &["A"],
+        };
+        // Depth of the background: infinitely far (Blender writes 1e10).
+        let empty = if aov == Aov::Depth { f32::INFINITY } else { 0.0 };
+        Layer { aov, channels: names.iter().map(|&c| (c, vec![empty; n])).collect() }
+    }
+
+    #[inline]
+    pub fn set(&mut self, i: usize, v: &[f32]) {
+        for (c, x) in self.channels.iter_mut().zip(v) {
+            c.1[i] = *x;
+        }
+    }
 }
 
 /// Counts of what went wrong in a frame without stopping it.

@@ -1,5 +1,7 @@
-//! Integrators: radiance along a camera ray. `path.rs` is the path tracer (NEE + MIS).
+//! Integrators: radiance along a camera ray. `path.rs` is the path tracer (NEE + MIS);
+//! `aov.rs` the surface at a pixel's centre, for the geometric AOV layers.
 
+pub(crate) mod aov;
 mod path;
 
 use glam::Vec3;
@@ -10,6 +12,8 @@ pub struct PathResult {
     pub radiance: Vec3,
     /// The first surface hit's albedo and shading normal, if the path hit one that reflects.
     pub first: Option<FirstHit>,
+    /// The camera ray hit a surface (for the alpha AOV).
+    pub hit: bool,
 }
 
 #[derive(Debug, Clone, Copy)]

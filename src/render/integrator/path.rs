@@ -54,7 +54,7 @@ impl Renderer {
     /// The first surface the ray stops at (alpha taken into account), with the distance from
     /// `origin` to it.
     #[inline]
-    fn trace(&self, mut origin: Vec3, dir: Vec3, sampler: &Sampler) -> Option<(Hit, f32)> {
+    pub(super) fn trace(&self, mut origin: Vec3, dir: Vec3, sampler: &Sampler) -> Option<(Hit, f32)> {
         let mut travelled = 0.0f32;
         for crossing in 0..MAX_ALPHA_CROSSINGS {
             let hit = self.accel.intersect(origin, dir, f32::INFINITY)?;
@@ -120,6 +120,7 @@ impl Renderer {
         // weight: light sampling could not have found it.
         let mut prev_delta = true;
         let mut depth: u32 = 0; // index of the current path vertex; segments so far = depth + 1
+        let mut hit_any = false;
         loop {
             // This vertex's numbers are drawn before the ray is traced: they do not depend on
             // the hit, so the processor computes them while the traversal runs.
@@ -140,6 +141,7 @@ impl Renderer {
                 }
                 break;
             };
+            hit_any = true;
             let si = SurfaceInteraction::new(&self.world, &hit, dir, self.normals[hit.triangle as usize]);
             let mat = &self.materials[si.material as usize];
 
@@ -207,6 +209,6 @@ impl Renderer {
             origin = spawn(bs.wi);
             dir = bs.wi;
         }
-        PathResult { radiance: l, first }
+        PathResult { radiance: l, first, hit: hit_any }
     }
 }
