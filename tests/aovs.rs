@@ -36,6 +36,12 @@ fn depth_of_a_plane_is_exact() {
     );
     let f = render(&text, &[Aov::Depth, Aov::Position]);
     let z = channel(&f, Aov::Depth, 0);
+    // The exported camera (--export-cameras) projects each pixel's position to its centre,
+    // at OpenCV depth Z.
+    let scene = scene_from_str(&text);
+    let pose = bake::eval::pose(&scene, 0.0);
+    let cam = bake::output::cameras::CameraFrame::new(0, 0.0, &pose.camera, w, h);
+    let w2c = glam::DMat4::from_cols_array_2d(&cam.world_to_camera_opencv).transpose();
     // The analytic depth: the pinhole ray through each pixel centre meets y = 0 at
     // t = eye.y / -d.y; its depth along the view axis is t (d . forward).
     let fwd = (target - eye).normalize();
@@ -59,8 +65,21 @@ fn depth_of_a_plane_is_exact() {
             let expect = t * d.dot(fwd);
             let got = z[(y * w + x) as usize] as f64;
             assert!(((got - expect) / expect).abs() < 1e-5, "pixel ({x}, {y}): depth {got} vs {expect}");
-            let py = channel(&f, Aov::Position, 1)[(y * w + x) as usize];
+            let i = (y * w + x) as usize;
+            let py = channel(&f, Aov::Position, 1)[i];
             assert!(py.abs() < 1e-6, "on the plane: P.Y = {py}");
+            let p = glam::DVec3::new(
+                channel(&f, Aov::Position, 0)[i] as f64,
+                py as f64,
+                channel(&f, Aov::Position, 2)[i] as f64,
+            );
+            let c = w2c.transform_point3(p);
+            let (u, v) = (cam.fx * c.x / c.z + cam.cx, cam.fy * c.y / c.z + cam.cy);
+            assert!(
+                (u - x as f64).abs() < 1e-3 && (v - y as f64).abs() < 1e-3,
+                "pixel ({x}, {y}) projects to ({u}, {v})"
+            );
+            assert!(((c.z - got) / got).abs() < 1e-5, "OpenCV z {} vs Z {got}", c.z);
             checked += 1;
         }
     }

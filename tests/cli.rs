@@ -179,3 +179,26 @@ fn png_16_bit_and_exr_half_are_written() {
     assert_eq!((exr.width, exr.height), (8, 4));
     assert_eq!(exr.get(3, 2), glam::Vec3::new(0.25, 0.5, 1.0)); // exact in f16
 }
+
+#[test]
+fn export_cameras_writes_intrinsics_and_both_extrinsics() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = repo().join("scenes/flythrough/flythrough.toml");
+    let out = dir.path().join("cams.json");
+    let o = bake(
+        dir.path(),
+        &[scene.to_str().unwrap(), "--frames", "0..3", "--no-render", "--export-cameras", out.to_str().unwrap(), "-q"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!((v["width"].as_u64(), v["height"].as_u64()), (Some(320), Some(180)));
+    let frames = v["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 3);
+    let f = &frames[0];
+    // fy from the vertical field of view (42 degrees at frame 0), principal point at the centre.
+    let fy = 90.0 / (21f64).to_radians().tan();
+    assert!((f["fy"].as_f64().unwrap() - fy).abs() < 1e-9 && f["cx"].as_f64() == Some(159.5), "{f}");
+    assert_eq!(f["K"][2], serde_json::json!([0.0, 0.0, 1.0]));
+    assert!(f["world_to_camera_opencv"].is_array() && f["camera_to_world_opengl"].is_array());
+    assert!(v["conventions"]["K"].as_str().unwrap().contains("OpenCV"));
+}

@@ -52,6 +52,10 @@ pub struct BakeArgs {
     /// Write the baked camera and node transforms of every frame to this JSON file.
     #[arg(long, value_name = "OUT.json")]
     pub export_transforms: Option<PathBuf>,
+    /// Write every frame's camera for vision tools to this JSON file: intrinsics K (fx, fy,
+    /// cx, cy in pixels), world-to-camera in OpenCV's and OpenGL's conventions (docs/aovs.md).
+    #[arg(long, value_name = "OUT.json")]
+    pub export_cameras: Option<PathBuf>,
     /// Write every deformed mesh of each frame in world space: a pattern with {mesh} and
     /// {frame}, ending in .ply (binary) or .obj (see docs/cli.md).
     #[arg(long, value_name = "PATTERN")]

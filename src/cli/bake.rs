@@ -36,8 +36,12 @@ pub(super) fn run(args: BakeArgs) -> Result<(), Error> {
         }
         None => frames.iter().map(|&f| Sample { number: f, time: s.frame_time(f) }).collect(),
     };
-    if args.no_render && args.export_geometry.is_none() && args.export_transforms.is_none() {
-        return Err(usage("--no-render needs --export-geometry or --export-transforms"));
+    if args.no_render
+        && args.export_geometry.is_none()
+        && args.export_transforms.is_none()
+        && args.export_cameras.is_none()
+    {
+        return Err(usage("--no-render needs --export-geometry, --export-transforms or --export-cameras"));
     }
     if let Some(pat) = &args.export_geometry {
         crate::output::geometry::check_pattern(pat, s.objects.len(), samples.len())
@@ -69,6 +73,23 @@ pub(super) fn run(args: BakeArgs) -> Result<(), Error> {
         crate::output::write_atomic(out, &json)?;
         if !args.quiet {
             eprintln!("wrote transforms of {} frames to {}", frames.len(), out.display());
+        }
+    }
+    if let Some(out) = &args.export_cameras {
+        use crate::output::cameras::{CameraFrame, CamerasExport, conventions};
+        let (w, h) = (s.output.width, s.output.height);
+        let cams = frames
+            .iter()
+            .map(|&f| {
+                let t = s.frame_time(f);
+                CameraFrame::new(f, t, &crate::eval::pose(&s, t).camera, w, h)
+            })
+            .collect();
+        let export = CamerasExport { conventions: conventions(), width: w, height: h, fps: s.output.fps, frames: cams };
+        let json = serde_json::to_vec_pretty(&export).expect("JSON of numbers");
+        crate::output::write_atomic(out, &json)?;
+        if !args.quiet {
+            eprintln!("wrote cameras of {} frames to {}", frames.len(), out.display());
         }
     }
     if args.no_render {

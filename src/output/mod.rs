@@ -3,6 +3,7 @@
 //! written to a temporary file beside its target and renamed into place, so an
 //! interrupted bake never leaves a truncated frame under the final name).
 
+pub mod cameras;
 pub mod geometry;
 pub mod pattern;
 pub(crate) mod transforms;
