@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::eval::World;
-use crate::eval::world::deform_all;
+use crate::eval::world::{deform_all, shutter_motion, vertices_and_camera};
 use crate::model::{ImageFormat, Scene};
 use crate::output::{self, OutputError};
 use crate::post::display::DisplaySettings;
@@ -125,6 +125,9 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> 
     // moves gets the frame-0 tree refitted per frame (see `accel::refit`).
     let is_static = scene.animation.is_static();
     let geometry_static = scene.animation.geometry_is_static();
+    // The motion AOV needs the vertices and camera of the neighbouring frames.
+    let wants_flow = scene.output.aovs.contains(&crate::model::Aov::Motion);
+    let neighbour = |g: i64| vertices_and_camera(scene, g);
     let mut renderer: Option<Renderer> = None;
     let mut trees = FrameTrees::new();
     for &f in &todo {
@@ -140,21 +143,25 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> 
                 summary.meshes_written += output::geometry::write_sample(&scene.objects, &deformed, pattern, f)?.len();
             }
             if new_world {
-                let world = World::from_pose(scene, &pose, &deformed);
-                renderer = Some(
-                    match (renderer.take(), geometry_static) {
-                        (None, true) => Renderer::new(world, settings),
-                        (Some(r), true) => Renderer::with_accel(world, settings, r.into_accel()),
-                        (previous, false) => {
-                            let tris = world.triangle_positions();
-                            let previous = previous.map(Renderer::into_accel);
-                            let bvh =
-                                trees.tree_for(&tris, previous, || World::at_frame(scene, 0).triangle_positions());
-                            Renderer::with_accel(world, settings, bvh)
-                        }
+                let mut world = World::from_pose(scene, &pose, &deformed);
+                world.motion = shutter_motion(scene, f);
+                let r = match (renderer.take(), geometry_static) {
+                    (None, true) => Renderer::new(world, settings),
+                    (Some(r), true) => Renderer::with_accel(world, settings, r.into_accel()),
+                    // Triangles moving during the shutter: a motion tree of this frame.
+                    (_, false) if world.geometry_moves() => {
+                        let bvh = Renderer::build_accel(&world);
+                        Renderer::with_accel(world, settings, bvh)
                     }
-                    .with_layers(&scene.output.aovs),
-                );
+                    (previous, false) => {
+                        let tris = world.triangle_positions();
+                        let previous = previous.map(Renderer::into_accel);
+                        let bvh = trees.tree_for(&tris, previous, || World::at_frame(scene, 0).triangle_positions());
+                        Renderer::with_accel(world, settings, bvh)
+                    }
+                }
+                .with_layers(&scene.output.aovs);
+                renderer = Some(if wants_flow { r.with_flow(neighbour(f - 1), neighbour(f + 1)) } else { r });
             }
         }
         let r = renderer.as_ref().expect("built above");

@@ -51,6 +51,51 @@ pub struct World {
     pub camera: Camera,
     pub environment: Environment,
     pub lights: Vec<WorldLight>,
+    /// What moves while the shutter is open (`None`: nothing, or shutter 0).
+    pub motion: Option<Motion>,
+}
+
+/// The motion across a frame's shutter, at `steps + 1` instants spread evenly from its
+/// opening to its closing; between two instants everything moves linearly (Embree's
+/// multi-segment linear motion). The triangles, materials and lights of the `World` are
+/// those of the frame's own time.
+#[derive(Debug, Clone)]
+pub struct Motion {
+    /// Where the frame's time lies in the shutter, in [0, 1] (0.5 for a centred shutter):
+    /// the time of the AOVs.
+    pub frame_time: f32,
+    /// Per step, every vertex's position, indexed as `WorldTriangle::v`; empty when the
+    /// geometry does not move.
+    pub positions: Vec<Vec<Vec3>>,
+    /// Per step, the vertex normals (as `World::normals`); empty when the geometry does not
+    /// move or has none.
+    pub normals: Vec<Vec<Vec3>>,
+    /// The camera at each step; empty when it does not move.
+    pub cameras: Vec<Camera>,
+}
+
+impl Motion {
+    /// The segment a time in [0, 1] falls in and the fraction along it, for `n` steps.
+    #[inline]
+    pub fn segment(n: usize, time: f32) -> (usize, f32) {
+        let segments = n - 1;
+        let x = time.clamp(0.0, 1.0) * segments as f32;
+        let k = (x as usize).min(segments - 1);
+        (k, x - k as f32)
+    }
+
+    /// Triangle `t`'s vertices at `time` (the geometry moves).
+    #[inline]
+    pub fn triangle(&self, t: &WorldTriangle, time: f32) -> [Vec3; 3] {
+        let (k, f) = Self::segment(self.positions.len(), time);
+        let (a, b) = (&self.positions[k], &self.positions[k + 1]);
+        t.v.map(|i| a[i as usize].lerp(b[i as usize], f))
+    }
+
+    /// Every triangle of `world` at each step (what the motion tree is built over).
+    pub fn triangle_steps(&self, world: &World) -> Vec<Vec<[Vec3; 3]>> {
+        self.positions.iter().map(|p| world.triangles.iter().map(|t| t.v.map(|i| p[i as usize])).collect()).collect()
+    }
 }
 
 impl World {
@@ -59,10 +104,17 @@ impl World {
         self.triangles.iter().map(|t| t.p).collect()
     }
 
-    /// The world at a frame.
+    /// The world at a frame, with its motion over the shutter (`[render] shutter`).
     pub fn at_frame(scene: &Scene, frame: i64) -> World {
         let pose = super::pose(scene, scene.frame_time(frame));
-        World::from_pose(scene, &pose, &deform_all(scene, &pose))
+        let mut w = World::from_pose(scene, &pose, &deform_all(scene, &pose));
+        w.motion = shutter_motion(scene, frame);
+        w
+    }
+
+    /// Whether triangles move while the shutter is open.
+    pub fn geometry_moves(&self) -> bool {
+        self.motion.as_ref().is_some_and(|m| !m.positions.is_empty())
     }
 
     /// Flattens the scene's objects, deformed for `pose` (`deformed[i]` is object i, as
@@ -146,15 +198,7 @@ impl World {
                 mat.emission = color * strength;
             }
         }
-        let c = pose.camera;
-        let camera = Camera {
-            camera_to_world: DMat4::as_mat4(&c.camera_to_world),
-            vfov_deg: c.vfov_deg as f32,
-            aperture_radius: c.aperture_radius as f32,
-            focus_distance: c.focus_distance as f32,
-            blades: c.blades,
-            blade_rotation_deg: c.blade_rotation_deg as f32,
-        };
+        let camera = camera_of(pose);
         let lights = scene.lights.iter().map(|l| place_light(l, pose)).collect();
         World {
             triangles,
@@ -166,8 +210,87 @@ impl World {
             camera,
             environment: scene.environment.clone(),
             lights,
+            motion: None,
         }
     }
+}
+
+/// The camera of a pose.
+pub fn camera_of(pose: &Pose) -> Camera {
+    let c = pose.camera;
+    Camera {
+        camera_to_world: DMat4::as_mat4(&c.camera_to_world),
+        vfov_deg: c.vfov_deg as f32,
+        aperture_radius: c.aperture_radius as f32,
+        focus_distance: c.focus_distance as f32,
+        blades: c.blades,
+        blade_rotation_deg: c.blade_rotation_deg as f32,
+    }
+}
+
+/// Every vertex position of the deformed objects, in the order of the world's attribute
+/// arrays; and their normals (turned with flipped objects; zeros for objects without), if
+/// any object has normals.
+pub fn flatten_vertices(scene: &Scene, deformed: &[Deformed]) -> (Vec<Vec3>, Vec<Vec3>) {
+    let positions = deformed.iter().flat_map(|d| d.positions.iter().copied()).collect();
+    let mut normals = Vec::new();
+    if deformed.iter().any(|d| d.normals.is_some()) {
+        for (obj, d) in scene.objects.iter().zip(deformed) {
+            let sign = if obj.flip_normals { -1.0 } else { 1.0 };
+            match &d.normals {
+                Some(ns) => normals.extend(ns.iter().map(|&v| v * sign)),
+                None => normals.extend(std::iter::repeat_n(Vec3::ZERO, d.positions.len())),
+            }
+        }
+    }
+    (positions, normals)
+}
+
+/// Every vertex position and the camera of the scene at frame `frame` (the neighbours a
+/// motion AOV needs).
+pub fn vertices_and_camera(scene: &Scene, frame: i64) -> (Vec<Vec3>, Camera) {
+    let pose = super::pose(scene, scene.frame_time(frame));
+    let (positions, _) = flatten_vertices(scene, &deform_all(scene, &pose));
+    (positions, camera_of(&pose))
+}
+
+/// What moves while frame `frame`'s shutter is open: the scene evaluated at
+/// `motion_steps + 1` instants over it. `None` at shutter 0 or when nothing moves, so a
+/// still frame costs what it did without motion blur.
+pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
+    let r = &scene.render;
+    if r.shutter <= 0.0 || scene.animation.is_static() {
+        return None;
+    }
+    let t = scene.frame_time(frame);
+    let (open, close) = r.shutter_interval(t, scene.output.fps);
+    let steps = r.motion_steps.max(1) as usize;
+    let geometry = !scene.animation.geometry_is_static();
+    let (mut positions, mut normals, mut cameras) = (Vec::new(), Vec::new(), Vec::new());
+    for s in 0..=steps {
+        let ts = open + (close - open) * s as f64 / steps as f64;
+        let pose = super::pose(scene, ts);
+        if geometry {
+            let (p, n) = flatten_vertices(scene, &deform_all(scene, &pose));
+            positions.push(p);
+            normals.push(n);
+        }
+        cameras.push(camera_of(&pose));
+    }
+    if positions.windows(2).all(|w| w[0] == w[1]) {
+        positions.clear();
+        normals.clear();
+    }
+    if normals.iter().all(Vec::is_empty) {
+        normals.clear();
+    }
+    if cameras.windows(2).all(|w| w[0] == w[1]) {
+        cameras.clear();
+    }
+    if positions.is_empty() && cameras.is_empty() {
+        return None;
+    }
+    Some(Motion { frame_time: ((t - open) / (close - open)) as f32, positions, normals, cameras })
 }
 
 /// A light in world space at the pose: its node's transform applied.

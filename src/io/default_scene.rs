@@ -111,6 +111,9 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
             exposure: 0.0,
             light_sampling: LightSampling::Power,
             sampler: SamplerKind::Sobol,
+            shutter: 0.0,
+            shutter_position: crate::model::ShutterPosition::Center,
+            motion_steps: 2,
         },
         environment: Environment::constant(Vec3::new(0.35, 0.4, 0.5)),
         lights: vec![Light {

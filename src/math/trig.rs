@@ -18,8 +18,12 @@ pub fn sin_cos_small(x: f32) -> (f32, f32) {
 /// (sin, cos) of 2π·u, for any finite u (in turns; sampling passes u in [0, 1)).
 #[inline]
 pub fn sin_cos_turns(u: f32) -> (f32, f32) {
-    // Nearest quarter turn q, remainder within ±1/8 turn (±π/4).
-    let q = (u * 4.0).round();
+    // Nearest quarter turn q, remainder within ±1/8 turn (±π/4). Rounded by a truncating
+    // conversion: `f32::round` is a libm call on baseline x86-64 (no SSE4.1), which
+    // showed in profiles of the moving camera; ties may go either way, the polynomials
+    // are accurate a little past π/4.
+    let x = u * 4.0;
+    let q = (x + 0.5f32.copysign(x)) as i64 as f32;
     let r = u - q * 0.25;
     let (s, c) = sin_cos_small(r * (8.0 * FRAC_PI_4));
     match (q as i64).rem_euclid(4) {

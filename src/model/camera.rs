@@ -5,7 +5,7 @@ use glam::Mat4;
 
 /// A perspective camera: camera-to-world transform (rigid; looks down local -Z, +Y up), and
 /// a thin lens when `aperture_radius` > 0.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
     pub camera_to_world: Mat4,
     pub vfov_deg: f32,

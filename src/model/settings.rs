@@ -36,6 +36,21 @@ pub enum Aov {
     MaterialId,
     /// The fraction of the pixel's camera rays that hit a surface (`A`).
     Alpha,
+    /// Screen-space flow in pixels of the surface at the pixel centre to the next and the
+    /// previous frame (`motion.forward.X/Y`, `motion.backward.X/Y`).
+    Motion,
+}
+
+/// Where the shutter interval lies relative to the frame's time (Blender's meaning).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ShutterPosition {
+    /// Open from half the shutter before the frame to half after.
+    #[default]
+    Center,
+    /// Opens at the frame.
+    Start,
+    /// Closes at the frame.
+    End,
 }
 
 /// Integrator and display settings.
@@ -50,6 +65,23 @@ pub struct RenderSettings {
     pub exposure: f32,
     pub light_sampling: LightSampling,
     pub sampler: SamplerKind,
+    /// Shutter interval as a fraction of the frame interval (0 = an instant, no motion blur).
+    pub shutter: f32,
+    pub shutter_position: ShutterPosition,
+    /// Linear segments the motion across the shutter is cut into (>= 1).
+    pub motion_steps: u32,
+}
+
+impl RenderSettings {
+    /// The shutter interval of the frame at time `t` (seconds) at `fps`: (open, close).
+    pub fn shutter_interval(&self, t: f64, fps: f64) -> (f64, f64) {
+        let s = self.shutter as f64 / fps;
+        match self.shutter_position {
+            ShutterPosition::Center => (t - 0.5 * s, t + 0.5 * s),
+            ShutterPosition::Start => (t, t + s),
+            ShutterPosition::End => (t - s, t),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

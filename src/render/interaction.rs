@@ -5,6 +5,7 @@
 use glam::{Vec2, Vec3, Vec4};
 
 use super::accel::Hit;
+use crate::eval::world::Motion;
 use crate::eval::{ATTR_NORMALS, ATTR_TANGENTS, ATTR_UV0, ATTR_UV1, World, WorldTriangle};
 
 /// The unit geometric normal of a triangle's front side ((v1 − v0) × (v2 − v0)).
@@ -59,20 +60,55 @@ impl SurfaceInteraction {
     #[inline]
     pub fn new(world: &World, hit: &Hit, dir: Vec3, ng: Vec3) -> SurfaceInteraction {
         let tri = &world.triangles[hit.triangle as usize];
+        let vn = (tri.attrs & ATTR_NORMALS != 0).then(|| tri.v.map(|i| world.normals[i as usize]));
+        Self::on(world, tri, hit, dir, &tri.p, ng, vn)
+    }
+
+    /// The interaction of `hit` on a ray at `time` when the geometry moves: the triangle and
+    /// its vertex normals as they are at that time.
+    #[inline]
+    pub fn moving(world: &World, motion: &Motion, hit: &Hit, dir: Vec3, time: f32) -> SurfaceInteraction {
+        let tri = &world.triangles[hit.triangle as usize];
+        let p = motion.triangle(tri, time);
+        let ng = (p[1] - p[0]).cross(p[2] - p[0]).normalize();
+        let vn = (tri.attrs & ATTR_NORMALS != 0).then(|| {
+            if motion.normals.is_empty() {
+                tri.v.map(|i| world.normals[i as usize])
+            } else {
+                let (k, f) = Motion::segment(motion.normals.len(), time);
+                let (a, b) = (&motion.normals[k], &motion.normals[k + 1]);
+                tri.v.map(|i| a[i as usize].lerp(b[i as usize], f))
+            }
+        });
+        Self::on(world, tri, hit, dir, &p, ng, vn)
+    }
+
+    /// On triangle `tri` with vertices `p3`, unit normal `ng` and vertex normals `vn`.
+    #[inline(always)]
+    fn on(
+        world: &World,
+        tri: &WorldTriangle,
+        hit: &Hit,
+        dir: Vec3,
+        p3: &[Vec3; 3],
+        ng: Vec3,
+        vn: Option<[Vec3; 3]>,
+    ) -> SurfaceInteraction {
         // The hit point from the barycentrics, not origin + t dir: its error is then relative
         // to the vertices (a point on the plane y = 0 has y = 0 exactly), which is what the
         // origin offset assumes. o + t dir can land a few ULPs of |o| + t below the surface,
         // past the offset, and the next ray then hits the surface it leaves.
         let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
-        let p = w[0] * tri.p[0] + w[1] * tri.p[1] + w[2] * tri.p[2];
+        let p = w[0] * p3[0] + w[1] * p3[1] + w[2] * p3[2];
         let cos_out = -dir.dot(ng);
-        let ns = if tri.attrs & ATTR_NORMALS != 0 {
+        let ns = match vn {
             // Vertex normals as the file gives them (outwards on closed meshes), not turned
             // towards the ray: a material decides the side from them, as Mitsuba does.
-            let n = lerp3(&world.normals, tri.v, w).normalize_or_zero();
-            if n == Vec3::ZERO { ng } else { n }
-        } else {
-            ng
+            Some(n) => {
+                let n = (n[0] * w[0] + n[1] * w[1] + n[2] * w[2]).normalize_or_zero();
+                if n == Vec3::ZERO { ng } else { n }
+            }
+            None => ng,
         };
         let (uv0, uv1) = interpolate_uvs(world, tri, w);
         let tangent = (tri.attrs & ATTR_TANGENTS != 0).then(|| lerp3(&world.tangents, tri.v, w));

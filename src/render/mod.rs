@@ -21,6 +21,7 @@ pub(crate) mod integrator;
 pub(crate) mod interaction;
 pub(crate) mod light;
 pub(crate) mod material;
+pub(crate) mod motion;
 pub mod sampler;
 #[cfg(test)]
 pub(crate) mod stats;
@@ -36,10 +37,11 @@ use crate::model::{Aov, LightSampling, SamplerKind};
 use accel::Bvh;
 use camera::Camera;
 use film::{Filter, Frame, FrameStats, Image, Layer, PixelSum};
-use integrator::aov::CentreHit;
+use integrator::aov::{CentreHit, Flow};
 use light::Lights;
 use light::sampler::LightSampler;
 use material::Material;
+use motion::Shutter;
 use sampler::FrameSampler;
 
 /// What the renderer needs to know, independent of the scene file.
@@ -83,6 +85,12 @@ pub struct Renderer {
     has_alpha: bool,
     /// The AOV layers `render_frame` makes.
     layers: Vec<Aov>,
+    /// Motion over the shutter: ray times are drawn (`None`: everything is still).
+    shutter: Option<Box<Shutter>>,
+    /// The triangles move (the tree is a motion tree; `world.motion` has their positions).
+    geometry_moves: bool,
+    /// The neighbouring frames, for the motion AOV.
+    flow: Option<Box<Flow>>,
     filter: Filter,
     pub(crate) settings: Settings,
 }
@@ -95,18 +103,32 @@ const TILE: u32 = 16;
 
 impl Renderer {
     pub fn new(world: World, settings: Settings) -> Renderer {
-        let bvh = Bvh::build(&world.triangle_positions(), accel::BuildQuality::default().params());
+        let bvh = Self::build_accel(&world);
         Self::with_accel(world, settings, bvh)
     }
 
-    /// With a BVH the caller built (or refitted) over `world.triangles`, in their order.
+    /// The tree for a world: a motion tree if its triangles move during the shutter.
+    pub(crate) fn build_accel(world: &World) -> Bvh {
+        match &world.motion {
+            Some(m) if !m.positions.is_empty() => Bvh::build_motion(&m.triangle_steps(world)),
+            _ => Bvh::build(&world.triangle_positions(), accel::BuildQuality::default().params()),
+        }
+    }
+
+    /// With a BVH the caller built (or refitted) over `world.triangles`, in their order (a
+    /// motion tree, from `build_accel`, if they move).
     pub(crate) fn with_accel(world: World, settings: Settings, accel: Bvh) -> Renderer {
         let materials: Vec<Material> = world.materials.iter().map(Material::from_model).collect();
         let lights = Lights::new(&world, &materials);
         let light_sampler = LightSampler::new(&lights.all, settings.light_sampling, lights.radius);
         let has_alpha = materials.iter().any(|m| !m.is_opaque());
         let normals = world.triangles.iter().map(interaction::geometric_normal).collect();
+        let shutter = world.motion.as_ref().map(|m| Box::new(Shutter::new(m, settings.width, settings.height)));
+        let geometry_moves = world.geometry_moves() && accel.moves();
         Renderer {
+            shutter,
+            geometry_moves,
+            flow: None,
             world,
             accel,
             materials,
@@ -124,6 +146,33 @@ impl Renderer {
     pub fn with_layers(mut self, layers: &[Aov]) -> Renderer {
         self.layers = layers.to_vec();
         self
+    }
+
+    /// Gives the motion AOV the previous and the next frame: their vertex positions (indexed
+    /// as `WorldTriangle::v`) and cameras.
+    pub fn with_flow(
+        mut self,
+        previous: (Vec<glam::Vec3>, crate::model::Camera),
+        next: (Vec<glam::Vec3>, crate::model::Camera),
+    ) -> Renderer {
+        let (w, h) = (self.settings.width, self.settings.height);
+        self.flow = Some(Box::new(Flow {
+            previous: (previous.0, Camera::new(&previous.1, w, h)),
+            next: (next.0, Camera::new(&next.1, w, h)),
+        }));
+        self
+    }
+
+    /// The geometry's motion, when rays must see triangles where they are at their time.
+    #[inline]
+    pub(crate) fn moving(&self) -> Option<&crate::eval::world::Motion> {
+        if self.geometry_moves { self.world.motion.as_ref() } else { None }
+    }
+
+    /// The frame's own time in the shutter (what the AOVs see).
+    #[inline]
+    pub(crate) fn frame_time(&self) -> f32 {
+        self.shutter.as_ref().map_or(0.0, |s| s.frame_time)
     }
 
     /// Gives the BVH back (to refit it for the next frame).
@@ -144,6 +193,7 @@ impl Renderer {
     ) -> Option<Frame> {
         let s = self.settings;
         let cam = Camera::new(&self.world.camera, s.width, s.height);
+        let shutter = self.shutter.as_ref();
         let fs = FrameSampler::new(s.sampler, s.seed, frame, s.spp, s.width, s.height);
         let tiles_x = s.width.div_ceil(TILE);
         let tiles_y = s.height.div_ceil(TILE);
@@ -167,11 +217,18 @@ impl Renderer {
                         for i in 0..s.spp {
                             let mut smp = fs.start(x, y, pixel, i);
                             let (jx, jy) = self.filter.sample(smp.next_2d());
-                            // The lens takes a dimension only where there is one, so pinhole
-                            // renders keep their sample numbers.
+                            // The lens and the time take a dimension only where there is one,
+                            // so pinhole renders of still frames keep their sample numbers.
                             let u_lens = if cam.has_lens() { smp.next_2d() } else { (0.5, 0.5) };
-                            let (o, d) = cam.generate_ray(x as f32 + jx, y as f32 + jy, u_lens);
-                            sum.add(&self.li(o, d, &mut smp));
+                            let (fx, fy) = (x as f32 + jx, y as f32 + jy);
+                            let (time, (o, d)) = match shutter {
+                                None => (0.0, cam.generate_ray(fx, fy, u_lens)),
+                                Some(sh) => {
+                                    let t = smp.next_1d();
+                                    (t, sh.ray(&cam, fx, fy, u_lens, t))
+                                }
+                            };
+                            sum.add(&self.li(o, d, &mut smp, time));
                         }
                         let centre =
                             if geometric { self.centre_hit(&cam, x, y, &fs.start(x, y, pixel, 0)) } else { None };
@@ -214,7 +271,11 @@ impl Renderer {
                         (Aov::Position, Some(c)) => l.set(i, &c.position.to_array()),
                         (Aov::ObjectId, Some(c)) => l.set(i, &[(c.object + 1) as f32]),
                         (Aov::MaterialId, Some(c)) => l.set(i, &[(c.material + 1) as f32]),
-                        (Aov::Normal | Aov::Depth | Aov::Position | Aov::ObjectId | Aov::MaterialId, None) => {}
+                        (Aov::Motion, Some(c)) => l.set(i, &c.motion),
+                        (
+                            Aov::Normal | Aov::Depth | Aov::Position | Aov::ObjectId | Aov::MaterialId | Aov::Motion,
+                            None,
+                        ) => {}
                     }
                 }
             }

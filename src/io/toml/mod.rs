@@ -176,6 +176,22 @@ mod tests {
     }
 
     #[test]
+    fn shutter_keys_are_checked_and_located() {
+        let r = |body: &str| load_scene_str(Path::new("t.toml"), &format!("{CAM}[render]\n{body}"));
+        let e = r("shutter = 1.5\n").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:5:11:") && e.contains("[0, 1]"), "{e}");
+        let e = r("motion_steps = 0\n").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:5:16:") && e.contains("1..=64"), "{e}");
+        let e = r("shutter_position = \"middle\"\n").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:5:20:") && e.contains("center"), "{e}");
+        let e = r("shuter = 0.5\n").unwrap_err().to_string();
+        assert!(e.contains("shutter"), "the closest key is named: {e}");
+        let s = r("shutter = 0.5\nshutter_position = \"end\"\nmotion_steps = 4\n").unwrap();
+        assert_eq!((s.render.shutter, s.render.motion_steps), (0.5, 4));
+        assert_eq!(s.render.shutter_interval(1.0, 24.0), (1.0 - 0.5 / 24.0, 1.0));
+    }
+
+    #[test]
     fn bad_materials_lights_and_maps_are_located() {
         let m = |body: &str| err(&format!("{CAM}[[material]]\nname = \"m\"\n{body}"));
         let e = m("type = \"plastic\"\n");

@@ -200,6 +200,7 @@ pub enum AovSpec {
     ObjectId,
     MaterialId,
     Alpha,
+    Motion,
 }
 
 impl Default for OutputSpec {
@@ -289,6 +290,24 @@ pub struct RenderSpec {
     pub light_sampling: LightSamplingSpec,
     #[serde(default = "default_sampler")]
     pub sampler: SamplerSpec,
+    /// Shutter interval, a fraction of the frame interval (0 = no motion blur).
+    #[serde(default)]
+    pub shutter: f64,
+    #[serde(default)]
+    pub shutter_position: ShutterPositionSpec,
+    /// Linear motion segments across the shutter.
+    #[serde(default = "default_motion_steps")]
+    pub motion_steps: i64,
+}
+
+/// `[render] shutter_position`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ShutterPositionSpec {
+    #[default]
+    Center,
+    Start,
+    End,
 }
 
 impl Default for RenderSpec {
@@ -302,6 +321,9 @@ impl Default for RenderSpec {
             exposure: 0.0,
             light_sampling: default_light_sampling(),
             sampler: default_sampler(),
+            shutter: 0.0,
+            shutter_position: ShutterPositionSpec::Center,
+            motion_steps: default_motion_steps(),
         }
     }
 }
@@ -311,6 +333,9 @@ fn default_spp() -> i64 {
 }
 fn default_max_depth() -> i64 {
     8
+}
+fn default_motion_steps() -> i64 {
+    2
 }
 fn default_rr_depth() -> i64 {
     5
@@ -747,6 +772,7 @@ macro_rules! into_model {
 into_model!(FormatSpec => crate::model::ImageFormat { Png, Exr });
 into_model!(ExrPrecisionSpec => crate::model::ExrPrecision { F32, F16 });
 into_model!(ToneMapSpec => crate::model::ToneMap { Clamp, Aces });
-into_model!(AovSpec => crate::model::Aov { Albedo, Normal, Depth, Position, ObjectId, MaterialId, Alpha });
+into_model!(AovSpec => crate::model::Aov { Albedo, Normal, Depth, Position, ObjectId, MaterialId, Alpha, Motion });
+into_model!(ShutterPositionSpec => crate::model::ShutterPosition { Center, Start, End });
 into_model!(LightSamplingSpec => crate::model::LightSampling { Area, Power });
 into_model!(SamplerSpec => crate::model::SamplerKind { Independent, Sobol, ZSobol });

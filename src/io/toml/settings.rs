@@ -106,6 +106,18 @@ pub(super) fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneE
         return Err(ctx.err(&p("rr_depth"), format!("expected a depth >= 1, found {}", r.rr_depth)));
     }
     ctx.finite(&p("exposure"), &[r.exposure])?;
+    if !(0.0..=1.0).contains(&r.shutter) {
+        return Err(ctx.err(
+            &p("shutter"),
+            format!("expected a fraction of the frame interval in [0, 1] (0 = no motion blur), found {}", r.shutter),
+        ));
+    }
+    if !(1..=64).contains(&r.motion_steps) {
+        return Err(ctx.err(
+            &p("motion_steps"),
+            format!("expected a number of motion segments in 1..=64, found {}", r.motion_steps),
+        ));
+    }
     Ok(RenderSettings {
         spp: r.spp as u32,
         max_depth,
@@ -115,5 +127,8 @@ pub(super) fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneE
         exposure: r.exposure as f32,
         light_sampling: r.light_sampling.into(),
         sampler: r.sampler.into(),
+        shutter: r.shutter as f32,
+        shutter_position: r.shutter_position.into(),
+        motion_steps: r.motion_steps as u32,
     })
 }

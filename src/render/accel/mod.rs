@@ -26,7 +26,7 @@ mod bvh8;
 mod huge_pages;
 pub mod refit;
 
-use bvh8::Bvh8;
+use bvh8::{Bvh8, MotionBvh8};
 
 /// Build presets (obvhs's, from fastest build to best tree).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -88,6 +88,8 @@ enum Tree {
     Eight(Bvh8),
     Wide(CwBvh),
     Binary(Bvh2),
+    /// Moving triangles: per-step trees interpolated at the ray's time.
+    Motion(MotionBvh8),
 }
 
 #[derive(Clone)]
@@ -153,6 +155,31 @@ impl Bvh {
         Bvh { tree, tris, original_index, count: input.len() }
     }
 
+    /// A tree over triangles that move: `steps[s][i]` is triangle i at motion step s, the
+    /// steps evenly spread over the shutter, each triangle moving linearly between two steps.
+    /// Rays then carry a time (`intersect_at`). One step, or a tree too large for the motion
+    /// layout, gives a still tree of the middle step.
+    pub fn build_motion(steps: &[Vec<[Vec3; 3]>]) -> Bvh {
+        let middle = &steps[steps.len() / 2];
+        if steps.len() < 2 || middle.is_empty() {
+            return Self::build(middle, BuildQuality::default().params());
+        }
+        match MotionBvh8::new(steps) {
+            Some(t) => Bvh { tree: Tree::Motion(t), tris: Vec::new(), original_index: Vec::new(), count: middle.len() },
+            None => {
+                eprintln!(
+                    "warning: too many triangles for the motion-blur tree; this frame is rendered without motion blur"
+                );
+                Self::build(middle, BuildQuality::default().params())
+            }
+        }
+    }
+
+    /// Whether rays see the triangles move (a motion tree).
+    pub fn moves(&self) -> bool {
+        matches!(self.tree, Tree::Motion(_))
+    }
+
     /// Moves the triangles (same count and order as at the build) and refits the boxes
     /// bottom-up, keeping the topology: for deforming meshes, the alternative to a rebuild.
     /// The CWBVH cannot refit (obvhs has no CWBVH refit): `false` then, or if the count changed.
@@ -165,7 +192,7 @@ impl Bvh {
                 t.refit(triangles);
                 return true;
             }
-            Tree::Wide(_) => return false,
+            Tree::Wide(_) | Tree::Motion(_) => return false,
             Tree::Binary(b) => b,
         };
         for (slot, &orig) in self.original_index.iter().enumerate() {
@@ -191,7 +218,7 @@ impl Bvh {
     pub fn node_area(&self) -> Option<f64> {
         match &self.tree {
             Tree::Eight(t) => Some(t.node_area()),
-            Tree::Wide(_) => None,
+            Tree::Wide(_) | Tree::Motion(_) => None,
             Tree::Binary(b) => Some(b.nodes.iter().map(|n| n.aabb().half_area() as f64).sum()),
         }
     }
@@ -200,7 +227,28 @@ impl Bvh {
         self.count
     }
 
-    /// Closest hit with t in [0, tmax).
+    /// Closest hit with t in [0, tmax) on a ray at `time` in the shutter (0 = open, 1 =
+    /// closed; ignored by still trees).
+    #[inline]
+    pub fn intersect_at(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32) -> Option<Hit> {
+        match &self.tree {
+            Tree::Motion(t) => {
+                t.intersect(origin, dir, tmax, time).map(|(t, triangle, u, v)| Hit { t, triangle, u, v })
+            }
+            _ => self.intersect(origin, dir, tmax),
+        }
+    }
+
+    /// Whether anything lies on the segment origin + t dir, t in [0, tmax], at `time`.
+    #[inline]
+    pub fn occluded_at(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32) -> bool {
+        match &self.tree {
+            Tree::Motion(t) => t.occluded(origin, dir, tmax, time),
+            _ => self.occluded(origin, dir, tmax),
+        }
+    }
+
+    /// Closest hit with t in [0, tmax) (a motion tree: at the shutter's opening).
     #[inline]
     pub fn intersect(&self, origin: Vec3, dir: Vec3, tmax: f32) -> Option<Hit> {
         let ray = || Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
@@ -209,6 +257,9 @@ impl Bvh {
         let found = match &self.tree {
             Tree::Eight(t) => {
                 return t.intersect(origin, dir, tmax).map(|(t, triangle, u, v)| Hit { t, triangle, u, v });
+            }
+            Tree::Motion(t) => {
+                return t.intersect(origin, dir, tmax, 0.0).map(|(t, triangle, u, v)| Hit { t, triangle, u, v });
             }
             _ if tris.is_empty() => return None,
             Tree::Wide(b) => b.ray_traverse(ray(), &mut hit, |r, id| tris[id].intersect(r)),
@@ -228,6 +279,7 @@ impl Bvh {
         let tris = &self.tris;
         match &self.tree {
             Tree::Eight(t) => t.occluded(origin, dir, tmax),
+            Tree::Motion(t) => t.occluded(origin, dir, tmax, 0.0),
             _ if tris.is_empty() => false,
             Tree::Wide(b) => !b.ray_traverse_miss(ray(), |r, id| tris[id].intersect(r)),
             Tree::Binary(b) => !b.ray_traverse_miss(ray(), |r, id| tris[id].intersect(r)),

@@ -22,13 +22,19 @@ pub enum Camera {
     },
 }
 
+/// Where a camera is and which way it looks: origin and unit basis.
+#[derive(Debug, Clone, Copy)]
+pub struct Pose {
+    pub origin: Vec3,
+    pub right: Vec3,
+    pub up: Vec3,
+    pub forward: Vec3,
+}
+
 /// A pinhole camera looking down its local -Z, +Y up.
 #[derive(Debug, Clone, Copy)]
 pub struct Perspective {
-    origin: Vec3,
-    right: Vec3,
-    up: Vec3,
-    forward: Vec3,
+    pose: Pose,
     /// Film position to screen-plane offsets: sx = fx * kx - tan_half * aspect and
     /// sy = tan_half - fy * ky (multiplications, not a division per ray).
     kx: f32,
@@ -54,6 +60,15 @@ impl Camera {
         }
     }
 
+    /// The same camera placed at `pose` (its intrinsics unchanged).
+    pub fn with_pose(&self, pose: Pose) -> Camera {
+        let mut c = *self;
+        match &mut c {
+            Camera::Perspective(b) | Camera::ThinLens { base: b, .. } => b.pose = pose,
+        }
+        c
+    }
+
     fn base(&self) -> &Perspective {
         match self {
             Camera::Perspective(c) | Camera::ThinLens { base: c, .. } => c,
@@ -62,12 +77,12 @@ impl Camera {
 
     /// The centre of projection (of the lens).
     pub fn origin(&self) -> Vec3 {
-        self.base().origin
+        self.base().pose.origin
     }
 
     /// The unit view direction (the camera's -Z).
     pub fn forward(&self) -> Vec3 {
-        self.base().forward
+        self.base().pose.forward
     }
 
     /// Whether rays need a point on the lens (a 2D sample of their own).
@@ -79,21 +94,42 @@ impl Camera {
         }
     }
 
+    /// The film position (pixels, (0, 0) the top-left corner) where the ray from `p` through
+    /// the centre of projection lands; `None` for points not in front of the camera.
+    #[inline]
+    pub fn project(&self, p: Vec3) -> Option<(f32, f32)> {
+        let c = self.base();
+        let d = p - c.pose.origin;
+        let z = d.dot(c.pose.forward);
+        if z <= 0.0 {
+            return None;
+        }
+        let (sx, sy) = (d.dot(c.pose.right) / z, d.dot(c.pose.up) / z);
+        Some(((sx + c.tan_half * c.aspect) / c.kx, (c.tan_half - sy) / c.ky))
+    }
+
     /// The ray (origin, unit direction) through film position (fx, fy) in pixels, (0, 0) the
     /// top-left corner; `u_lens` places it on the lens (unused by a pinhole).
     #[inline]
     pub fn generate_ray(&self, fx: f32, fy: f32, u_lens: (f32, f32)) -> (Vec3, Vec3) {
+        self.generate_ray_posed(&self.base().pose, fx, fy, u_lens)
+    }
+
+    /// The same ray from the camera placed at `pose` instead of its own (a moving camera at
+    /// a ray's time; the intrinsics stay).
+    #[inline(always)]
+    pub fn generate_ray_posed(&self, pose: &Pose, fx: f32, fy: f32, u_lens: (f32, f32)) -> (Vec3, Vec3) {
         match self {
-            Camera::Perspective(c) => (c.origin, c.direction(fx, fy)),
+            Camera::Perspective(c) => (pose.origin, c.direction(pose, fx, fy)),
             Camera::ThinLens { base: c, aperture_radius, focus_distance, blades, blade_rotation } => {
-                let d = c.direction(fx, fy);
-                let focus = c.origin + d * (*focus_distance / d.dot(c.forward));
+                let d = c.direction(pose, fx, fy);
+                let focus = pose.origin + d * (*focus_distance / d.dot(pose.forward));
                 let (lx, ly) = if *blades >= 3 {
                     super::warp::regular_polygon(u_lens, *blades, *blade_rotation)
                 } else {
                     super::warp::concentric_disk(u_lens)
                 };
-                let o = c.origin + (c.right * lx + c.up * ly) * *aperture_radius;
+                let o = pose.origin + (pose.right * lx + pose.up * ly) * *aperture_radius;
                 (o, (focus - o).normalize())
             }
         }
@@ -106,10 +142,12 @@ impl Perspective {
         let tan_half = (camera.vfov_deg.to_radians() * 0.5).tan();
         let aspect = width as f32 / height as f32;
         Perspective {
-            origin: m.transform_point3(Vec3::ZERO),
-            right: m.transform_vector3(Vec3::X).normalize(),
-            up: m.transform_vector3(Vec3::Y).normalize(),
-            forward: m.transform_vector3(-Vec3::Z).normalize(),
+            pose: Pose {
+                origin: m.transform_point3(Vec3::ZERO),
+                right: m.transform_vector3(Vec3::X).normalize(),
+                up: m.transform_vector3(Vec3::Y).normalize(),
+                forward: m.transform_vector3(-Vec3::Z).normalize(),
+            },
             kx: 2.0 * tan_half * aspect / width as f32,
             ky: 2.0 * tan_half / height as f32,
             tan_half,
@@ -117,12 +155,12 @@ impl Perspective {
         }
     }
 
-    /// The unit direction of the pinhole ray through film position (fx, fy).
-    #[inline]
-    fn direction(&self, fx: f32, fy: f32) -> Vec3 {
+    /// The unit direction of the pinhole ray through film position (fx, fy) at `pose`.
+    #[inline(always)]
+    fn direction(&self, pose: &Pose, fx: f32, fy: f32) -> Vec3 {
         let sx = fx * self.kx - self.tan_half * self.aspect;
         let sy = self.tan_half - fy * self.ky;
-        (self.forward + sx * self.right + sy * self.up).normalize()
+        (pose.forward + sx * pose.right + sy * pose.up).normalize()
     }
 }
 
@@ -152,20 +190,31 @@ mod tests {
             for (fx, fy) in [(0.5f32, 0.5f32), (31.2, 20.7), (63.9, 47.1)] {
                 let (o0, d0) = pinhole.generate_ray(fx, fy, (0.5, 0.5));
                 // Where the pinhole ray crosses the plane 4 units along the view direction.
-                let target = o0 + d0 * (4.0 / d0.dot(base.forward));
+                let target = o0 + d0 * (4.0 / d0.dot(base.pose.forward));
                 let mut spread = 0.0f32;
                 for u in [(0.1f32, 0.9f32), (0.7, 0.2), (0.99, 0.5), (0.5, 0.5)] {
                     let (o, d) = lens.generate_ray(fx, fy, u);
                     assert!((d.length() - 1.0).abs() < 1e-5);
                     // The origin lies on the lens (within the aperture, in its plane).
                     let off = o - o0;
-                    assert!(off.dot(base.forward).abs() < 1e-5 && off.length() <= 0.3 + 1e-5);
+                    assert!(off.dot(base.pose.forward).abs() < 1e-5 && off.length() <= 0.3 + 1e-5);
                     spread = spread.max(off.length());
-                    let hit = o + d * ((target - o).dot(base.forward) / d.dot(base.forward));
+                    let hit = o + d * ((target - o).dot(base.pose.forward) / d.dot(base.pose.forward));
                     assert!((hit - target).length() < 1e-4, "ray from {o} misses the focus point {target}: {hit}");
                 }
                 assert!(spread > 0.1, "the lens samples spread over the aperture");
             }
         }
+    }
+
+    #[test]
+    fn projection_inverts_the_pinhole_ray() {
+        let c = camera(0.0, 0);
+        for (fx, fy) in [(0.5f32, 0.5f32), (31.2, 20.7), (63.9, 47.1)] {
+            let (o, d) = c.generate_ray(fx, fy, (0.5, 0.5));
+            let (x, y) = c.project(o + d * 3.7).expect("in front");
+            assert!((x - fx).abs() < 1e-3 && (y - fy).abs() < 1e-3, "({fx}, {fy}) -> ({x}, {y})");
+        }
+        assert!(c.project(c.origin() - c.forward()).is_none());
     }
 }

@@ -121,6 +121,7 @@ impl Layer {
             Aov::ObjectId => &["object_id"],
             Aov::MaterialId => &["material_id"],
             Aov::Alpha => &["A"],
+            Aov::Motion => &["motion.forward.X", "motion.forward.Y", "motion.backward.X", "motion.backward.Y"],
         };
         // Depth of the background: infinitely far (Blender writes 1e10).
         let empty = if aov == Aov::Depth { f32::INFINITY } else { 0.0 };

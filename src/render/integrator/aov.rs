@@ -21,18 +21,58 @@ pub struct CentreHit {
     pub normal: Vec3,
     pub object: u32,
     pub material: u32,
+    /// Flow in pixels to the next and the previous frame (x right, y down), when asked for.
+    pub motion: [f32; 4],
+}
+
+/// The vertex positions and the camera of the previous and the next frame, for the motion
+/// AOV: a surface point's flow is where its barycentric point on the same triangle is then,
+/// projected by the camera then, minus where it is now — exact for any motion, skinned or
+/// rigid, not a difference of images.
+#[derive(Debug, Clone)]
+pub struct Flow {
+    pub previous: (Vec<Vec3>, Camera),
+    pub next: (Vec<Vec3>, Camera),
+}
+
+impl Flow {
+    /// [forward x, forward y, backward x, backward y] of the point `p` (seen by `cam`) at
+    /// barycentrics `w` of the triangle with vertices `v`; 0 where a frame's camera does not see
+    /// the point (behind it).
+    fn flow(&self, cam: &Camera, p: Vec3, v: [u32; 3], w: [f32; 3]) -> [f32; 4] {
+        let Some(now) = cam.project(p) else { return [0.0; 4] };
+        let to = |(pos, c): &(Vec<Vec3>, Camera)| {
+            let q = w[0] * pos[v[0] as usize] + w[1] * pos[v[1] as usize] + w[2] * pos[v[2] as usize];
+            c.project(q).map_or((0.0, 0.0), |(x, y)| (x - now.0, y - now.1))
+        };
+        let (f, b) = (to(&self.next), to(&self.previous));
+        [f.0, f.1, b.0, b.1]
+    }
 }
 
 impl Renderer {
     /// The surface the ray through the centre of pixel (x, y) stops at (alpha coverage taken
     /// into account with the sampler's hash), if any.
+    /// The ray is at the frame's own time (`cam` is the camera then).
     pub(crate) fn centre_hit(&self, cam: &Camera, x: u32, y: u32, sampler: &Sampler) -> Option<CentreHit> {
+        let time = self.frame_time();
         let (o, d) = cam.generate_ray(x as f32 + 0.5, y as f32 + 0.5, (0.5, 0.5));
-        let (hit, _) = self.trace(o, d, sampler)?;
+        let (hit, _) = self.trace(o, d, sampler, time)?;
         let tri = &self.world.triangles[hit.triangle as usize];
-        let si = SurfaceInteraction::new(&self.world, &hit, d, self.normals[hit.triangle as usize]);
+        let si = match self.moving() {
+            None => SurfaceInteraction::new(&self.world, &hit, d, self.normals[hit.triangle as usize]),
+            Some(m) => SurfaceInteraction::moving(&self.world, m, &hit, d, time),
+        };
         let n = if si.ns.dot(d) > 0.0 { -si.ns } else { si.ns };
+        let motion = match &self.flow {
+            None => [0.0; 4],
+            Some(f) => {
+                let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
+                f.flow(cam, si.p, tri.v, w)
+            }
+        };
         Some(CentreHit {
+            motion,
             position: si.p,
             depth: (si.p - cam.origin()).dot(cam.forward()),
             normal: n,

@@ -41,23 +41,29 @@ impl Renderer {
     /// A non-opaque surface a ray along `dir` hits: its coverage there, and the origin of the
     /// ray that goes on through it.
     #[inline]
-    fn crossing(&self, hit: &Hit, dir: Vec3) -> (f32, Vec3) {
+    fn crossing(&self, hit: &Hit, dir: Vec3, time: f32) -> (f32, Vec3) {
         let tri = &self.world.triangles[hit.triangle as usize];
         let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
         let (uv0, uv1) = super::super::interaction::interpolate_uvs(&self.world, tri, w);
         let c = self.materials[tri.material as usize].coverage(uv0, uv1);
-        let p = w[0] * tri.p[0] + w[1] * tri.p[1] + w[2] * tri.p[2];
-        let ng = self.normals[hit.triangle as usize];
+        let (p3, ng) = match self.moving() {
+            None => (tri.p, self.normals[hit.triangle as usize]),
+            Some(m) => {
+                let p = m.triangle(tri, time);
+                (p, (p[1] - p[0]).cross(p[2] - p[0]).normalize())
+            }
+        };
+        let p = w[0] * p3[0] + w[1] * p3[1] + w[2] * p3[2];
         (c, offset_ray_origin(p, if ng.dot(dir) > 0.0 { ng } else { -ng }))
     }
 
     /// The first surface the ray stops at (alpha taken into account), with the distance from
-    /// `origin` to it.
+    /// `origin` to it, on a ray at `time` in the shutter.
     #[inline]
-    pub(super) fn trace(&self, mut origin: Vec3, dir: Vec3, sampler: &Sampler) -> Option<(Hit, f32)> {
+    pub(super) fn trace(&self, mut origin: Vec3, dir: Vec3, sampler: &Sampler, time: f32) -> Option<(Hit, f32)> {
         let mut travelled = 0.0f32;
         for crossing in 0..MAX_ALPHA_CROSSINGS {
-            let hit = self.accel.intersect(origin, dir, f32::INFINITY)?;
+            let hit = self.accel.intersect_at(origin, dir, f32::INFINITY, time)?;
             if !self.has_alpha {
                 return Some((hit, hit.t));
             }
@@ -66,7 +72,7 @@ impl Renderer {
             if mat.is_opaque() {
                 return Some((hit, travelled + hit.t));
             }
-            let (c, next) = self.crossing(&hit, dir);
+            let (c, next) = self.crossing(&hit, dir, time);
             if c >= 1.0 || (c > 0.0 && sampler.hash_1d(crossing as u64) < c) {
                 return Some((hit, travelled + hit.t));
             }
@@ -79,19 +85,19 @@ impl Renderer {
     /// The fraction of light that passes from `origin` along `dir` for `tmax`: 0 or 1, or in
     /// between through blended surfaces.
     #[inline]
-    fn transmittance(&self, mut origin: Vec3, dir: Vec3, mut tmax: f32) -> f32 {
+    fn transmittance(&self, mut origin: Vec3, dir: Vec3, mut tmax: f32, time: f32) -> f32 {
         if !self.has_alpha {
-            return if self.accel.occluded(origin, dir, tmax) { 0.0 } else { 1.0 };
+            return if self.accel.occluded_at(origin, dir, tmax, time) { 0.0 } else { 1.0 };
         }
         let mut tr = 1.0f32;
         for _ in 0..MAX_ALPHA_CROSSINGS {
-            let Some(hit) = self.accel.intersect(origin, dir, tmax) else { return tr };
+            let Some(hit) = self.accel.intersect_at(origin, dir, tmax, time) else { return tr };
             let tri = &self.world.triangles[hit.triangle as usize];
             let mat = &self.materials[tri.material as usize];
             if mat.is_opaque() {
                 return 0.0;
             }
-            let (c, next) = self.crossing(&hit, dir);
+            let (c, next) = self.crossing(&hit, dir, time);
             tr *= 1.0 - c;
             if tr <= 0.0 {
                 return 0.0;
@@ -106,11 +112,29 @@ impl Renderer {
     }
 
     /// Radiance arriving at the camera along the ray (origin, dir), and the first hit's
-    /// albedo and shading normal (none on a miss) for denoising guides.
-    pub(crate) fn li(&self, mut origin: Vec3, mut dir: Vec3, sampler: &mut Sampler) -> PathResult {
+    /// albedo and shading normal (none on a miss) for denoising guides. Every ray of the
+    /// path is at `time` in the shutter.
+    #[inline]
+    pub(crate) fn li(&self, origin: Vec3, dir: Vec3, sampler: &mut Sampler, time: f32) -> PathResult {
+        // Compiled twice, so that a still frame's path has no motion code in it.
+        if self.geometry_moves {
+            self.li_with::<true>(origin, dir, sampler, time)
+        } else {
+            self.li_with::<false>(origin, dir, sampler, time)
+        }
+    }
+
+    fn li_with<const MOVING: bool>(
+        &self,
+        mut origin: Vec3,
+        mut dir: Vec3,
+        sampler: &mut Sampler,
+        time: f32,
+    ) -> PathResult {
         let max_depth = self.settings.max_depth.unwrap_or(u32::MAX);
         let rr_depth = self.settings.rr_depth;
-        let ctx = LightCtx { world: &self.world, materials: &self.materials };
+        let moving = if MOVING { self.moving() } else { None };
+        let ctx = LightCtx { world: &self.world, materials: &self.materials, motion: moving, time };
         let mut l = Vec3::ZERO;
         let mut first = None;
         let mut throughput = Vec3::ONE;
@@ -125,7 +149,7 @@ impl Renderer {
             // This vertex's numbers are drawn before the ray is traced: they do not depend on
             // the hit, so the processor computes them while the traversal runs.
             let [u_light, (mut uc, rr_u), u_bsdf] = sampler.next_vertex();
-            let Some((hit, dist)) = self.trace(origin, dir, sampler) else {
+            let Some((hit, dist)) = self.trace(origin, dir, sampler, time) else {
                 for &k in &self.lights.infinite {
                     let light = &self.lights.all[k as usize];
                     let le = light.le(dir);
@@ -135,14 +159,20 @@ impl Renderer {
                     let w = if prev_delta {
                         1.0
                     } else {
-                        power_heuristic(prev_bsdf_pdf, self.light_sampler.pmf(k as usize) * light.pdf_li(dir, 0.0, 1.0))
+                        power_heuristic(
+                            prev_bsdf_pdf,
+                            self.light_sampler.pmf(k as usize) * light.pdf_li(&ctx, dir, 0.0, 1.0),
+                        )
                     };
                     l += throughput * le * w;
                 }
                 break;
             };
             hit_any = true;
-            let si = SurfaceInteraction::new(&self.world, &hit, dir, self.normals[hit.triangle as usize]);
+            let si = match moving {
+                None => SurfaceInteraction::new(&self.world, &hit, dir, self.normals[hit.triangle as usize]),
+                Some(m) => SurfaceInteraction::moving(&self.world, m, &hit, dir, time),
+            };
             let mat = &self.materials[si.material as usize];
 
             let le = mat.emitted(&si);
@@ -151,7 +181,8 @@ impl Renderer {
                     1.0
                 } else {
                     let pdf_light = self.lights.area_light_of(si.triangle).map_or(0.0, |k| {
-                        self.light_sampler.pmf(k as usize) * self.lights.all[k as usize].pdf_li(dir, dist, si.cos_out)
+                        self.light_sampler.pmf(k as usize)
+                            * self.lights.all[k as usize].pdf_li(&ctx, dir, dist, si.cos_out)
                     });
                     power_heuristic(prev_bsdf_pdf, pdf_light)
                 };
@@ -179,7 +210,7 @@ impl Renderer {
                     let (f, bsdf_pdf) = bsdf.eval(&frame, lo, ls.wi);
                     if f != Vec3::ZERO && pmf > 0.0 {
                         let tmax = if ls.dist.is_finite() { ls.dist * (1.0 - 1e-4) } else { f32::INFINITY };
-                        let tr = self.transmittance(spawn(ls.wi), ls.wi, tmax);
+                        let tr = self.transmittance(spawn(ls.wi), ls.wi, tmax, time);
                         if tr > 0.0 {
                             let pdf_l = pmf * ls.pdf;
                             let w = if ls.delta { 1.0 } else { power_heuristic(pdf_l, bsdf_pdf) };

@@ -19,6 +19,7 @@ pub use envmap::ImageEnv;
 
 use super::material::Material;
 use crate::eval::World;
+use crate::eval::world::Motion;
 use crate::model::LightKind;
 
 /// An emissive triangle.
@@ -88,6 +89,25 @@ pub struct LightSample {
 pub struct LightCtx<'a> {
     pub world: &'a World,
     pub materials: &'a [Material],
+    /// The geometry's motion over the shutter, if it moves, and the ray's time in it:
+    /// emissive triangles are sampled where they are at that time.
+    pub motion: Option<&'a Motion>,
+    pub time: f32,
+}
+
+impl LightCtx<'_> {
+    /// Area light `a` as it is at the ray's time.
+    #[inline]
+    fn area_at(&self, a: &AreaLight) -> AreaLight {
+        match self.motion {
+            None => *a,
+            Some(m) => {
+                let p = m.triangle(&self.world.triangles[a.triangle as usize], self.time);
+                let e = (p[1] - p[0]).cross(p[2] - p[0]);
+                AreaLight { p, normal: e.normalize(), area: 0.5 * e.length(), ..*a }
+            }
+        }
+    }
 }
 
 impl Light {
@@ -122,6 +142,7 @@ impl Light {
     pub fn sample_li(&self, ctx: &LightCtx, p: Vec3, u: (f32, f32)) -> Option<LightSample> {
         match self {
             Light::Area(a) => {
+                let a = &ctx.area_at(a);
                 let (q, bary) = a.sample_point(u);
                 let to = q - p;
                 let dist2 = to.length_squared();
@@ -182,9 +203,9 @@ impl Light {
     /// reaches this light (an area light at distance `dist` with cosine `cos_l` between its
     /// normal and -wi; ignored by the others).
     #[inline]
-    pub fn pdf_li(&self, wi: Vec3, dist: f32, cos_l: f32) -> f32 {
+    pub fn pdf_li(&self, ctx: &LightCtx, wi: Vec3, dist: f32, cos_l: f32) -> f32 {
         match self {
-            Light::Area(a) => dist * dist / (cos_l.abs() * a.area),
+            Light::Area(a) => dist * dist / (cos_l.abs() * ctx.area_at(a).area),
             Light::Point { .. } | Light::Spot { .. } | Light::Distant { .. } => 0.0,
             Light::Sun { direction, cos_max, .. } => {
                 if wi.dot(*direction) >= *cos_max {

@@ -35,6 +35,41 @@ pub struct Bvh8 {
     isa: Isa,
 }
 
+/// A tree over moving triangles: one `Bvh8` per motion step, all of one topology (built for
+/// the middle step, refitted to each), f32 boxes only; a ray at time t traverses the two
+/// steps around t interpolated (see `traverse.rs`).
+#[derive(Clone)]
+pub struct MotionBvh8 {
+    steps: Vec<Bvh8>,
+}
+
+impl MotionBvh8 {
+    /// `steps[s][i]`: triangle i at motion step s (two steps or more, of equal length).
+    /// `None` where `Bvh8::from_bvh2` is (more packs than the child encoding holds).
+    pub fn new(steps: &[Vec<[glam::Vec3; 3]>]) -> Option<MotionBvh8> {
+        use obvhs::triangle::Triangle;
+        let middle = &steps[steps.len() / 2];
+        let input: Vec<Triangle> =
+            middle.iter().map(|t| Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() }).collect();
+        let b2 = obvhs::bvh2::builder::build_bvh2_from_tris(
+            &input,
+            obvhs::BvhBuildParams::fast_build(),
+            &mut std::time::Duration::default(),
+        );
+        let mut base = Bvh8::from_bvh2(&b2, middle)?;
+        base.quantise(false);
+        let steps = steps
+            .iter()
+            .map(|tris| {
+                let mut t = base.clone();
+                t.refit(tris);
+                t
+            })
+            .collect();
+        Some(MotionBvh8 { steps })
+    }
+}
+
 /// Which kernels a traversal uses.
 #[derive(Clone, Copy)]
 enum Isa {
@@ -219,6 +254,40 @@ mod tests {
                 assert_eq!(a, b);
             }
         }
+    }
+
+    #[test]
+    fn a_motion_tree_finds_the_brute_force_hit_at_every_time() {
+        // Three steps of a soup whose triangles move and deform; at random times the tree's
+        // hit must be the brute-force hit among the triangles interpolated to that time.
+        let s0 = soup(1500, 21);
+        let s1: Vec<[Vec3; 3]> = s0.iter().map(|t| t.map(|v| v + Vec3::new(1.5, -0.4, 0.3))).collect();
+        let s2: Vec<[Vec3; 3]> = s0.iter().map(|t| [t[0] + Vec3::new(0.2, 2.0, -1.0), t[1] * 1.05, t[2]]).collect();
+        let steps = vec![s0, s1, s2];
+        let tree = MotionBvh8::new(&steps).expect("a small tree");
+        let mut state = 5u64;
+        let mut hits = 0;
+        for r in soup(1500, 23) {
+            state = crate::render::sampler::mix64(state);
+            let time = (state >> 40) as f32 / (1u64 << 24) as f32;
+            let (k, f) = if time < 0.5 { (0, time * 2.0) } else { (1, time * 2.0 - 1.0) };
+            let at: Vec<[Vec3; 3]> =
+                steps[k].iter().zip(&steps[k + 1]).map(|(a, b)| [0, 1, 2].map(|j| a[j] + f * (b[j] - a[j]))).collect();
+            let o = r[0] * 1.5 - Vec3::splat(2.0);
+            let d = (r[1] - r[0] + Vec3::new(0.3, -0.2, 0.1)).normalize();
+            let want = brute(&at, o, d, 1e30);
+            let got = tree.intersect(o, d, 1e30, time);
+            assert_eq!(want.map(|h| h.1), got.map(|h| h.1), "ray {o} {d} at {time}");
+            if let (Some(w), Some(g)) = (want, got) {
+                hits += 1;
+                assert!((w.0 - g.0).abs() <= 1e-4 * w.0.max(1.0));
+                assert!(tree.occluded(o, d, w.0 * 1.001, time));
+                assert!(!tree.occluded(o, d, w.0 * 0.999, time));
+            } else {
+                assert!(!tree.occluded(o, d, 1e30, time));
+            }
+        }
+        assert!(hits > 150, "{hits}");
     }
 
     #[test]

@@ -9,7 +9,7 @@ use glam::Vec3;
 use super::kernels::Avx2;
 use super::kernels::{Kernels, Portable};
 use super::layout::*;
-use super::{Bvh8, Isa, RawHit};
+use super::{Bvh8, Isa, MotionBvh8, RawHit};
 
 impl Bvh8 {
     /// Closest hit with t in [0, tmax).
@@ -52,162 +52,343 @@ impl Bvh8 {
     #[inline(always)]
     fn intersect_with<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32) -> Option<RawHit> {
         let n = self.depth * 7 + 1;
-        match (self.qnodes.is_empty(), n <= STACK) {
-            (true, true) => self.closest(k, &self.nodes, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
-            (false, true) => self.closest(k, &self.qnodes, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
-            (true, false) => self.closest(k, &self.nodes, ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
-            (false, false) => self.closest(k, &self.qnodes, ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
+        let (nodes, qnodes, packs) = (&*self.nodes, &*self.qnodes, &*self.packs);
+        match (qnodes.is_empty(), n <= STACK) {
+            (true, true) => {
+                closest(k, &Still { nodes, packs }, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK])
+            }
+            (false, true) => {
+                closest(k, &Still { nodes: qnodes, packs }, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK])
+            }
+            (true, false) => closest(k, &Still { nodes, packs }, ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
+            (false, false) => {
+                closest(k, &Still { nodes: qnodes, packs }, ray, tmax, &mut vec![MaybeUninit::uninit(); n])
+            }
         }
     }
 
     #[inline(always)]
     fn occluded_with<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32) -> bool {
         let n = self.depth * 7 + 1;
-        match (self.qnodes.is_empty(), n <= STACK) {
-            (true, true) => self.any(k, &self.nodes, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
-            (false, true) => self.any(k, &self.qnodes, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
-            (true, false) => self.any(k, &self.nodes, ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
-            (false, false) => self.any(k, &self.qnodes, ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
+        let (nodes, qnodes, packs) = (&*self.nodes, &*self.qnodes, &*self.packs);
+        match (qnodes.is_empty(), n <= STACK) {
+            (true, true) => any(k, &Still { nodes, packs }, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK]),
+            (false, true) => {
+                any(k, &Still { nodes: qnodes, packs }, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK])
+            }
+            (true, false) => any(k, &Still { nodes, packs }, ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
+            (false, false) => any(k, &Still { nodes: qnodes, packs }, ray, tmax, &mut vec![MaybeUninit::uninit(); n]),
+        }
+    }
+}
+
+impl MotionBvh8 {
+    /// Closest hit with t in [0, tmax) among the triangles as they are at `time` (0 = the
+    /// first step, 1 = the last).
+    #[inline]
+    pub fn intersect(&self, o: Vec3, d: Vec3, tmax: f32, time: f32) -> Option<RawHit> {
+        match self.steps[0].isa {
+            // SAFETY: the token proves the CPU has AVX2 and FMA.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2(k) => unsafe { self.intersect_avx2(k, o, d, tmax, time) },
+            Isa::Portable => self.closest_with(Portable, &Ray8::new(o, d), tmax, time),
+        }
+    }
+
+    /// Whether any triangle, as it is at `time`, lies at t in [0, tmax].
+    #[inline]
+    pub fn occluded(&self, o: Vec3, d: Vec3, tmax: f32, time: f32) -> bool {
+        let tmax = tmax.next_up();
+        match self.steps[0].isa {
+            // SAFETY: the token proves the CPU has AVX2 and FMA.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2(k) => unsafe { self.occluded_avx2(k, o, d, tmax, time) },
+            Isa::Portable => self.any_with(Portable, &Ray8::new(o, d), tmax, time),
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn intersect_avx2(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32, time: f32) -> Option<RawHit> {
+        self.closest_with(k, &Ray8::new(o, d), tmax, time)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn occluded_avx2(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32, time: f32) -> bool {
+        self.any_with(k, &Ray8::new(o, d), tmax, time)
+    }
+
+    /// The two steps around `time` and the fraction between them.
+    #[inline(always)]
+    fn at(&self, time: f32) -> (Moving<'_>, usize) {
+        let segments = self.steps.len() - 1;
+        let x = time.clamp(0.0, 1.0) * segments as f32;
+        let seg = (x as usize).min(segments - 1);
+        let (a, b) = (&self.steps[seg], &self.steps[seg + 1]);
+        (Moving { a: &a.nodes, b: &b.nodes, pa: &a.packs, pb: &b.packs, f: x - seg as f32 }, a.depth * 7 + 1)
+    }
+
+    #[inline(always)]
+    fn closest_with<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32, time: f32) -> Option<RawHit> {
+        let (src, n) = self.at(time);
+        if n <= STACK {
+            closest(k, &src, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK])
+        } else {
+            closest(k, &src, ray, tmax, &mut vec![MaybeUninit::uninit(); n])
         }
     }
 
     #[inline(always)]
-    fn closest<K: Kernels, N: WideNode>(
-        &self,
-        k: K,
-        nodes: &[N],
-        ray: &Ray8,
-        tmax: f32,
-        stack: &mut [MaybeUninit<(u32, f32)>],
-    ) -> Option<RawHit> {
-        let mut best: Option<RawHit> = None;
-        let mut tmax = tmax;
-        let mut sp = 0usize;
-        let mut cur = 0u32;
-        loop {
-            if cur & LEAF == 0 {
-                let node = &nodes[cur as usize];
-                let mut tn = [0f32; 8];
-                let mut m = node.hits(k, ray, tmax, &mut tn);
-                if m != 0 {
-                    let i = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    if m == 0 {
-                        cur = node.child(i);
-                        continue;
-                    }
-                    // Two or more: push them all, nearest on top (insertion sort of <= 8).
-                    // Their fetches are started now, so that the misses overlap with the work
-                    // on the nearest instead of each stalling when it is popped.
-                    self.prefetch(nodes, node.child(i));
-                    let mut rest = m;
-                    while rest != 0 {
-                        self.prefetch(nodes, node.child(rest.trailing_zeros() as usize));
-                        rest &= rest - 1;
-                    }
-                    let base = sp;
-                    stack[sp].write((node.child(i), tn[i]));
-                    sp += 1;
-                    while m != 0 {
-                        let i = m.trailing_zeros() as usize;
-                        m &= m - 1;
-                        let e = (node.child(i), tn[i]);
-                        let mut j = sp;
-                        // SAFETY: j - 1 < sp: slots below the stack pointer are written (pushes
-                        // write stack[sp] before sp grows; this sort only moves written slots).
-                        while j > base && unsafe { read(stack, j - 1) }.1 < e.1 {
-                            stack[j] = stack[j - 1];
-                            j -= 1;
-                        }
-                        stack[j].write(e);
-                        sp += 1;
-                    }
-                    sp -= 1;
-                    // SAFETY: sp was decremented from a pushed slot, so stack[sp] is written.
-                    cur = unsafe { read(stack, sp) }.0;
+    fn any_with<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32, time: f32) -> bool {
+        let (src, n) = self.at(time);
+        if n <= STACK {
+            any(k, &src, ray, tmax, &mut [const { MaybeUninit::uninit() }; STACK])
+        } else {
+            any(k, &src, ray, tmax, &mut vec![MaybeUninit::uninit(); n])
+        }
+    }
+}
+
+/// Where a traversal reads nodes and triangle packs: a still tree's arrays, or two motion
+/// steps interpolated at the ray's time.
+trait Source {
+    type N<'s>: WideNode
+    where
+        Self: 's;
+    fn node(&self, i: u32) -> Self::N<'_>;
+    /// The nearest hit in leaf `c` closer than `tmax` (which it lowers).
+    fn leaf_closest<K: Kernels>(&self, k: K, c: u32, ray: &Ray8, tmax: &mut f32, best: &mut Option<RawHit>);
+    fn leaf_any<K: Kernels>(&self, k: K, c: u32, ray: &Ray8, tmax: f32) -> bool;
+    /// Starts loading child c: a node, or the first pack of a leaf.
+    fn prefetch(&self, c: u32);
+}
+
+struct Still<'a, N> {
+    nodes: &'a [N],
+    packs: &'a [Tri4],
+}
+
+impl<N: WideNode> Source for Still<'_, N> {
+    type N<'s>
+        = &'s N
+    where
+        Self: 's;
+    #[inline(always)]
+    fn node(&self, i: u32) -> &N {
+        &self.nodes[i as usize]
+    }
+    #[inline(always)]
+    fn leaf_closest<K: Kernels>(&self, k: K, c: u32, ray: &Ray8, tmax: &mut f32, best: &mut Option<RawHit>) {
+        let (first, count) = leaf_range(c);
+        for p in &self.packs[first..first + count] {
+            if let Some(h) = k.tri4_closest(p, ray, *tmax) {
+                *tmax = h.0;
+                *best = Some(h);
+            }
+        }
+    }
+    #[inline(always)]
+    fn leaf_any<K: Kernels>(&self, k: K, c: u32, ray: &Ray8, tmax: f32) -> bool {
+        let (first, count) = leaf_range(c);
+        self.packs[first..first + count].iter().any(|p| k.tri4_closest(p, ray, tmax).is_some())
+    }
+    #[inline(always)]
+    fn prefetch(&self, c: u32) {
+        prefetch_child(self.nodes, self.packs, c);
+    }
+}
+
+/// Two motion steps of one topology and the fraction `f` between them: boxes and packs are
+/// interpolated linearly. A pack holds v0, v0 - v1 and v2 - v0, all linear in the vertices,
+/// so the interpolated pack is exactly the pack of the interpolated triangle; and a box
+/// interpolated between two boxes holds every point interpolated between points they hold,
+/// so the interpolated tree bounds the moving triangles (Embree's linear motion bounds).
+struct Moving<'a> {
+    a: &'a [Node],
+    b: &'a [Node],
+    pa: &'a [Tri4],
+    pb: &'a [Tri4],
+    f: f32,
+}
+
+#[inline(always)]
+fn lerp_lanes<const N: usize>(a: &[f32; N], b: &[f32; N], f: f32, out: &mut [f32; N]) {
+    for i in 0..N {
+        // Equal ends (also the infinite bounds of an empty slot) stay as they are.
+        out[i] = if a[i] == b[i] { a[i] } else { a[i] + f * (b[i] - a[i]) };
+    }
+}
+
+impl Moving<'_> {
+    #[inline(always)]
+    fn pack(&self, i: usize) -> Tri4 {
+        let (a, b) = (&self.pa[i], &self.pb[i]);
+        let mut p = *a;
+        for k in 0..3 {
+            lerp_lanes(&a.v0[k], &b.v0[k], self.f, &mut p.v0[k]);
+            lerp_lanes(&a.ne1[k], &b.ne1[k], self.f, &mut p.ne1[k]);
+            lerp_lanes(&a.e2[k], &b.e2[k], self.f, &mut p.e2[k]);
+        }
+        p
+    }
+}
+
+impl Source for Moving<'_> {
+    type N<'s>
+        = Node
+    where
+        Self: 's;
+    #[inline(always)]
+    fn node(&self, i: u32) -> Node {
+        let (a, b) = (&self.a[i as usize], &self.b[i as usize]);
+        let mut n = *a;
+        for k in 0..6 {
+            lerp_lanes(&a.bounds[k], &b.bounds[k], self.f, &mut n.bounds[k]);
+        }
+        n
+    }
+    #[inline(always)]
+    fn leaf_closest<K: Kernels>(&self, k: K, c: u32, ray: &Ray8, tmax: &mut f32, best: &mut Option<RawHit>) {
+        let (first, count) = leaf_range(c);
+        for i in first..first + count {
+            if let Some(h) = k.tri4_closest(&self.pack(i), ray, *tmax) {
+                *tmax = h.0;
+                *best = Some(h);
+            }
+        }
+    }
+    #[inline(always)]
+    fn leaf_any<K: Kernels>(&self, k: K, c: u32, ray: &Ray8, tmax: f32) -> bool {
+        let (first, count) = leaf_range(c);
+        (first..first + count).any(|i| k.tri4_closest(&self.pack(i), ray, tmax).is_some())
+    }
+    #[inline(always)]
+    fn prefetch(&self, c: u32) {
+        prefetch_child(self.a, self.pa, c);
+        prefetch_child(self.b, self.pb, c);
+    }
+}
+
+#[inline(always)]
+fn closest<K: Kernels, S: Source>(
+    k: K,
+    src: &S,
+    ray: &Ray8,
+    tmax: f32,
+    stack: &mut [MaybeUninit<(u32, f32)>],
+) -> Option<RawHit> {
+    let mut best: Option<RawHit> = None;
+    let mut tmax = tmax;
+    let mut sp = 0usize;
+    let mut cur = 0u32;
+    loop {
+        if cur & LEAF == 0 {
+            let node = src.node(cur);
+            let mut tn = [0f32; 8];
+            let mut m = node.hits(k, ray, tmax, &mut tn);
+            if m != 0 {
+                let i = m.trailing_zeros() as usize;
+                m &= m - 1;
+                if m == 0 {
+                    cur = node.child(i);
                     continue;
                 }
-            } else {
-                let (first, count) = leaf_range(cur);
-                for p in &self.packs[first..first + count] {
-                    if let Some(h) = k.tri4_closest(p, ray, tmax) {
-                        tmax = h.0;
-                        best = Some(h);
-                    }
+                // Two or more: push them all, nearest on top (insertion sort of <= 8).
+                // Their fetches are started now, so that the misses overlap with the work
+                // on the nearest instead of each stalling when it is popped.
+                src.prefetch(node.child(i));
+                let mut rest = m;
+                while rest != 0 {
+                    src.prefetch(node.child(rest.trailing_zeros() as usize));
+                    rest &= rest - 1;
                 }
-            }
-            // Pop the nearest entry that still starts before the closest hit.
-            loop {
-                if sp == 0 {
-                    return best;
-                }
-                sp -= 1;
-                // SAFETY: as above: sp < the count of pushed, written slots.
-                let (c, t) = unsafe { read(stack, sp) };
-                if t < tmax {
-                    cur = c;
-                    break;
-                }
-            }
-        }
-    }
-
-    /// Starts loading child c: a node, or the first pack of a leaf.
-    #[inline(always)]
-    fn prefetch<N>(&self, nodes: &[N], c: u32) {
-        let (p, bytes) = if c & LEAF == 0 {
-            (nodes.as_ptr().wrapping_add(c as usize).cast::<u8>(), size_of::<N>())
-        } else {
-            (self.packs.as_ptr().wrapping_add(leaf_range(c).0).cast::<u8>(), size_of::<Tri4>())
-        };
-        for off in (0..bytes).step_by(64) {
-            prefetch_line(p.wrapping_add(off));
-        }
-    }
-
-    #[inline(always)]
-    fn any<K: Kernels, N: WideNode>(
-        &self,
-        k: K,
-        nodes: &[N],
-        ray: &Ray8,
-        tmax: f32,
-        stack: &mut [MaybeUninit<u32>],
-    ) -> bool {
-        let mut sp = 0usize;
-        let mut cur = 0u32;
-        loop {
-            if cur & LEAF == 0 {
-                let node = &nodes[cur as usize];
-                let mut tn = [0f32; 8];
-                let mut m = node.hits(k, ray, tmax, &mut tn);
-                if m.count_ones() > 1 {
-                    // As in closest: all but the last pushed wait on the stack, so start their loads.
-                    let mut rest = m;
-                    while rest != 0 {
-                        self.prefetch(nodes, node.child(rest.trailing_zeros() as usize));
-                        rest &= rest - 1;
-                    }
-                }
+                let base = sp;
+                stack[sp].write((node.child(i), tn[i]));
+                sp += 1;
                 while m != 0 {
                     let i = m.trailing_zeros() as usize;
                     m &= m - 1;
-                    stack[sp].write(node.child(i));
+                    let e = (node.child(i), tn[i]);
+                    let mut j = sp;
+                    // SAFETY: j - 1 < sp: slots below the stack pointer are written (pushes
+                    // write stack[sp] before sp grows; this sort only moves written slots).
+                    while j > base && unsafe { read(stack, j - 1) }.1 < e.1 {
+                        stack[j] = stack[j - 1];
+                        j -= 1;
+                    }
+                    stack[j].write(e);
                     sp += 1;
                 }
-            } else {
-                let (first, count) = leaf_range(cur);
-                if self.packs[first..first + count].iter().any(|p| k.tri4_closest(p, ray, tmax).is_some()) {
-                    return true;
-                }
+                sp -= 1;
+                // SAFETY: sp was decremented from a pushed slot, so stack[sp] is written.
+                cur = unsafe { read(stack, sp) }.0;
+                continue;
             }
+        } else {
+            src.leaf_closest(k, cur, ray, &mut tmax, &mut best);
+        }
+        // Pop the nearest entry that still starts before the closest hit.
+        loop {
             if sp == 0 {
-                return false;
+                return best;
             }
             sp -= 1;
-            // SAFETY: sp < the count of pushed (written) slots.
-            cur = unsafe { read(stack, sp) };
+            // SAFETY: as above: sp < the count of pushed, written slots.
+            let (c, t) = unsafe { read(stack, sp) };
+            if t < tmax {
+                cur = c;
+                break;
+            }
         }
+    }
+}
+
+/// Starts loading child c of a tree: a node, or the first pack of a leaf.
+#[inline(always)]
+fn prefetch_child<N>(nodes: &[N], packs: &[Tri4], c: u32) {
+    let (p, bytes) = if c & LEAF == 0 {
+        (nodes.as_ptr().wrapping_add(c as usize).cast::<u8>(), size_of::<N>())
+    } else {
+        (packs.as_ptr().wrapping_add(leaf_range(c).0).cast::<u8>(), size_of::<Tri4>())
+    };
+    for off in (0..bytes).step_by(64) {
+        prefetch_line(p.wrapping_add(off));
+    }
+}
+
+#[inline(always)]
+fn any<K: Kernels, S: Source>(k: K, src: &S, ray: &Ray8, tmax: f32, stack: &mut [MaybeUninit<u32>]) -> bool {
+    let mut sp = 0usize;
+    let mut cur = 0u32;
+    loop {
+        if cur & LEAF == 0 {
+            let node = src.node(cur);
+            let mut tn = [0f32; 8];
+            let mut m = node.hits(k, ray, tmax, &mut tn);
+            if m.count_ones() > 1 {
+                // As in closest: all but the last pushed wait on the stack, so start their loads.
+                let mut rest = m;
+                while rest != 0 {
+                    src.prefetch(node.child(rest.trailing_zeros() as usize));
+                    rest &= rest - 1;
+                }
+            }
+            while m != 0 {
+                let i = m.trailing_zeros() as usize;
+                m &= m - 1;
+                stack[sp].write(node.child(i));
+                sp += 1;
+            }
+        } else if src.leaf_any(k, cur, ray, tmax) {
+            return true;
+        }
+        if sp == 0 {
+            return false;
+        }
+        sp -= 1;
+        // SAFETY: sp < the count of pushed (written) slots.
+        cur = unsafe { read(stack, sp) };
     }
 }
 
@@ -226,6 +407,17 @@ impl WideNode for Node {
     #[inline(always)]
     fn child(&self, s: usize) -> u32 {
         self.child[s]
+    }
+}
+
+impl<T: WideNode> WideNode for &T {
+    #[inline(always)]
+    fn hits<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
+        (**self).hits(k, ray, tmax, tn)
+    }
+    #[inline(always)]
+    fn child(&self, s: usize) -> u32 {
+        (**self).child(s)
     }
 }
 

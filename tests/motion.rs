@@ -1,0 +1,150 @@
+//! Motion blur is the time integral: a frame rendered with its shutter open equals, within
+//! Monte Carlo noise, the mean of 64 instantaneous renders at times spread evenly over the
+//! same interval (bake itself: the scene evaluated at each instant, no motion tree), for a
+//! rigidly turning box, a moving camera and a skinned character (CesiumMan).
+//!
+//! Metric: both images are averaged over 4 x 4 pixel blocks (each block then holds 4,096
+//! samples, so its noise is small against the blur's structure); the RMSE of the block
+//! means between the blurred frame and the mean of the instants must be below 0.3x the RMSE
+//! between the unblurred frame (shutter 0) and that mean — so the test fails if the blur is
+//! missing, too short or misplaced — and below an absolute bound.
+
+mod common;
+use common::*;
+
+use bake::eval::World;
+use bake::eval::world::deform_all;
+use bake::model::Scene;
+use bake::render::film::Image;
+use bake::render::{Renderer, Settings};
+
+fn load(path: &str) -> Scene {
+    bake::io::load_scene(&repo().join(path)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn render_world(world: World, scene: &Scene, seed: u64, spp: u32, frame: i64) -> Image {
+    let mut settings = Settings::new(&scene.render, &scene.output);
+    settings.seed = seed;
+    settings.spp = spp;
+    let r = Renderer::new(world, settings);
+    r.render(frame, &|_| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap().0
+}
+
+/// The mean of `n` instantaneous renders over frame `frame`'s shutter, `spp` samples each.
+fn mean_of_instants(scene: &Scene, frame: i64, n: usize, spp: u32) -> Image {
+    let (open, close) = scene.render.shutter_interval(scene.frame_time(frame), scene.output.fps);
+    let mut sum = Image::new(scene.output.width, scene.output.height);
+    for i in 0..n {
+        let t = open + (close - open) * (i as f64 + 0.5) / n as f64;
+        let pose = bake::eval::pose(scene, t);
+        let world = World::from_pose(scene, &pose, &deform_all(scene, &pose));
+        assert!(world.motion.is_none());
+        let img = render_world(world, scene, 1000 + i as u64, spp, frame);
+        for (s, p) in sum.pixels.iter_mut().zip(&img.pixels) {
+            *s += *p / n as f32;
+        }
+    }
+    sum
+}
+
+/// RMSE of the 4 x 4 block means.
+fn block_rmse(a: &Image, b: &Image) -> f64 {
+    let (w, h) = (a.width as usize, a.height as usize);
+    let mut se = 0.0f64;
+    let mut n = 0usize;
+    for by in 0..h / 4 {
+        for bx in 0..w / 4 {
+            let mut d = glam::DVec3::ZERO;
+            for y in by * 4..by * 4 + 4 {
+                for x in bx * 4..bx * 4 + 4 {
+                    d += (a.pixels[y * w + x] - b.pixels[y * w + x]).as_dvec3() / 16.0;
+                }
+            }
+            se += d.length_squared() / 3.0;
+            n += 1;
+        }
+    }
+    (se / n as f64).sqrt()
+}
+
+fn check(name: &str, scene: &Scene, frame: i64, spp: u32) {
+    let blurred_world = World::at_frame(scene, frame);
+    assert!(blurred_world.motion.is_some(), "{name}: the shutter is open and something moves");
+    let blurred = render_world(blurred_world, scene, 7, spp, frame);
+    let mean = mean_of_instants(scene, frame, 64, spp / 64);
+    let mut still_scene = scene.clone();
+    still_scene.render.shutter = 0.0;
+    let sharp = render_world(World::at_frame(&still_scene, frame), scene, 7, spp, frame);
+    let (e_blur, e_sharp) = (block_rmse(&blurred, &mean), block_rmse(&sharp, &mean));
+    eprintln!("{name}: block RMSE blurred vs mean of 64 instants {e_blur:.5}; unblurred vs it {e_sharp:.5}");
+    let dir = repo().join("target").join("motion-test");
+    std::fs::create_dir_all(&dir).unwrap();
+    write_png(&blurred, &dir.join(format!("{name}-blurred.png")));
+    write_png(&mean, &dir.join(format!("{name}-mean-of-instants.png")));
+    assert!(e_blur < 0.3 * e_sharp, "{name}: blurred frame is not the time integral ({e_blur} vs {e_sharp})");
+    assert!(e_blur < 0.004, "{name}: blurred frame differs from the time integral by {e_blur}");
+}
+
+#[test]
+fn a_turning_box_blurs_as_the_time_integral() {
+    check("turntable", &load("tests/data/motion/turntable.toml"), 2, 1024);
+}
+
+#[test]
+fn a_moving_camera_blurs_as_the_time_integral() {
+    check("pan", &load("tests/data/motion/pan.toml"), 3, 1024);
+}
+
+#[test]
+fn a_skinned_character_blurs_as_the_time_integral() {
+    let mut scene = load("scenes/cesium-man/cesium-man.toml");
+    scene.output.width = 64;
+    scene.output.height = 96;
+    // At 6 frames per second a frame's shutter spans a quarter of a stride.
+    scene.output.fps = 6.0;
+    scene.render.shutter = 1.0;
+    scene.render.max_depth = Some(2);
+    check("cesium-man", &scene, 4, 1024);
+}
+
+#[test]
+fn golden_blurred_turntable() {
+    // The box turning 15 degrees while the shutter is open: its ends smeared along arcs.
+    let dir = tempfile::tempdir().unwrap();
+    let scene = repo().join("tests/data/motion/turntable.toml");
+    let args = [scene.to_str().unwrap(), "--frames", "2", "--spp", "16", "--resolution", "96x72", "-o", "g.png", "-q"];
+    let o = bake(dir.path(), &args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    check_golden("motion-blur-turntable-96x72-16spp", &dir.path().join("g.png"));
+}
+
+#[test]
+fn golden_blurred_character() {
+    // The dataset example's CesiumMan, half-frame shutter: legs and arms blurred, the torso
+    // nearly sharp.
+    let dir = tempfile::tempdir().unwrap();
+    let scene = repo().join("scenes/dataset/dataset.toml");
+    let args = [scene.to_str().unwrap(), "--frames", "10", "--spp", "16", "--resolution", "72x96", "-o", "g.png", "-q"];
+    let o = bake(dir.path(), &args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    check_golden("motion-blur-cesium-man-72x96-16spp", &dir.path().join("g.png"));
+}
+
+#[test]
+fn motion_blurred_frames_are_deterministic() {
+    // The same frames with 1 and 2 threads, and frame 2 rendered alone, bit for bit.
+    let dir = tempfile::tempdir().unwrap();
+    let scene = repo().join("tests/data/motion/turntable.toml");
+    let s = scene.to_str().unwrap();
+    for (threads, out, frames) in
+        [("1", "a/f_{frame}.png", "1..4"), ("2", "b/f_{frame}.png", "1..4"), ("2", "c/f_{frame}.png", "2")]
+    {
+        let o = bake(dir.path(), &small_render_args(s, out, frames, threads, "48x36"));
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let read = |p: &str| std::fs::read(dir.path().join(p)).unwrap();
+    for f in 1..4 {
+        assert_eq!(read(&format!("a/f_{f}.png")), read(&format!("b/f_{f}.png")), "frame {f}: 1 and 2 threads differ");
+    }
+    assert_eq!(read("b/f_2.png"), read("c/f_2.png"), "frame 2 alone differs from frame 2 of the run");
+}
