@@ -78,6 +78,7 @@ with OpenEXR.File(sys.argv[1], separate_channels=True) as f:
     out["Z_corner"] = str(ch["Z"].pixels[0, 0])
     out["ids"] = sorted(set(int(v) for v in ch["object_id"].pixels.ravel()))
     out["id_dtype"] = str(ch["object_id"].pixels.dtype)
+    out["flow_centre"] = float(ch["motion.forward.X"].pixels[h // 2, w // 2])
 print(json.dumps(out))
 "#;
 
@@ -92,9 +93,12 @@ fn openexr_reads_the_aov_channels_by_their_documented_names() {
     std::fs::write(
         &scene,
         "[output]\npath = \"a_{frame}.exr\"\nresolution = [32, 24]\n\
-         aovs = [\"albedo\", \"normal\", \"depth\", \"position\", \"object_id\", \"material_id\", \"alpha\"]\n\
+         aovs = [\"albedo\", \"normal\", \"depth\", \"position\", \"object_id\", \"material_id\", \"alpha\", \"motion\"]\n\
          [render]\nspp = 2\n[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\nvfov = 40\n\
-         [[material]]\nname = \"grey\"\nalbedo = [0.5, 0.5, 0.5]\n[[mesh]]\nshape = \"cube\"\nmaterial = \"grey\"\n",
+         [[material]]\nname = \"grey\"\nalbedo = [0.5, 0.5, 0.5]\n\
+         [[node]]\nname = \"n\"\n[[node.track]]\nproperty = \"translation\"\n\
+         keys = [{ frame = 0, value = [0, 0, 0] }, { frame = 10, value = [1, 0, 0] }]\n\
+         [[mesh]]\nshape = \"cube\"\nmaterial = \"grey\"\nnode = \"n\"\n",
     )
     .unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_bake")).args([scene.to_str().unwrap(), "-q"]).output().unwrap();
@@ -121,6 +125,10 @@ fn openexr_reads_the_aov_channels_by_their_documented_names() {
         "P.Z",
         "object_id",
         "material_id",
+        "motion.forward.X",
+        "motion.forward.Y",
+        "motion.backward.X",
+        "motion.backward.Y",
     ] {
         assert!(names.contains(&n), "channel {n} missing from {names:?}");
     }
@@ -129,5 +137,8 @@ fn openexr_reads_the_aov_channels_by_their_documented_names() {
     assert_eq!(v["Z_corner"], "inf");
     assert_eq!(v["ids"], serde_json::json!([0, 1]));
     assert_eq!(v["id_dtype"], "float32");
+    // The cube slides 0.1 along +x per frame, 4 units away: (0.1 / 4) x (12 / tan 20°) px.
+    let want = 0.1 / 4.0 * 12.0 / 20f64.to_radians().tan();
+    assert!((v["flow_centre"].as_f64().unwrap() - want).abs() < 1e-3, "{} vs {want}", v["flow_centre"]);
     assert!(dir.path().join("ids.json").is_file());
 }
