@@ -91,6 +91,22 @@ fn a_turning_box_blurs_as_the_time_integral() {
 }
 
 #[test]
+fn a_fast_spin_blurs_along_arcs_with_one_motion_step() {
+    // 150 degrees a frame, 75 while the shutter is open, in one segment: straight lines
+    // between the two ends would cut the box's corners by 21% of its size; the arcs of its
+    // rigid motion must not.
+    let text = std::fs::read_to_string(repo().join("tests/data/motion/turntable.toml"))
+        .unwrap()
+        .replace("motion_steps = 2", "motion_steps = 1")
+        .replace("angle = 30 }", "angle = 150 }")
+        .replace("angle = 60 }", "angle = 300 }")
+        .replace("angle = 90 }", "angle = 450 }")
+        .replace("angle = 120 }", "angle = 600 }");
+    let scene = bake::io::load_scene_str(&repo().join("tests/data/motion/fast.toml"), &text).unwrap();
+    check("fast-spin", &scene, 2, 1024);
+}
+
+#[test]
 fn a_moving_camera_blurs_as_the_time_integral() {
     check("pan", &load("tests/data/motion/pan.toml"), 3, 1024);
 }

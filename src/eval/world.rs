@@ -72,6 +72,74 @@ pub struct Motion {
     pub normals: Vec<Vec<Vec3>>,
     /// The camera at each step; empty when it does not move.
     pub cameras: Vec<Camera>,
+    /// Per object, its rigid motion between the steps when it moves rigidly (a node
+    /// transform: no skin, no changing morph weights, a constant scale), so its vertices
+    /// follow arcs; `None` for objects that deform (their vertices move linearly) or stay.
+    pub rigid: Vec<Option<Arcs>>,
+}
+
+/// A rigidly moving object's motion between consecutive steps, as pbrt's animated
+/// transforms interpolate it: translation linearly, rotation by slerp — which, relative to
+/// step k, is a turn of f·φ about one world axis w: p(t) = T(f) + R(w, f φ) (p_k − T_k).
+#[derive(Debug, Clone)]
+pub struct Arcs {
+    pub segments: Vec<ArcSegment>,
+    /// Per step, how far a vertex's arc strays from the straight line between steps (the
+    /// larger of the two segments it ends): r (1 − cos(φ/2)), r the object's largest
+    /// distance from its origin. A box around the step's triangles grown by it and
+    /// interpolated between steps holds the arcs.
+    pub pad: Vec<f32>,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct ArcSegment {
+    /// The object's origin at the segment's two ends.
+    pub t0: Vec3,
+    pub t1: Vec3,
+    /// The unit world axis of the turn and its angle in turns (φ / 2π).
+    pub axis: Vec3,
+    pub turns: f32,
+}
+
+impl ArcSegment {
+    /// The segment between two world matrices; `None` if the scale changes (not rigid).
+    pub fn new(m0: &DMat4, m1: &DMat4) -> Option<ArcSegment> {
+        let (s0, q0, t0) = m0.to_scale_rotation_translation();
+        let (s1, mut q1, t1) = m1.to_scale_rotation_translation();
+        if !s0.abs_diff_eq(s1, 1e-9 * s0.abs().max_element().max(1.0)) {
+            return None;
+        }
+        if q0.dot(q1) < 0.0 {
+            q1 = -q1;
+        }
+        let (w, phi) = (q1 * q0.inverse()).normalize().to_axis_angle();
+        let w = if w.is_finite() && w.length_squared() > 0.5 { w.normalize() } else { glam::DVec3::Y };
+        Some(ArcSegment {
+            t0: t0.as_vec3(),
+            t1: t1.as_vec3(),
+            axis: w.as_vec3(),
+            turns: (phi / std::f64::consts::TAU) as f32,
+        })
+    }
+
+    /// The turn at fraction f: (sin, cos) of f φ.
+    #[inline]
+    pub fn sin_cos(&self, f: f32) -> (f32, f32) {
+        crate::math::trig::sin_cos_turns(self.turns * f)
+    }
+
+    /// `v` turned by the angle whose (sin, cos) is `sc` about the axis (Rodrigues).
+    #[inline]
+    pub fn turn(&self, v: Vec3, (s, c): (f32, f32)) -> Vec3 {
+        let w = self.axis;
+        v * c + w.cross(v) * s + w * (w.dot(v) * (1.0 - c))
+    }
+
+    /// A point `p` of step k at fraction f.
+    #[inline]
+    pub fn point(&self, p: Vec3, f: f32, sc: (f32, f32)) -> Vec3 {
+        self.t0.lerp(self.t1, f) + self.turn(p - self.t0, sc)
+    }
 }
 
 impl Motion {
@@ -84,12 +152,49 @@ impl Motion {
         (k, x - k as f32)
     }
 
-    /// Triangle `t`'s vertices at `time` (the geometry moves).
+    /// Triangle `t`'s vertices at `time` (the geometry moves): on their arcs for a rigid
+    /// object, linearly between the steps for a deforming one.
     #[inline]
     pub fn triangle(&self, t: &WorldTriangle, time: f32) -> [Vec3; 3] {
         let (k, f) = Self::segment(self.positions.len(), time);
         let (a, b) = (&self.positions[k], &self.positions[k + 1]);
-        t.v.map(|i| a[i as usize].lerp(b[i as usize], f))
+        match self.rigid.get(t.object as usize).and_then(Option::as_ref) {
+            Some(arcs) => {
+                let seg = &arcs.segments[k];
+                let sc = seg.sin_cos(f);
+                t.v.map(|i| seg.point(a[i as usize], f, sc))
+            }
+            None => t.v.map(|i| a[i as usize].lerp(b[i as usize], f)),
+        }
+    }
+
+    /// Vertex normals `v` of a triangle of object `object` at `time` (unnormalised).
+    #[inline]
+    pub fn vertex_normals(&self, object: u32, v: [u32; 3], time: f32) -> [Vec3; 3] {
+        let (k, f) = Self::segment(self.normals.len(), time);
+        let (a, b) = (&self.normals[k], &self.normals[k + 1]);
+        match self.rigid.get(object as usize).and_then(Option::as_ref) {
+            Some(arcs) => {
+                let seg = &arcs.segments[k];
+                let sc = seg.sin_cos(f);
+                v.map(|i| seg.turn(a[i as usize], sc))
+            }
+            None => v.map(|i| a[i as usize].lerp(b[i as usize], f)),
+        }
+    }
+
+    /// Per triangle of `world`, its object's arc padding at each step (0 for linear motion):
+    /// `[step][triangle]`.
+    pub fn pads(&self, world: &World) -> Vec<Vec<f32>> {
+        (0..self.positions.len())
+            .map(|s| {
+                world
+                    .triangles
+                    .iter()
+                    .map(|t| self.rigid.get(t.object as usize).and_then(Option::as_ref).map_or(0.0, |a| a.pad[s]))
+                    .collect()
+            })
+            .collect()
     }
 
     /// Every triangle of `world` at each step (what the motion tree is built over).
@@ -254,6 +359,9 @@ pub fn vertices_and_camera(scene: &Scene, frame: i64) -> (Vec<Vec3>, Camera) {
     (positions, camera_of(&pose))
 }
 
+/// An object's world matrix and morph weights at a step, if it is not skinned.
+type RigidAt<'a> = Option<(DMat4, &'a [f64])>;
+
 /// What moves while frame `frame`'s shutter is open: the scene evaluated at
 /// `motion_steps + 1` instants over it. `None` at shutter 0 or when nothing moves, so a
 /// still frame costs what it did without motion blur.
@@ -267,19 +375,65 @@ pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
     let steps = r.motion_steps.max(1) as usize;
     let geometry = !scene.animation.geometry_is_static();
     let (mut positions, mut normals, mut cameras) = (Vec::new(), Vec::new(), Vec::new());
-    for s in 0..=steps {
-        let ts = open + (close - open) * s as f64 / steps as f64;
-        let pose = super::pose(scene, ts);
+    // Per step, each object's world matrix if it is rigid there (no skin), and its morph
+    // weights.
+    let mut rigid_steps: Vec<Vec<RigidAt>> = Vec::new();
+    let poses: Vec<Pose> =
+        (0..=steps).map(|s| super::pose(scene, open + (close - open) * s as f64 / steps as f64)).collect();
+    for pose in &poses {
         if geometry {
-            let (p, n) = flatten_vertices(scene, &deform_all(scene, &pose));
+            let (p, n) = flatten_vertices(scene, &deform_all(scene, pose));
             positions.push(p);
             normals.push(n);
+            rigid_steps.push(
+                scene
+                    .objects
+                    .iter()
+                    .map(|o| {
+                        let skinned = o.deform.as_deref().is_some_and(|d| d.skin.is_some());
+                        let m = match o.node {
+                            Some(n) => pose.node_world[n] * o.object_to_world.as_dmat4(),
+                            None => o.object_to_world.as_dmat4(),
+                        };
+                        let w: &[f64] = o.node.map_or(&[], |n| &pose.weights[n]);
+                        (!skinned).then_some((m, w))
+                    })
+                    .collect(),
+            );
         }
-        cameras.push(camera_of(&pose));
+        cameras.push(camera_of(pose));
     }
+    let mut rigid = Vec::new();
     if positions.windows(2).all(|w| w[0] == w[1]) {
         positions.clear();
         normals.clear();
+    } else {
+        let mut base = 0usize;
+        for (oi, o) in scene.objects.iter().enumerate() {
+            let n = o.mesh.positions.len();
+            let steps_of: Option<Vec<(DMat4, &[f64])>> = rigid_steps.iter().map(|r| r[oi]).collect();
+            let arcs = steps_of.and_then(|ms| {
+                // Still objects and ones whose morph weights change keep linear motion.
+                if ms.windows(2).all(|w| w[0].0 == w[1].0) || ms.windows(2).any(|w| w[0].1 != w[1].1) {
+                    return None;
+                }
+                let segments: Option<Vec<ArcSegment>> =
+                    ms.windows(2).map(|w| ArcSegment::new(&w[0].0, &w[1].0)).collect();
+                let segments = segments?;
+                let origin = segments[0].t0;
+                let r = positions[0][base..base + n].iter().map(|p| (*p - origin).length()).fold(0.0f32, f32::max);
+                let sag: Vec<f32> = segments
+                    .iter()
+                    .map(|g| r * (1.0 - (g.turns * std::f32::consts::PI).cos()) * 1.001 + r * 1e-6)
+                    .collect();
+                let pad = (0..=segments.len())
+                    .map(|s| sag[s.saturating_sub(1)].max(sag[s.min(segments.len() - 1)]))
+                    .collect();
+                Some(Arcs { segments, pad })
+            });
+            rigid.push(arcs);
+            base += n;
+        }
     }
     if normals.iter().all(Vec::is_empty) {
         normals.clear();
@@ -290,7 +444,7 @@ pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
     if positions.is_empty() && cameras.is_empty() {
         return None;
     }
-    Some(Motion { frame_time: ((t - open) / (close - open)) as f32, positions, normals, cameras })
+    Some(Motion { frame_time: ((t - open) / (close - open)) as f32, positions, normals, cameras, rigid })
 }
 
 /// A light in world space at the pose: its node's transform applied.

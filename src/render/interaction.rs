@@ -75,9 +75,7 @@ impl SurfaceInteraction {
             if motion.normals.is_empty() {
                 tri.v.map(|i| world.normals[i as usize])
             } else {
-                let (k, f) = Motion::segment(motion.normals.len(), time);
-                let (a, b) = (&motion.normals[k], &motion.normals[k + 1]);
-                tri.v.map(|i| a[i as usize].lerp(b[i as usize], f))
+                motion.vertex_normals(tri.object, tri.v, time)
             }
         });
         Self::on(world, tri, hit, dir, &p, ng, vn)

@@ -110,7 +110,24 @@ impl Renderer {
     /// The tree for a world: a motion tree if its triangles move during the shutter.
     pub(crate) fn build_accel(world: &World) -> Bvh {
         match &world.motion {
-            Some(m) if !m.positions.is_empty() => Bvh::build_motion(&m.triangle_steps(world)),
+            Some(m) if !m.positions.is_empty() => {
+                let arc_of: Vec<u32> = world
+                    .triangles
+                    .iter()
+                    .map(|t| match m.rigid.get(t.object as usize) {
+                        Some(Some(_)) => t.object,
+                        _ => accel::LINEAR,
+                    })
+                    .collect();
+                let pads = m.pads(world);
+                let arcs = m.rigid.iter().map(|r| r.as_ref().map_or(Vec::new(), |a| a.segments.clone())).collect();
+                let arcing = arc_of.iter().any(|&a| a != accel::LINEAR).then_some(accel::Arcing {
+                    arc_of: &arc_of,
+                    arcs,
+                    pads: &pads,
+                });
+                Bvh::build_motion(&m.triangle_steps(world), arcing)
+            }
             _ => Bvh::build(&world.triangle_positions(), accel::BuildQuality::default().params()),
         }
     }

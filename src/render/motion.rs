@@ -162,8 +162,13 @@ mod tests {
             );
             model::Camera::pinhole(m, 40.0)
         };
-        let motion =
-            Motion { frame_time: 0.5, positions: Vec::new(), normals: Vec::new(), cameras: vec![at(0.0), at(90.0)] };
+        let motion = Motion {
+            frame_time: 0.5,
+            positions: Vec::new(),
+            normals: Vec::new(),
+            cameras: vec![at(0.0), at(90.0)],
+            rigid: Vec::new(),
+        };
         let s = Shutter::new(&motion, 32, 32);
         for (t, deg) in [(0.0f32, 0.0f32), (0.25, 22.5), (0.5, 45.0), (1.0, 90.0)] {
             let c = s.camera(t).expect("the camera moves");

@@ -26,6 +26,7 @@ mod bvh8;
 mod huge_pages;
 pub mod refit;
 
+pub use bvh8::{Arcing, LINEAR};
 use bvh8::{Bvh8, MotionBvh8};
 
 /// Build presets (obvhs's, from fastest build to best tree).
@@ -159,12 +160,13 @@ impl Bvh {
     /// steps evenly spread over the shutter, each triangle moving linearly between two steps.
     /// Rays then carry a time (`intersect_at`). One step, or a tree too large for the motion
     /// layout, gives a still tree of the middle step.
-    pub fn build_motion(steps: &[Vec<[Vec3; 3]>]) -> Bvh {
+    /// `arcing`: which triangles turn along arcs between the steps (rigidly moving objects).
+    pub fn build_motion(steps: &[Vec<[Vec3; 3]>], arcing: Option<Arcing>) -> Bvh {
         let middle = &steps[steps.len() / 2];
         if steps.len() < 2 || middle.is_empty() {
             return Self::build(middle, BuildQuality::default().params());
         }
-        match MotionBvh8::new(steps) {
+        match MotionBvh8::new(steps, arcing) {
             Some(t) => Bvh { tree: Tree::Motion(t), tris: Vec::new(), original_index: Vec::new(), count: middle.len() },
             None => {
                 eprintln!(

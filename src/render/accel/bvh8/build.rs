@@ -92,6 +92,12 @@ impl Bvh8 {
     /// Moves the triangles (same count and indices as at the build) and recomputes every box,
     /// keeping the topology.
     pub fn refit(&mut self, tris: &[[Vec3; 3]]) {
+        self.refit_padded(tris, &[]);
+    }
+
+    /// `refit` with each triangle's box grown by `pad[i]` on every side (none if `pad` is
+    /// empty): for triangles that move along arcs between two refitted steps.
+    pub fn refit_padded(&mut self, tris: &[[Vec3; 3]], pad: &[f32]) {
         for p in self.packs.iter_mut() {
             *p = pack(tris, &p.id);
         }
@@ -103,7 +109,10 @@ impl Bvh8 {
                 }
                 let (lo, hi) = if c & LEAF != 0 {
                     let (first, count) = leaf_range(c);
-                    tri_bounds(tris, self.packs[first..first + count].iter().flat_map(|p| p.id))
+                    let ids = || self.packs[first..first + count].iter().flat_map(|p| p.id);
+                    let (lo, hi) = tri_bounds(tris, ids());
+                    let grow = if pad.is_empty() { 0.0 } else { ids().map(|i| pad[i as usize]).fold(0.0f32, f32::max) };
+                    (lo - Vec3::splat(grow), hi + Vec3::splat(grow))
                 } else {
                     let n = &self.nodes[c as usize];
                     let lo =

@@ -21,6 +21,7 @@ mod layout;
 mod traverse;
 
 use super::huge_pages;
+use crate::eval::world::ArcSegment;
 use huge_pages::HugePageBuf;
 use layout::{Node, QNode, Tri4};
 
@@ -37,16 +38,34 @@ pub struct Bvh8 {
 
 /// A tree over moving triangles: one `Bvh8` per motion step, all of one topology (built for
 /// the middle step, refitted to each), f32 boxes only; a ray at time t traverses the two
-/// steps around t interpolated (see `traverse.rs`).
+/// steps around t interpolated (see `traverse.rs`). Triangles of rigidly moving objects turn
+/// along arcs between the steps (their boxes grown to hold the arcs); the others move
+/// linearly.
 #[derive(Clone)]
 pub struct MotionBvh8 {
     steps: Vec<Bvh8>,
+    /// Per arc id (an object), its segments.
+    arcs: Vec<Vec<ArcSegment>>,
+    /// Per pack, each lane's arc id (`LINEAR`: moves linearly); empty if no lane turns.
+    lanes: Vec<[u32; 4]>,
+}
+
+/// A pack lane whose triangle moves linearly between the steps.
+pub const LINEAR: u32 = u32::MAX;
+
+/// How the triangles move between steps, for `MotionBvh8::new`.
+pub struct Arcing<'a> {
+    /// Per triangle, its arc id into `arcs` or `LINEAR`.
+    pub arc_of: &'a [u32],
+    pub arcs: Vec<Vec<ArcSegment>>,
+    /// `[step][triangle]`: how far the triangle's arc strays from the straight line.
+    pub pads: &'a [Vec<f32>],
 }
 
 impl MotionBvh8 {
     /// `steps[s][i]`: triangle i at motion step s (two steps or more, of equal length).
     /// `None` where `Bvh8::from_bvh2` is (more packs than the child encoding holds).
-    pub fn new(steps: &[Vec<[glam::Vec3; 3]>]) -> Option<MotionBvh8> {
+    pub fn new(steps: &[Vec<[glam::Vec3; 3]>], arcing: Option<Arcing>) -> Option<MotionBvh8> {
         use obvhs::triangle::Triangle;
         let middle = &steps[steps.len() / 2];
         let input: Vec<Triangle> =
@@ -58,15 +77,29 @@ impl MotionBvh8 {
         );
         let mut base = Bvh8::from_bvh2(&b2, middle)?;
         base.quantise(false);
-        let steps = steps
+        let steps: Vec<Bvh8> = steps
             .iter()
-            .map(|tris| {
+            .enumerate()
+            .map(|(s, tris)| {
                 let mut t = base.clone();
-                t.refit(tris);
+                t.refit_padded(tris, arcing.as_ref().map_or(&[][..], |a| &a.pads[s]));
+                // Empty slots get a finite inverted box (the same at every step), so the
+                // traversal interpolates every bound with one multiply-add and no test for
+                // infinities (inf − inf would be NaN).
+                for n in t.nodes.iter_mut() {
+                    for b in n.bounds.iter_mut().flatten() {
+                        *b = b.clamp(-f32::MAX, f32::MAX);
+                    }
+                }
                 t
             })
             .collect();
-        Some(MotionBvh8 { steps })
+        let (arcs, lanes) = match arcing {
+            Some(a) => (a.arcs, base.packs.iter().map(|p| p.id.map(|i| a.arc_of[i as usize])).collect()),
+            // No lanes at all when nothing turns: the traversal then skips the lane test.
+            None => (Vec::new(), Vec::new()),
+        };
+        Some(MotionBvh8 { steps, arcs, lanes })
     }
 }
 
@@ -96,6 +129,7 @@ mod tests {
     use super::kernels::*;
     use super::layout::*;
     use super::*;
+    use crate::eval::world::ArcSegment;
     use glam::Vec3;
     use obvhs::BvhBuildParams;
     use obvhs::bvh2::builder::build_bvh2_from_tris;
@@ -264,7 +298,7 @@ mod tests {
         let s1: Vec<[Vec3; 3]> = s0.iter().map(|t| t.map(|v| v + Vec3::new(1.5, -0.4, 0.3))).collect();
         let s2: Vec<[Vec3; 3]> = s0.iter().map(|t| [t[0] + Vec3::new(0.2, 2.0, -1.0), t[1] * 1.05, t[2]]).collect();
         let steps = vec![s0, s1, s2];
-        let tree = MotionBvh8::new(&steps).expect("a small tree");
+        let tree = MotionBvh8::new(&steps, None).expect("a small tree");
         let mut state = 5u64;
         let mut hits = 0;
         for r in soup(1500, 23) {
@@ -285,6 +319,50 @@ mod tests {
                 assert!(!tree.occluded(o, d, w.0 * 0.999, time));
             } else {
                 assert!(!tree.occluded(o, d, 1e30, time));
+            }
+        }
+        assert!(hits > 150, "{hits}");
+    }
+
+    #[test]
+    fn a_motion_tree_follows_rigid_arcs() {
+        // A soup turning 100 degrees about a tilted axis through (5, 5, 5) while sliding, in
+        // one segment: at random times the tree's hit must be the brute-force hit among the
+        // triangles turned exactly to that time (their straight-line boxes would miss many).
+        let s0 = soup(1200, 31);
+        let (axis, centre) = (glam::DVec3::new(0.3, 1.0, 0.2).normalize(), glam::DVec3::splat(5.0));
+        let slide = glam::DVec3::new(0.5, 0.0, -0.3);
+        // An animated transform as pbrt interpolates one: translation lerped, rotation
+        // slerped (the soup is given about its own origin, `centre` in the world).
+        let m = |f: f64| {
+            glam::DMat4::from_translation(centre + slide * f)
+                * glam::DMat4::from_axis_angle(axis, (100.0 * f).to_radians())
+        };
+        let at = |f: f64| -> Vec<[Vec3; 3]> {
+            s0.iter().map(|t| t.map(|v| m(f).transform_point3(v.as_dvec3() - centre).as_vec3())).collect()
+        };
+        let steps = vec![at(0.0), at(1.0)];
+        let seg = ArcSegment::new(&m(0.0), &m(1.0)).expect("rigid");
+        let r = steps[0].iter().flatten().map(|v| (*v - seg.t0).length()).fold(0.0f32, f32::max);
+        let pad = r * (1.0 - (seg.turns * std::f32::consts::PI).cos()) * 1.001;
+        let pads = vec![vec![pad; s0.len()]; 2];
+        let arc_of = vec![0u32; s0.len()];
+        let arcing = Arcing { arc_of: &arc_of, arcs: vec![vec![seg]], pads: &pads };
+        let tree = MotionBvh8::new(&steps, Some(arcing)).expect("a small tree");
+        let mut state = 9u64;
+        let mut hits = 0;
+        for r in soup(1500, 37) {
+            state = crate::render::sampler::mix64(state);
+            let time = (state >> 40) as f32 / (1u64 << 24) as f32;
+            let exact = at(time as f64);
+            let o = r[0] * 1.5 - Vec3::splat(2.0);
+            let d = (r[1] - r[0] + Vec3::new(0.3, -0.2, 0.1)).normalize();
+            let want = brute(&exact, o, d, 1e30);
+            let got = tree.intersect(o, d, 1e30, time);
+            assert_eq!(want.map(|h| h.1), got.map(|h| h.1), "ray {o} {d} at {time}");
+            if let (Some(w), Some(g)) = (want, got) {
+                hits += 1;
+                assert!((w.0 - g.0).abs() <= 1e-3 * w.0.max(1.0), "{} vs {}", w.0, g.0);
             }
         }
         assert!(hits > 150, "{hits}");

@@ -9,7 +9,8 @@ use glam::Vec3;
 use super::kernels::Avx2;
 use super::kernels::{Kernels, Portable};
 use super::layout::*;
-use super::{Bvh8, Isa, MotionBvh8, RawHit};
+use super::{Bvh8, Isa, LINEAR, MotionBvh8, RawHit};
+use crate::eval::world::ArcSegment;
 
 impl Bvh8 {
     /// Closest hit with t in [0, tmax).
@@ -126,7 +127,17 @@ impl MotionBvh8 {
         let x = time.clamp(0.0, 1.0) * segments as f32;
         let seg = (x as usize).min(segments - 1);
         let (a, b) = (&self.steps[seg], &self.steps[seg + 1]);
-        (Moving { a: &a.nodes, b: &b.nodes, pa: &a.packs, pb: &b.packs, f: x - seg as f32 }, a.depth * 7 + 1)
+        let m = Moving {
+            a: &a.nodes,
+            b: &b.nodes,
+            pa: &a.packs,
+            pb: &b.packs,
+            f: x - seg as f32,
+            seg,
+            arcs: &self.arcs,
+            lanes: &self.lanes,
+        };
+        (m, a.depth * 7 + 1)
     }
 
     #[inline(always)]
@@ -204,19 +215,26 @@ impl<N: WideNode> Source for Still<'_, N> {
 /// so the interpolated pack is exactly the pack of the interpolated triangle; and a box
 /// interpolated between two boxes holds every point interpolated between points they hold,
 /// so the interpolated tree bounds the moving triangles (Embree's linear motion bounds).
+///
+/// A lane of a rigidly moving object turns instead: v0 on its arc, the two edges rotated by
+/// the same turn (its boxes were grown by the arcs' distance from the straight line).
 struct Moving<'a> {
     a: &'a [Node],
     b: &'a [Node],
     pa: &'a [Tri4],
     pb: &'a [Tri4],
     f: f32,
+    seg: usize,
+    arcs: &'a [Vec<ArcSegment>],
+    lanes: &'a [[u32; 4]],
 }
 
+/// a + f (b − a) lane by lane: equal ends stay exactly as they are. Every value is finite
+/// (a motion tree's empty slots hold ±f32::MAX, not infinities).
 #[inline(always)]
 fn lerp_lanes<const N: usize>(a: &[f32; N], b: &[f32; N], f: f32, out: &mut [f32; N]) {
     for i in 0..N {
-        // Equal ends (also the infinite bounds of an empty slot) stay as they are.
-        out[i] = if a[i] == b[i] { a[i] } else { a[i] + f * (b[i] - a[i]) };
+        out[i] = a[i] + f * (b[i] - a[i]);
     }
 }
 
@@ -230,7 +248,36 @@ impl Moving<'_> {
             lerp_lanes(&a.ne1[k], &b.ne1[k], self.f, &mut p.ne1[k]);
             lerp_lanes(&a.e2[k], &b.e2[k], self.f, &mut p.e2[k]);
         }
+        if let Some(&lanes) = self.lanes.get(i)
+            && lanes != [LINEAR; 4]
+        {
+            self.turn_lanes(a, lanes, &mut p);
+        }
         p
+    }
+
+    /// Replaces the lanes of rigidly moving triangles by their triangles turned to `f`.
+    #[inline(never)]
+    fn turn_lanes(&self, a: &Tri4, lanes: [u32; 4], p: &mut Tri4) {
+        let mut last = (LINEAR, (0.0, 1.0));
+        for (l, &id) in lanes.iter().enumerate() {
+            if id == LINEAR {
+                continue;
+            }
+            let seg = &self.arcs[id as usize][self.seg];
+            if last.0 != id {
+                last = (id, seg.sin_cos(self.f));
+            }
+            let get = |v: &[[f32; 4]; 3]| Vec3::new(v[0][l], v[1][l], v[2][l]);
+            let v0 = seg.point(get(&a.v0), self.f, last.1);
+            let ne1 = seg.turn(get(&a.ne1), last.1);
+            let e2 = seg.turn(get(&a.e2), last.1);
+            for k in 0..3 {
+                p.v0[k][l] = v0[k];
+                p.ne1[k][l] = ne1[k];
+                p.e2[k][l] = e2[k];
+            }
+        }
     }
 }
 
