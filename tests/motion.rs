@@ -164,3 +164,23 @@ fn motion_blurred_frames_are_deterministic() {
     }
     assert_eq!(read("b/f_2.png"), read("c/f_2.png"), "frame 2 alone differs from frame 2 of the run");
 }
+
+#[test]
+fn rigid_objects_turn_on_arcs_and_sheared_ones_move_linearly() {
+    // The turntable's box moves rigidly (arcs), its floor not at all. Under a parent scaled
+    // non-uniformly, a turning child's world transform is sheared (no T R S decomposition):
+    // it must fall back to linear motion, whose ends are exact.
+    let scene = load("tests/data/motion/turntable.toml");
+    let m = World::at_frame(&scene, 2).motion.expect("the box moves");
+    assert!(m.rigid[0].is_some() && m.rigid[1].is_none(), "box on arcs, floor still");
+    let text = std::fs::read_to_string(repo().join("tests/data/motion/turntable.toml"))
+        .unwrap()
+        .replace(
+            "[[node]]\nname = \"spin\"\n",
+            "[[node]]\nname = \"squash\"\ntransform = { scale = [2, 1, 1] }\n\n[[node]]\nname = \"spin\"\nparent = \"squash\"\n",
+        );
+    assert!(text.contains("parent = \"squash\""));
+    let sheared = bake::io::load_scene_str(&repo().join("tests/data/motion/sheared.toml"), &text).unwrap();
+    let m = World::at_frame(&sheared, 2).motion.expect("the box moves");
+    assert!(m.rigid[0].is_none(), "a sheared transform moves linearly");
+}

@@ -422,6 +422,19 @@ pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
                 let segments = segments?;
                 let origin = segments[0].t0;
                 let r = positions[0][base..base + n].iter().map(|p| (*p - origin).length()).fold(0.0f32, f32::max);
+                // The arcs must end where the next step's vertices are: a transform with shear
+                // (a non-uniform scale under a rotation) does not decompose into T R S, and
+                // then the object moves linearly instead.
+                let ends_meet = segments.iter().enumerate().all(|(k, g)| {
+                    let sc = g.sin_cos(1.0);
+                    positions[k][base..base + n]
+                        .iter()
+                        .zip(&positions[k + 1][base..base + n])
+                        .all(|(a, b)| (g.point(*a, 1.0, sc) - *b).length() <= 1e-4 * r.max(1e-6))
+                });
+                if !ends_meet {
+                    return None;
+                }
                 let sag: Vec<f32> = segments
                     .iter()
                     .map(|g| r * (1.0 - (g.turns * std::f32::consts::PI).cos()) * 1.001 + r * 1e-6)
