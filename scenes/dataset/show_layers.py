@@ -1,7 +1,7 @@
 """Contact sheet of one dataset frame's layers: RGB, depth, world normals, forward flow
 (hue = direction, saturation = length) and object IDs, side by side.
 
-    python3 scenes/dataset/show_layers.py out/dataset/frame_0010.exr out/dataset/frame_0010.png sheet.png
+    python3 scenes/dataset/show_layers.py scenes/dataset/out/frame_0010.exr scenes/dataset/out/frame_0010.png sheet.png
 
 Needs `pip install OpenEXR numpy pillow`.
 """
