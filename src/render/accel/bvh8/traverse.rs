@@ -123,16 +123,14 @@ impl MotionBvh8 {
     /// The two steps around `time` and the fraction between them.
     #[inline(always)]
     fn at(&self, time: f32) -> (Moving<'_>, usize) {
-        let segments = self.steps.len() - 1;
-        let x = time.clamp(0.0, 1.0) * segments as f32;
-        let seg = (x as usize).min(segments - 1);
+        let (seg, f) = crate::eval::world::Motion::segment(self.steps.len(), time);
         let (a, b) = (&self.steps[seg], &self.steps[seg + 1]);
         let m = Moving {
             a: &a.nodes,
             b: &b.nodes,
             pa: &a.packs,
             pb: &b.packs,
-            f: x - seg as f32,
+            f,
             seg,
             arcs: &self.arcs,
             lanes: &self.lanes,
