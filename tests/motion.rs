@@ -30,18 +30,36 @@ fn render_world(world: World, scene: &Scene, seed: u64, spp: u32, frame: i64) ->
     r.render(frame, &|_| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap().0
 }
 
-/// The mean of `n` instantaneous renders over frame `frame`'s shutter, `spp` samples each.
+/// The shutter curve's density at s in [0, 1] (1 without a curve).
+fn curve_at(curve: &[f32], s: f64) -> f64 {
+    if curve.len() < 2 {
+        return 1.0;
+    }
+    let x = s * (curve.len() - 1) as f64;
+    let k = (x as usize).min(curve.len() - 2);
+    curve[k] as f64 + (curve[k + 1] as f64 - curve[k] as f64) * (x - k as f64)
+}
+
+/// The mean of `n` instantaneous renders over frame `frame`'s shutter, `spp` samples each,
+/// weighted by the shutter curve.
 fn mean_of_instants(scene: &Scene, frame: i64, n: usize, spp: u32) -> Image {
     let (open, close) = scene.render.shutter_interval(scene.frame_time(frame), scene.output.fps);
     let mut sum = Image::new(scene.output.width, scene.output.height);
-    for i in 0..n {
+    let weights: Vec<f64> =
+        (0..n).map(|i| curve_at(&scene.render.shutter_curve, (i as f64 + 0.5) / n as f64)).collect();
+    let total: f64 = weights.iter().sum();
+    for (i, wi) in weights.iter().enumerate() {
         let t = open + (close - open) * (i as f64 + 0.5) / n as f64;
+        let w = (wi / total) as f32;
+        if w == 0.0 {
+            continue;
+        }
         let pose = bake::eval::pose(scene, t);
         let world = World::from_pose(scene, &pose, &deform_all(scene, &pose));
         assert!(world.motion.is_none());
         let img = render_world(world, scene, 1000 + i as u64, spp, frame);
         for (s, p) in sum.pixels.iter_mut().zip(&img.pixels) {
-            *s += *p / n as f32;
+            *s += *p * w;
         }
     }
     sum
@@ -104,6 +122,26 @@ fn a_fast_spin_blurs_along_arcs_with_one_motion_step() {
         .replace("angle = 120 }", "angle = 600 }");
     let scene = bake::io::load_scene_str(&repo().join("tests/data/motion/fast.toml"), &text).unwrap();
     check("fast-spin", &scene, 2, 1024);
+}
+
+#[test]
+fn a_shutter_curve_weights_the_time_integral() {
+    // A shutter opening and closing linearly (a triangle): the frame equals the instants'
+    // mean weighted by the curve, not their plain mean.
+    let mut scene = load("tests/data/motion/turntable.toml");
+    scene.render.shutter = 1.0;
+    scene.render.shutter_curve = vec![0.0, 1.0, 0.0];
+    check("shutter-curve", &scene, 2, 1024);
+    // And the curve matters: the same shutter fully open (a box) is measurably further from
+    // the weighted mean than the curved one.
+    let mean = mean_of_instants(&scene, 2, 64, 16);
+    let curved = render_world(World::at_frame(&scene, 2), &scene, 7, 1024, 2);
+    let mut boxed = scene.clone();
+    boxed.render.shutter_curve.clear();
+    let boxed = render_world(World::at_frame(&boxed, 2), &scene, 7, 1024, 2);
+    let (e_curve, e_box) = (block_rmse(&curved, &mean), block_rmse(&boxed, &mean));
+    eprintln!("shutter curve: {e_curve:.5} against the weighted mean; a box shutter {e_box:.5}");
+    assert!(e_box > 2.0 * e_curve, "the curve changes the blur ({e_box} vs {e_curve})");
 }
 
 #[test]

@@ -76,6 +76,9 @@ pub struct Motion {
     /// transform: no skin, no changing morph weights, a constant scale), so its vertices
     /// follow arcs; `None` for objects that deform (their vertices move linearly) or stay.
     pub rigid: Vec<Option<Arcs>>,
+    /// The shutter curve: how far open the shutter is at evenly spaced points of the interval
+    /// (empty: fully open throughout).
+    pub curve: Vec<f32>,
 }
 
 /// A rigidly moving object's motion between consecutive steps, as pbrt's animated
@@ -457,7 +460,14 @@ pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
     if positions.is_empty() && cameras.is_empty() {
         return None;
     }
-    Some(Motion { frame_time: ((t - open) / (close - open)) as f32, positions, normals, cameras, rigid })
+    Some(Motion {
+        frame_time: ((t - open) / (close - open)) as f32,
+        positions,
+        normals,
+        cameras,
+        rigid,
+        curve: r.shutter_curve.clone(),
+    })
 }
 
 /// A light in world space at the pose: its node's transform applied.

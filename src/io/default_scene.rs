@@ -114,6 +114,7 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
             shutter: 0.0,
             shutter_position: crate::model::ShutterPosition::Center,
             motion_steps: 2,
+            shutter_curve: Vec::new(),
         },
         environment: Environment::constant(Vec3::new(0.35, 0.4, 0.5)),
         lights: vec![Light {

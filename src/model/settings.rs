@@ -70,6 +70,9 @@ pub struct RenderSettings {
     pub shutter_position: ShutterPosition,
     /// Linear segments the motion across the shutter is cut into (>= 1).
     pub motion_steps: u32,
+    /// How far open the shutter is at evenly spaced points of its interval (Blender's
+    /// shutter curve, piecewise linear); empty = fully open throughout (a box).
+    pub shutter_curve: Vec<f32>,
 }
 
 impl RenderSettings {

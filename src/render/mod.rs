@@ -241,7 +241,7 @@ impl Renderer {
                             let (time, (o, d)) = match shutter {
                                 None => (0.0, cam.generate_ray(fx, fy, u_lens)),
                                 Some(sh) => {
-                                    let t = smp.next_1d();
+                                    let t = sh.time(smp.next_1d());
                                     (t, sh.ray(&cam, fx, fy, u_lens, t))
                                 }
                             };

@@ -77,6 +77,8 @@ enum CameraMotion {
 pub struct Shutter {
     /// Where the frame's own time lies in the shutter (the AOVs' time).
     pub frame_time: f32,
+    /// The shutter curve's knots and cumulative areas (empty: a box, times uniform).
+    curve: (Vec<f32>, Vec<f32>),
     camera: CameraMotion,
     width: u32,
     height: u32,
@@ -98,7 +100,19 @@ impl Shutter {
         } else {
             CameraMotion::Full(c.clone())
         };
-        Shutter { frame_time: m.frame_time, camera, width, height }
+        let curve = if m.curve.len() >= 2 {
+            (m.curve.clone(), super::warp::piecewise_linear_cdf(&m.curve))
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        Shutter { frame_time: m.frame_time, curve, camera, width, height }
+    }
+
+    /// A sample's time in the shutter from its number `u`: uniform, or distributed as the
+    /// shutter curve (how far open the shutter is over the interval).
+    #[inline]
+    pub fn time(&self, u: f32) -> f32 {
+        if self.curve.0.is_empty() { u } else { super::warp::piecewise_linear(u, &self.curve.0, &self.curve.1) }
     }
 
     /// The camera ray through film position (fx, fy) at `time`: `cam` (the frame's camera)
@@ -168,6 +182,7 @@ mod tests {
             normals: Vec::new(),
             cameras: vec![at(0.0), at(90.0)],
             rigid: Vec::new(),
+            curve: Vec::new(),
         };
         let s = Shutter::new(&motion, 32, 32);
         for (t, deg) in [(0.0f32, 0.0f32), (0.25, 22.5), (0.5, 45.0), (1.0, 90.0)] {

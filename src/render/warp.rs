@@ -39,6 +39,45 @@ pub fn regular_polygon((u1, u2): (f32, f32), n: u32, rotation: f32) -> (f32, f32
     (w0 * c0 + w1 * c1, w0 * s0 + w1 * s1)
 }
 
+/// A number u in [0, 1) to a point t in [0, 1] distributed as the piecewise-linear density
+/// through `knots` (weights at evenly spaced points, >= 0, not all 0): the segment by its
+/// share of the area (`cdf`, the running areas normalised to end at 1), then the inverse of
+/// the segment's quadratic cumulative area. Monotone in u, so stratified numbers stay
+/// stratified in time.
+#[inline]
+pub fn piecewise_linear(u: f32, knots: &[f32], cdf: &[f32]) -> f32 {
+    let n = knots.len() - 1;
+    let k = cdf.partition_point(|&c| c <= u).min(n - 1);
+    let (c0, c1) = (if k == 0 { 0.0 } else { cdf[k - 1] }, cdf[k]);
+    let r = if c1 > c0 { ((u - c0) / (c1 - c0)).clamp(0.0, 1.0) } else { 0.5 };
+    // Within the segment the density goes from a to b: the fraction x with
+    // (a x + (b − a) x² / 2) / ((a + b) / 2) = r.
+    let (a, b) = (knots[k], knots[k + 1]);
+    let x = if (b - a).abs() <= 1e-6 * (a + b) {
+        r
+    } else {
+        let d = a * a + (b * b - a * a) * r;
+        (d.max(0.0).sqrt() - a) / (b - a)
+    };
+    ((k as f32 + x.clamp(0.0, 1.0)) / n as f32).clamp(0.0, 1.0)
+}
+
+/// The cumulative areas of `knots`' segments, normalised to end at 1 (for `piecewise_linear`).
+pub fn piecewise_linear_cdf(knots: &[f32]) -> Vec<f32> {
+    let mut acc = 0.0f32;
+    let mut c: Vec<f32> = knots
+        .windows(2)
+        .map(|w| {
+            acc += 0.5 * (w[0] + w[1]);
+            acc
+        })
+        .collect();
+    for v in c.iter_mut() {
+        *v /= acc;
+    }
+    c
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -88,6 +127,48 @@ mod tests {
         let (so, se): (f64, f64) = (obs.iter().sum(), exp.iter().sum());
         let exp: Vec<f64> = exp.iter().map(|e| e * so / se).collect();
         crate::render::stats::chi2_p_value(&obs, &exp)
+    }
+
+    #[test]
+    fn the_shutter_curve_warp_follows_its_density() {
+        // Chi-square of 200,000 times in 40 bins against the curve's exact bin areas.
+        for knots in [vec![1.0f32, 1.0], vec![0.0, 1.0, 0.2, 0.7], vec![1.0, 0.0], vec![0.5, 3.0, 0.0, 0.0, 1.0]] {
+            let cdf = piecewise_linear_cdf(&knots);
+            let n = knots.len() - 1;
+            let dens = |t: f64| {
+                let x = t * n as f64;
+                let k = (x as usize).min(n - 1);
+                let f = x - k as f64;
+                knots[k] as f64 * (1.0 - f) + knots[k + 1] as f64 * f
+            };
+            let bins = 40usize;
+            let total: f64 = (0..4000).map(|i| dens((i as f64 + 0.5) / 4000.0)).sum::<f64>() / 4000.0;
+            let exp_share: Vec<f64> = (0..bins)
+                .map(|b| {
+                    (0..100).map(|j| dens((b as f64 + (j as f64 + 0.5) / 100.0) / bins as f64)).sum::<f64>()
+                        / 100.0
+                        / bins as f64
+                        / total
+                })
+                .collect();
+            let mut count = vec![0.0f64; bins];
+            let samples = 200_000;
+            let mut h = 3u64;
+            let mut last = -1.0f32;
+            for i in 0..samples {
+                h = crate::render::sampler::mix64(h);
+                let t = piecewise_linear((h >> 40) as f32 / 16_777_216.0, &knots, &cdf);
+                assert!((0.0..=1.0).contains(&t));
+                count[((t * bins as f32) as usize).min(bins - 1)] += 1.0;
+                // Monotone: an increasing u gives an increasing t.
+                let tm = piecewise_linear(i as f32 / samples as f32, &knots, &cdf);
+                assert!(tm >= last - 1e-6, "{knots:?}: not monotone at {i}");
+                last = tm;
+            }
+            let exp: Vec<f64> = exp_share.iter().map(|e| e * samples as f64).collect();
+            let p = crate::render::stats::chi2_p_value(&count, &exp);
+            assert!(p > 0.001, "{knots:?}: p = {p}");
+        }
     }
 
     #[test]

@@ -186,7 +186,13 @@ mod tests {
         assert!(e.starts_with("t.toml:5:20:") && e.contains("center"), "{e}");
         let e = r("shuter = 0.5\n").unwrap_err().to_string();
         assert!(e.contains("shutter"), "the closest key is named: {e}");
-        let s = r("shutter = 0.5\nshutter_position = \"end\"\nmotion_steps = 4\n").unwrap();
+        let e = r("shutter_curve = [0, 0]\n").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:5:17:") && e.contains("not all 0"), "{e}");
+        let e = r("shutter_curve = [1, -1]\n").unwrap_err().to_string();
+        assert!(e.contains(">= 0"), "{e}");
+        let s =
+            r("shutter = 0.5\nshutter_position = \"end\"\nmotion_steps = 4\nshutter_curve = [0, 1, 1, 0]\n").unwrap();
+        assert_eq!(s.render.shutter_curve, vec![0.0, 1.0, 1.0, 0.0]);
         assert_eq!((s.render.shutter, s.render.motion_steps), (0.5, 4));
         assert_eq!(s.render.shutter_interval(1.0, 24.0), (1.0 - 0.5 / 24.0, 1.0));
     }

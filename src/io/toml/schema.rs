@@ -298,6 +298,9 @@ pub struct RenderSpec {
     /// Linear motion segments across the shutter.
     #[serde(default = "default_motion_steps")]
     pub motion_steps: i64,
+    /// How far open the shutter is at evenly spaced points over its interval.
+    #[serde(default)]
+    pub shutter_curve: Vec<f64>,
 }
 
 /// `[render] shutter_position`.
@@ -324,6 +327,7 @@ impl Default for RenderSpec {
             shutter: 0.0,
             shutter_position: ShutterPositionSpec::Center,
             motion_steps: default_motion_steps(),
+            shutter_curve: Vec::new(),
         }
     }
 }

@@ -118,6 +118,18 @@ pub(super) fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneE
             format!("expected a number of motion segments in 1..=64, found {}", r.motion_steps),
         ));
     }
+    let curve = &r.shutter_curve;
+    if !curve.is_empty() {
+        ctx.finite(&p("shutter_curve"), curve)?;
+        if curve.len() < 2 || curve.iter().any(|&v| v < 0.0) || curve.iter().all(|&v| v == 0.0) {
+            return Err(ctx.err(
+                &p("shutter_curve"),
+                format!(
+                    "expected 2 or more weights >= 0, not all 0 (how far open the shutter is at evenly spaced points), found {curve:?}"
+                ),
+            ));
+        }
+    }
     Ok(RenderSettings {
         spp: r.spp as u32,
         max_depth,
@@ -130,5 +142,6 @@ pub(super) fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneE
         shutter: r.shutter as f32,
         shutter_position: r.shutter_position.into(),
         motion_steps: r.motion_steps as u32,
+        shutter_curve: curve.iter().map(|&v| v as f32).collect(),
     })
 }
