@@ -24,8 +24,6 @@ for m in FlightHelmet/FlightHelmet.gltf WaterBottle/WaterBottle.gltf \
          TextureTransformTest/TextureTransformTest.gltf EmissiveStrengthTest/EmissiveStrengthTest.glb; do
     name=$(basename "${m%.*}")
     model=$PWD/scenes/assets/gltf-pbr/$m
-    # FlightHelmet's 3.1 MB buffer stays in the shared assets, not in the repository.
-    [ -f "$model" ] || model=$PWD/../shared/assets/gltf-pbr/$m
     "$py" $peers/blender/cycles_gltf_render.py "$model" --out "$tmp/$name-cycles.exr" --res 256 256 \
         --spp "$spp" --hdri "$hdri" --camera frame --filter box --threads 2 --json "$tmp/$name.json" >"$tmp/$name-cycles.log" 2>&1 \
         || { cat "$tmp/$name-cycles.log" >&2; exit 1; }

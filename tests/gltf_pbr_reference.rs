@@ -150,16 +150,7 @@ fn golden_gltf_pbr_models() {
     ];
     let dir = tempfile::tempdir().unwrap();
     for m in models {
-        let mut path = repo().join("scenes/assets/gltf-pbr").join(m);
-        if m.starts_with("FlightHelmet/") {
-            // Its 3.1 MB geometry buffer is not kept in the repository: it is read from the
-            // shared assets beside it (present in CI).
-            path = repo().join("../shared/assets/gltf-pbr").join(m);
-            if !path.is_file() {
-                eprintln!("golden_gltf_pbr_models: FlightHelmet skipped: {} is missing", path.display());
-                continue;
-            }
-        }
+        let path = repo().join("scenes/assets/gltf-pbr").join(m);
         let name = std::path::Path::new(m).file_stem().unwrap().to_string_lossy().into_owned();
         let out = format!("{name}.png");
         let o = bake(
