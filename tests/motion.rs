@@ -145,6 +145,25 @@ fn a_shutter_curve_weights_the_time_integral() {
 }
 
 #[test]
+fn a_moving_light_blurs_as_the_time_integral() {
+    // The box still, a point light on the turning node circling it (60 degrees over a full
+    // shutter): its shadow and shading sweep, and the frame equals the mean of the instants.
+    let text = std::fs::read_to_string(repo().join("tests/data/motion/turntable.toml"))
+        .unwrap()
+        .replace("material = \"box\"\nnode = \"spin\"\n", "material = \"box\"\n")
+        .replace("shutter = 0.5", "shutter = 1.0")
+        .replace("angle = 60 }", "angle = 120 }")
+        .replace("angle = 30 }", "angle = 60 }")
+        .replace("sun_irradiance = [3.0, 3.0, 3.0]", "sun_irradiance = [0.0, 0.0, 0.0]")
+        + "\n[[light]]\ntype = \"point\"\nposition = [1.2, 0.9, 0.0]\ncolor = [3.0, 3.0, 3.0]\nnode = \"spin\"\n";
+    assert!(!text.contains("node = \"spin\"\ntransform = { scale"), "the box no longer turns");
+    let scene = bake::io::load_scene_str(&repo().join("tests/data/motion/light.toml"), &text).unwrap();
+    let m = World::at_frame(&scene, 2).motion.expect("the light moves");
+    assert!(m.positions.is_empty() && !m.lights.is_empty(), "only the light moves");
+    check("moving-light", &scene, 2, 1024);
+}
+
+#[test]
 fn a_moving_camera_blurs_as_the_time_integral() {
     check("pan", &load("tests/data/motion/pan.toml"), 3, 1024);
 }

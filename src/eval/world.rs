@@ -34,7 +34,7 @@ pub const ATTR_UV1: u8 = 4;
 pub const ATTR_TANGENTS: u8 = 8;
 
 /// A light placed in the world for one frame.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WorldLight(pub LightKind);
 
 /// Everything the renderer needs for one frame.
@@ -79,6 +79,8 @@ pub struct Motion {
     /// The shutter curve: how far open the shutter is at evenly spaced points of the interval
     /// (empty: fully open throughout).
     pub curve: Vec<f32>,
+    /// Per step, the lights (as `World::lights`); empty when none moves.
+    pub lights: Vec<Vec<WorldLight>>,
 }
 
 /// A rigidly moving object's motion between consecutive steps, as pbrt's animated
@@ -406,6 +408,11 @@ pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
         }
         cameras.push(camera_of(pose));
     }
+    let mut lights: Vec<Vec<WorldLight>> =
+        poses.iter().map(|pose| scene.lights.iter().map(|l| place_light(l, pose)).collect()).collect();
+    if lights.windows(2).all(|w| w[0] == w[1]) {
+        lights.clear();
+    }
     let mut rigid = Vec::new();
     if positions.windows(2).all(|w| w[0] == w[1]) {
         positions.clear();
@@ -457,7 +464,7 @@ pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
     if cameras.windows(2).all(|w| w[0] == w[1]) {
         cameras.clear();
     }
-    if positions.is_empty() && cameras.is_empty() {
+    if positions.is_empty() && cameras.is_empty() && lights.is_empty() {
         return None;
     }
     Some(Motion {
@@ -467,6 +474,7 @@ pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
         cameras,
         rigid,
         curve: r.shutter_curve.clone(),
+        lights,
     })
 }
 

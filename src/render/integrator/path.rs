@@ -151,7 +151,7 @@ impl Renderer {
             let [u_light, (mut uc, rr_u), u_bsdf] = sampler.next_vertex();
             let Some((hit, dist)) = self.trace(origin, dir, sampler, time) else {
                 for &k in &self.lights.infinite {
-                    let light = &self.lights.all[k as usize];
+                    let light = self.lights.at(k as usize, time);
                     let le = light.le(dir);
                     if le == Vec3::ZERO {
                         continue;
@@ -205,7 +205,7 @@ impl Renderer {
             let delta_bsdf = bsdf.flags().delta;
             if !delta_bsdf && !self.light_sampler.is_empty() {
                 let (k, pmf, u0) = self.light_sampler.pick(u_light.0);
-                let light = &self.lights.all[k];
+                let light = self.lights.at(k, time);
                 if let Some(ls) = light.sample_li(&ctx, si.p, (u0, u_light.1)) {
                     let (f, bsdf_pdf) = bsdf.eval(&frame, lo, ls.wi);
                     if f != Vec3::ZERO && pmf > 0.0 {

@@ -281,6 +281,31 @@ fn area_radiance(ctx: &LightCtx, a: &AreaLight, bary: [f32; 3]) -> Vec3 {
     m.emission_at(uv0, uv1)
 }
 
+/// The light a placed light kind makes.
+fn placed(kind: LightKind) -> Light {
+    match kind {
+        LightKind::Point { position, intensity } => Light::Point { position, intensity },
+        LightKind::Spot { position, direction, intensity, inner_angle, outer_angle } => Light::Spot {
+            position,
+            direction: direction.normalize(),
+            intensity,
+            cos_inner: inner_angle.cos(),
+            cos_outer: outer_angle.cos(),
+        },
+        LightKind::Distant { direction, irradiance, angle } => {
+            let half = 0.5 * angle;
+            if half <= 0.0 {
+                Light::Distant { direction, irradiance }
+            } else {
+                // E = L π sin² θmax on a surface facing the disc.
+                let s = half.sin();
+                let (t, b) = super::bsdf::basis(direction);
+                Light::Sun { direction, radiance: irradiance / (PI * s * s), cos_max: half.cos(), t, b }
+            }
+        }
+    }
+}
+
 /// The lights of a world, and the per-triangle index of its area lights.
 pub struct Lights {
     pub all: Vec<Light>,
@@ -290,9 +315,52 @@ pub struct Lights {
     pub infinite: Vec<u32>,
     /// Bounding-sphere radius of the geometry.
     pub radius: f32,
+    /// Per light of `all`, its placements at the motion steps when lights move during the
+    /// shutter (empty when none does).
+    moving: Vec<Option<Vec<LightKind>>>,
+}
+
+/// A placed light between two placements: positions lerped, directions lerped and
+/// renormalised (exact at the steps; a light's own node motion is rarely fast enough within
+/// a shutter for the chord to matter), intensities and angles lerped.
+fn lerp_kind(a: LightKind, b: LightKind, f: f32) -> LightKind {
+    let dir = |x: Vec3, y: Vec3| x.lerp(y, f).normalize_or(x);
+    match (a, b) {
+        (LightKind::Point { position: p0, intensity: i0 }, LightKind::Point { position: p1, intensity: i1 }) => {
+            LightKind::Point { position: p0.lerp(p1, f), intensity: i0.lerp(i1, f) }
+        }
+        (
+            LightKind::Spot { position: p0, direction: d0, intensity: i0, inner_angle: a0, outer_angle: o0 },
+            LightKind::Spot { position: p1, direction: d1, intensity: i1, inner_angle: a1, outer_angle: o1 },
+        ) => LightKind::Spot {
+            position: p0.lerp(p1, f),
+            direction: dir(d0, d1),
+            intensity: i0.lerp(i1, f),
+            inner_angle: a0 + (a1 - a0) * f,
+            outer_angle: o0 + (o1 - o0) * f,
+        },
+        (
+            LightKind::Distant { direction: d0, irradiance: e0, angle: a0 },
+            LightKind::Distant { direction: d1, irradiance: e1, angle: a1 },
+        ) => LightKind::Distant { direction: dir(d0, d1), irradiance: e0.lerp(e1, f), angle: a0 + (a1 - a0) * f },
+        // A light does not change kind between steps; keep the first if it ever did.
+        (a, _) => a,
+    }
 }
 
 impl Lights {
+    /// Light `k` at `time` in the shutter: itself unless it moves.
+    #[inline]
+    pub fn at(&self, k: usize, time: f32) -> std::borrow::Cow<'_, Light> {
+        match self.moving.get(k) {
+            Some(Some(steps)) => {
+                let (s, f) = crate::eval::world::Motion::segment(steps.len(), time);
+                std::borrow::Cow::Owned(placed(lerp_kind(steps[s], steps[s + 1], f)))
+            }
+            _ => std::borrow::Cow::Borrowed(&self.all[k]),
+        }
+    }
+
     pub fn new(world: &World, materials: &[Material]) -> Lights {
         let mut all = Vec::new();
         let mut area_of = vec![u32::MAX; world.triangles.len()];
@@ -313,28 +381,9 @@ impl Lights {
                 mean_radiance: mean,
             }));
         }
+        let first_placed = all.len();
         for l in &world.lights {
-            all.push(match l.0 {
-                LightKind::Point { position, intensity } => Light::Point { position, intensity },
-                LightKind::Spot { position, direction, intensity, inner_angle, outer_angle } => Light::Spot {
-                    position,
-                    direction: direction.normalize(),
-                    intensity,
-                    cos_inner: inner_angle.cos(),
-                    cos_outer: outer_angle.cos(),
-                },
-                LightKind::Distant { direction, irradiance, angle } => {
-                    let half = 0.5 * angle;
-                    if half <= 0.0 {
-                        Light::Distant { direction, irradiance }
-                    } else {
-                        // E = L π sin² θmax on a surface facing the disc.
-                        let s = half.sin();
-                        let (t, b) = super::bsdf::basis(direction);
-                        Light::Sun { direction, radiance: irradiance / (PI * s * s), cos_max: half.cos(), t, b }
-                    }
-                }
-            });
+            all.push(placed(l.0));
         }
         let env = &world.environment;
         match &env.map {
@@ -350,7 +399,17 @@ impl Lights {
             }
         }
         let radius = if lo.is_finite() { 0.5 * (hi - lo).length() } else { 1.0 };
-        Lights { all, area_of, infinite, radius: radius.max(1e-3) }
+        let mut moving = Vec::new();
+        if let Some(m) = world.motion.as_ref().filter(|m| !m.lights.is_empty()) {
+            moving = vec![None; all.len()];
+            for j in 0..world.lights.len() {
+                let steps: Vec<LightKind> = m.lights.iter().map(|ls| ls[j].0).collect();
+                if steps.windows(2).any(|w| w[0] != w[1]) {
+                    moving[first_placed + j] = Some(steps);
+                }
+            }
+        }
+        Lights { all, area_of, infinite, radius: radius.max(1e-3), moving }
     }
 
     /// The light on world triangle `tri`, if it emits.
