@@ -60,6 +60,11 @@ cbox | all)
         $bake bench render scenes/cornell-box/cornell-box.toml --threads 2 --sampler $s --spp 16,32,48,64,96,128 \
             --reference "$ref" --json > "$out/bake-cbox-$s.json"
     done
+    # Adaptive sampling (Cycles' noise threshold; first check at 16 spp, at most 1024).
+    for t in 0.05 0.02 0.015 0.01; do
+        $bake bench render scenes/cornell-box/cornell-box.toml --threads 2 --spp 1024 --adaptive $t \
+            --adaptive-min-spp 16 --reference "$ref" --json > "$out/bake-cbox-adaptive-$t.json"
+    done
     echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
     python3 - "$out" <<'PY'
 import json, sys
@@ -74,6 +79,11 @@ for s in ["sobol", "zsobol", "independent"]:
     b = json.load(open(f"{d}/bake-cbox-{s}.json")); bake[s] = b["runs"]
     for r in b["runs"]:
         print(f"bake    {s:12} {r['spp']:4} {r['wall_s']:8.3f}  {r['rmse']:.5f}  {r['samples_per_s']/1e6:6.2f}")
+bake["sobol, adaptive"] = []
+for t in ["0.05", "0.02", "0.015", "0.01"]:
+    r = json.load(open(f"{d}/bake-cbox-adaptive-{t}.json"))["runs"][0]
+    bake["sobol, adaptive"].append(r)
+    print(f"bake    adaptive {t:6} mean {r['mean_spp']:6.1f} spp {r['wall_s']:8.3f}  {r['rmse']:.5f}  {r['samples_per_s']/1e6:6.2f}")
 target = min(r["rmse"] for r in m if r["spp"] == 64 and r["sampler"] != "orthogonal")
 reach = [r for r in m if r["rmse"] <= target]
 fast = min(reach, key=lambda r: r["render_s"])
@@ -83,7 +93,7 @@ for s, runs in bake.items():
     ok = [r for r in runs if r["rmse"] <= target]
     if ok:
         r = min(ok, key=lambda r: r["wall_s"])
-        print(f"bake {s}: {r['spp']} spp in {r['wall_s']:.3f} s = {r['wall_s']/fast['render_s']:.2f}x Mitsuba's time")
+        print(f"bake {s}: {r['mean_spp']:.1f} spp in {r['wall_s']:.3f} s = {r['wall_s']/fast['render_s']:.2f}x Mitsuba's time")
     else:
         print(f"bake {s}: does not reach it at the spp run")
 ind = [r for r in m if r["sampler"] == "independent" and r["spp"] == 64][0]

@@ -187,7 +187,7 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> 
             let text = serde_json::to_string_pretty(&json).expect("JSON of numbers");
             output::write_atomic(std::path::Path::new(&path), text.as_bytes())?;
         }
-        summary.samples += samples_per_frame;
+        summary.samples += frame.stats.samples;
         summary.invalid_samples += frame.stats.invalid_samples;
         for (fmt, path) in frame_files(scene, f) {
             let bytes = match fmt {

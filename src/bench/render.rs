@@ -15,7 +15,10 @@ use crate::render::{self, Renderer};
 
 #[derive(Debug, Serialize)]
 pub struct RenderRun {
+    /// Samples per pixel (with adaptive sampling, the most a pixel takes).
     pub spp: u32,
+    /// Samples taken per pixel on average.
+    pub mean_spp: f64,
     pub wall_s: f64,
     pub samples_per_s: f64,
     pub rmse: Option<f64>,
@@ -32,6 +35,8 @@ pub struct RenderReport {
     /// `sobol`, `zsobol` or `independent`.
     pub sampler: String,
     pub seed: u64,
+    /// Adaptive sampling's threshold and first check (none: off).
+    pub adaptive: Option<(f32, u32)>,
     pub build_s: f64,
     /// Of the first run.
     pub samples_per_s: f64,
@@ -57,15 +62,17 @@ pub fn run(
         settings.spp = spp;
         renderer.settings = settings;
         let t = Instant::now();
-        let (img, _) = renderer.render(0, &|_| {}, &cancel).ok_or(BenchError::Cancelled)?;
+        let (img, stats) = renderer.render(0, &|_| {}, &cancel).ok_or(BenchError::Cancelled)?;
         let wall_s = t.elapsed().as_secs_f64();
-        let samples = settings.width as f64 * settings.height as f64 * spp as f64;
+        let samples = stats.samples as f64;
+        let mean_spp = samples / (settings.width as f64 * settings.height as f64);
         let rmse = reference.map(|r| crate::compare::rmse(&img, r)).transpose()?;
         if let Some(dir) = save {
             let bytes = crate::output::encode_exr(&img, ExrPrecision::F32)?;
             crate::output::write_atomic(&dir.join(format!("render-{spp}spp.exr")), &bytes)?;
         }
-        runs.push(RenderRun { spp, wall_s, samples_per_s: samples / wall_s, rmse, mean: img.mean().to_array() });
+        let mean = img.mean().to_array();
+        runs.push(RenderRun { spp, mean_spp, wall_s, samples_per_s: samples / wall_s, rmse, mean });
     }
     Ok(RenderReport {
         scene: scene.source.display().to_string(),
@@ -75,6 +82,10 @@ pub fn run(
         triangles: renderer.accel.len(),
         sampler: format!("{:?}", settings.sampler).to_lowercase(),
         seed: settings.seed,
+        adaptive: settings.adaptive.map(|a| {
+            let last = spps.last().copied().unwrap_or(1);
+            (a.threshold, a.first_check(last).unwrap_or(0))
+        }),
         build_s,
         samples_per_s: runs.first().map_or(0.0, |r| r.samples_per_s),
         wall_s: runs.first().map_or(0.0, |r| r.wall_s),
@@ -90,11 +101,15 @@ impl std::fmt::Display for RenderReport {
             "{} at {}x{}, {} triangles, {} thread(s), sampler {} seed {}; BVH + lights {:.3} s",
             r.scene, r.width, r.height, r.triangles, r.threads, r.sampler, r.seed, r.build_s
         )?;
+        if let Some((t, first)) = r.adaptive {
+            write!(f, "; adaptive sampling, threshold {t}, first check at {first} spp")?;
+        }
         for run in &r.runs {
             let rmse = run.rmse.map(|e| format!("  RMSE {e:.5}")).unwrap_or_default();
+            let taken = if r.adaptive.is_some() { format!(" (mean {:.1})", run.mean_spp) } else { String::new() };
             write!(
                 f,
-                "\n  {:5} spp: {:8.3} s  {:6.2} Msamples/s  mean ({:.5}, {:.5}, {:.5}){rmse}",
+                "\n  {:5} spp{taken}: {:8.3} s  {:6.2} Msamples/s  mean ({:.5}, {:.5}, {:.5}){rmse}",
                 run.spp,
                 run.wall_s,
                 run.samples_per_s / 1e6,

@@ -335,6 +335,13 @@ pub enum BenchCommand {
         /// The seed instead of the scene's.
         #[arg(long)]
         seed: Option<u64>,
+        /// Adaptive sampling's noise threshold instead of the scene's (0 = off); --spp is
+        /// then each pixel's maximum.
+        #[arg(long)]
+        adaptive: Option<f32>,
+        /// Samples before adaptive sampling's first check instead of the scene's (a power of two).
+        #[arg(long)]
+        adaptive_min_spp: Option<u32>,
         #[arg(long)]
         json: bool,
     },

@@ -104,11 +104,35 @@ pub(super) fn run(b: BenchCommand) -> Result<(), Error> {
             print(&r, json);
             Ok(())
         }
-        BenchCommand::Render { scene, spp, resolution, threads, reference, save, sampler, seed, json } => {
+        BenchCommand::Render {
+            scene,
+            spp,
+            resolution,
+            threads,
+            reference,
+            save,
+            sampler,
+            seed,
+            adaptive,
+            adaptive_min_spp,
+            json,
+        } => {
             let mut s = load(&scene)?;
             apply_overrides(&mut s, &RenderOverrides { spp: None, resolution, seed, threads: None })?;
             if let Some(k) = sampler {
                 s.render.sampler = k.into();
+            }
+            if let Some(t) = adaptive {
+                if !(0.0..=1.0).contains(&t) {
+                    return Err(usage("--adaptive must be a noise threshold in [0, 1]"));
+                }
+                s.render.adaptive_threshold = t;
+            }
+            if let Some(m) = adaptive_min_spp {
+                if m < 4 || !m.is_power_of_two() {
+                    return Err(usage("--adaptive-min-spp must be a power of two >= 4"));
+                }
+                s.render.adaptive_min_spp = m;
             }
             let spps = if spp.is_empty() { vec![s.render.spp] } else { spp };
             if spps.contains(&0) {

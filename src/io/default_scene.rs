@@ -115,6 +115,8 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
             shutter_position: crate::model::ShutterPosition::Center,
             motion_steps: 2,
             shutter_curve: Vec::new(),
+            adaptive_threshold: 0.0,
+            adaptive_min_spp: 0,
         },
         environment: Environment::constant(Vec3::new(0.35, 0.4, 0.5)),
         lights: vec![Light {

@@ -39,6 +39,9 @@ pub enum Aov {
     /// Screen-space flow in pixels of the surface at the pixel centre to the next and the
     /// previous frame (`motion.forward.X/Y`, `motion.backward.X/Y`).
     Motion,
+    /// The samples the pixel took (`samples`): `spp`, or fewer where adaptive sampling
+    /// stopped it (Cycles' "Sample Count" pass).
+    Samples,
 }
 
 /// Where the shutter interval lies relative to the frame's time (Blender's meaning).
@@ -73,6 +76,12 @@ pub struct RenderSettings {
     /// How far open the shutter is at evenly spaced points of its interval (Blender's
     /// shutter curve, piecewise linear); empty = fully open throughout (a box).
     pub shutter_curve: Vec<f32>,
+    /// Adaptive sampling (Cycles' "noise threshold"): a pixel stops taking samples once its
+    /// estimated error is below this; 0 = off (every pixel takes `spp`).
+    pub adaptive_threshold: f32,
+    /// Samples every pixel takes before its error is first estimated, and the step between
+    /// estimates (a power of two); 0 = automatic.
+    pub adaptive_min_spp: u32,
 }
 
 impl RenderSettings {

@@ -55,6 +55,8 @@ pub struct Settings {
     pub seed: u64,
     pub sampler: SamplerKind,
     pub light_sampling: LightSampling,
+    /// Adaptive sampling (`None`: every pixel takes `spp`).
+    pub adaptive: Option<film::Adaptive>,
 }
 
 impl Settings {
@@ -68,6 +70,8 @@ impl Settings {
             seed: render.seed,
             sampler: render.sampler,
             light_sampling: render.light_sampling,
+            adaptive: (render.adaptive_threshold > 0.0)
+                .then_some(film::Adaptive { threshold: render.adaptive_threshold, min_spp: render.adaptive_min_spp }),
         }
     }
 }
@@ -96,7 +100,18 @@ pub struct Renderer {
 }
 
 /// A pixel's sums over its samples, and the surface at its centre (for the geometric AOVs).
-type PixelResult = (PixelSum, Option<CentreHit>);
+#[derive(Default)]
+struct PixelResult {
+    sum: PixelSum,
+    /// Adaptive sampling: the radiance sum over the first half of the samples, and whether
+    /// the last check found the pixel converged.
+    half: glam::Vec3,
+    converged: bool,
+    centre: Option<CentreHit>,
+}
+
+/// Takes sample `i` of pixel (x, y) (`pixel` its row-major index) into the sums.
+type SampleFn<'a> = dyn Fn(u32, u32, u64, u32, &mut PixelSum) + Sync + 'a;
 
 /// Tile edge in pixels: small enough to balance two cores, large enough to amortise scheduling.
 const TILE: u32 = 16;
@@ -211,93 +226,173 @@ impl Renderer {
         let s = self.settings;
         let cam = Camera::new(&self.world.camera, s.width, s.height);
         let shutter = self.shutter.as_ref();
-        let fs = FrameSampler::new(s.sampler, s.seed, frame, s.spp, s.width, s.height);
+        let mut fs = FrameSampler::new(s.sampler, s.seed, frame, s.spp, s.width, s.height);
+        let adaptive = s.adaptive.and_then(|a| a.first_check(s.spp).map(|first| (a, first)));
+        if let Some((_, first)) = adaptive {
+            fs = fs.with_blocks(first / 2);
+        }
         let tiles_x = s.width.div_ceil(TILE);
         let tiles_y = s.height.div_ceil(TILE);
         let tiles: Vec<(u32, u32)> = (0..tiles_y).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
-        let geometric = self.layers.iter().any(|a| !matches!(a, Aov::Albedo | Aov::Alpha));
+        let geometric = self.layers.iter().any(|a| !matches!(a, Aov::Albedo | Aov::Alpha | Aov::Samples));
+        let sample = |x: u32, y: u32, pixel: u64, i: u32, sum: &mut PixelSum| {
+            let mut smp = fs.start(x, y, pixel, i);
+            let (jx, jy) = self.filter.sample(smp.next_2d());
+            // The lens and the time take a dimension only where there is one, so pinhole
+            // renders of still frames keep their sample numbers.
+            let u_lens = if cam.has_lens() { smp.next_2d() } else { (0.5, 0.5) };
+            let (fx, fy) = (x as f32 + jx, y as f32 + jy);
+            let (time, (o, d)) = match shutter {
+                None => (0.0, cam.generate_ray(fx, fy, u_lens)),
+                Some(sh) => {
+                    let t = sh.time(smp.next_1d());
+                    (t, sh.ray(&cam, fx, fy, u_lens, t))
+                }
+            };
+            sum.add(&self.li(o, d, &mut smp, time));
+        };
+        let tile_pixels = |tx: u32, ty: u32| {
+            let (x0, y0) = (tx * TILE, ty * TILE);
+            let (x1, y1) = ((x0 + TILE).min(s.width), (y0 + TILE).min(s.height));
+            (y0..y1).flat_map(move |y| (x0..x1).map(move |x| (x, y, y as u64 * s.width as u64 + x as u64)))
+        };
+        // Every pixel's samples (with adaptive sampling, its first `first` ones).
+        let upto = adaptive.map_or(s.spp, |(_, first)| first);
         let results: Vec<Option<Vec<PixelResult>>> = tiles
             .par_iter()
             .map(|&(tx, ty)| {
                 if cancel.load(Ordering::Relaxed) {
                     return None;
                 }
-                let x0 = tx * TILE;
-                let y0 = ty * TILE;
-                let x1 = (x0 + TILE).min(s.width);
-                let y1 = (y0 + TILE).min(s.height);
-                let mut out = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
-                for y in y0..y1 {
-                    for x in x0..x1 {
-                        let pixel = y as u64 * s.width as u64 + x as u64;
-                        let mut sum = PixelSum::default();
-                        for i in 0..s.spp {
-                            let mut smp = fs.start(x, y, pixel, i);
-                            let (jx, jy) = self.filter.sample(smp.next_2d());
-                            // The lens and the time take a dimension only where there is one,
-                            // so pinhole renders of still frames keep their sample numbers.
-                            let u_lens = if cam.has_lens() { smp.next_2d() } else { (0.5, 0.5) };
-                            let (fx, fy) = (x as f32 + jx, y as f32 + jy);
-                            let (time, (o, d)) = match shutter {
-                                None => (0.0, cam.generate_ray(fx, fy, u_lens)),
-                                Some(sh) => {
-                                    let t = sh.time(smp.next_1d());
-                                    (t, sh.ray(&cam, fx, fy, u_lens, t))
-                                }
-                            };
-                            sum.add(&self.li(o, d, &mut smp, time));
+                let mut taken = 0u64;
+                let out = tile_pixels(tx, ty)
+                    .map(|(x, y, pixel)| {
+                        let mut p = PixelResult::default();
+                        for i in 0..upto {
+                            if i == upto / 2 {
+                                p.half = p.sum.radiance_sum();
+                            }
+                            sample(x, y, pixel, i, &mut p.sum);
                         }
-                        let centre =
-                            if geometric { self.centre_hit(&cam, x, y, &fs.start(x, y, pixel, 0)) } else { None };
-                        out.push((sum, centre));
-                    }
-                }
-                on_tile(((x1 - x0) * (y1 - y0)) as u64 * s.spp as u64);
+                        if let Some((a, _)) = adaptive {
+                            p.converged = a.converged(p.sum.radiance_sum(), p.half, upto);
+                        }
+                        taken += p.sum.samples as u64;
+                        if geometric {
+                            p.centre = self.centre_hit(&cam, x, y, &fs.start(x, y, pixel, 0));
+                        }
+                        p
+                    })
+                    .collect();
+                on_tile(taken);
                 Some(out)
             })
             .collect();
+        // Into image order.
+        let n = (s.width * s.height) as usize;
+        let mut pixels: Vec<PixelResult> = Vec::with_capacity(n);
+        pixels.resize_with(n, PixelResult::default);
+        for (&(tx, ty), px) in tiles.iter().zip(results) {
+            let tw = (tx * TILE + TILE).min(s.width) - tx * TILE;
+            for (k, p) in px?.into_iter().enumerate() {
+                let (x, y) = (tx * TILE + k as u32 % tw, ty * TILE + k as u32 / tw);
+                pixels[(y * s.width + x) as usize] = p;
+            }
+        }
+        if let Some((a, _)) = adaptive {
+            self.adapt(a, &mut pixels, &sample, on_tile, cancel)?;
+        }
         let mut img = Image::new(s.width, s.height);
         let (mut albedo, mut normal) = if aovs {
             (Some(Image::new(s.width, s.height)), Some(Image::new(s.width, s.height)))
         } else {
             (None, None)
         };
-        let n = (s.width * s.height) as usize;
         let mut layers: Vec<Layer> = self.layers.iter().map(|&a| Layer::new(a, n)).collect();
         let mut stats = FrameStats::default();
-        for (&(tx, ty), r) in tiles.iter().zip(results) {
-            let px = r?;
-            let x0 = tx * TILE;
-            let y0 = ty * TILE;
-            let w = (x0 + TILE).min(s.width) - x0;
-            for (k, (p, centre)) in px.into_iter().enumerate() {
-                let x = x0 + k as u32 % w;
-                let y = y0 + k as u32 / w;
-                let i = (y * s.width + x) as usize;
-                stats.invalid_samples += p.invalid;
-                img.pixels[i] = p.radiance(s.spp);
-                if let (Some(a), Some(n)) = (albedo.as_mut(), normal.as_mut()) {
-                    (a.pixels[i], n.pixels[i]) = p.guides(s.spp);
-                }
-                for l in layers.iter_mut() {
-                    match (l.aov, centre) {
-                        (Aov::Albedo, _) => l.set(i, &p.guides(s.spp).0.to_array()),
-                        (Aov::Alpha, _) => l.set(i, &[p.alpha(s.spp)]),
-                        (Aov::Normal, Some(c)) => l.set(i, &c.normal.to_array()),
-                        (Aov::Depth, Some(c)) => l.set(i, &[c.depth]),
-                        (Aov::Position, Some(c)) => l.set(i, &c.position.to_array()),
-                        (Aov::ObjectId, Some(c)) => l.set(i, &[(c.object + 1) as f32]),
-                        (Aov::MaterialId, Some(c)) => l.set(i, &[(c.material + 1) as f32]),
-                        (Aov::Motion, Some(c)) => l.set(i, &c.motion),
-                        (
-                            Aov::Normal | Aov::Depth | Aov::Position | Aov::ObjectId | Aov::MaterialId | Aov::Motion,
-                            None,
-                        ) => {}
-                    }
+        for (i, PixelResult { sum: p, centre, .. }) in pixels.into_iter().enumerate() {
+            stats.invalid_samples += p.invalid;
+            stats.samples += p.samples as u64;
+            img.pixels[i] = p.radiance();
+            if let (Some(a), Some(n)) = (albedo.as_mut(), normal.as_mut()) {
+                (a.pixels[i], n.pixels[i]) = p.guides();
+            }
+            for l in layers.iter_mut() {
+                match (l.aov, centre) {
+                    (Aov::Albedo, _) => l.set(i, &p.guides().0.to_array()),
+                    (Aov::Alpha, _) => l.set(i, &[p.alpha()]),
+                    (Aov::Samples, _) => l.set(i, &[p.samples as f32]),
+                    (Aov::Normal, Some(c)) => l.set(i, &c.normal.to_array()),
+                    (Aov::Depth, Some(c)) => l.set(i, &[c.depth]),
+                    (Aov::Position, Some(c)) => l.set(i, &c.position.to_array()),
+                    (Aov::ObjectId, Some(c)) => l.set(i, &[(c.object + 1) as f32]),
+                    (Aov::MaterialId, Some(c)) => l.set(i, &[(c.material + 1) as f32]),
+                    (Aov::Motion, Some(c)) => l.set(i, &c.motion),
+                    (
+                        Aov::Normal | Aov::Depth | Aov::Position | Aov::ObjectId | Aov::MaterialId | Aov::Motion,
+                        None,
+                    ) => {}
                 }
             }
         }
         Some(Frame { image: img, albedo, normal, layers, stats })
+    }
+
+    /// Adaptive sampling's rounds (see `film::Adaptive`): each round, a pixel that has not
+    /// converged, or has a neighbour (in its 3x3 block) that has not, doubles its samples and
+    /// is checked again — Cycles' dilation of the unconverged pixels, which keeps a pixel
+    /// whose first samples all missed a small bright feature that its neighbours see from
+    /// stopping. Rounds cover the whole image, so the result does not depend on the threads.
+    fn adapt(
+        &self,
+        a: film::Adaptive,
+        pixels: &mut [PixelResult],
+        sample: &SampleFn<'_>,
+        on_tile: &(dyn Fn(u64) + Sync),
+        cancel: &AtomicBool,
+    ) -> Option<()> {
+        let s = self.settings;
+        let (w, h) = (s.width as usize, s.height as usize);
+        loop {
+            // The unconverged pixels, dilated by one pixel across, then down.
+            let open: Vec<bool> = pixels.iter().map(|p| !p.converged && p.sum.samples < s.spp).collect();
+            let across: Vec<bool> = (0..w * h)
+                .map(|i| {
+                    let (x, row) = (i % w, i - i % w);
+                    open[row + x.saturating_sub(1)..=row + (x + 1).min(w - 1)].iter().any(|&o| o)
+                })
+                .collect();
+            let mut work: Vec<(usize, &mut PixelResult)> = pixels
+                .iter_mut()
+                .enumerate()
+                .filter(|(i, p)| {
+                    let (x, y) = (i % w, i / w);
+                    p.sum.samples < s.spp && (y.saturating_sub(1)..=(y + 1).min(h - 1)).any(|yy| across[yy * w + x])
+                })
+                .collect();
+            if work.is_empty() {
+                return Some(());
+            }
+            // The round's pixels in parallel, a few at a time (they are few and costly: the
+            // tiles they lie in would leave a core idle).
+            work.par_chunks_mut(8).try_for_each(|chunk| {
+                if cancel.load(Ordering::Relaxed) {
+                    return None;
+                }
+                let mut taken = 0;
+                for (i, p) in chunk.iter_mut() {
+                    let (x, y) = ((*i % w) as u32, (*i / w) as u32);
+                    let n = p.sum.samples;
+                    let end = (2 * n).min(s.spp);
+                    p.half = p.sum.radiance_sum();
+                    (n..end).for_each(|k| sample(x, y, *i as u64, k, &mut p.sum));
+                    p.converged = end == 2 * n && a.converged(p.sum.radiance_sum(), p.half, end);
+                    taken += (end - n) as u64;
+                }
+                on_tile(taken);
+                Some(())
+            })?;
+        }
     }
 
     /// Renders one frame's image (no AOVs).

@@ -198,6 +198,21 @@ mod tests {
     }
 
     #[test]
+    fn adaptive_sampling_keys_are_checked_and_located() {
+        let r = |body: &str| load_scene_str(Path::new("t.toml"), &format!("{CAM}[render]\nspp = 64\n{body}"));
+        let e = r("adaptive_threshold = -0.1\n").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:6:22:") && e.contains("[0, 1]"), "{e}");
+        let e = r("adaptive_min_spp = 12\n").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:6:20:") && e.contains("power of two"), "{e}");
+        let e = r("adaptive_min_spp = 128\n").unwrap_err().to_string();
+        assert!(e.contains("4..=spp (64)"), "{e}");
+        let e = r("adaptive_treshold = 0.01\n").unwrap_err().to_string();
+        assert!(e.contains("adaptive_threshold"), "the closest key is named: {e}");
+        let s = r("adaptive_threshold = 0.01\nadaptive_min_spp = 16\n").unwrap();
+        assert_eq!((s.render.adaptive_threshold, s.render.adaptive_min_spp), (0.01, 16));
+    }
+
+    #[test]
     fn bad_materials_lights_and_maps_are_located() {
         let m = |body: &str| err(&format!("{CAM}[[material]]\nname = \"m\"\n{body}"));
         let e = m("type = \"plastic\"\n");

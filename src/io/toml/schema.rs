@@ -201,6 +201,7 @@ pub enum AovSpec {
     MaterialId,
     Alpha,
     Motion,
+    Samples,
 }
 
 impl Default for OutputSpec {
@@ -301,6 +302,12 @@ pub struct RenderSpec {
     /// How far open the shutter is at evenly spaced points over its interval.
     #[serde(default)]
     pub shutter_curve: Vec<f64>,
+    /// Adaptive sampling's noise threshold (0 = off).
+    #[serde(default)]
+    pub adaptive_threshold: f64,
+    /// Samples before the first error estimate, and between estimates (0 = automatic).
+    #[serde(default)]
+    pub adaptive_min_spp: i64,
 }
 
 /// `[render] shutter_position`.
@@ -328,6 +335,8 @@ impl Default for RenderSpec {
             shutter_position: ShutterPositionSpec::Center,
             motion_steps: default_motion_steps(),
             shutter_curve: Vec::new(),
+            adaptive_threshold: 0.0,
+            adaptive_min_spp: 0,
         }
     }
 }
@@ -776,7 +785,7 @@ macro_rules! into_model {
 into_model!(FormatSpec => crate::model::ImageFormat { Png, Exr });
 into_model!(ExrPrecisionSpec => crate::model::ExrPrecision { F32, F16 });
 into_model!(ToneMapSpec => crate::model::ToneMap { Clamp, Aces });
-into_model!(AovSpec => crate::model::Aov { Albedo, Normal, Depth, Position, ObjectId, MaterialId, Alpha, Motion });
+into_model!(AovSpec => crate::model::Aov { Albedo, Normal, Depth, Position, ObjectId, MaterialId, Alpha, Motion, Samples });
 into_model!(ShutterPositionSpec => crate::model::ShutterPosition { Center, Start, End });
 into_model!(LightSamplingSpec => crate::model::LightSampling { Area, Power });
 into_model!(SamplerSpec => crate::model::SamplerKind { Independent, Sobol, ZSobol });

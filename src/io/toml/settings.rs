@@ -130,6 +130,23 @@ pub(super) fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneE
             ));
         }
     }
+    ctx.finite(&p("adaptive_threshold"), &[r.adaptive_threshold])?;
+    if !(0.0..=1.0).contains(&r.adaptive_threshold) {
+        return Err(ctx.err(
+            &p("adaptive_threshold"),
+            format!(
+                "expected a noise threshold in [0, 1] (0 = off; Cycles' typical values 0.1 to 0.001), found {}",
+                r.adaptive_threshold
+            ),
+        ));
+    }
+    let m = r.adaptive_min_spp;
+    if m != 0 && (m < 4 || m > r.spp || (m as u64).count_ones() != 1) {
+        return Err(ctx.err(
+            &p("adaptive_min_spp"),
+            format!("expected 0 (automatic) or a power of two in 4..=spp ({}), found {m}", r.spp),
+        ));
+    }
     Ok(RenderSettings {
         spp: r.spp as u32,
         max_depth,
@@ -143,5 +160,7 @@ pub(super) fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneE
         shutter_position: r.shutter_position.into(),
         motion_steps: r.motion_steps as u32,
         shutter_curve: curve.iter().map(|&v| v as f32).collect(),
+        adaptive_threshold: r.adaptive_threshold as f32,
+        adaptive_min_spp: m as u32,
     })
 }

@@ -55,6 +55,8 @@ pub struct PixelSum {
     normal: Vec3,
     /// Samples whose camera ray hit a surface.
     hits: u32,
+    /// Samples taken (every pixel's `spp`, fewer where adaptive sampling stopped it).
+    pub samples: u32,
     /// Samples whose radiance was NaN or infinite (dropped, as pbrt does).
     pub invalid: u64,
 }
@@ -67,6 +69,7 @@ impl PixelSum {
             self.normal += f.normal;
         }
         self.hits += r.hit as u32;
+        self.samples += 1;
         if r.radiance.is_finite() {
             self.radiance += r.radiance;
         } else {
@@ -74,22 +77,28 @@ impl PixelSum {
         }
     }
 
-    /// The pixel's value (box filter: the mean) over `spp` samples.
+    /// The sum of the samples' radiance (a dropped sample counts as 0).
     #[inline]
-    pub fn radiance(&self, spp: u32) -> Vec3 {
-        self.radiance / spp as f32
+    pub fn radiance_sum(&self) -> Vec3 {
+        self.radiance
+    }
+
+    /// The pixel's value (box filter: the mean of its samples).
+    #[inline]
+    pub fn radiance(&self) -> Vec3 {
+        self.radiance / self.samples.max(1) as f32
     }
 
     /// The fraction of the samples whose camera ray hit a surface.
     #[inline]
-    pub fn alpha(&self, spp: u32) -> f32 {
-        self.hits as f32 / spp as f32
+    pub fn alpha(&self) -> f32 {
+        self.hits as f32 / self.samples.max(1) as f32
     }
 
     /// The guides: mean albedo and the direction of the summed normals.
     #[inline]
-    pub fn guides(&self, spp: u32) -> (Vec3, Vec3) {
-        (self.albedo / spp as f32, self.normal.normalize_or_zero())
+    pub fn guides(&self) -> (Vec3, Vec3) {
+        (self.albedo / self.samples.max(1) as f32, self.normal.normalize_or_zero())
     }
 }
 
@@ -122,6 +131,7 @@ impl Layer {
             Aov::MaterialId => &["material_id"],
             Aov::Alpha => &["A"],
             Aov::Motion => &["motion.forward.X", "motion.forward.Y", "motion.backward.X", "motion.backward.Y"],
+            Aov::Samples => &["samples"],
         };
         // Depth of the background: infinitely far (Blender writes 1e10).
         let empty = if aov == Aov::Depth { f32::INFINITY } else { 0.0 };
@@ -141,4 +151,48 @@ impl Layer {
 pub struct FrameStats {
     /// Samples whose radiance was NaN or infinite (dropped, as pbrt does).
     pub invalid_samples: u64,
+    /// Samples taken over the frame (pixels x spp unless sampling is adaptive).
+    pub samples: u64,
+}
+
+/// Adaptive sampling as Cycles does it ("noise threshold"; `Integrator::get_adaptive_sampling`
+/// and `film_adaptive_sampling_convergence_check`): a pixel's error is estimated as
+/// Σ|I − A| / (10⁻⁴ + √ΣI) over the RGB channels, I the mean of all its samples and A the
+/// mean of the first half, and the pixel stops once that is below 5 x the threshold (Cycles'
+/// factor, which keeps its thresholds' familiar meaning). The √I makes the error relative
+/// to what the eye sees, as Cycles intends, not an absolute (RMSE) one. Cycles checks every
+/// 16 samples against the interleaved half of its samples; here the checks come at
+/// `first` x 2^k samples, so I and A are both the first 2^m samples of the pixel's
+/// sequence, each a (0, m, 2)-net in every pair of dimensions (`FrameSampler::with_blocks`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Adaptive {
+    pub threshold: f32,
+    /// Samples before the first check; 0 = Cycles' automatic choice.
+    pub min_spp: u32,
+}
+
+impl Adaptive {
+    /// The samples taken before the first check at `spp` samples at most (a power of two, at
+    /// least 4; `None` when `spp` is too small to adapt).
+    pub fn first_check(&self, spp: u32) -> Option<u32> {
+        let min = if self.min_spp > 0 {
+            self.min_spp
+        } else {
+            // Cycles: threshold 0.1 -> 32, 0.01 -> 64, 0.001 -> 128.
+            ((16.0 / self.threshold.powf(0.3)).ceil() as u32).max(4).next_power_of_two()
+        };
+        let cap = if spp.is_power_of_two() { spp } else { spp.next_power_of_two() / 2 };
+        let min = min.min(cap);
+        (min >= 4 && min < spp).then_some(min)
+    }
+
+    /// Whether a pixel whose radiance sums are `all` over `n` samples and `half` over the
+    /// first `n / 2` has converged.
+    #[inline]
+    pub fn converged(&self, all: Vec3, half: Vec3, n: u32) -> bool {
+        let i = all / n as f32;
+        let a = half / (n / 2) as f32;
+        let error = (i - a).abs().element_sum() / (1e-4 + i.element_sum().sqrt());
+        error < 5.0 * self.threshold
+    }
 }

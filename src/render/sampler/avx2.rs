@@ -11,16 +11,13 @@
 use std::arch::x86_64::*;
 
 /// `[next_2d(); 3]` of a Sobol sampler whose next dimensions have the per-dimension hashes
-/// `h` (see `Sampler::dim_hash`), for sample `index` of `spp`.
+/// `h` (see `Sampler::dim_hash`) and the shuffled sample indices `j`.
 ///
 /// # Safety
 /// The CPU must have AVX2 (the caller checks `crate::simd::level()`).
 #[target_feature(enable = "avx2")]
-pub unsafe fn vertex_numbers(index: u32, spp: u32, h: [u64; 3]) -> [(f32, f32); 3] {
-    // The three permutations in scalar code: three independent chains of 3-cycle multiplies
-    // overlap, where vpmulld's 10-cycle latency would serialise one long chain.
-    let perm = |k: usize| super::permutation_element(index, spp, h[k] as u32) as i32;
-    let j = _mm_setr_epi32(perm(0), perm(1), perm(2), 0);
+pub unsafe fn vertex_numbers(j: [u32; 3], h: [u64; 3]) -> [(f32, f32); 3] {
+    let j = _mm_setr_epi32(j[0] as i32, j[1] as i32, j[2] as i32, 0);
     // x: the permuted index itself (van der Corput, reversed domain); y: its second Sobol
     // dimension. Lanes: x0 y0 x1 y1 x2 y2 - -.
     let y = sobol_dim1_reversed_x4(j);

@@ -58,6 +58,11 @@ pub struct FrameSampler {
     base4_digits: u32,
     /// The CPU has AVX2 (and `BAKE_SIMD` allows it): a vertex's numbers come in one batch.
     avx2: bool,
+    /// Sobol: the sample indices are shuffled within blocks of `block` samples (`spp` itself
+    /// unless sampling is adaptive), the blocks in a nested-uniform order over `block_bits`.
+    block: u32,
+    block_log2: u32,
+    block_bits: u32,
 }
 
 impl FrameSampler {
@@ -66,7 +71,31 @@ impl FrameSampler {
         let res = width.max(height).max(1).next_power_of_two();
         let base4_digits = res.trailing_zeros() + log2_spp.div_ceil(2);
         let avx2 = crate::simd::level() >= crate::simd::Level::Avx2;
-        FrameSampler { kind, frame_key: hash(&[seed, frame as u64]), spp: spp.max(1), log2_spp, base4_digits, avx2 }
+        let spp = spp.max(1);
+        let frame_key = hash(&[seed, frame as u64]);
+        FrameSampler { kind, frame_key, spp, log2_spp, base4_digits, avx2, block: spp, block_log2: 0, block_bits: 0 }
+    }
+
+    /// For adaptive sampling, which stops a pixel after `block` x 2^k samples (`block` a
+    /// power of two): every such prefix of a pixel's samples must be a well-stratified set,
+    /// which a shuffle of all `spp` indices (Kensler's, below) does not give — its first 16
+    /// of 256 samples are 16 random points of the sequence. So the indices are shuffled
+    /// within aligned blocks of `block`, and the blocks are taken in an order that is a
+    /// nested uniform scramble of the block number (Owen scrambling of its bits, as Burley
+    /// 2020 shuffles whole sequences): a prefix of 2^k blocks maps onto 2^k blocks that are
+    /// themselves aligned, so its points are consecutive Sobol points, a (0, m, 2)-net in
+    /// every pair of dimensions. ZSobol's index is already nested (its base-4 digits are
+    /// permuted from the top down: its prefixes of 4^k samples are nets, the others unions of
+    /// them), and independent numbers need nothing.
+    pub fn with_blocks(mut self, block: u32) -> Self {
+        debug_assert!(block.is_power_of_two());
+        let block = block.min(self.spp.next_power_of_two());
+        if block < self.spp {
+            self.block = block;
+            self.block_log2 = block.trailing_zeros();
+            self.block_bits = self.spp.div_ceil(block).next_power_of_two().trailing_zeros();
+        }
+        self
     }
 
     /// The stream of sample `sample` of pixel (x, y); `pixel` is its row-major index.
@@ -85,6 +114,9 @@ impl FrameSampler {
             log2_spp: self.log2_spp,
             base4_digits: self.base4_digits,
             avx2: self.avx2,
+            block: self.block,
+            block_log2: self.block_log2,
+            block_bits: self.block_bits,
             dim: 0,
         }
     }
@@ -103,6 +135,9 @@ pub struct Sampler {
     log2_spp: u32,
     base4_digits: u32,
     avx2: bool,
+    block: u32,
+    block_log2: u32,
+    block_bits: u32,
     dim: u32,
 }
 
@@ -126,6 +161,22 @@ impl Sampler {
         mix64(self.key ^ (d as u64 + 1).wrapping_mul(0xD6E8_FEB8_6659_FD93))
     }
 
+    /// The Sobol index of this sample in the pair of dimensions whose hash is `h`: a
+    /// shuffle of the pixel's sample indices (see `FrameSampler::with_blocks`).
+    #[inline]
+    fn padded_index(&self, h: u64) -> u32 {
+        let (i, p) = (self.index as u32, h as u32);
+        if self.block == self.spp {
+            return permutation_element(i, self.spp, p);
+        }
+        let (b, r) = (i >> self.block_log2, i & (self.block - 1));
+        // The block's place: its number's bits Owen-scrambled, from the top down.
+        let shift = 32 - self.block_bits;
+        let seed = lowbias32(p ^ 0x68e3_1da4);
+        let place = owen_core((b << shift).reverse_bits(), seed).reverse_bits() >> shift;
+        (place << self.block_log2) | permutation_element(r, self.block, p ^ b.wrapping_mul(0x9E37_79B9))
+    }
+
     /// One number in [0, 1).
     #[inline]
     pub fn next_1d(&mut self) -> f32 {
@@ -135,7 +186,7 @@ impl Sampler {
             SamplerKind::Independent => to_unit(hash(&[self.key, self.index, d as u64]) as u32),
             SamplerKind::Sobol => {
                 let h = self.dim_hash(d);
-                let j = permutation_element(self.index as u32, self.spp, h as u32);
+                let j = self.padded_index(h);
                 to_unit(owen_core(j, (h >> 32) as u32).reverse_bits())
             }
             SamplerKind::ZSobol => {
@@ -155,8 +206,11 @@ impl Sampler {
             let d = self.dim;
             self.dim += 3;
             let h = [self.dim_hash(d), self.dim_hash(d + 1), self.dim_hash(d + 2)];
+            // The three shuffles in scalar code: three independent chains of 3-cycle
+            // multiplies overlap, where vpmulld's 10-cycle latency would serialise one chain.
+            let j = [self.padded_index(h[0]), self.padded_index(h[1]), self.padded_index(h[2])];
             // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
-            return unsafe { avx2::vertex_numbers(self.index as u32, self.spp, h) };
+            return unsafe { avx2::vertex_numbers(j, h) };
         }
         [self.next_2d(), self.next_2d(), self.next_2d()]
     }
@@ -173,7 +227,7 @@ impl Sampler {
             }
             SamplerKind::Sobol => {
                 let h = self.dim_hash(d);
-                let j = permutation_element(self.index as u32, self.spp, h as u32);
+                let j = self.padded_index(h);
                 // x = owen(van_der_corput(j)), y = owen(sobol_dim1(j)), each scramble worked
                 // on the bit-reversed value (reversed in, reversed out).
                 let x = owen_core(j, (h >> 32) as u32).reverse_bits();
@@ -422,6 +476,15 @@ mod tests {
         c
     }
 
+    /// Point `i` of the 2D dimension `dim` of pixel (px, py) of a `width`-wide frame.
+    fn point(fs: &FrameSampler, width: u32, (px, py): (u32, u32), dim: u32, i: u32) -> (f32, f32) {
+        let mut s = fs.start(px, py, (py * width + px) as u64, i);
+        for _ in 0..dim {
+            s.next_2d();
+        }
+        s.next_2d()
+    }
+
     #[test]
     fn every_pair_of_dimensions_is_a_net_for_every_pixel_and_block() {
         // For 64 samples, every elementary interval of area 1/64 (1x64, 2x32, ..., 64x1) holds
@@ -431,19 +494,54 @@ mod tests {
             for (px, py) in [(0u32, 0u32), (5, 3), (100, 77)] {
                 let fs = FrameSampler::new(kind, 9, 4, 64, 128, 128);
                 for dim in 0..6 {
-                    let pt = |i: u32| {
-                        let mut s = fs.start(px, py, (py * 128 + px) as u64, i);
-                        for _ in 0..dim {
-                            s.next_2d();
-                        }
-                        s.next_2d()
-                    };
+                    let pt = |i: u32| point(&fs, 128, (px, py), dim, i);
                     for k in 0..=6 {
                         let c = cells(1 << k, 1 << (6 - k), 64, pt);
                         assert!(c.iter().all(|&n| n == 1), "{kind:?} pixel ({px},{py}) dim {dim} {k}: {c:?}");
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn adaptive_prefixes_are_nets() {
+        // Adaptive sampling stops a pixel after 16 x 2^k of its 256 samples (blocks of 8):
+        // each such prefix must be a (0, m, 2)-net in every pair of dimensions. ZSobol's
+        // digits are base 4, so its prefixes of 4^k samples are (its others are unions of
+        // such nets).
+        for kind in [SamplerKind::Sobol, SamplerKind::ZSobol] {
+            let fs = FrameSampler::new(kind, 3, 1, 256, 64, 64).with_blocks(8);
+            for (px, py) in [(0u32, 0u32), (7, 30)] {
+                for dim in 0..4 {
+                    let pt = |i: u32| point(&fs, 64, (px, py), dim, i);
+                    for m in (3..=8).filter(|m| kind == SamplerKind::Sobol || m % 2 == 0) {
+                        for k in 0..=m {
+                            let c = cells(1 << k, 1 << (m - k), 1 << m, pt);
+                            assert!(
+                                c.iter().all(|&n| n == 1),
+                                "{kind:?} ({px},{py}) dim {dim}: {} samples, {k}",
+                                1 << m
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        // Without blocks the first 16 of 256 are 16 points scattered over the pixel's
+        // sequence: some 4x4 cell holds two (which is why the blocks exist).
+        let fs = FrameSampler::new(SamplerKind::Sobol, 3, 1, 256, 64, 64);
+        let c = cells(4, 4, 16, |i| fs.start(0, 0, 0, i).next_2d());
+        assert!(c.iter().any(|&n| n != 1), "{c:?}");
+        // Any spp: the shuffled indices stay distinct.
+        for spp in [24u32, 100, 1000] {
+            let fs = FrameSampler::new(SamplerKind::Sobol, 1, 0, spp, 8, 8).with_blocks(16);
+            let mut seen: Vec<u32> =
+                (0..spp).map(|i| fs.start(3, 3, 27, i).padded_index(0x1234_5678_9abc_def0)).collect();
+            seen.sort_unstable();
+            seen.dedup();
+            assert_eq!(seen.len(), spp as usize);
+            assert!(seen.iter().all(|&j| j < spp.div_ceil(16).next_power_of_two() * 16));
         }
     }
 
@@ -480,8 +578,9 @@ mod tests {
             eprintln!("the_simd_vertex_batch_equals_three_scalar_draws: skipped, no AVX2 on this CPU");
             return;
         }
-        for spp in [1u32, 2, 16, 24, 64, 100, 256, 1000] {
+        for (spp, block) in [1u32, 2, 16, 24, 64, 100, 256, 1000].into_iter().flat_map(|n| [(n, None), (n, Some(8))]) {
             let fs = FrameSampler::new(SamplerKind::Sobol, 5, 2, spp, 32, 32);
+            let fs = block.map_or(fs, |b| fs.with_blocks(b));
             for pixel in 0..64u32 {
                 for i in (0..spp).step_by((spp as usize / 8).max(1)) {
                     let mut a = fs.start(pixel % 32, pixel / 32, pixel as u64, i);
