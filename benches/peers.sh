@@ -52,7 +52,7 @@ cbox | all)
                 --ref "$ref" 2>/dev/null | tail -1 | sed "s/^[^{]*{/{\"sampler\": \"$s\", /" >> mitsuba-cbox.jsonl)
         done
     done
-    for spp in 25 49 81 121; do
+    for spp in 25 49 121 169; do
         (cd "$out" && $run render mitsuba_cbox.py --variant llvm_ad_rgb --threads 2 --sampler orthogonal --spp $spp \
             --ref "$ref" 2>/dev/null | tail -1 | sed "s/^[^{]*{/{\"sampler\": \"orthogonal\", /" >> mitsuba-cbox.jsonl)
     done
