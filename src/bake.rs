@@ -179,6 +179,8 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> 
             summary.cancelled = true;
             break;
         };
+        // Adaptive sampling takes fewer samples than the bar's length: the frame is done.
+        one.set_position(samples_per_frame);
         let out = pipeline::process(&scene.post, &frame.image, frame.albedo.as_ref(), frame.normal.as_ref(), display)?;
         if let Some(pat) = &scene.output.corners {
             let json =
