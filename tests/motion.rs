@@ -183,24 +183,25 @@ fn a_skinned_character_blurs_as_the_time_integral() {
 #[test]
 fn golden_blurred_turntable() {
     // The box turning 15 degrees while the shutter is open: its ends smeared along arcs.
-    let dir = tempfile::tempdir().unwrap();
-    let scene = repo().join("tests/data/motion/turntable.toml");
-    let args = [scene.to_str().unwrap(), "--frames", "2", "--spp", "16", "--resolution", "96x72", "-o", "g.png", "-q"];
-    let o = bake(dir.path(), &args);
-    assert!(o.status.success(), "{}", stderr(&o));
-    check_golden("motion-blur-turntable-96x72-16spp", &dir.path().join("g.png"));
+    blurred_golden("tests/data/motion/turntable.toml", "2", "96x72", "motion-blur-turntable-96x72-16spp");
 }
 
 #[test]
 fn golden_blurred_character() {
     // The dataset example's CesiumMan, half-frame shutter: legs and arms blurred, the torso
     // nearly sharp.
+    blurred_golden("scenes/dataset/dataset.toml", "10", "72x96", "motion-blur-cesium-man-72x96-16spp");
+}
+
+/// Renders one frame of a scene at 16 spp through the binary and checks it against a golden.
+fn blurred_golden(scene: &str, frame: &str, resolution: &str, golden: &str) {
     let dir = tempfile::tempdir().unwrap();
-    let scene = repo().join("scenes/dataset/dataset.toml");
-    let args = [scene.to_str().unwrap(), "--frames", "10", "--spp", "16", "--resolution", "72x96", "-o", "g.png", "-q"];
+    let scene = repo().join(scene);
+    let args =
+        [scene.to_str().unwrap(), "--frames", frame, "--spp", "16", "--resolution", resolution, "-o", "g.png", "-q"];
     let o = bake(dir.path(), &args);
     assert!(o.status.success(), "{}", stderr(&o));
-    check_golden("motion-blur-cesium-man-72x96-16spp", &dir.path().join("g.png"));
+    check_golden(golden, &dir.path().join("g.png"));
 }
 
 #[test]
