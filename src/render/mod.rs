@@ -42,7 +42,7 @@ use light::Lights;
 use light::sampler::LightSampler;
 use material::Material;
 use motion::Shutter;
-use sampler::FrameSampler;
+use sampler::{FrameSampler, Sampler};
 
 /// What the renderer needs to know, independent of the scene file.
 #[derive(Debug, Clone, Copy)]
@@ -110,8 +110,9 @@ struct PixelResult {
     centre: Option<CentreHit>,
 }
 
-/// Takes sample `i` of pixel (x, y) (`pixel` its row-major index) into the sums.
-type SampleFn<'a> = dyn Fn(u32, u32, u64, u32, &mut PixelSum) + Sync + 'a;
+/// Takes sample `i` of pixel (x, y) (`pixel` its row-major index) into the sums, drawing
+/// through the sampler given (whose per-pixel tables it reuses across a pixel's samples).
+type SampleFn<'a> = dyn Fn(&mut Sampler, u32, u32, u64, u32, &mut PixelSum) + Sync + 'a;
 
 /// Tile edge in pixels: small enough to balance two cores, large enough to amortise scheduling.
 const TILE: u32 = 16;
@@ -235,8 +236,8 @@ impl Renderer {
         let tiles_y = s.height.div_ceil(TILE);
         let tiles: Vec<(u32, u32)> = (0..tiles_y).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
         let geometric = self.layers.iter().any(|a| !matches!(a, Aov::Albedo | Aov::Alpha | Aov::Samples));
-        let sample = |x: u32, y: u32, pixel: u64, i: u32, sum: &mut PixelSum| {
-            let mut smp = fs.start(x, y, pixel, i);
+        let sample = |smp: &mut Sampler, x: u32, y: u32, pixel: u64, i: u32, sum: &mut PixelSum| {
+            fs.restart(smp, x, y, pixel, i);
             let (jx, jy) = self.filter.sample(smp.next_2d());
             // The lens and the time take a dimension only where there is one, so pinhole
             // renders of still frames keep their sample numbers.
@@ -249,7 +250,7 @@ impl Renderer {
                     (t, sh.ray(&cam, fx, fy, u_lens, t))
                 }
             };
-            sum.add(&self.li(o, d, &mut smp, time));
+            sum.add(&self.li(o, d, smp, time));
         };
         let tile_pixels = |tx: u32, ty: u32| {
             let (x0, y0) = (tx * TILE, ty * TILE);
@@ -265,6 +266,7 @@ impl Renderer {
                     return None;
                 }
                 let mut taken = 0u64;
+                let mut smp = Sampler::blank();
                 let out = tile_pixels(tx, ty)
                     .map(|(x, y, pixel)| {
                         let mut p = PixelResult::default();
@@ -272,7 +274,7 @@ impl Renderer {
                             if i == upto / 2 {
                                 p.half = p.sum.radiance_sum();
                             }
-                            sample(x, y, pixel, i, &mut p.sum);
+                            sample(&mut smp, x, y, pixel, i, &mut p.sum);
                         }
                         if let Some((a, _)) = adaptive {
                             p.converged = a.converged(p.sum.radiance_sum(), p.half, upto);
@@ -380,12 +382,13 @@ impl Renderer {
                     return None;
                 }
                 let mut taken = 0;
+                let mut smp = Sampler::blank();
                 for (i, p) in chunk.iter_mut() {
                     let (x, y) = ((*i % w) as u32, (*i / w) as u32);
                     let n = p.sum.samples;
                     let end = (2 * n).min(s.spp);
                     p.half = p.sum.radiance_sum();
-                    (n..end).for_each(|k| sample(x, y, *i as u64, k, &mut p.sum));
+                    (n..end).for_each(|k| sample(&mut smp, x, y, *i as u64, k, &mut p.sum));
                     p.converged = end == 2 * n && a.converged(p.sum.radiance_sum(), p.half, end);
                     taken += (end - n) as u64;
                 }

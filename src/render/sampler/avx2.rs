@@ -10,22 +10,22 @@
 
 use std::arch::x86_64::*;
 
-/// `[next_2d(); 3]` of a Sobol sampler whose next dimensions have the per-dimension hashes
-/// `h` (see `Sampler::dim_hash`) and the shuffled sample indices `j`.
+/// `[next_2d(); 3]` of a Sobol sampler whose next three dimensions have the shuffled sample
+/// indices `j` and the Owen seeds `h` (x in the low half, y in the high; see
+/// `Sampler::seeds`). Scalars, not arrays: they come in registers, where arrays went through
+/// the stack and their 32-bit stores stalled the vector loads that read them back (store
+/// forwarding fails from narrow stores to a wide load: a quarter of this function's time).
 ///
 /// # Safety
 /// The CPU must have AVX2 (the caller checks `crate::simd::level()`).
 #[target_feature(enable = "avx2")]
-pub unsafe fn vertex_numbers(j: [u32; 3], h: [u64; 3]) -> [(f32, f32); 3] {
-    let j = _mm_setr_epi32(j[0] as i32, j[1] as i32, j[2] as i32, 0);
+pub unsafe fn vertex_numbers(j01: u64, j2: u32, h0: u64, h1: u64, h2: u64) -> [(f32, f32); 3] {
+    let j = _mm_insert_epi32::<2>(_mm_cvtsi64_si128(j01 as i64), j2 as i32);
     // x: the permuted index itself (van der Corput, reversed domain); y: its second Sobol
     // dimension. Lanes: x0 y0 x1 y1 x2 y2 - -.
     let y = sobol_dim1_reversed_x4(j);
     let v = _mm256_set_m128i(_mm_unpackhi_epi32(j, y), _mm_unpacklo_epi32(j, y));
-    let sx = |k: usize| (h[k] >> 32) as u32;
-    let sy = |k: usize| super::lowbias32(sx(k) ^ h[k] as u32);
-    let seeds =
-        _mm256_setr_epi32(sx(0) as i32, sy(0) as i32, sx(1) as i32, sy(1) as i32, sx(2) as i32, sy(2) as i32, 0, 0);
+    let seeds = _mm256_set_epi64x(0, h2 as i64, h1 as i64, h0 as i64);
     let r = reverse_bits_x8(owen_core_x8(v, seeds));
     let f = _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_srli_epi32(r, 8)), _mm256_set1_ps(1.0 / 16_777_216.0));
     let mut out = [0f32; 8];

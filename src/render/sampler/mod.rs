@@ -6,8 +6,9 @@
 //! Three samplers (docs/sampling.md has their error-vs-spp curves):
 //! - `sobol` (default): pbrt-v4's `PaddedSobolSampler`: each pair of dimensions is the 2D
 //!   Sobol (0,2)-sequence, Owen-scrambled per dimension by Burley's (2020) hash, with the
-//!   sample index shuffled per pair by Kensler's permutation, so dimensions are decorrelated
-//!   while each pair stays a (0,m,2)-net over a pixel's 2^m samples;
+//!   sample index shuffled per pair by a random permutation of the pixel's 0..spp (made once
+//!   per pixel and pair: `PixelTable`), so dimensions are decorrelated while each pair stays
+//!   a (0,m,2)-net over a pixel's 2^m samples;
 //! - `zsobol`: pbrt-v4's `ZSobolSampler` (Ahmed and Wonka 2020): one global Sobol sequence
 //!   indexed along a Morton curve over the pixels with randomly permuted base-4 digits, so
 //!   neighbouring pixels' errors are negatively correlated (blue-noise error);
@@ -19,8 +20,9 @@
 //! sample; docs/sampling.md has the profile before and after). Burley's cheaper index shuffle
 //! (a nested uniform scramble of the index bits, as Cycles does) was tried and dropped: on
 //! the deep glass paths of `scenes/materials/spheres-envmap` at 256 spp its masked RMSE over
-//! seeds 1-4 was 0.090, 0.065, 0.049, 0.105 where Kensler's gives 0.068, 0.048, 0.047, 0.069
-//! (and the independent sampler 0.048, 0.082, 0.075, 0.067). A vertex's three 2D numbers
+//! seeds 1-4 was 0.090, 0.065, 0.049, 0.105 where a true permutation (Kensler's, then)
+//! gives 0.068, 0.048, 0.047, 0.069 (and the independent sampler 0.048, 0.082, 0.075,
+//! 0.067). A vertex's three 2D numbers
 //! come in one call (`next_vertex`), in AVX2 lanes where the CPU has them.
 
 /// SplitMix64's finaliser: a bijective 64-bit mix with good avalanche.
@@ -101,24 +103,75 @@ impl FrameSampler {
     /// The stream of sample `sample` of pixel (x, y); `pixel` is its row-major index.
     #[inline]
     pub fn start(&self, x: u32, y: u32, pixel: u64, sample: u32) -> Sampler {
-        let index = match self.kind {
+        let mut s = Sampler::blank();
+        self.restart(&mut s, x, y, pixel, sample);
+        s
+    }
+
+    /// Makes `s` the stream of sample `sample` of pixel (x, y), as `start` would, keeping
+    /// the pixel's tables when `s` last drew for the same pixel of this frame: a renderer
+    /// takes a pixel's samples one after another through one `Sampler`.
+    #[inline]
+    pub fn restart(&self, s: &mut Sampler, x: u32, y: u32, pixel: u64, sample: u32) {
+        let key = mix64(self.frame_key ^ pixel.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let same = s.key == key
+            && s.frame_key == self.frame_key
+            && s.spp == self.spp
+            && s.block == self.block
+            && s.kind == self.kind
+            && s.table.valid;
+        if !same {
+            *s = Sampler {
+                kind: self.kind,
+                key,
+                frame_key: self.frame_key,
+                index: 0,
+                spp: self.spp,
+                log2_spp: self.log2_spp,
+                base4_digits: self.base4_digits,
+                avx2: self.avx2,
+                block: self.block,
+                block_log2: self.block_log2,
+                block_bits: self.block_bits,
+                dim: 0,
+                table: std::mem::take(&mut s.table),
+            };
+            s.table.clear();
+        }
+        s.index = match self.kind {
             SamplerKind::ZSobol => (morton2(x, y) << self.log2_spp) | sample as u64,
             _ => sample as u64,
         };
-        Sampler {
-            kind: self.kind,
-            key: mix64(self.frame_key ^ pixel.wrapping_mul(0x9E37_79B9_7F4A_7C15)),
-            frame_key: self.frame_key,
-            index,
-            spp: self.spp,
-            log2_spp: self.log2_spp,
-            base4_digits: self.base4_digits,
-            avx2: self.avx2,
-            block: self.block,
-            block_log2: self.block_log2,
-            block_bits: self.block_bits,
-            dim: 0,
-        }
+        s.dim = 0;
+    }
+}
+
+/// What the padded Sobol sampler computes once per pixel and dimension rather than once per
+/// sample: the dimension's hash seeds and, unless sampling is adaptive, its shuffle of the
+/// pixel's sample indices (a Fisher-Yates shuffle of 0..spp from the dimension's hash).
+/// Built lazily, a dimension at a time as the first of the pixel's samples reaches it (a
+/// sample uses its dimensions in order, so the built ones are a prefix). Drawing Kensler's
+/// permutation per sample instead, with its cycle walk for an spp that is not a power of two,
+/// was 13% of a flythrough frame (`perf record`); this makes the shuffle a load.
+#[derive(Debug, Default)]
+struct PixelTable {
+    // (Above `TABLE_SPP` samples per pixel the shuffle stays Kensler's, per sample.)
+    /// The table belongs to the sampler's pixel (cleared when it moves to another).
+    valid: bool,
+    /// Per dimension: the permutation seed p, and the Owen seeds of x and y.
+    seeds: Vec<[u32; 3]>,
+    /// Per dimension, the shuffled index of each sample: `perms[d * spp + i]`.
+    perms: Vec<u16>,
+}
+
+/// The most samples per pixel whose shuffles are tabled (u16 entries, 128 KiB a dimension).
+const TABLE_SPP: u32 = 1 << 16;
+
+impl PixelTable {
+    fn clear(&mut self) {
+        self.valid = true;
+        self.seeds.clear();
+        self.perms.clear();
     }
 }
 
@@ -139,9 +192,29 @@ pub struct Sampler {
     block_log2: u32,
     block_bits: u32,
     dim: u32,
+    table: PixelTable,
 }
 
 impl Sampler {
+    /// A sampler that draws nothing until `FrameSampler::restart` gives it a pixel and sample.
+    pub fn blank() -> Sampler {
+        Sampler {
+            kind: SamplerKind::Independent,
+            key: 0,
+            frame_key: 0,
+            index: 0,
+            spp: 0,
+            log2_spp: 0,
+            base4_digits: 0,
+            avx2: false,
+            block: 0,
+            block_log2: 0,
+            block_bits: 0,
+            dim: 0,
+            table: PixelTable::default(),
+        }
+    }
+
     /// A sampler for tests and one-off uses: pixel `pixel` of a 1x1-pixel frame layout.
     pub fn new(kind: SamplerKind, seed: u64, frame: i64, pixel: u64, sample: u32, spp: u32) -> Self {
         FrameSampler::new(kind, seed, frame, spp, 1, 1).start(0, 0, pixel, sample)
@@ -161,13 +234,59 @@ impl Sampler {
         mix64(self.key ^ (d as u64 + 1).wrapping_mul(0xD6E8_FEB8_6659_FD93))
     }
 
-    /// The Sobol index of this sample in the pair of dimensions whose hash is `h`: a
-    /// shuffle of the pixel's sample indices (see `FrameSampler::with_blocks`).
+    /// The seeds of dimension `d` of the Sobol sampler: [permutation, Owen x, Owen y].
     #[inline]
-    fn padded_index(&self, h: u64) -> u32 {
-        let (i, p) = (self.index as u32, h as u32);
+    fn seeds(&mut self, d: u32) -> [u32; 3] {
+        if d as usize >= self.table.seeds.len() {
+            self.build(d);
+        }
+        self.table.seeds[d as usize]
+    }
+
+    /// Builds the pixel's tables up to dimension `d`.
+    #[cold]
+    #[inline(never)]
+    fn build(&mut self, d: u32) {
+        let shuffle = self.block == self.spp && self.spp <= TABLE_SPP;
+        let n = self.spp as usize;
+        for dd in self.table.seeds.len() as u32..=d {
+            let h = self.dim_hash(dd);
+            let (p, sx) = (h as u32, (h >> 32) as u32);
+            self.table.seeds.push([p, sx, lowbias32(sx ^ p)]);
+            if shuffle {
+                let base = self.table.perms.len();
+                self.table.perms.extend((0..self.spp).map(|i| i as u16));
+                let a = &mut self.table.perms[base..];
+                // Fisher-Yates from the top; each step's index by a multiply-high of 32
+                // random bits (Lemire), two steps per 64-bit hash. The bias, below 2^-32 * n,
+                // is far under anything a render can show.
+                let mut state = h ^ 0x5851_F42D_4C95_7F2D;
+                let mut k = n;
+                while k > 1 {
+                    state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+                    let r = mix64(state);
+                    for half in [r as u32, (r >> 32) as u32] {
+                        if k > 1 {
+                            let j = ((half as u64 * k as u64) >> 32) as usize;
+                            a.swap(k - 1, j);
+                            k -= 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The Sobol index of this sample in the pair of dimensions `d` whose permutation seed is
+    /// `p`: a shuffle of the pixel's sample indices (see `FrameSampler::with_blocks`).
+    #[inline]
+    fn padded_index(&self, d: u32, p: u32) -> u32 {
+        let i = self.index as u32;
         if self.block == self.spp {
-            return permutation_element(i, self.spp, p);
+            if self.spp > TABLE_SPP {
+                return permutation_element(i, self.spp, p);
+            }
+            return self.table.perms[d as usize * self.spp as usize + i as usize] as u32;
         }
         let (b, r) = (i >> self.block_log2, i & (self.block - 1));
         // The block's place: its number's bits Owen-scrambled, from the top down.
@@ -185,9 +304,9 @@ impl Sampler {
         match self.kind {
             SamplerKind::Independent => to_unit(hash(&[self.key, self.index, d as u64]) as u32),
             SamplerKind::Sobol => {
-                let h = self.dim_hash(d);
-                let j = self.padded_index(h);
-                to_unit(owen_core(j, (h >> 32) as u32).reverse_bits())
+                let [p, sx, _] = self.seeds(d);
+                let j = self.padded_index(d, p);
+                to_unit(owen_core(j, sx).reverse_bits())
             }
             SamplerKind::ZSobol => {
                 let h = mix64(self.frame_key ^ (d as u64 + 1).wrapping_mul(0xD6E8_FEB8_6659_FD93));
@@ -205,12 +324,12 @@ impl Sampler {
         if self.kind == SamplerKind::Sobol && self.avx2 {
             let d = self.dim;
             self.dim += 3;
-            let h = [self.dim_hash(d), self.dim_hash(d + 1), self.dim_hash(d + 2)];
-            // The three shuffles in scalar code: three independent chains of 3-cycle
-            // multiplies overlap, where vpmulld's 10-cycle latency would serialise one chain.
-            let j = [self.padded_index(h[0]), self.padded_index(h[1]), self.padded_index(h[2])];
+            let s = [self.seeds(d), self.seeds(d + 1), self.seeds(d + 2)];
+            let j =
+                [self.padded_index(d, s[0][0]), self.padded_index(d + 1, s[1][0]), self.padded_index(d + 2, s[2][0])];
             // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
-            return unsafe { avx2::vertex_numbers(j, h) };
+            let owen = |k: usize| s[k][1] as u64 | (s[k][2] as u64) << 32;
+            return unsafe { avx2::vertex_numbers(j[0] as u64 | (j[1] as u64) << 32, j[2], owen(0), owen(1), owen(2)) };
         }
         [self.next_2d(), self.next_2d(), self.next_2d()]
     }
@@ -226,12 +345,12 @@ impl Sampler {
                 (to_unit(h as u32), to_unit((h >> 32) as u32))
             }
             SamplerKind::Sobol => {
-                let h = self.dim_hash(d);
-                let j = self.padded_index(h);
+                let [p, sx, sy] = self.seeds(d);
+                let j = self.padded_index(d, p);
                 // x = owen(van_der_corput(j)), y = owen(sobol_dim1(j)), each scramble worked
                 // on the bit-reversed value (reversed in, reversed out).
-                let x = owen_core(j, (h >> 32) as u32).reverse_bits();
-                let y = owen_core(sobol_dim1_reversed(j), lowbias32((h >> 32) as u32 ^ h as u32)).reverse_bits();
+                let x = owen_core(j, sx).reverse_bits();
+                let y = owen_core(sobol_dim1_reversed(j), sy).reverse_bits();
                 (to_unit(x), to_unit(y))
             }
             SamplerKind::ZSobol => {
@@ -246,7 +365,14 @@ impl Sampler {
 
     #[cfg(test)]
     fn clone_for_test(&self) -> Sampler {
-        Sampler { ..*self }
+        Sampler {
+            table: PixelTable {
+                valid: self.table.valid,
+                seeds: self.table.seeds.clone(),
+                perms: self.table.perms.clone(),
+            },
+            ..*self
+        }
     }
 
     /// pbrt-v4's `ZSobolSampler::GetSampleIndex`: the Morton index with each base-4 digit
@@ -536,8 +662,7 @@ mod tests {
         // Any spp: the shuffled indices stay distinct.
         for spp in [24u32, 100, 1000] {
             let fs = FrameSampler::new(SamplerKind::Sobol, 1, 0, spp, 8, 8).with_blocks(16);
-            let mut seen: Vec<u32> =
-                (0..spp).map(|i| fs.start(3, 3, 27, i).padded_index(0x1234_5678_9abc_def0)).collect();
+            let mut seen: Vec<u32> = (0..spp).map(|i| fs.start(3, 3, 27, i).padded_index(0, 0x9abc_def0)).collect();
             seen.sort_unstable();
             seen.dedup();
             assert_eq!(seen.len(), spp as usize);
@@ -588,6 +713,41 @@ mod tests {
                     b.avx2 = false;
                     for _ in 0..4 {
                         assert_eq!(a.next_vertex(), b.next_vertex(), "spp {spp} pixel {pixel} sample {i}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_reused_sampler_draws_what_a_fresh_one_does() {
+        // The renderer takes a pixel's samples through one sampler, whose tables persist
+        // while the pixel does; a fresh sampler per sample must draw the same numbers, in
+        // any order of pixels and samples, and each dimension's shuffle must be a
+        // permutation of the pixel's sample indices.
+        for kind in [SamplerKind::Sobol, SamplerKind::ZSobol, SamplerKind::Independent] {
+            for (spp, block) in [(1u32, None), (24, None), (64, None), (100, Some(8)), (1000, None)] {
+                let fs = FrameSampler::new(kind, 4, 2, spp, 16, 16);
+                let fs = block.map_or(fs, |b| fs.with_blocks(b));
+                let mut reused = Sampler::blank();
+                for pixel in [3u32, 3, 200, 3] {
+                    let (x, y) = (pixel % 16, pixel / 16);
+                    let mut first = Vec::new();
+                    for i in (0..spp).rev() {
+                        fs.restart(&mut reused, x, y, pixel as u64, i);
+                        let mut fresh = fs.start(x, y, pixel as u64, i);
+                        for _ in 0..5 {
+                            assert_eq!(reused.next_vertex(), fresh.next_vertex(), "{kind:?} spp {spp} {pixel} {i}");
+                        }
+                        assert_eq!(reused.next_1d(), fresh.next_1d());
+                        if kind == SamplerKind::Sobol {
+                            let p = fresh.seeds(2)[0];
+                            first.push(fresh.padded_index(2, p));
+                        }
+                    }
+                    if kind == SamplerKind::Sobol && block.is_none() {
+                        first.sort_unstable();
+                        assert_eq!(first, (0..spp).collect::<Vec<_>>());
                     }
                 }
             }
