@@ -4,6 +4,7 @@
 #
 #   bash benches/peers.sh rays      # bake bench rays vs Embree 4.4 (single thread)
 #   bash benches/peers.sh cbox      # Cornell box time-to-RMSE vs Mitsuba 3 llvm_ad_rgb, every sampler of both
+#   bash benches/peers.sh kits      # the same for the material kits lights-texture and cornell-glass-metal
 #   bash benches/peers.sh align     # ICP + kd-tree vs Open3D 0.20 and SciPy cKDTree (bunny and 1M points)
 #
 # Needs the project's shared peer scripts beside the repo (../shared/peers; set SHARED=...) with
@@ -100,6 +101,52 @@ ind = [r for r in m if r["sampler"] == "independent" and r["spp"] == 64][0]
 bs = [r for r in bake["sobol"] if r["spp"] == 64][0]
 print(f"samples/s at 64 spp: bake sobol {bs['samples_per_s']/1e6:.2f} M, Mitsuba independent "
       f"{ind['width']*ind['height']*64/ind['render_s']/1e6:.2f} M")
+PY
+    ;;&
+kits | all)
+    # The material kits (scenes/materials/<kit>), each against its Mitsuba reference: Mitsuba 3
+    # llvm_ad_rgb with independent, multijitter and ldsampler at 64 and 128 spp and orthogonal
+    # at 49 and 121, then bake's default sampler; the summary gives Mitsuba's lowest 64-spp RMSE
+    # among the first three, the fastest Mitsuba render that reaches it, and bake's.
+    # (spheres-envmap is left out: its RMSE is a few fireflies' and ranks nothing.)
+    echo "== kits: load $(cut -d' ' -f1-3 /proc/loadavg)"
+    for kit in lights-texture cornell-glass-metal; do
+        ref=$PWD/tests/data/materials/$kit/reference.exr
+        : > "$out/mitsuba-$kit.jsonl"
+        for s in independent multijitter ldsampler orthogonal; do
+            spps="64 128"; [ $s = orthogonal ] && spps="49 121"
+            for spp in $spps; do
+                (cd "$out" && $run render mitsuba_cbox.py --scene "$SHARED/bench/materials/$kit" --variant llvm_ad_rgb \
+                    --threads 2 --sampler $s --spp $spp --ref "$ref" 2>/dev/null | tail -1 \
+                    | sed "s/^[^{]*{/{\"sampler\": \"$s\", /" >> "mitsuba-$kit.jsonl")
+            done
+        done
+        $bake bench render scenes/materials/$kit/$kit.toml --threads 2 --spp 48,64,80,96,128 \
+            --reference "$ref" --json > "$out/bake-$kit.json"
+    done
+    echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
+    python3 - "$out" <<'PY'
+import json, sys
+d = sys.argv[1]
+for kit in ["lights-texture", "cornell-glass-metal"]:
+    m = [json.loads(l[l.index("{"):]) for l in open(f"{d}/mitsuba-{kit}.jsonl") if "{" in l]
+    b = json.load(open(f"{d}/bake-{kit}.json"))["runs"]
+    print(f"-- {kit}: renderer, sampler    spp   render s   RMSE     Msamples/s")
+    for r in m:
+        print(f"mitsuba {r['sampler']:12} {r['spp']:4} {r['render_s']:8.3f}  {r['rmse']:.5f}  {r['width']*r['height']*r['spp']/r['render_s']/1e6:6.2f}")
+    for r in b:
+        print(f"bake    sobol        {r['spp']:4} {r['wall_s']:8.3f}  {r['rmse']:.5f}  {r['samples_per_s']/1e6:6.2f}")
+    target = min(r["rmse"] for r in m if r["spp"] == 64 and r["sampler"] != "orthogonal")
+    fast = min((r for r in m if r["rmse"] <= target), key=lambda r: r["render_s"])
+    ok = [r for r in b if r["rmse"] <= target]
+    line = (f"{kit}: target {target:.5f}; fastest Mitsuba render reaching it: {fast['sampler']} {fast['spp']} spp "
+            f"in {fast['render_s']:.3f} s; ")
+    if ok:
+        r = min(ok, key=lambda r: r["wall_s"])
+        line += f"bake {r['spp']} spp in {r['wall_s']:.3f} s = {r['wall_s']/fast['render_s']:.2f}x"
+    else:
+        line += "bake does not reach it at the spp run"
+    print(line)
 PY
     ;;&
 align | all)
