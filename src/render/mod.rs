@@ -238,7 +238,9 @@ impl Renderer {
         let geometric = self.layers.iter().any(|a| !matches!(a, Aov::Albedo | Aov::Alpha | Aov::Samples));
         let sample = |smp: &mut Sampler, x: u32, y: u32, pixel: u64, i: u32, sum: &mut PixelSum| {
             fs.restart(smp, x, y, pixel, i);
-            let (jx, jy) = self.filter.sample(smp.next_2d());
+            // Without a lens or a shutter the first vertex's numbers come next: one batch.
+            let u_film = if cam.has_lens() || shutter.is_some() { smp.next_2d() } else { smp.next_2d_then_vertex() };
+            let (jx, jy) = self.filter.sample(u_film);
             // The lens and the time take a dimension only where there is one, so pinhole
             // renders of still frames keep their sample numbers.
             let u_lens = if cam.has_lens() { smp.next_2d() } else { (0.5, 0.5) };

@@ -1,6 +1,6 @@
-//! The three 2D Sobol numbers of a path vertex at once: the three index permutations in
-//! scalar code, then the second Sobol dimension in four AVX2 lanes and the six Owen
-//! scrambles and bit reversals in eight. Integer
+//! Four 2D Sobol numbers at once (a path vertex's three, and the camera's with the first
+//! vertex's): the shuffled indices from the pixel's table, then the second Sobol dimension
+//! in four AVX2 lanes and the eight Owen scrambles and bit reversals in eight. Integer
 //! arithmetic only, so the result is bit-identical to the scalar path (a test checks), and
 //! frames do not depend on the CPU. The scalar path was 22% of a flythrough frame (`perf
 //! record`): each number costs a permutation, two scrambles and two bit reversals, which
@@ -10,28 +10,30 @@
 
 use std::arch::x86_64::*;
 
-/// `[next_2d(); 3]` of a Sobol sampler whose next three dimensions have the shuffled sample
-/// indices `j` and the Owen seeds `h` (x in the low half, y in the high; see
-/// `Sampler::seeds`). Scalars, not arrays: they come in registers, where arrays went through
-/// the stack and their 32-bit stores stalled the vector loads that read them back (store
-/// forwarding fails from narrow stores to a wide load: a quarter of this function's time).
+/// `[next_2d(); 4]` of a Sobol sampler whose next four dimensions have the shuffled sample
+/// indices `j` (two per word, the first in the low half) and the Owen seeds `h0..h3` (x in the
+/// low half, y in the high; see `Sampler::seeds`): a path vertex's three numbers, and the
+/// camera's before the first vertex's (the fourth pair of lanes is free otherwise). Scalars,
+/// not arrays: they come in registers, where arrays went through the stack and their 32-bit
+/// stores stalled the vector loads that read them back (store forwarding fails from narrow
+/// stores to a wide load: a quarter of this function's time).
 ///
 /// # Safety
 /// The CPU must have AVX2 (the caller checks `crate::simd::level()`).
 #[target_feature(enable = "avx2")]
-pub unsafe fn vertex_numbers(j01: u64, j2: u32, h0: u64, h1: u64, h2: u64) -> [(f32, f32); 3] {
-    let j = _mm_insert_epi32::<2>(_mm_cvtsi64_si128(j01 as i64), j2 as i32);
+pub unsafe fn four_pairs(j01: u64, j23: u64, h0: u64, h1: u64, h2: u64, h3: u64) -> [(f32, f32); 4] {
+    let j = _mm_set_epi64x(j23 as i64, j01 as i64);
     // x: the permuted index itself (van der Corput, reversed domain); y: its second Sobol
-    // dimension. Lanes: x0 y0 x1 y1 x2 y2 - -.
+    // dimension. Lanes: x0 y0 x1 y1 x2 y2 x3 y3.
     let y = sobol_dim1_reversed_x4(j);
     let v = _mm256_set_m128i(_mm_unpackhi_epi32(j, y), _mm_unpacklo_epi32(j, y));
-    let seeds = _mm256_set_epi64x(0, h2 as i64, h1 as i64, h0 as i64);
+    let seeds = _mm256_set_epi64x(h3 as i64, h2 as i64, h1 as i64, h0 as i64);
     let r = reverse_bits_x8(owen_core_x8(v, seeds));
     let f = _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_srli_epi32(r, 8)), _mm256_set1_ps(1.0 / 16_777_216.0));
     let mut out = [0f32; 8];
     // SAFETY: `out` holds the 8 f32s an unaligned 256-bit store writes.
     unsafe { _mm256_storeu_ps(out.as_mut_ptr(), f) };
-    [(out[0], out[1]), (out[2], out[3]), (out[4], out[5])]
+    [(out[0], out[1]), (out[2], out[3]), (out[4], out[5]), (out[6], out[7])]
 }
 
 /// `super::sobol_dim1_reversed` per lane.

@@ -135,6 +135,8 @@ impl FrameSampler {
                 block_bits: self.block_bits,
                 dim: 0,
                 table: std::mem::take(&mut s.table),
+                ahead: [(0.0, 0.0); 3],
+                ahead_dim: u32::MAX,
             };
             s.table.clear();
         }
@@ -143,6 +145,7 @@ impl FrameSampler {
             _ => sample as u64,
         };
         s.dim = 0;
+        s.ahead_dim = u32::MAX;
     }
 }
 
@@ -193,6 +196,10 @@ pub struct Sampler {
     block_bits: u32,
     dim: u32,
     table: PixelTable,
+    /// The first vertex's numbers, drawn with the camera's (`next_2d_then_vertex`), and the
+    /// dimension they start at (`u32::MAX`: none).
+    ahead: [(f32, f32); 3],
+    ahead_dim: u32,
 }
 
 impl Sampler {
@@ -212,6 +219,8 @@ impl Sampler {
             block_bits: 0,
             dim: 0,
             table: PixelTable::default(),
+            ahead: [(0.0, 0.0); 3],
+            ahead_dim: u32::MAX,
         }
     }
 
@@ -317,21 +326,53 @@ impl Sampler {
     }
 
     /// The three 2D numbers of a path vertex: `[next_2d(); 3]`, the same bits, computed in
-    /// one batch of SIMD lanes where the CPU has AVX2.
+    /// one batch of SIMD lanes where the CPU has AVX2 (or already, by `next_2d_then_vertex`).
     #[inline]
     pub fn next_vertex(&mut self) -> [(f32, f32); 3] {
+        if self.dim == self.ahead_dim {
+            self.ahead_dim = u32::MAX;
+            self.dim += 3;
+            return self.ahead;
+        }
         #[cfg(target_arch = "x86_64")]
         if self.kind == SamplerKind::Sobol && self.avx2 {
             let d = self.dim;
             self.dim += 3;
-            let s = [self.seeds(d), self.seeds(d + 1), self.seeds(d + 2)];
-            let j =
-                [self.padded_index(d, s[0][0]), self.padded_index(d + 1, s[1][0]), self.padded_index(d + 2, s[2][0])];
-            // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
-            let owen = |k: usize| s[k][1] as u64 | (s[k][2] as u64) << 32;
-            return unsafe { avx2::vertex_numbers(j[0] as u64 | (j[1] as u64) << 32, j[2], owen(0), owen(1), owen(2)) };
+            let [a, b, c, _] = self.batch(d, false);
+            return [a, b, c];
         }
         [self.next_2d(), self.next_2d(), self.next_2d()]
+    }
+
+    /// `next_2d()`, for the camera, when the next draw is the first vertex's `next_vertex()`:
+    /// both in one batch (the same bits as drawn apart), whose fourth pair of lanes a vertex
+    /// alone leaves empty.
+    #[inline]
+    pub fn next_2d_then_vertex(&mut self) -> (f32, f32) {
+        #[cfg(target_arch = "x86_64")]
+        if self.kind == SamplerKind::Sobol && self.avx2 {
+            let d = self.dim;
+            let [cam, a, b, c] = self.batch(d, true);
+            self.dim += 1;
+            (self.ahead, self.ahead_dim) = ([a, b, c], self.dim);
+            return cam;
+        }
+        self.next_2d()
+    }
+
+    /// The Sobol numbers of dimensions d..d+3 (d..d+2 unless `four`) in AVX2 lanes.
+    #[cfg(target_arch = "x86_64")]
+    #[inline]
+    fn batch(&mut self, d: u32, four: bool) -> [(f32, f32); 4] {
+        // Dimension d + k's shuffled index and its two Owen seeds in one word each.
+        let mut pair = |k: u32| {
+            let [p, sx, sy] = self.seeds(d + k);
+            (self.padded_index(d + k, p) as u64, sx as u64 | (sy as u64) << 32)
+        };
+        let ((j0, h0), (j1, h1), (j2, h2)) = (pair(0), pair(1), pair(2));
+        let (j3, h3) = if four { pair(3) } else { (0, 0) };
+        // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
+        unsafe { avx2::four_pairs(j0 | j1 << 32, j2 | j3 << 32, h0, h1, h2, h3) }
     }
 
     /// Two numbers in [0, 1), stratified together under the Sobol samplers.
@@ -713,6 +754,20 @@ mod tests {
                     b.avx2 = false;
                     for _ in 0..4 {
                         assert_eq!(a.next_vertex(), b.next_vertex(), "spp {spp} pixel {pixel} sample {i}");
+                    }
+                    // The camera's number batched with the first vertex's, then the vertex's
+                    // own draw; and a draw in between, after which the batch is not used.
+                    for between in [false, true] {
+                        let mut a = fs.start(pixel % 32, pixel / 32, pixel as u64, i);
+                        let mut b = a.clone_for_test();
+                        b.avx2 = false;
+                        assert_eq!(a.next_2d_then_vertex(), b.next_2d());
+                        if between {
+                            assert_eq!(a.next_1d(), b.next_1d());
+                        }
+                        for _ in 0..3 {
+                            assert_eq!(a.next_vertex(), b.next_vertex(), "spp {spp} pixel {pixel} {between}");
+                        }
                     }
                 }
             }
