@@ -22,8 +22,8 @@
 //! the deep glass paths of `scenes/materials/spheres-envmap` at 256 spp its masked RMSE over
 //! seeds 1-4 was 0.090, 0.065, 0.049, 0.105 where a true permutation (Kensler's, then)
 //! gives 0.068, 0.048, 0.047, 0.069 (and the independent sampler 0.048, 0.082, 0.075,
-//! 0.067). A vertex's three 2D numbers
-//! come in one call (`next_vertex`), in AVX2 lanes where the CPU has them.
+//! 0.067). A vertex's three 2D numbers come in one call (`next_vertex`), in AVX2 lanes
+//! where the CPU has them.
 
 /// SplitMix64's finaliser: a bijective 64-bit mix with good avalanche.
 #[inline]
@@ -121,11 +121,11 @@ impl FrameSampler {
             && s.kind == self.kind
             && s.table.valid;
         if !same {
+            // Another pixel (or frame layout): its own tables, in the old one's allocations.
             *s = Sampler {
                 kind: self.kind,
                 key,
                 frame_key: self.frame_key,
-                index: 0,
                 spp: self.spp,
                 log2_spp: self.log2_spp,
                 base4_digits: self.base4_digits,
@@ -133,10 +133,8 @@ impl FrameSampler {
                 block: self.block,
                 block_log2: self.block_log2,
                 block_bits: self.block_bits,
-                dim: 0,
                 table: std::mem::take(&mut s.table),
-                ahead: [(0.0, 0.0); 3],
-                ahead_dim: u32::MAX,
+                ..Sampler::blank()
             };
             s.table.clear();
         }
@@ -155,10 +153,10 @@ impl FrameSampler {
 /// Built lazily, a dimension at a time as the first of the pixel's samples reaches it (a
 /// sample uses its dimensions in order, so the built ones are a prefix). Drawing Kensler's
 /// permutation per sample instead, with its cycle walk for an spp that is not a power of two,
-/// was 13% of a flythrough frame (`perf record`); this makes the shuffle a load.
+/// was 13% of a flythrough frame (`perf record`); this makes the shuffle a load. (Above
+/// `TABLE_SPP` samples per pixel the shuffle stays Kensler's, per sample.)
 #[derive(Debug, Default)]
 struct PixelTable {
-    // (Above `TABLE_SPP` samples per pixel the shuffle stays Kensler's, per sample.)
     /// The table belongs to the sampler's pixel (cleared when it moves to another).
     valid: bool,
     /// Per dimension: the permutation seed p, and the Owen seeds of x and y.
