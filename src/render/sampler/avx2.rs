@@ -36,7 +36,7 @@ pub unsafe fn four_pairs(j01: u64, j23: u64, h0: u64, h1: u64, h2: u64, h3: u64)
     [(out[0], out[1]), (out[2], out[3]), (out[4], out[5]), (out[6], out[7])]
 }
 
-/// `super::sobol_dim1_reversed` per lane.
+/// `sobol::sobol_dim1_reversed` per lane.
 #[target_feature(enable = "avx2")]
 fn sobol_dim1_reversed_x4(i: __m128i) -> __m128i {
     let step = |r: __m128i, s: i32, m: u32| {
@@ -49,7 +49,7 @@ fn sobol_dim1_reversed_x4(i: __m128i) -> __m128i {
     step(r, 16, 0x0000_FFFF)
 }
 
-/// `super::owen_core` per lane.
+/// `sobol::owen_core` per lane.
 #[target_feature(enable = "avx2")]
 fn owen_core_x8(v: __m256i, seed: __m256i) -> __m256i {
     let mul = |a: __m256i, c: u32| _mm256_mullo_epi32(a, _mm256_set1_epi32(c as i32));
