@@ -4,6 +4,7 @@ use clap::Parser;
 
 fn main() {
     keep_freed_memory();
+    die_quietly_on_a_closed_pipe();
     let cli = match bake::cli::Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -16,6 +17,19 @@ fn main() {
     if let Err(e) = bake::cli::run(cli) {
         eprintln!("{e}");
         std::process::exit(e.exit_code());
+    }
+}
+
+/// Rust ignores SIGPIPE, so a write to a pipe whose reader has gone (`bake bench --json | head`)
+/// fails, and `println!` panics on the failure. Restoring the default makes bake end as other
+/// Unix tools do there: silently, by the signal (status 141). A bake cut off this way has
+/// written each finished frame whole; its temporary files are cleared by the next bake.
+fn die_quietly_on_a_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: resetting a signal's disposition to the default has no preconditions; called
+    // before any other thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 

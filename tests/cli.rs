@@ -202,3 +202,25 @@ fn export_cameras_writes_intrinsics_and_both_extrinsics() {
     assert!(f["world_to_camera_opencv"].is_array() && f["camera_to_world_opengl"].is_array());
     assert!(v["conventions"]["K"].as_str().unwrap().contains("OpenCV"));
 }
+
+#[test]
+fn a_closed_output_pipe_ends_bake_without_a_panic() {
+    // `bake ... | head` whose reader has gone: the first write fails. bake must end as Unix
+    // tools do (by SIGPIPE), not with a panic's backtrace.
+    let (reader, writer) = std::io::pipe().expect("pipe");
+    drop(reader);
+    let scene = common::repo().join("scenes/flythrough/flythrough.toml");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_bake"))
+        .args([scene.to_str().unwrap(), "--dry-run"])
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .expect("run bake");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::ExitStatusExt;
+        assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{:?} {err}", out.status);
+    }
+}
