@@ -57,7 +57,9 @@ impl SurfaceInteraction {
     /// The interaction of `hit` on a ray with direction `dir`; `ng` is the triangle's unit
     /// geometric normal (the renderer keeps them per triangle: a normalisation per hit, its
     /// square root and division, was the costliest line of a Cornell-box vertex).
-    #[inline]
+    // Inlined into the path loop: called, it returned its result through the stack, and the
+    // caller's wide load of it stalled on the callee's narrow stores (store forwarding).
+    #[inline(always)]
     pub fn new(world: &World, hit: &Hit, dir: Vec3, ng: Vec3) -> SurfaceInteraction {
         let tri = &world.triangles[hit.triangle as usize];
         let vn = (tri.attrs & ATTR_NORMALS != 0).then(|| tri.v.map(|i| world.normals[i as usize]));

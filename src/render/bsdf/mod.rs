@@ -162,7 +162,9 @@ impl Bsdf {
     }
 
     /// `sample_f` for `lo` = wo in the frame.
-    #[inline]
+    // Inlined into the path loop: called, it returned its result through the stack, and the
+    // caller's wide load of it stalled on the callee's narrow stores (store forwarding).
+    #[inline(always)]
     pub fn sample_local(&self, frame: &Frame, lo: Vec3, uc: f32, u: (f32, f32)) -> Option<BsdfSample> {
         let s = match self {
             Bsdf::Diffuse(d) => d.sample_f(lo, u),

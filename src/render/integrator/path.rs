@@ -59,7 +59,9 @@ impl Renderer {
 
     /// The first surface the ray stops at (alpha taken into account), with the distance from
     /// `origin` to it, on a ray at `time` in the shutter.
-    #[inline]
+    // Inlined into the path loop: called, it returned its result through the stack, and the
+    // caller's wide load of it stalled on the callee's narrow stores (store forwarding).
+    #[inline(always)]
     pub(super) fn trace(&self, mut origin: Vec3, dir: Vec3, sampler: &Sampler, time: f32) -> Option<(Hit, f32)> {
         let mut travelled = 0.0f32;
         for crossing in 0..MAX_ALPHA_CROSSINGS {

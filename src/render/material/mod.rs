@@ -141,7 +141,9 @@ impl Material {
     /// surface scatters nothing (the back of a one-sided surface, a black material). `uc` is
     /// the sample's lobe number: a stochastic choice between layers (glTF transmission)
     /// consumes part of it and rescales the rest for the BSDF.
-    #[inline]
+    // Inlined into the path loop: called, it returned its result through the stack, and the
+    // caller's wide load of it stalled on the callee's narrow stores (store forwarding).
+    #[inline(always)]
     pub fn bsdf(&self, si: &SurfaceInteraction, wo: Vec3, uc: &mut f32) -> Option<(Bsdf, Frame)> {
         let ns = self.shading_normal(si);
         let cos_s = wo.dot(ns);
