@@ -86,8 +86,8 @@ impl FrameSampler {
 
     /// For adaptive sampling, which stops a pixel after `block` x 2^k samples (`block` a
     /// power of two): every such prefix of a pixel's samples must be a well-stratified set,
-    /// which a shuffle of all `spp` indices (Kensler's, below) does not give — its first 16
-    /// of 256 samples are 16 random points of the sequence. So the indices are shuffled
+    /// which a shuffle of all `spp` indices (`PixelTable`'s) does not give — its first 16 of
+    /// 256 samples are 16 random points of the sequence. So the indices are shuffled
     /// within aligned blocks of `block`, and the blocks are taken in an order that is a
     /// nested uniform scramble of the block number (Owen scrambling of its bits, as Burley
     /// 2020 shuffles whole sequences): a prefix of 2^k blocks maps onto 2^k blocks that are
