@@ -161,6 +161,13 @@ impl FrameSampler {
 /// permutation per sample instead, with its cycle walk for an spp that is not a power of two,
 /// was 13% of a flythrough frame (`perf record`); this makes the shuffle a load. (Above
 /// `TABLE_SPP` samples per pixel the shuffle stays Kensler's, per sample.)
+///
+/// With adaptive sampling the shuffle is per block (`FrameSampler::with_blocks`), and a
+/// pixel's samples come in rounds of consecutive samples, so each dimension keeps the block
+/// its last sample was in: the block's place and the shuffle of its indices, rebuilt when a
+/// sample reaches the next block. Kensler's permutation and the place's scramble per sample
+/// were 12% and the vertex batch they feed 11% of an adaptive Cornell-box render (`perf
+/// record`, threshold 0.02), where a render without adaptive sampling spends 2% and 4% there.
 #[derive(Debug, Default)]
 struct PixelTable {
     /// The table belongs to the sampler's pixel (cleared when it moves to another).
@@ -169,6 +176,11 @@ struct PixelTable {
     seeds: Vec<[u32; 3]>,
     /// Per dimension, the shuffled index of each sample: `perms[d * spp + i]`.
     perms: Vec<u16>,
+    /// Adaptive sampling, per dimension: the block its shuffle is of (`u32::MAX`: none yet)
+    /// and that block's place, and the shuffle of the block's indices at
+    /// `block_perms[d * block..]`.
+    block_place: Vec<(u32, u32)>,
+    block_perms: Vec<u16>,
 }
 
 /// The most samples per pixel whose shuffles are tabled (u16 entries, 128 KiB a dimension).
@@ -179,6 +191,27 @@ impl PixelTable {
         self.valid = true;
         self.seeds.clear();
         self.perms.clear();
+        self.block_place.clear();
+        self.block_perms.clear();
+    }
+}
+
+/// A Fisher-Yates shuffle of `a` from the top, driven by the hash `h`; each step's index by a
+/// multiply-high of 32 random bits (Lemire), two steps per 64-bit hash. The bias, below
+/// 2^-32 * n, is far under anything a render can show.
+fn shuffle(a: &mut [u16], h: u64) {
+    let mut state = h ^ 0x5851_F42D_4C95_7F2D;
+    let mut k = a.len();
+    while k > 1 {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let r = mix64(state);
+        for half in [r as u32, (r >> 32) as u32] {
+            if k > 1 {
+                let j = ((half as u64 * k as u64) >> 32) as usize;
+                a.swap(k - 1, j);
+                k -= 1;
+            }
+        }
     }
 }
 
@@ -260,32 +293,16 @@ impl Sampler {
     #[cold]
     #[inline(never)]
     fn build(&mut self, d: u32) {
-        let shuffle = self.block == self.spp && self.spp <= TABLE_SPP;
+        let tabled = self.block == self.spp && self.spp <= TABLE_SPP;
         let n = self.spp as usize;
         for dd in self.table.seeds.len() as u32..=d {
             let h = self.dim_hash(dd);
             let (p, sx) = (h as u32, (h >> 32) as u32);
             self.table.seeds.push([p, sx, lowbias32(sx ^ p)]);
-            if shuffle {
+            if tabled {
                 let base = self.table.perms.len();
                 self.table.perms.extend((0..self.spp).map(|i| i as u16));
-                let a = &mut self.table.perms[base..];
-                // Fisher-Yates from the top; each step's index by a multiply-high of 32
-                // random bits (Lemire), two steps per 64-bit hash. The bias, below 2^-32 * n,
-                // is far under anything a render can show.
-                let mut state = h ^ 0x5851_F42D_4C95_7F2D;
-                let mut k = n;
-                while k > 1 {
-                    state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-                    let r = mix64(state);
-                    for half in [r as u32, (r >> 32) as u32] {
-                        if k > 1 {
-                            let j = ((half as u64 * k as u64) >> 32) as usize;
-                            a.swap(k - 1, j);
-                            k -= 1;
-                        }
-                    }
-                }
+                shuffle(&mut self.table.perms[base..base + n], h);
             }
         }
     }
@@ -293,7 +310,7 @@ impl Sampler {
     /// The Sobol index of this sample in the pair of dimensions `d` whose permutation seed is
     /// `p`: a shuffle of the pixel's sample indices (see `FrameSampler::with_blocks`).
     #[inline]
-    fn padded_index(&self, d: u32, p: u32) -> u32 {
+    fn padded_index(&mut self, d: u32, p: u32) -> u32 {
         let i = self.index as u32;
         if self.block == self.spp {
             if self.spp > TABLE_SPP {
@@ -302,11 +319,39 @@ impl Sampler {
             return self.table.perms[d as usize * self.spp as usize + i as usize] as u32;
         }
         let (b, r) = (i >> self.block_log2, i & (self.block - 1));
-        // The block's place: its number's bits Owen-scrambled, from the top down.
+        if self.spp > TABLE_SPP {
+            return (self.block_place(b, p) << self.block_log2)
+                | permutation_element(r, self.block, p ^ b.wrapping_mul(0x9E37_79B9));
+        }
+        if self.table.block_place.get(d as usize).is_none_or(|&(built, _)| built != b) {
+            self.build_block(d as usize, b, p);
+        }
+        let place = self.table.block_place[d as usize].1;
+        (place << self.block_log2) | self.table.block_perms[d as usize * self.block as usize + r as usize] as u32
+    }
+
+    /// The place of block `b` among the pixel's blocks: its number's bits Owen-scrambled,
+    /// from the top down (see `FrameSampler::with_blocks`).
+    #[inline]
+    fn block_place(&self, b: u32, p: u32) -> u32 {
         let shift = 32 - self.block_bits;
         let seed = lowbias32(p ^ 0x68e3_1da4);
-        let place = owen_core((b << shift).reverse_bits(), seed).reverse_bits() >> shift;
-        (place << self.block_log2) | permutation_element(r, self.block, p ^ b.wrapping_mul(0x9E37_79B9))
+        owen_core((b << shift).reverse_bits(), seed).reverse_bits() >> shift
+    }
+
+    /// Tables block `b` of dimension `d`, whose permutation seed is `p`.
+    #[cold]
+    #[inline(never)]
+    fn build_block(&mut self, d: usize, b: u32, p: u32) {
+        let n = self.block as usize;
+        if d >= self.table.block_place.len() {
+            self.table.block_place.resize(d + 1, (u32::MAX, 0));
+            self.table.block_perms.resize((d + 1) * n, 0);
+        }
+        self.table.block_place[d] = (b, self.block_place(b, p));
+        let a = &mut self.table.block_perms[d * n..(d + 1) * n];
+        a.iter_mut().enumerate().for_each(|(i, v)| *v = i as u16);
+        shuffle(a, mix64(((p as u64) << 32 | b as u64) ^ 0xB10C_5EED_0000_0000));
     }
 
     /// One number in [0, 1).
@@ -415,6 +460,8 @@ impl Sampler {
                 valid: self.table.valid,
                 seeds: self.table.seeds.clone(),
                 perms: self.table.perms.clone(),
+                block_place: self.table.block_place.clone(),
+                block_perms: self.table.block_perms.clone(),
             },
             ..*self
         }

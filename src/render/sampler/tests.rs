@@ -162,10 +162,11 @@ fn the_simd_vertex_batch_equals_three_scalar_draws() {
 fn a_reused_sampler_draws_what_a_fresh_one_does() {
     // The renderer takes a pixel's samples through one sampler, whose tables persist
     // while the pixel does; a fresh sampler per sample must draw the same numbers, in
-    // any order of pixels and samples, and each dimension's shuffle must be a
+    // any order of pixels and samples (in reverse, every sample of an adaptive render
+    // moves each dimension's tabled block), and each dimension's shuffle must be a
     // permutation of the pixel's sample indices.
     for kind in [SamplerKind::Sobol, SamplerKind::ZSobol, SamplerKind::Independent] {
-        for (spp, block) in [(1u32, None), (24, None), (64, None), (100, Some(8)), (1000, None)] {
+        for (spp, block) in [(1u32, None), (24, None), (64, None), (100, Some(8)), (256, Some(16)), (1000, None)] {
             let fs = FrameSampler::new(kind, 4, 2, spp, 16, 16);
             let fs = block.map_or(fs, |b| fs.with_blocks(b));
             let mut reused = Sampler::blank();
