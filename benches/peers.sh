@@ -61,10 +61,16 @@ cbox | all)
         $bake bench render scenes/cornell-box/cornell-box.toml --threads 2 --sampler $s --spp 16,32,48,64,96,128 \
             --reference "$ref" --json > "$out/bake-cbox-$s.json"
     done
-    # Adaptive sampling (Cycles' noise threshold; first check at 16 spp, at most 1024).
+    # Adaptive sampling (Cycles' noise threshold; first check at 16 spp, at most 1024), and
+    # with the error in linear radiance (first check at 32).
     for t in 0.05 0.02 0.015 0.01; do
         $bake bench render scenes/cornell-box/cornell-box.toml --threads 2 --spp 1024 --adaptive $t \
             --adaptive-min-spp 16 --reference "$ref" --json > "$out/bake-cbox-adaptive-$t.json"
+    done
+    for t in 0.008 0.011 0.014; do
+        $bake bench render scenes/cornell-box/cornell-box.toml --threads 2 --spp 1024 --adaptive $t \
+            --adaptive-min-spp 32 --adaptive-metric absolute --reference "$ref" --json \
+            > "$out/bake-cbox-adaptive-absolute-$t.json"
     done
     echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
     python3 - "$out" <<'PY'
@@ -85,6 +91,11 @@ for t in ["0.05", "0.02", "0.015", "0.01"]:
     r = json.load(open(f"{d}/bake-cbox-adaptive-{t}.json"))["runs"][0]
     bake["sobol, adaptive"].append(r)
     print(f"bake    adaptive {t:6} mean {r['mean_spp']:6.1f} spp {r['wall_s']:8.3f}  {r['rmse']:.5f}  {r['samples_per_s']/1e6:6.2f}")
+bake["sobol, adaptive absolute"] = []
+for t in ["0.008", "0.011", "0.014"]:
+    r = json.load(open(f"{d}/bake-cbox-adaptive-absolute-{t}.json"))["runs"][0]
+    bake["sobol, adaptive absolute"].append(r)
+    print(f"bake    absolute {t:6} mean {r['mean_spp']:6.1f} spp {r['wall_s']:8.3f}  {r['rmse']:.5f}  {r['samples_per_s']/1e6:6.2f}")
 target = min(r["rmse"] for r in m if r["spp"] == 64 and r["sampler"] != "orthogonal")
 reach = [r for r in m if r["rmse"] <= target]
 fast = min(reach, key=lambda r: r["render_s"])

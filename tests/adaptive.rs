@@ -1,7 +1,8 @@
 //! Adaptive sampling (`[render] adaptive_threshold`, Cycles' noise threshold): on the
 //! Cornell box against Mitsuba's reference, it spends its samples where the error is (the
 //! anti-aliased edges of the light) and beats uniform sampling at the same cost; the
-//! `samples` AOV says where they went; frames stay bit-identical across threads and subsets.
+//! `samples` AOV says where they went; the absolute metric spends them where an RMSE counts
+//! them; frames stay bit-identical across threads and subsets.
 
 mod common;
 use common::*;
@@ -55,6 +56,39 @@ fn adaptive_sampling_beats_uniform_sampling_at_the_same_cost() {
     let edge = (95..161).flat_map(|x| (25..41).map(move |y| (x, y))).map(|(x, y)| at(x, y)).fold(0.0f32, f32::max);
     assert!(edge >= 128.0, "{edge}");
     assert_eq!(at(128, 128), 16.0);
+}
+
+#[test]
+fn the_absolute_metric_spends_samples_where_an_rmse_counts_them() {
+    // Cycles' error is relative to the square root of the pixel's brightness, so it stops dark
+    // pixels late and bright ones early; in linear radiance (`absolute`) the light's bright,
+    // anti-aliased edge takes more of the samples and the dark corners fewer, which lowers an
+    // RMSE against the reference at no more samples.
+    let reference = bake::output::read_exr(&repo().join("tests/data/reference.exr")).unwrap();
+    let mut scene = cornell();
+    scene.render.spp = 128;
+    scene.render.adaptive_min_spp = 16;
+    let mut run = |metric, threshold| {
+        scene.render.adaptive_metric = metric;
+        scene.render.adaptive_threshold = threshold;
+        let f = render(&scene, &[bake::model::Aov::Samples]);
+        let rmse = bake::compare::rmse(&f.image, &reference).unwrap();
+        (f.stats.samples as f64 / (256.0 * 256.0), rmse, f.layers[0].channels[0].1.clone())
+    };
+    let (spp_r, rmse_r, counts_r) = run(bake::model::AdaptiveMetric::Relative, 0.04);
+    let (spp_a, rmse_a, counts_a) = run(bake::model::AdaptiveMetric::Absolute, 0.02);
+    eprintln!("relative: {spp_r:.2} spp, RMSE {rmse_r:.5}; absolute: {spp_a:.2} spp, RMSE {rmse_a:.5}");
+    assert!(spp_a <= spp_r && rmse_a < rmse_r);
+    // Where the samples went: the light's outline (rows ~25..41, columns ~95..161, see above)
+    // and the darkest tenth of the reference's pixels.
+    let edge =
+        |c: &[f32]| (95..161).flat_map(|x| (25..41).map(move |y| (x, y))).map(|(x, y)| c[y * 256 + x]).sum::<f32>();
+    assert!(edge(&counts_a) > 1.1 * edge(&counts_r), "{} vs {}", edge(&counts_a), edge(&counts_r));
+    let mut by_lum: Vec<(f32, usize)> =
+        reference.pixels.iter().enumerate().map(|(i, p)| (p.x + p.y + p.z, i)).collect();
+    by_lum.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let dark = |c: &[f32]| by_lum[..by_lum.len() / 10].iter().map(|&(_, i)| c[i]).sum::<f32>();
+    assert!(dark(&counts_a) < dark(&counts_r), "{} vs {}", dark(&counts_a), dark(&counts_r));
 }
 
 #[test]

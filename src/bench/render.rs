@@ -35,8 +35,9 @@ pub struct RenderReport {
     /// `sobol`, `zsobol` or `independent`.
     pub sampler: String,
     pub seed: u64,
-    /// Adaptive sampling's threshold and first check (none: off).
-    pub adaptive: Option<(f32, u32)>,
+    /// Adaptive sampling's threshold, first check and metric (`relative` or `absolute`;
+    /// none: off).
+    pub adaptive: Option<(f32, u32, String)>,
     pub build_s: f64,
     /// Of the first run.
     pub samples_per_s: f64,
@@ -84,7 +85,7 @@ pub fn run(
         seed: settings.seed,
         adaptive: settings.adaptive.map(|a| {
             let last = spps.last().copied().unwrap_or(1);
-            (a.threshold, a.first_check(last).unwrap_or(0))
+            (a.threshold, a.first_check(last).unwrap_or(0), format!("{:?}", a.metric).to_lowercase())
         }),
         build_s,
         samples_per_s: runs.first().map_or(0.0, |r| r.samples_per_s),
@@ -101,8 +102,8 @@ impl std::fmt::Display for RenderReport {
             "{} at {}x{}, {} triangles, {} thread(s), sampler {} seed {}; BVH + lights {:.3} s",
             r.scene, r.width, r.height, r.triangles, r.threads, r.sampler, r.seed, r.build_s
         )?;
-        if let Some((t, first)) = r.adaptive {
-            write!(f, "; adaptive sampling, threshold {t}, first check at {first} spp")?;
+        if let Some((t, first, metric)) = &r.adaptive {
+            write!(f, "; adaptive sampling ({metric} error), threshold {t}, first check at {first} spp")?;
         }
         for run in &r.runs {
             let rmse = run.rmse.map(|e| format!("  RMSE {e:.5}")).unwrap_or_default();

@@ -342,6 +342,9 @@ pub enum BenchCommand {
         /// Samples before adaptive sampling's first check instead of the scene's (a power of two).
         #[arg(long)]
         adaptive_min_spp: Option<u32>,
+        /// Adaptive sampling's error measure instead of the scene's.
+        #[arg(long, value_enum)]
+        adaptive_metric: Option<AdaptiveMetricArg>,
         #[arg(long)]
         json: bool,
     },
@@ -362,6 +365,23 @@ impl From<SamplerArg> for crate::model::SamplerKind {
             SamplerArg::Sobol => K::Sobol,
             SamplerArg::Zsobol => K::ZSobol,
             SamplerArg::Independent => K::Independent,
+        }
+    }
+}
+
+/// Adaptive sampling's error measures (`bake bench render --adaptive-metric`), as
+/// `[render] adaptive_metric` names them.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AdaptiveMetricArg {
+    Relative,
+    Absolute,
+}
+
+impl From<AdaptiveMetricArg> for crate::model::AdaptiveMetric {
+    fn from(m: AdaptiveMetricArg) -> Self {
+        match m {
+            AdaptiveMetricArg::Relative => crate::model::AdaptiveMetric::Relative,
+            AdaptiveMetricArg::Absolute => crate::model::AdaptiveMetric::Absolute,
         }
     }
 }

@@ -115,6 +115,7 @@ pub(super) fn run(b: BenchCommand) -> Result<(), Error> {
             seed,
             adaptive,
             adaptive_min_spp,
+            adaptive_metric,
             json,
         } => {
             let mut s = load(&scene)?;
@@ -133,6 +134,9 @@ pub(super) fn run(b: BenchCommand) -> Result<(), Error> {
                     return Err(usage("--adaptive-min-spp must be a power of two >= 4"));
                 }
                 s.render.adaptive_min_spp = m;
+            }
+            if let Some(m) = adaptive_metric {
+                s.render.adaptive_metric = m.into();
             }
             let spps = if spp.is_empty() { vec![s.render.spp] } else { spp };
             if spps.contains(&0) {

@@ -117,6 +117,7 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
             shutter_curve: Vec::new(),
             adaptive_threshold: 0.0,
             adaptive_min_spp: 0,
+            adaptive_metric: Default::default(),
         },
         environment: Environment::constant(Vec3::new(0.35, 0.4, 0.5)),
         lights: vec![Light {

@@ -82,6 +82,8 @@ pub struct RenderSettings {
     /// Samples every pixel takes before its error is first estimated, and the step between
     /// estimates (a power of two); 0 = automatic.
     pub adaptive_min_spp: u32,
+    /// What adaptive sampling's error is relative to.
+    pub adaptive_metric: AdaptiveMetric,
 }
 
 impl RenderSettings {
@@ -141,6 +143,16 @@ pub enum LightSampling {
     Area,
     /// Pick in proportion to emitted power (area x mean radiance).
     Power,
+}
+
+/// Adaptive sampling's error measure (`[render] adaptive_metric`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AdaptiveMetric {
+    /// Cycles': relative to the square root of the pixel's brightness, as the eye sees noise.
+    #[default]
+    Relative,
+    /// In linear radiance, as an RMSE against a reference counts it (datasets, EXR ground truth).
+    Absolute,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -70,8 +70,11 @@ impl Settings {
             seed: render.seed,
             sampler: render.sampler,
             light_sampling: render.light_sampling,
-            adaptive: (render.adaptive_threshold > 0.0)
-                .then_some(film::Adaptive { threshold: render.adaptive_threshold, min_spp: render.adaptive_min_spp }),
+            adaptive: (render.adaptive_threshold > 0.0).then_some(film::Adaptive {
+                threshold: render.adaptive_threshold,
+                min_spp: render.adaptive_min_spp,
+                metric: render.adaptive_metric,
+            }),
         }
     }
 }

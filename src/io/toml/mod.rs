@@ -210,6 +210,11 @@ mod tests {
         assert!(e.contains("adaptive_threshold"), "the closest key is named: {e}");
         let s = r("adaptive_threshold = 0.01\nadaptive_min_spp = 16\n").unwrap();
         assert_eq!((s.render.adaptive_threshold, s.render.adaptive_min_spp), (0.01, 16));
+        assert_eq!(s.render.adaptive_metric, crate::model::AdaptiveMetric::Relative);
+        let s = r("adaptive_threshold = 0.01\nadaptive_metric = \"absolute\"\n").unwrap();
+        assert_eq!(s.render.adaptive_metric, crate::model::AdaptiveMetric::Absolute);
+        let e = r("adaptive_metric = \"abs\"\n").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:6:19:") && e.contains("relative") && e.contains("absolute"), "{e}");
     }
 
     #[test]

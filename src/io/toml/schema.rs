@@ -308,6 +308,20 @@ pub struct RenderSpec {
     /// Samples before the first error estimate, and between estimates (0 = automatic).
     #[serde(default)]
     pub adaptive_min_spp: i64,
+    /// What the error estimate is relative to.
+    #[serde(default)]
+    pub adaptive_metric: AdaptiveMetricSpec,
+}
+
+/// `[render] adaptive_metric`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum AdaptiveMetricSpec {
+    /// Cycles' noise threshold: relative to the square root of the pixel's brightness.
+    #[default]
+    Relative,
+    /// In linear radiance.
+    Absolute,
 }
 
 /// `[render] shutter_position`.
@@ -337,6 +351,7 @@ impl Default for RenderSpec {
             shutter_curve: Vec::new(),
             adaptive_threshold: 0.0,
             adaptive_min_spp: 0,
+            adaptive_metric: AdaptiveMetricSpec::Relative,
         }
     }
 }
@@ -788,4 +803,5 @@ into_model!(ToneMapSpec => crate::model::ToneMap { Clamp, Aces });
 into_model!(AovSpec => crate::model::Aov { Albedo, Normal, Depth, Position, ObjectId, MaterialId, Alpha, Motion, Samples });
 into_model!(ShutterPositionSpec => crate::model::ShutterPosition { Center, Start, End });
 into_model!(LightSamplingSpec => crate::model::LightSampling { Area, Power });
+into_model!(AdaptiveMetricSpec => crate::model::AdaptiveMetric { Relative, Absolute });
 into_model!(SamplerSpec => crate::model::SamplerKind { Independent, Sobol, ZSobol });

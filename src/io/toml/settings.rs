@@ -162,5 +162,6 @@ pub(super) fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneE
         shutter_curve: curve.iter().map(|&v| v as f32).collect(),
         adaptive_threshold: r.adaptive_threshold as f32,
         adaptive_min_spp: m as u32,
+        adaptive_metric: r.adaptive_metric.into(),
     })
 }

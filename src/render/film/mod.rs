@@ -4,7 +4,7 @@
 use glam::Vec3;
 
 use super::integrator::PathResult;
-use crate::model::Aov;
+use crate::model::{AdaptiveMetric, Aov};
 
 /// Linear RGB, one `Vec3` per pixel, row 0 at the top.
 #[derive(Debug, Clone, PartialEq)]
@@ -169,6 +169,7 @@ pub struct Adaptive {
     pub threshold: f32,
     /// Samples before the first check; 0 = Cycles' automatic choice.
     pub min_spp: u32,
+    pub metric: AdaptiveMetric,
 }
 
 impl Adaptive {
@@ -192,7 +193,36 @@ impl Adaptive {
     pub fn converged(&self, all: Vec3, half: Vec3, n: u32) -> bool {
         let i = all / n as f32;
         let a = half / (n / 2) as f32;
-        let error = (i - a).abs().element_sum() / (1e-4 + i.element_sum().sqrt());
+        let diff = (i - a).abs().element_sum();
+        let error = match self.metric {
+            AdaptiveMetric::Relative => diff / (1e-4 + i.element_sum().sqrt()),
+            AdaptiveMetric::Absolute => diff,
+        };
         error < 5.0 * self.threshold
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Sums over `n` samples whose mean is `mean` and whose first half's mean is `mean + d`.
+    fn sums(mean: f32, d: f32, n: u32) -> (Vec3, Vec3) {
+        (Vec3::splat(mean * n as f32), Vec3::splat((mean + d) * (n / 2) as f32))
+    }
+
+    #[test]
+    fn the_two_metrics_judge_bright_and_dark_pixels_differently() {
+        let at = |metric, threshold| Adaptive { threshold, min_spp: 16, metric };
+        // A bright pixel (mean 10 per channel) whose halves differ by 0.1 per channel:
+        // Σ|I − A| = 0.3, relative 0.3 / √30 ≈ 0.055.
+        let (all, half) = sums(10.0, 0.1, 64);
+        assert!(at(AdaptiveMetric::Relative, 0.02).converged(all, half, 64));
+        assert!(!at(AdaptiveMetric::Absolute, 0.02).converged(all, half, 64));
+        // A dark one (mean 0.01) whose halves differ by 0.0015: Σ = 0.0045, relative
+        // 0.0045 / (1e-4 + √0.03) ≈ 0.026.
+        let (all, half) = sums(0.01, 0.0015, 64);
+        assert!(!at(AdaptiveMetric::Relative, 0.004).converged(all, half, 64));
+        assert!(at(AdaptiveMetric::Absolute, 0.004).converged(all, half, 64));
     }
 }
