@@ -2,7 +2,8 @@
 //! plain [`Scene`]. This file only orchestrates; each table has a file of its own:
 //!
 //! - `doc.rs`: spans of keys and values, the located-error context;
-//! - `schema.rs`: the format as serde structs (every key documented);
+//! - `schema/`: the format as serde structs (every key documented; `[output]` and `[render]`
+//!   in `schema/settings.rs`);
 //! - `settings.rs`: `[output]`, `[render]`; `objects.rs`: `[[material]]`, `[[mesh]]`;
 //! - `transform.rs`: transform and rotation tables; `environment.rs`: `[environment]`;
 //! - `animation.rs`: `[[node]]`, `[camera]` and every track; `rigging.rs`: `[[gltf]]`,
