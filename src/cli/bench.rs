@@ -123,9 +123,16 @@ pub(super) fn run(b: BenchCommand) -> Result<(), Error> {
             if let Some(k) = sampler {
                 s.render.sampler = k.into();
             }
+            if let Some(m) = adaptive_metric {
+                s.render.adaptive_metric = m.into();
+            }
             if let Some(t) = adaptive {
-                if !(0.0..=1.0).contains(&t) {
-                    return Err(usage("--adaptive must be a noise threshold in [0, 1]"));
+                // An absolute error is a radiance, with no upper bound.
+                let absolute = s.render.adaptive_metric == crate::model::AdaptiveMetric::Absolute;
+                if !(t >= 0.0 && (absolute || t <= 1.0)) {
+                    return Err(usage(
+                        "--adaptive must be a noise threshold in [0, 1] (a radiance >= 0 when absolute)",
+                    ));
                 }
                 s.render.adaptive_threshold = t;
             }
@@ -134,9 +141,6 @@ pub(super) fn run(b: BenchCommand) -> Result<(), Error> {
                     return Err(usage("--adaptive-min-spp must be a power of two >= 4"));
                 }
                 s.render.adaptive_min_spp = m;
-            }
-            if let Some(m) = adaptive_metric {
-                s.render.adaptive_metric = m.into();
             }
             let spps = if spp.is_empty() { vec![s.render.spp] } else { spp };
             if spps.contains(&0) {

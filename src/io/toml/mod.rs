@@ -214,6 +214,12 @@ mod tests {
         assert_eq!(s.render.adaptive_metric, crate::model::AdaptiveMetric::Relative);
         let s = r("adaptive_threshold = 0.01\nadaptive_metric = \"absolute\"\n").unwrap();
         assert_eq!(s.render.adaptive_metric, crate::model::AdaptiveMetric::Absolute);
+        let e = r("adaptive_threshold = 2\n").unwrap_err().to_string();
+        assert!(e.contains("[0, 1]"), "{e}");
+        let s = r("adaptive_threshold = 2\nadaptive_metric = \"absolute\"\n").unwrap();
+        assert_eq!(s.render.adaptive_threshold, 2.0, "an absolute threshold is a radiance, unbounded");
+        let e = r("adaptive_metric = \"absolute\"\nadaptive_threshold = -1\n").unwrap_err().to_string();
+        assert!(e.contains("radiance >= 0"), "{e}");
         let e = r("adaptive_metric = \"abs\"\n").unwrap_err().to_string();
         assert!(e.starts_with("t.toml:6:19:") && e.contains("relative") && e.contains("absolute"), "{e}");
     }

@@ -131,14 +131,15 @@ pub(super) fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneE
         }
     }
     ctx.finite(&p("adaptive_threshold"), &[r.adaptive_threshold])?;
-    if !(0.0..=1.0).contains(&r.adaptive_threshold) {
-        return Err(ctx.err(
-            &p("adaptive_threshold"),
-            format!(
-                "expected a noise threshold in [0, 1] (0 = off; Cycles' typical values 0.1 to 0.001), found {}",
-                r.adaptive_threshold
-            ),
-        ));
+    // An absolute error is in units of radiance, which has no upper bound.
+    let absolute = r.adaptive_metric == AdaptiveMetricSpec::Absolute;
+    if r.adaptive_threshold < 0.0 || (!absolute && r.adaptive_threshold > 1.0) {
+        let range = if absolute {
+            "a radiance >= 0 (0 = off)"
+        } else {
+            "a noise threshold in [0, 1] (0 = off; Cycles' typical values 0.1 to 0.001)"
+        };
+        return Err(ctx.err(&p("adaptive_threshold"), format!("expected {range}, found {}", r.adaptive_threshold)));
     }
     let m = r.adaptive_min_spp;
     if m != 0 && (m < 4 || m > r.spp || (m as u64).count_ones() != 1) {
