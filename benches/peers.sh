@@ -134,10 +134,21 @@ kits | all)
         done
         $bake bench render scenes/materials/$kit/$kit.toml --threads 2 --spp 48,64,80,96,128 \
             --reference "$ref" --json > "$out/bake-$kit.json"
+        # Adaptive sampling with the error in linear radiance (its thresholds are radiances, so
+        # per kit; at most 1024 spp).
+        case $kit in
+            lights-texture) ad="0.003 0.004 0.006"; first=16 ;;
+            *) ad="0.05 0.08 0.1"; first=32 ;;
+        esac
+        for t in $ad; do
+            $bake bench render scenes/materials/$kit/$kit.toml --threads 2 --spp 1024 --adaptive $t \
+                --adaptive-min-spp $first --adaptive-metric absolute --reference "$ref" --json \
+                > "$out/bake-$kit-absolute-$t.json"
+        done
     done
     echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
     python3 - "$out" <<'PY'
-import json, sys
+import glob, json, sys
 d = sys.argv[1]
 for kit in ["lights-texture", "cornell-glass-metal"]:
     m = [json.loads(l[l.index("{"):]) for l in open(f"{d}/mitsuba-{kit}.jsonl") if "{" in l]
@@ -147,6 +158,13 @@ for kit in ["lights-texture", "cornell-glass-metal"]:
         print(f"mitsuba {r['sampler']:12} {r['spp']:4} {r['render_s']:8.3f}  {r['rmse']:.5f}  {r['width']*r['height']*r['spp']/r['render_s']/1e6:6.2f}")
     for r in b:
         print(f"bake    sobol        {r['spp']:4} {r['wall_s']:8.3f}  {r['rmse']:.5f}  {r['samples_per_s']/1e6:6.2f}")
+    ad = []
+    for f in sorted(glob.glob(f"{d}/bake-{kit}-absolute-*.json")):
+        j = json.load(open(f))
+        r = dict(j["runs"][0], spp=f"{j['adaptive'][0]}: mean {j['runs'][0]['mean_spp']:.1f}")
+        ad.append(r)
+        print(f"bake    absolute {r['spp']:>16} {r['wall_s']:8.3f}  {r['rmse']:.5f}  "
+              f"mean ({', '.join(f'{c:.5f}' for c in r['mean'])})")
     target = min(r["rmse"] for r in m if r["spp"] == 64 and r["sampler"] != "orthogonal")
     fast = min((r for r in m if r["rmse"] <= target), key=lambda r: r["render_s"])
     ok = [r for r in b if r["rmse"] <= target]
@@ -157,6 +175,10 @@ for kit in ["lights-texture", "cornell-glass-metal"]:
         line += f"bake {r['spp']} spp in {r['wall_s']:.3f} s = {r['wall_s']/fast['render_s']:.2f}x"
     else:
         line += "bake does not reach it at the spp run"
+    ok = [r for r in ad if r["rmse"] <= target]
+    if ok:
+        r = min(ok, key=lambda r: r["wall_s"])
+        line += f"; adaptive (absolute) {r['spp']} spp in {r['wall_s']:.3f} s = {r['wall_s']/fast['render_s']:.2f}x"
     print(line)
 PY
     ;;&
