@@ -1,6 +1,7 @@
 //! Four 2D Sobol numbers at once (a path vertex's three, and the camera's with the first
 //! vertex's): the shuffled indices from the pixel's table, then the second Sobol dimension
-//! in four AVX2 lanes and the eight Owen scrambles and bit reversals in eight. Integer
+//! in four AVX2 lanes and the eight Owen scrambles and bit reversals in eight; and one
+//! dimension of eight samples at once (`dimension_x8`, for the pixel's table of first numbers). Integer
 //! arithmetic only, so the result is bit-identical to the scalar path (a test checks), and
 //! frames do not depend on the CPU. The scalar path was 22% of a flythrough frame (`perf
 //! record`): each number costs a permutation, two scrambles and two bit reversals, which
@@ -34,6 +35,30 @@ pub unsafe fn four_pairs(j01: u64, j23: u64, h0: u64, h1: u64, h2: u64, h3: u64)
     // SAFETY: `out` holds the 8 f32s an unaligned 256-bit store writes.
     unsafe { _mm256_storeu_ps(out.as_mut_ptr(), f) };
     [(out[0], out[1]), (out[2], out[3]), (out[4], out[5]), (out[6], out[7])]
+}
+
+/// `next_2d()` of eight samples in one dimension: the samples' shuffled indices `j` and the
+/// dimension's Owen seeds of x and y; the numbers x in `out[..8]`, y in `out[8..]`.
+///
+/// # Safety
+/// The CPU must have AVX2 (the caller checks `crate::simd::level()`).
+#[target_feature(enable = "avx2")]
+pub unsafe fn dimension_x8(j: &[u32; 8], sx: u32, sy: u32, out: &mut [f32; 16]) {
+    // SAFETY: `j` is 8 u32s, the 32 bytes an unaligned 256-bit load reads.
+    let v = unsafe { _mm256_loadu_si256(j.as_ptr() as *const __m256i) };
+    let y = _mm256_set_m128i(
+        sobol_dim1_reversed_x4(_mm256_extracti128_si256::<1>(v)),
+        sobol_dim1_reversed_x4(_mm256_castsi256_si128(v)),
+    );
+    let unit =
+        |r: __m256i| _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_srli_epi32(r, 8)), _mm256_set1_ps(1.0 / 16_777_216.0));
+    let x = unit(reverse_bits_x8(owen_core_x8(v, _mm256_set1_epi32(sx as i32))));
+    let y = unit(reverse_bits_x8(owen_core_x8(y, _mm256_set1_epi32(sy as i32))));
+    // SAFETY: `out` holds 16 f32s: two unaligned 256-bit stores of 8 each.
+    unsafe {
+        _mm256_storeu_ps(out.as_mut_ptr(), x);
+        _mm256_storeu_ps(out.as_mut_ptr().add(8), y);
+    }
 }
 
 /// `sobol::sobol_dim1_reversed` per lane.

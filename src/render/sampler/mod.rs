@@ -23,7 +23,8 @@
 //! seeds 1-4 was 0.090, 0.065, 0.049, 0.105 where a true permutation (Kensler's, then)
 //! gives 0.068, 0.048, 0.047, 0.069 (and the independent sampler 0.048, 0.082, 0.075,
 //! 0.067). A vertex's three 2D numbers come in one call (`next_vertex`), in AVX2 lanes
-//! where the CPU has them.
+//! where the CPU has them; the camera's and the first vertex's, which every sample draws, are
+//! computed for all of a pixel's samples at once, eight samples to a lane set.
 //!
 //! Here: the samplers' streams and the per-pixel tables; `sobol.rs`: the Sobol, Owen and
 //! permutation primitives; `avx2.rs`: the vertex batch in AVX2 lanes; `tests.rs`.
@@ -181,6 +182,10 @@ struct PixelTable {
     /// `block_perms[d * block..]`.
     block_place: Vec<(u32, u32)>,
     block_perms: Vec<u16>,
+    /// Per sample, its first four 2D numbers (the camera's and the first vertex's, which every
+    /// sample draws), computed for all of the pixel's samples at once in AVX2 lanes when its
+    /// first sample draws them (`Sampler::next_2d_then_vertex`); empty until then.
+    first: Vec<[(f32, f32); 4]>,
 }
 
 /// The most samples per pixel whose shuffles are tabled (u16 entries, 128 KiB a dimension).
@@ -193,6 +198,7 @@ impl PixelTable {
         self.perms.clear();
         self.block_place.clear();
         self.block_perms.clear();
+        self.first.clear();
     }
 }
 
@@ -401,12 +407,46 @@ impl Sampler {
         #[cfg(target_arch = "x86_64")]
         if self.kind == SamplerKind::Sobol && self.avx2 {
             let d = self.dim;
+            if d == 0 && self.block == self.spp && self.spp <= TABLE_SPP {
+                if self.table.first.is_empty() {
+                    self.build_first();
+                }
+                let [cam, a, b, c] = self.table.first[self.index as usize];
+                self.dim += 1;
+                (self.ahead, self.ahead_dim) = ([a, b, c], self.dim);
+                return cam;
+            }
             let [cam, a, b, c] = self.batch(d, true);
             self.dim += 1;
             (self.ahead, self.ahead_dim) = ([a, b, c], self.dim);
             return cam;
         }
         self.next_2d()
+    }
+
+    /// Tables dimensions 0..4 of every sample of the pixel (see `PixelTable::first`): eight
+    /// samples at a time where `batch` takes one, for numbers that every sample draws.
+    #[cfg(target_arch = "x86_64")]
+    #[cold]
+    #[inline(never)]
+    fn build_first(&mut self) {
+        self.seeds(3);
+        let n = self.spp as usize;
+        self.table.first.resize(n, [(0.0, 0.0); 4]);
+        for k in 0..4 {
+            let [_, sx, sy] = self.table.seeds[k];
+            let perms = &self.table.perms[k * n..(k + 1) * n];
+            for (c, chunk) in perms.chunks(8).enumerate() {
+                let mut j = [0u32; 8];
+                j.iter_mut().zip(chunk).for_each(|(j, &p)| *j = p as u32);
+                let mut out = [0f32; 16];
+                // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
+                unsafe { avx2::dimension_x8(&j, sx, sy, &mut out) };
+                for (l, e) in self.table.first[c * 8..(c * 8 + chunk.len())].iter_mut().enumerate() {
+                    e[k] = (out[l], out[8 + l]);
+                }
+            }
+        }
     }
 
     /// The Sobol numbers of dimensions d..d+3 (d..d+2 unless `four`) in AVX2 lanes.
@@ -462,6 +502,7 @@ impl Sampler {
                 perms: self.table.perms.clone(),
                 block_place: self.table.block_place.clone(),
                 block_perms: self.table.block_perms.clone(),
+                first: self.table.first.clone(),
             },
             ..*self
         }

@@ -176,6 +176,8 @@ fn a_reused_sampler_draws_what_a_fresh_one_does() {
                 for i in (0..spp).rev() {
                     fs.restart(&mut reused, x, y, pixel as u64, i);
                     let mut fresh = fs.start(x, y, pixel as u64, i);
+                    // The camera's number and the first vertex's (tabled for the whole pixel).
+                    assert_eq!(reused.next_2d_then_vertex(), fresh.next_2d_then_vertex());
                     for _ in 0..5 {
                         assert_eq!(reused.next_vertex(), fresh.next_vertex(), "{kind:?} spp {spp} {pixel} {i}");
                     }
