@@ -345,6 +345,9 @@ pub enum BenchCommand {
         /// Adaptive sampling's error measure instead of the scene's.
         #[arg(long, value_enum)]
         adaptive_metric: Option<AdaptiveMetricArg>,
+        /// Which lights a path vertex samples, instead of the scene's.
+        #[arg(long, value_enum)]
+        light_strategy: Option<LightStrategyArg>,
         #[arg(long)]
         json: bool,
     },
@@ -382,6 +385,25 @@ impl From<AdaptiveMetricArg> for crate::model::AdaptiveMetric {
         match m {
             AdaptiveMetricArg::Relative => crate::model::AdaptiveMetric::Relative,
             AdaptiveMetricArg::Absolute => crate::model::AdaptiveMetric::Absolute,
+        }
+    }
+}
+
+/// `bake bench render --light-strategy`, as `[render] light_strategy` names them.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LightStrategyArg {
+    Auto,
+    One,
+    All,
+}
+
+impl From<LightStrategyArg> for crate::model::LightStrategy {
+    fn from(m: LightStrategyArg) -> Self {
+        use crate::model::LightStrategy as L;
+        match m {
+            LightStrategyArg::Auto => L::Auto,
+            LightStrategyArg::One => L::One,
+            LightStrategyArg::All => L::All,
         }
     }
 }

@@ -116,6 +116,7 @@ pub(super) fn run(b: BenchCommand) -> Result<(), Error> {
             adaptive,
             adaptive_min_spp,
             adaptive_metric,
+            light_strategy,
             json,
         } => {
             let mut s = load(&scene)?;
@@ -125,6 +126,9 @@ pub(super) fn run(b: BenchCommand) -> Result<(), Error> {
             }
             if let Some(m) = adaptive_metric {
                 s.render.adaptive_metric = m.into();
+            }
+            if let Some(l) = light_strategy {
+                s.render.light_strategy = l.into();
             }
             if let Some(t) = adaptive {
                 // An absolute error is a radiance, with no upper bound.

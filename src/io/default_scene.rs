@@ -110,6 +110,7 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
             tonemap: ToneMap::Aces,
             exposure: 0.0,
             light_sampling: LightSampling::Power,
+            light_strategy: Default::default(),
             sampler: SamplerKind::Sobol,
             shutter: 0.0,
             shutter_position: crate::model::ShutterPosition::Center,

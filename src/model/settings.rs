@@ -67,6 +67,7 @@ pub struct RenderSettings {
     pub tonemap: ToneMap,
     pub exposure: f32,
     pub light_sampling: LightSampling,
+    pub light_strategy: LightStrategy,
     pub sampler: SamplerKind,
     /// Shutter interval as a fraction of the frame interval (0 = an instant, no motion blur).
     pub shutter: f32,
@@ -143,6 +144,19 @@ pub enum LightSampling {
     Area,
     /// Pick in proportion to emitted power (area x mean radiance).
     Power,
+}
+
+/// Which lights a path vertex samples (`[render] light_strategy`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LightStrategy {
+    /// `All` with a few lights besides the emissive triangles, else `One`.
+    #[default]
+    Auto,
+    /// One light, picked by `light_sampling` among all of them (Mitsuba's and pbrt-v4's way).
+    One,
+    /// Every light, each with its own sample, the emissive triangles together as one light
+    /// (one of them picked): pbrt-v3's "all", Cycles' "Sample All Direct Lights".
+    All,
 }
 
 /// Adaptive sampling's error measure (`[render] adaptive_metric`).

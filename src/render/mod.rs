@@ -33,7 +33,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use crate::eval::World;
-use crate::model::{Aov, LightSampling, SamplerKind};
+use crate::model::{Aov, LightSampling, LightStrategy, SamplerKind};
 use accel::Bvh;
 use camera::Camera;
 use film::{Filter, Frame, FrameStats, Image, Layer, PixelSum};
@@ -55,6 +55,7 @@ pub struct Settings {
     pub seed: u64,
     pub sampler: SamplerKind,
     pub light_sampling: LightSampling,
+    pub light_strategy: LightStrategy,
     /// Adaptive sampling (`None`: every pixel takes `spp`).
     pub adaptive: Option<film::Adaptive>,
 }
@@ -70,6 +71,7 @@ impl Settings {
             seed: render.seed,
             sampler: render.sampler,
             light_sampling: render.light_sampling,
+            light_strategy: render.light_strategy,
             adaptive: (render.adaptive_threshold > 0.0).then_some(film::Adaptive {
                 threshold: render.adaptive_threshold,
                 min_spp: render.adaptive_min_spp,
@@ -156,7 +158,8 @@ impl Renderer {
     pub(crate) fn with_accel(world: World, settings: Settings, accel: Bvh) -> Renderer {
         let materials: Vec<Material> = world.materials.iter().map(Material::from_model).collect();
         let lights = Lights::new(&world, &materials);
-        let light_sampler = LightSampler::new(&lights.all, settings.light_sampling, lights.radius);
+        let light_sampler =
+            LightSampler::new(&lights.all, settings.light_sampling, settings.light_strategy, lights.radius);
         let has_alpha = materials.iter().any(|m| !m.is_opaque());
         let normals = world.triangles.iter().map(interaction::geometric_normal).collect();
         let shutter = world.motion.as_ref().map(|m| Box::new(Shutter::new(m, settings.width, settings.height)));

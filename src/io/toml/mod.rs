@@ -225,6 +225,19 @@ mod tests {
     }
 
     #[test]
+    fn light_strategy_is_read_and_checked() {
+        use crate::model::LightStrategy;
+        let r = |body: &str| load_scene_str(Path::new("t.toml"), &format!("{CAM}[render]\n{body}"));
+        assert_eq!(r("").unwrap().render.light_strategy, LightStrategy::Auto);
+        assert_eq!(r("light_strategy = \"all\"\n").unwrap().render.light_strategy, LightStrategy::All);
+        assert_eq!(r("light_strategy = \"one\"\n").unwrap().render.light_strategy, LightStrategy::One);
+        let e = r("light_strategy = \"every\"\n").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:5:18:") && e.contains("auto") && e.contains("all"), "{e}");
+        let e = r("light_stratgy = \"all\"\n").unwrap_err().to_string();
+        assert!(e.contains("light_strategy"), "the closest key is named: {e}");
+    }
+
+    #[test]
     fn bad_materials_lights_and_maps_are_located() {
         let m = |body: &str| err(&format!("{CAM}[[material]]\nname = \"m\"\n{body}"));
         let e = m("type = \"plastic\"\n");

@@ -156,6 +156,7 @@ pub(super) fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneE
         tonemap: r.tonemap.into(),
         exposure: r.exposure as f32,
         light_sampling: r.light_sampling.into(),
+        light_strategy: r.light_strategy.into(),
         sampler: r.sampler.into(),
         shutter: r.shutter as f32,
         shutter_position: r.shutter_position.into(),

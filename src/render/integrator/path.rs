@@ -5,7 +5,8 @@
 //! the refractions' relative indices (so a path inside glass is not killed for the 1/η² its
 //! radiance carries).
 //!
-//! At each vertex one light is picked (by power, `light/sampler.rs`) and sampled; a delta
+//! At each vertex one light is picked (by power, `light/sampler.rs`) and sampled, and with
+//! `light_strategy = "all"` every light but the emissive triangles is sampled too; a delta
 //! light gets weight 1, any other is weighted against BSDF sampling, and a BSDF-sampled ray
 //! that finds an emitter or escapes to a light at infinity is weighted the other way. A
 //! delta BSDF (mirror, smooth glass) does no next-event estimation.
@@ -23,6 +24,7 @@ use glam::Vec3;
 
 use super::super::Renderer;
 use super::super::accel::{Hit, offset_ray_origin};
+use super::super::bsdf::{Bsdf, Frame};
 use super::super::interaction::SurfaceInteraction;
 use super::super::light::LightCtx;
 use super::super::sampler::Sampler;
@@ -113,6 +115,42 @@ impl Renderer {
         0.0
     }
 
+    /// Next-event estimation of light `k`, sampled with probability `pmf` at the point `p`
+    /// with number `u`: the radiance it scatters towards `lo` (in `frame`), times the path's
+    /// `throughput`.
+    // Inlined at both of its calls: called, it ran 5-8% slower on the Cornell box.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn direct(
+        &self,
+        ctx: &LightCtx,
+        k: usize,
+        pmf: f32,
+        u: (f32, f32),
+        bsdf: &Bsdf,
+        frame: &Frame,
+        lo: Vec3,
+        p: Vec3,
+        throughput: Vec3,
+    ) -> Vec3 {
+        let light = self.lights.at(k, ctx.time);
+        let Some(ls) = light.sample_li(ctx, p, u) else { return Vec3::ZERO };
+        let (f, bsdf_pdf) = bsdf.eval(frame, lo, ls.wi);
+        if f == Vec3::ZERO || pmf <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let tmax = if ls.dist.is_finite() { ls.dist * (1.0 - 1e-4) } else { f32::INFINITY };
+        // Shadow rays leave from the side they go to (transmission: the other side).
+        let origin = offset_ray_origin(p, if ls.wi.dot(frame.ng) >= 0.0 { frame.ng } else { -frame.ng });
+        let tr = self.transmittance(origin, ls.wi, tmax, ctx.time);
+        if tr <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let pdf_l = pmf * ls.pdf;
+        let w = if ls.delta { 1.0 } else { power_heuristic(pdf_l, bsdf_pdf) };
+        throughput * f * ls.li * (tr * ls.wi.dot(frame.ns).abs() * w / pdf_l)
+    }
+
     /// Radiance arriving at the camera along the ray (origin, dir), and the first hit's
     /// albedo and shading normal (none on a miss) for denoising guides. Every ray of the
     /// path is at `time` in the shutter.
@@ -199,26 +237,22 @@ impl Renderer {
                 first = Some(FirstHit { albedo: bsdf.albedo(), normal: frame.ns });
             }
 
-            // Next-event estimation: one light, picked by power.
+            // Next-event estimation: the lights sampled at every vertex, and one picked by
+            // power (`light/sampler.rs`).
             let lo = frame.to_local(wo);
             // Rays leave from the side of `wo` (every reflection) or the other (transmission).
             let above = offset_ray_origin(si.p, frame.ng);
             let spawn = |d: Vec3| if d.dot(frame.ng) >= 0.0 { above } else { offset_ray_origin(si.p, -frame.ng) };
             let delta_bsdf = bsdf.flags().delta;
-            if !delta_bsdf && !self.light_sampler.is_empty() {
-                let (k, pmf, u0) = self.light_sampler.pick(u_light.0);
-                let light = self.lights.at(k, time);
-                if let Some(ls) = light.sample_li(&ctx, si.p, (u0, u_light.1)) {
-                    let (f, bsdf_pdf) = bsdf.eval(&frame, lo, ls.wi);
-                    if f != Vec3::ZERO && pmf > 0.0 {
-                        let tmax = if ls.dist.is_finite() { ls.dist * (1.0 - 1e-4) } else { f32::INFINITY };
-                        let tr = self.transmittance(spawn(ls.wi), ls.wi, tmax, time);
-                        if tr > 0.0 {
-                            let pdf_l = pmf * ls.pdf;
-                            let w = if ls.delta { 1.0 } else { power_heuristic(pdf_l, bsdf_pdf) };
-                            l += throughput * f * ls.li * (tr * ls.wi.dot(frame.ns).abs() * w / pdf_l);
-                        }
-                    }
+            if !delta_bsdf {
+                // The lights every vertex samples (each with the same number: the lights'
+                // estimates need not be independent), then the pick.
+                for &k in self.light_sampler.every() {
+                    l += self.direct(&ctx, k as usize, 1.0, u_light, &bsdf, &frame, lo, si.p, throughput);
+                }
+                if !self.light_sampler.is_empty() {
+                    let (k, pmf, u0) = self.light_sampler.pick(u_light.0);
+                    l += self.direct(&ctx, k, pmf, (u0, u_light.1), &bsdf, &frame, lo, si.p, throughput);
                 }
             }
 

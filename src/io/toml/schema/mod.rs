@@ -572,5 +572,6 @@ into_model!(ToneMapSpec => crate::model::ToneMap { Clamp, Aces });
 into_model!(AovSpec => crate::model::Aov { Albedo, Normal, Depth, Position, ObjectId, MaterialId, Alpha, Motion, Samples });
 into_model!(ShutterPositionSpec => crate::model::ShutterPosition { Center, Start, End });
 into_model!(LightSamplingSpec => crate::model::LightSampling { Area, Power });
+into_model!(LightStrategySpec => crate::model::LightStrategy { Auto, One, All });
 into_model!(AdaptiveMetricSpec => crate::model::AdaptiveMetric { Relative, Absolute });
 into_model!(SamplerSpec => crate::model::SamplerKind { Independent, Sobol, ZSobol });

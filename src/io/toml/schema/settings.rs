@@ -147,6 +147,9 @@ pub struct RenderSpec {
     pub exposure: f64,
     #[serde(default = "default_light_sampling")]
     pub light_sampling: LightSamplingSpec,
+    /// Which lights a path vertex samples.
+    #[serde(default)]
+    pub light_strategy: LightStrategySpec,
     #[serde(default = "default_sampler")]
     pub sampler: SamplerSpec,
     /// Shutter interval, a fraction of the frame interval (0 = no motion blur).
@@ -169,6 +172,19 @@ pub struct RenderSpec {
     /// What the error estimate is relative to.
     #[serde(default)]
     pub adaptive_metric: AdaptiveMetricSpec,
+}
+
+/// `[render] light_strategy`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LightStrategySpec {
+    /// `all` with a few lights besides the emissive triangles, else `one`.
+    #[default]
+    Auto,
+    /// One light per vertex, picked by `light_sampling`.
+    One,
+    /// Every light per vertex, the emissive triangles together as one.
+    All,
 }
 
 /// `[render] adaptive_metric`.
@@ -202,6 +218,7 @@ impl Default for RenderSpec {
             tonemap: default_tonemap(),
             exposure: 0.0,
             light_sampling: default_light_sampling(),
+            light_strategy: LightStrategySpec::Auto,
             sampler: default_sampler(),
             shutter: 0.0,
             shutter_position: ShutterPositionSpec::Center,
