@@ -149,7 +149,7 @@ pub enum LightSampling {
 /// Which lights a path vertex samples (`[render] light_strategy`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum LightStrategy {
-    /// `All` with a few lights besides the emissive triangles, else `One`.
+    /// `All` with at most 8 lights besides the emissive triangles, else `One`.
     #[default]
     Auto,
     /// One light, picked by `light_sampling` among all of them (Mitsuba's and pbrt-v4's way).

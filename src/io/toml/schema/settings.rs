@@ -178,7 +178,7 @@ pub struct RenderSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum LightStrategySpec {
-    /// `all` with a few lights besides the emissive triangles, else `one`.
+    /// `all` with at most 8 lights besides the emissive triangles, else `one`.
     #[default]
     Auto,
     /// One light per vertex, picked by `light_sampling`.
