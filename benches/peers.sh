@@ -5,6 +5,7 @@
 #   bash benches/peers.sh rays      # bake bench rays vs Embree 4.4 (single thread)
 #   bash benches/peers.sh cbox      # Cornell box time-to-RMSE vs Mitsuba 3 llvm_ad_rgb, every sampler of both
 #   bash benches/peers.sh kits      # the same for the material kits lights-texture and cornell-glass-metal
+#   bash benches/peers.sh envmap    # the same for spheres-envmap: masked RMSE, RMS over four seeds
 #   bash benches/peers.sh align     # ICP + kd-tree vs Open3D 0.20 and SciPy cKDTree (bunny and 1M points)
 #
 # Needs the project's shared peer scripts beside the repo (../shared/peers; set SHARED=...) with
@@ -119,7 +120,7 @@ kits | all)
     # llvm_ad_rgb with independent, multijitter and ldsampler at 64 and 128 spp and orthogonal
     # at 49 and 121, then bake's default sampler; the summary gives Mitsuba's lowest 64-spp RMSE
     # among the first three, the fastest Mitsuba render that reaches it, and bake's.
-    # (spheres-envmap is left out: its RMSE is a few fireflies' and ranks nothing.)
+    # (spheres-envmap has its own case below: its RMSE is a few fireflies'.)
     echo "== kits: load $(cut -d' ' -f1-3 /proc/loadavg)"
     for kit in lights-texture cornell-glass-metal; do
         ref=$PWD/tests/data/materials/$kit/reference.exr
@@ -180,6 +181,61 @@ for kit in ["lights-texture", "cornell-glass-metal"]:
         r = min(ok, key=lambda r: r["wall_s"])
         line += f"; adaptive (absolute) {r['spp']} spp in {r['wall_s']:.3f} s = {r['wall_s']/fast['render_s']:.2f}x"
     print(line)
+PY
+    ;;&
+envmap | all)
+    # spheres-envmap: its plain RMSE is a few fireflies' (one run's 64-spp RMSE ranges over 2x),
+    # so, as its README says, the masked RMSE (the 1 % of pixels with the largest reference
+    # standard error left out, the same pixels for both renderers), and each figure the RMS
+    # over seeds 1..4, each seed its own process; times are medians over the seeds.
+    echo "== envmap: load $(cut -d' ' -f1-3 /proc/loadavg)"
+    kit=spheres-envmap
+    ref=$PWD/tests/data/materials/$kit/reference.exr
+    : > "$out/mitsuba-$kit.jsonl"
+    for seed in 1 2 3 4; do
+        for s in independent multijitter ldsampler orthogonal; do
+            spps="64 128"; [ $s = orthogonal ] && spps="49 121"
+            for spp in $spps; do
+                (cd "$out" && $run render mitsuba_cbox.py --scene "$SHARED/bench/materials/$kit" --variant llvm_ad_rgb \
+                    --threads 2 --sampler $s --spp $spp --seed $seed --ref "$ref" 2>/dev/null | tail -1 \
+                    | sed "s/^[^{]*{/{\"sampler\": \"$s\", /" >> "mitsuba-$kit.jsonl")
+            done
+        done
+        $bake bench render scenes/materials/$kit/$kit.toml --threads 2 --spp 48,64,96,128 --seed $seed \
+            --reference "$ref" --reference-stderr "${ref%.exr}-stderr.exr" --json > "$out/bake-$kit-$seed.json"
+    done
+    echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
+    python3 - "$out" <<'PY'
+import json, math, statistics, sys
+from collections import defaultdict
+d, kit = sys.argv[1], "spheres-envmap"
+rows = defaultdict(list)  # (renderer, sampler, spp) -> [(masked rmse, plain rmse, s)]
+for l in open(f"{d}/mitsuba-{kit}.jsonl"):
+    if "{" in l:
+        r = json.loads(l[l.index("{"):])
+        rows[("mitsuba", r["sampler"], r["spp"])].append((r["rmse_masked"], r["rmse"], r["render_s"]))
+for seed in (1, 2, 3, 4):
+    for r in json.load(open(f"{d}/bake-{kit}-{seed}.json"))["runs"]:
+        rows[("bake", "sobol", r["spp"])].append((r["rmse_masked"], r["rmse"], r["wall_s"]))
+rms = lambda xs: math.sqrt(sum(x * x for x in xs) / len(xs))
+summ = {k: (rms([v[0] for v in vs]), rms([v[1] for v in vs]), statistics.median(v[2] for v in vs), len(vs))
+        for k, vs in rows.items()}
+print(f"-- {kit}: renderer, sampler    spp  seeds  render s (median)  masked RMSE (RMS)  plain RMSE (RMS)")
+for (who, s, spp), (m, p, t, n) in sorted(summ.items()):
+    print(f"{who:7} {s:12} {spp:4} {n:5} {t:12.3f}      {m:.5f}            {p:.5f}")
+target = min(m for (who, s, spp), (m, p, t, n) in summ.items()
+             if who == "mitsuba" and spp == 64 and s != "orthogonal")
+reach = [(t, k) for k, (m, p, t, n) in summ.items() if k[0] == "mitsuba" and m <= target]
+tm, km = min(reach)
+line = (f"{kit}: target (masked, RMS over seeds) {target:.5f}; fastest Mitsuba render reaching it: "
+        f"{km[1]} {km[2]} spp in {tm:.3f} s; ")
+ok = [(t, k) for k, (m, p, t, n) in summ.items() if k[0] == "bake" and m <= target]
+if ok:
+    tb, kb = min(ok)
+    line += f"bake {kb[2]} spp in {tb:.3f} s = {tb / tm:.2f}x"
+else:
+    line += "bake does not reach it at the spp run"
+print(line)
 PY
     ;;&
 align | all)

@@ -57,6 +57,33 @@ pub fn rmse(a: &Image, b: &Image) -> Result<f64, SizeMismatch> {
     diff(a, b, f32::INFINITY).map(|d| d.rmse)
 }
 
+/// RMSE over all channels of the pixels outside the `top` fraction with the largest
+/// reference standard error (the largest of its channels): the material kits' masked RMSE
+/// (`shared/peers/render/mitsuba_cbox.py --mask-top`), which leaves out the few pixels whose
+/// fireflies no number of samples settles. Ties are broken as that script's reversed stable
+/// sort breaks them (the later pixel left out first), so both leave out the same pixels.
+pub fn rmse_masked(a: &Image, b: &Image, stderr: &Image, top: f64) -> Result<f64, SizeMismatch> {
+    diff(a, b, f32::INFINITY)?;
+    if (stderr.width, stderr.height) != (a.width, a.height) {
+        return Err(SizeMismatch { a: (a.width, a.height), b: (stderr.width, stderr.height) });
+    }
+    let n = a.pixels.len();
+    let se: Vec<f32> = stderr.pixels.iter().map(|p| p.max_element()).collect();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_unstable_by(|&i, &j| se[j].total_cmp(&se[i]).then(j.cmp(&i)));
+    let mut keep = vec![true; n];
+    for &i in order.iter().take((top.clamp(0.0, 1.0) * n as f64).round() as usize) {
+        keep[i] = false;
+    }
+    let (mut sum, mut count) = (0.0f64, 0usize);
+    for ((p, q), _) in a.pixels.iter().zip(&b.pixels).zip(&keep).filter(|(_, k)| **k) {
+        let d = (*p - *q).as_dvec3();
+        sum += d.length_squared();
+        count += 3;
+    }
+    Ok(if count == 0 { 0.0 } else { (sum / count as f64).sqrt() })
+}
+
 /// A visual diff: |a - b| scaled by 16 (as Blender's test reports do), clamped to [0, 1].
 pub fn diff_image(a: &Image, b: &Image) -> Image {
     let mut out = Image::new(a.width, a.height);
@@ -69,6 +96,29 @@ pub fn diff_image(a: &Image, b: &Image) -> Image {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_masked_rmse_leaves_out_the_noisiest_reference_pixels() {
+        // 100 pixels: an error of 1 in the two with the largest reference stderr, 0.1 in the
+        // rest; the 1% mask leaves out one of them (the later of two equal ones).
+        let reference = Image::new(10, 10);
+        let mut img = reference.clone();
+        let mut se = Image::new(10, 10);
+        for (i, p) in img.pixels.iter_mut().enumerate() {
+            *p = Vec3::splat(if i == 3 || i == 7 { 1.0 } else { 0.1 });
+        }
+        se.pixels[3] = Vec3::new(0.0, 5.0, 0.0);
+        se.pixels[7] = Vec3::new(5.0, 0.0, 0.0);
+        let all = rmse(&img, &reference).unwrap();
+        let one_out = rmse_masked(&img, &reference, &se, 0.01).unwrap();
+        let two_out = rmse_masked(&img, &reference, &se, 0.02).unwrap();
+        let expect = |big: usize, n: usize| ((big as f64 + (n - big) as f64 * 0.01) / n as f64).sqrt();
+        assert!((all - expect(2, 100)).abs() < 1e-6, "{all}");
+        assert!((one_out - expect(1, 99)).abs() < 1e-6, "{one_out}");
+        assert!((two_out - 0.1).abs() < 1e-6, "{two_out}");
+        assert!((rmse_masked(&img, &reference, &se, 0.0).unwrap() - all).abs() < 1e-6);
+        assert!(rmse_masked(&img, &reference, &Image::new(5, 5), 0.01).is_err());
+    }
 
     #[test]
     fn counts_failing_pixels() {

@@ -20,31 +20,6 @@ struct Kit {
     masked: bool,
 }
 
-/// RMSE over all pixels and channels, or over the pixels outside the 1 % with the largest
-/// reference standard error (max over channels), as `exr_rmse.py --mask-top 0.01`.
-fn rmse(
-    img: &bake::render::film::Image,
-    reference: &bake::render::film::Image,
-    stderr: Option<&bake::render::film::Image>,
-) -> f64 {
-    let n = img.pixels.len();
-    let mut keep = vec![true; n];
-    if let Some(se) = stderr {
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by(|&a, &b| se.pixels[b].max_element().total_cmp(&se.pixels[a].max_element()));
-        for &i in order.iter().take((0.01 * n as f64).round() as usize) {
-            keep[i] = false;
-        }
-    }
-    let (mut sum, mut count) = (0.0f64, 0usize);
-    for i in (0..n).filter(|&i| keep[i]) {
-        let d = (img.pixels[i] - reference.pixels[i]).as_dvec3();
-        sum += d.length_squared();
-        count += 3;
-    }
-    (sum / count as f64).sqrt()
-}
-
 fn check(kit: Kit) {
     let dir = repo().join("scenes/materials").join(kit.name);
     let scene = bake::io::load_scene(&dir.join(format!("{}.toml", kit.name))).unwrap();
@@ -55,7 +30,10 @@ fn check(kit: Kit) {
     let img = render_scene(&scene, 0);
     assert_eq!((img.width, img.height), (reference.width, reference.height));
     let (m, r) = (img.mean(), reference.mean());
-    let (plain, masked) = (rmse(&img, &reference, None), rmse(&img, &reference, Some(&stderr)));
+    // The masked one leaves out the 1 % of pixels with the largest reference standard error
+    // (max over channels), as `exr_rmse.py --mask-top 0.01`.
+    let plain = bake::compare::rmse(&img, &reference).unwrap();
+    let masked = bake::compare::rmse_masked(&img, &reference, &stderr, 0.01).unwrap();
     eprintln!(
         "{}: mean {m} (Mitsuba {r}), RMSE {plain:.5}, masked {masked:.5} (Mitsuba 256 spp: {} {:.5})",
         kit.name,

@@ -22,6 +22,9 @@ pub struct RenderRun {
     pub wall_s: f64,
     pub samples_per_s: f64,
     pub rmse: Option<f64>,
+    /// The RMSE outside the 1% of pixels with the largest reference standard error (the
+    /// material kits' masked RMSE), with `--reference-stderr`.
+    pub rmse_masked: Option<f64>,
     pub mean: [f32; 3],
 }
 
@@ -45,12 +48,17 @@ pub struct RenderReport {
     pub runs: Vec<RenderRun>,
 }
 
-/// Renders frame 0 of a scene at each spp; RMSE against `reference` (linear) if given; each
-/// render saved as `render-<spp>spp.exr` in `save` if given.
+/// The fraction of pixels the masked RMSE leaves out (the kits' convention).
+pub const MASK_TOP: f64 = 0.01;
+
+/// Renders frame 0 of a scene at each spp; RMSE against `reference` (linear) if given, and
+/// the masked RMSE with the reference's per-pixel standard error `stderr`; each render saved
+/// as `render-<spp>spp.exr` in `save` if given.
 pub fn run(
     scene: &Scene,
     spps: &[u32],
     reference: Option<&Image>,
+    stderr: Option<&Image>,
     save: Option<&Path>,
 ) -> Result<RenderReport, BenchError> {
     let t0 = Instant::now();
@@ -68,12 +76,16 @@ pub fn run(
         let samples = stats.samples as f64;
         let mean_spp = samples / (settings.width as f64 * settings.height as f64);
         let rmse = reference.map(|r| crate::compare::rmse(&img, r)).transpose()?;
+        let rmse_masked = match (reference, stderr) {
+            (Some(r), Some(se)) => Some(crate::compare::rmse_masked(&img, r, se, MASK_TOP)?),
+            _ => None,
+        };
         if let Some(dir) = save {
             let bytes = crate::output::encode_exr(&img, ExrPrecision::F32)?;
             crate::output::write_atomic(&dir.join(format!("render-{spp}spp.exr")), &bytes)?;
         }
         let mean = img.mean().to_array();
-        runs.push(RenderRun { spp, mean_spp, wall_s, samples_per_s: samples / wall_s, rmse, mean });
+        runs.push(RenderRun { spp, mean_spp, wall_s, samples_per_s: samples / wall_s, rmse, rmse_masked, mean });
     }
     Ok(RenderReport {
         scene: scene.source.display().to_string(),
@@ -106,7 +118,10 @@ impl std::fmt::Display for RenderReport {
             write!(f, "; adaptive sampling ({metric} error), threshold {t}, first check at {first} spp")?;
         }
         for run in &r.runs {
-            let rmse = run.rmse.map(|e| format!("  RMSE {e:.5}")).unwrap_or_default();
+            let mut rmse = run.rmse.map(|e| format!("  RMSE {e:.5}")).unwrap_or_default();
+            if let Some(e) = run.rmse_masked {
+                rmse += &format!(", masked {e:.5}");
+            }
             let taken = if r.adaptive.is_some() { format!(" (mean {:.1})", run.mean_spp) } else { String::new() };
             write!(
                 f,

@@ -326,6 +326,10 @@ pub enum BenchCommand {
         /// Linear EXR to compute the RMSE against.
         #[arg(long)]
         reference: Option<PathBuf>,
+        /// The reference's per-pixel standard error (linear EXR): also the RMSE without the
+        /// 1% of pixels where it is largest (the material kits' masked RMSE).
+        #[arg(long, requires = "reference")]
+        reference_stderr: Option<PathBuf>,
         /// Save each render as EXR in this folder.
         #[arg(long)]
         save: Option<PathBuf>,

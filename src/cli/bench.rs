@@ -110,6 +110,7 @@ pub(super) fn run(b: BenchCommand) -> Result<(), Error> {
             resolution,
             threads,
             reference,
+            reference_stderr,
             save,
             sampler,
             seed,
@@ -151,7 +152,10 @@ pub(super) fn run(b: BenchCommand) -> Result<(), Error> {
                 return Err(usage("--spp must be at least 1"));
             }
             let reference = reference.as_deref().map(crate::output::read_exr).transpose()?;
-            let r = with_threads(threads, || bench::render::run(&s, &spps, reference.as_ref(), save.as_deref()))??;
+            let stderr = reference_stderr.as_deref().map(crate::output::read_exr).transpose()?;
+            let r = with_threads(threads, || {
+                bench::render::run(&s, &spps, reference.as_ref(), stderr.as_ref(), save.as_deref())
+            })??;
             print(&r, json);
             Ok(())
         }
