@@ -192,17 +192,14 @@ impl Renderer {
             let Some((hit, dist)) = self.trace(origin, dir, sampler, time) else {
                 for &k in &self.lights.infinite {
                     let light = self.lights.at(k as usize, time);
-                    let le = light.le(dir);
+                    let (le, pdf) = light.le_pdf(&ctx, dir);
                     if le == Vec3::ZERO {
                         continue;
                     }
                     let w = if prev_delta {
                         1.0
                     } else {
-                        power_heuristic(
-                            prev_bsdf_pdf,
-                            self.light_sampler.pmf(k as usize) * light.pdf_li(&ctx, dir, 0.0, 1.0),
-                        )
+                        power_heuristic(prev_bsdf_pdf, self.light_sampler.pmf(k as usize) * pdf)
                     };
                     l += throughput * le * w;
                 }

@@ -17,44 +17,72 @@ use crate::model::EnvMap;
 /// A piecewise-constant 1D distribution on [0, 1).
 #[derive(Debug, Clone)]
 pub(crate) struct Distribution1d {
-    /// Cell weights (non-negative).
-    func: Vec<f32>,
-    /// cdf[i] = sum of func[..i] / total; cdf[n] = 1.
-    cdf: Vec<f32>,
+    /// Per cell i: [cdf[i], probability of i], where cdf[i] = the weights of cells ..i / total;
+    /// then [1, 0]. Side by side, so that the search's last load brings the probability with
+    /// it: a 1k map's conditional rows do not stay in cache.
+    cells: Vec<[f32; 2]>,
+    /// guide[k]: a cell at or before the one that holds any u in [k / n, (k + 1) / n), so a
+    /// search starts there and steps a cell or two, instead of a binary search's ten dependent
+    /// loads over the row. Same cell as the binary search, always.
+    guide: Vec<u32>,
     total: f64,
 }
 
 impl Distribution1d {
     pub(crate) fn new(func: Vec<f32>) -> Distribution1d {
-        let mut cdf = Vec::with_capacity(func.len() + 1);
+        let n = func.len();
         let total: f64 = func.iter().map(|&f| f as f64).sum();
+        let mut cells = Vec::with_capacity(n + 1);
         let mut acc = 0.0f64;
-        cdf.push(0.0);
         for &f in &func {
+            let (cdf, pmf) = if total > 0.0 { ((acc / total) as f32, (f as f64 / total) as f32) } else { (0.0, 0.0) };
+            cells.push([cdf, pmf]);
             acc += f as f64;
-            cdf.push(if total > 0.0 { (acc / total) as f32 } else { 0.0 });
         }
-        if let Some(last) = cdf.last_mut() {
-            *last = 1.0;
+        cells.push([1.0, 0.0]);
+        // The last cell whose start is at or below the bucket's lowest u, less a margin for the
+        // rounding of u * n (the search below corrects either way).
+        let mut guide = Vec::with_capacity(n);
+        let mut i = 0usize;
+        for k in 0..n {
+            let lo = (k as f64 / n as f64 - 1e-6) as f32;
+            while i + 1 < n && cells[i + 1][0] <= lo {
+                i += 1;
+            }
+            guide.push(i as u32);
         }
-        Distribution1d { func, cdf, total }
+        Distribution1d { cells, guide, total }
     }
 
     /// Picks a cell for `u`: (cell, position in the cell in [0, 1), probability of the cell).
     #[inline]
     pub(crate) fn sample(&self, u: f32) -> (usize, f32, f32) {
-        let n = self.func.len();
-        // The last i with cdf[i] <= u, skipping empty cells (cdf flat there).
-        let i = (self.cdf.partition_point(|&c| c <= u).max(1) - 1).min(n - 1);
-        let w = self.cdf[i + 1] - self.cdf[i];
-        let du = if w > 0.0 { ((u - self.cdf[i]) / w).clamp(0.0, 1.0 - f32::EPSILON) } else { 0.5 };
-        (i, du, self.pmf(i))
+        let i = self.cell(u);
+        let ([lo, pmf], [hi, _]) = (self.cells[i], self.cells[i + 1]);
+        let w = hi - lo;
+        let du = if w > 0.0 { ((u - lo) / w).clamp(0.0, 1.0 - f32::EPSILON) } else { 0.5 };
+        (i, du, pmf)
+    }
+
+    /// The last cell i with cdf[i] <= u (so empty cells, where the cdf is flat, are skipped),
+    /// at most n - 1: what a binary search over the cdf gives.
+    #[inline]
+    fn cell(&self, u: f32) -> usize {
+        let n = self.guide.len();
+        let mut i = self.guide[((u * n as f32) as usize).min(n - 1)] as usize;
+        while i + 1 < n && self.cells[i + 1][0] <= u {
+            i += 1;
+        }
+        while i > 0 && self.cells[i][0] > u {
+            i -= 1;
+        }
+        i
     }
 
     /// Probability of cell `i`.
     #[inline]
     pub(crate) fn pmf(&self, i: usize) -> f32 {
-        if self.total > 0.0 { (self.func[i] as f64 / self.total) as f32 } else { 0.0 }
+        self.cells[i][1]
     }
 }
 
@@ -162,9 +190,11 @@ impl ImageEnv {
         top * (1.0 - tv) + bottom * tv
     }
 
-    /// A direction towards the map and its solid-angle density, for the 2D number `u`.
+    /// A direction towards the map, its solid-angle density and the radiance from it, for the
+    /// 2D number `u`. The radiance is looked up at the sampled (u, v) itself: turning the
+    /// direction back into (u, v) took an atan2 and an acos per sample.
     #[inline]
-    pub fn sample(&self, u: (f32, f32)) -> Option<(Vec3, f32)> {
+    pub fn sample(&self, u: (f32, f32)) -> Option<(Vec3, f32, Vec3)> {
         let (w, h) = (self.map.width as usize, self.map.height as usize);
         let (j, dv, pv) = self.marginal.sample(u.0);
         let (i, du, pu) = self.conditional[j].sample(u.1);
@@ -181,14 +211,26 @@ impl ImageEnv {
         let (sp, cp) = crate::math::trig::sin_cos_turns(uu);
         let local = Vec3::new(st * sp, ct, -st * cp);
         let pdf = pdf_uv / (2.0 * PI * PI * st);
-        Some(((self.to_world * local).normalize(), pdf))
+        Some(((self.to_world * local).normalize(), pdf, self.lookup(uu, vv) * self.scale))
     }
 
     /// The solid-angle density with which `sample` gives `dir`.
     #[inline]
     pub fn pdf(&self, dir: Vec3) -> f32 {
-        let (w, h) = (self.map.width as usize, self.map.height as usize);
         let (u, v) = self.uv(dir);
+        self.pdf_uv(u, v)
+    }
+
+    /// `(le(dir), pdf(dir))`, with one (u, v) for both.
+    #[inline]
+    pub fn le_pdf(&self, dir: Vec3) -> (Vec3, f32) {
+        let (u, v) = self.uv(dir);
+        (self.lookup(u, v) * self.scale, self.pdf_uv(u, v))
+    }
+
+    #[inline]
+    fn pdf_uv(&self, u: f32, v: f32) -> f32 {
+        let (w, h) = (self.map.width as usize, self.map.height as usize);
         let st = (PI * v).sin();
         if st <= 0.0 {
             return 0.0;
@@ -228,6 +270,30 @@ mod tests {
             }
         }
         Arc::new(EnvMap { width: w, height: h, texels })
+    }
+
+    #[test]
+    fn the_guided_search_finds_the_binary_searchs_cell() {
+        // Zero cells at the ends and inside, one heavy cell, and a row of equal ones.
+        let mut func = vec![0.0f32; 3];
+        func.extend((0..200).map(|i| if i % 17 == 0 { 0.0 } else { 1.0 + (i % 5) as f32 }));
+        func.push(5000.0);
+        func.extend([0.0, 0.0]);
+        for f in [func, vec![1.0; 1024], vec![0.0, 1.0], vec![3.0]] {
+            let d = Distribution1d::new(f);
+            let n = d.guide.len();
+            let cdf: Vec<f32> = d.cells.iter().map(|c| c[0]).collect();
+            let binary = |u: f32| (cdf.partition_point(|&c| c <= u).max(1) - 1).min(n - 1);
+            let mut us: Vec<f32> = (0..200_000u64).map(|k| unit(hash(&[k, 9]))).collect();
+            // Every cell boundary, and the floats beside it.
+            for &c in &cdf {
+                us.extend([c, f32::from_bits(c.to_bits().saturating_sub(1)), f32::from_bits(c.to_bits() + 1)]);
+            }
+            us.extend([0.0, 1.0 - f32::EPSILON / 2.0]);
+            for u in us.into_iter().filter(|u| (0.0..1.0).contains(u)) {
+                assert_eq!(d.cell(u), binary(u), "u = {u} (n = {n})");
+            }
+        }
     }
 
     #[test]
@@ -271,10 +337,14 @@ mod tests {
         assert!((total - 1.0).abs() < 0.01, "∫pdf = {total}");
         for k in 0..2000u64 {
             let u = (unit(hash(&[k, 1])), unit(hash(&[k, 2])));
-            let Some((d, pdf)) = env.sample(u) else { continue };
+            let Some((d, pdf, le)) = env.sample(u) else { continue };
             let p = env.pdf(d);
             assert!((p - pdf).abs() <= 2e-3 * pdf.max(1.0), "sample {k}: {pdf} vs pdf() {p}");
             assert!(env.le(d).max_element() > 0.0 || pdf == 0.0);
+            // The radiance from the sampled (u, v) is the lookup along the direction.
+            let (le2, pdf2) = env.le_pdf(d);
+            assert!((le - le2).length() <= 1e-3 * le.length().max(1e-3), "sample {k}: {le} vs {le2}");
+            assert_eq!(pdf2, p);
         }
     }
 
@@ -300,7 +370,7 @@ mod tests {
         let n = 1_000_000u64;
         let mut observed = vec![0f64; bu * bv];
         for k in 0..n {
-            let Some((d, _)) = env.sample((unit(hash(&[k, 5])), unit(hash(&[k, 6])))) else { continue };
+            let Some((d, _, _)) = env.sample((unit(hash(&[k, 5])), unit(hash(&[k, 6])))) else { continue };
             let (u, v) = env.uv(d);
             observed[bin_of(u, v)] += 1.0;
         }

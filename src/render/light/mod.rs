@@ -193,8 +193,8 @@ impl Light {
                 Some(LightSample { wi, dist: f32::INFINITY, li: *radiance, pdf: 1.0 / (4.0 * PI), delta: false })
             }
             Light::Image(e) => {
-                let (wi, pdf) = e.sample(u)?;
-                Some(LightSample { wi, dist: f32::INFINITY, li: e.le(wi), pdf, delta: false })
+                let (wi, pdf, li) = e.sample(u)?;
+                Some(LightSample { wi, dist: f32::INFINITY, li, pdf, delta: false })
             }
         }
     }
@@ -233,6 +233,16 @@ impl Light {
             Light::Constant { radiance } => *radiance,
             Light::Image(e) => e.le(dir),
             Light::Area(_) | Light::Point { .. } | Light::Spot { .. } | Light::Distant { .. } => Vec3::ZERO,
+        }
+    }
+
+    /// `(le(dir), pdf_li(dir))` for a light at infinity, which an environment map computes
+    /// from one (u, v) (an atan2 and an acos fewer).
+    #[inline]
+    pub fn le_pdf(&self, ctx: &LightCtx, dir: Vec3) -> (Vec3, f32) {
+        match self {
+            Light::Image(e) => e.le_pdf(dir),
+            _ => (self.le(dir), self.pdf_li(ctx, dir, 0.0, 1.0)),
         }
     }
 }
