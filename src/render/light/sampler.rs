@@ -9,7 +9,8 @@
 //! "Sample All Direct Lights"): each point, spot, sun and environment light then gets its own
 //! sample with probability 1, and the emissive triangles, together one light, one pick among
 //! them. A delta light's sample is exact, so with a few lights the picking is all the noise
-//! their direct light has; with many, a shadow ray per light costs more than it saves.
+//! their direct light has; but a shadow ray per light makes the time per sample grow with
+//! their count (see `AUTO_ALL_LIGHTS`).
 //!
 //! A constant environment is never picked: for it the BSDF's own sampling is at least as
 //! good a proposal as any light sample (a uniform sphere), so rays that escape carry it
