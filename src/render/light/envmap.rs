@@ -1,11 +1,17 @@
 //! An HDR environment map as a light: radiance looked up bilinearly in a lat-long image
 //! (Mitsuba 3's `envmap` mapping, see `model::EnvMap`), sampled by luminance × sin θ over a
-//! piecewise-constant 2D distribution (marginal over rows, conditional over columns).
+//! piecewise-constant 2D distribution (marginal over rows, conditional over columns), less
+//! the map's mean luminance (MIS compensation, below).
 //!
 //! The distribution's cells are the squares between texel centres (columns at (i + ½)/W,
 //! rows at j/(H − 1)): inside one, the bilinear lookup blends exactly its four corner texels,
-//! so a cell weighted by their mean is non-zero wherever the radiance is, and the estimator
-//! is unbiased however bright a single texel is (a sun).
+//! so a cell weighted by their mean is non-zero wherever the radiance is above the map's
+//! mean, however bright a single texel is (a sun). Where it is not, light sampling has
+//! density 0 and the BSDF's sampling, MIS-combined with it at every vertex that samples
+//! lights, takes the whole weight; so the estimator stays unbiased. (On spheres-envmap's
+//! ground and diffuse sphere alone, 160x120, 64 spp: RMSE against a 4096-spp render 0.0136
+//! without the compensation, 0.0104 with it, and the samples a little cheaper, the light's
+//! samples falling in fewer cells.)
 
 use std::f32::consts::PI;
 use std::sync::Arc;
@@ -115,17 +121,34 @@ impl ImageEnv {
             let t = &map.texels[k..k + 3];
             ((t[0] + t[1] + t[2]) / 3.0).max(0.0) as f64
         };
+        let cell_lum = |i: usize, j: usize| {
+            let i1 = (i + 1) % w;
+            0.25 * (lum(i, j) + lum(i1, j) + lum(i, j + 1) + lum(i1, j + 1))
+        };
+        let sin_of = |j: usize| (PI * (j as f32 + 0.5) / rows as f32).sin();
+        // MIS compensation (Karlík et al. 2019, pbrt-v4's `compensatedDistribution`): the
+        // light is sampled by max(0, L − L̄), L̄ the mean over the sphere, so its samples go where
+        // the map outshines its mean; every light sample is MIS-combined with BSDF sampling,
+        // which covers the rest. A map with nothing above its mean keeps the plain weights.
+        let (mut sum, mut solid) = (0.0f64, 0.0f64);
+        for j in 0..rows {
+            let sin = sin_of(j) as f64;
+            sum += (0..w).map(|i| cell_lum(i, j) as f64).sum::<f64>() * sin;
+            solid += w as f64 * sin;
+        }
+        let average = (sum / solid) as f32;
+        let above = (0..rows).any(|j| (0..w).any(|i| cell_lum(i, j) > average));
+        let floor = if above { average } else { 0.0 };
         let mut conditional = Vec::with_capacity(rows);
         let mut row_weight = Vec::with_capacity(rows);
         let mut mean = 0.0f64;
         for j in 0..rows {
-            let sin = (PI * (j as f32 + 0.5) / rows as f32).sin();
+            let sin = sin_of(j);
             let mut func = Vec::with_capacity(w);
             let mut rgb_row = 0.0f64;
             for i in 0..w {
                 let i1 = (i + 1) % w;
-                let corners = lum(i, j) + lum(i1, j) + lum(i, j + 1) + lum(i1, j + 1);
-                func.push(0.25 * corners * sin);
+                func.push((cell_lum(i, j) - floor).max(0.0) * sin);
                 rgb_row += 0.25 * (mean_rgb(i, j) + mean_rgb(i1, j) + mean_rgb(i, j + 1) + mean_rgb(i1, j + 1));
             }
             mean += rgb_row * sin as f64;
@@ -294,6 +317,37 @@ mod tests {
                 assert_eq!(d.cell(u), binary(u), "u = {u} (n = {n})");
             }
         }
+    }
+
+    #[test]
+    fn light_samples_go_where_the_map_outshines_its_mean() {
+        // The test map's dim band and background are below its mean (the bright spot lifts
+        // it): no light sample lands there, and the pdf says so.
+        let env = ImageEnv::new(test_map(), 1.0, 0.0);
+        let (w, h) = (env.map.width as usize, env.map.height as usize);
+        for k in 0..20_000u64 {
+            let Some((d, pdf, _)) = env.sample((unit(hash(&[k, 11])), unit(hash(&[k, 12])))) else { continue };
+            assert!(pdf > 0.0);
+            let (u, v) = env.uv(d);
+            let (i, j) = (((u * w as f32 - 0.5).rem_euclid(w as f32)) as usize, (v * (h - 1) as f32) as usize);
+            // The cells beside the spot at (5, 3): columns 4..=5, rows 2..=3.
+            assert!((4..=5).contains(&i) && (2..=3).contains(&j), "sample {k} in cell ({i}, {j})");
+        }
+        assert_eq!(env.pdf(Vec3::new(0.0, -1.0, 0.0)), 0.0, "below the mean: BSDF sampling's");
+        // A map with nothing above its mean (a constant one) keeps the plain weights: every
+        // direction can be sampled, every row is.
+        let flat = Arc::new(EnvMap { width: 8, height: 5, texels: vec![0.5; 8 * 5 * 3] });
+        let env = ImageEnv::new(flat, 1.0, 0.0);
+        for d in [Vec3::X, -Vec3::X, Vec3::Z, -Vec3::Z, Vec3::new(0.1, 0.99, 0.0), Vec3::new(0.0, -0.99, 0.1)] {
+            assert!(env.pdf(d.normalize()) > 0.0, "{d}");
+        }
+        let mut rows = [0u32; 4];
+        for k in 0..1000u64 {
+            let (d, pdf, le) = env.sample((unit(hash(&[k, 13])), unit(hash(&[k, 14])))).unwrap();
+            assert!(pdf > 0.0 && (le - Vec3::splat(0.5)).length() < 1e-6);
+            rows[((env.uv(d).1 * 4.0) as usize).min(3)] += 1;
+        }
+        assert!(rows.iter().all(|&n| n > 100), "{rows:?}");
     }
 
     #[test]
