@@ -121,24 +121,29 @@ impl ImageEnv {
             let t = &map.texels[k..k + 3];
             ((t[0] + t[1] + t[2]) / 3.0).max(0.0) as f64
         };
-        let cell_lum = |i: usize, j: usize| {
-            let i1 = (i + 1) % w;
-            0.25 * (lum(i, j) + lum(i1, j) + lum(i, j + 1) + lum(i1, j + 1))
-        };
+        // Each cell's luminance (the mean of its corners), computed once for the mean and the
+        // weights below.
+        let cell_lum: Vec<f32> = (0..rows)
+            .flat_map(|j| {
+                (0..w).map(move |i| {
+                    let i1 = (i + 1) % w;
+                    0.25 * (lum(i, j) + lum(i1, j) + lum(i, j + 1) + lum(i1, j + 1))
+                })
+            })
+            .collect();
         let sin_of = |j: usize| (PI * (j as f32 + 0.5) / rows as f32).sin();
         // MIS compensation (Karlík et al. 2019, pbrt-v4's `compensatedDistribution`): the
         // light is sampled by max(0, L − L̄), L̄ the mean over the sphere, so its samples go where
         // the map outshines its mean; every light sample is MIS-combined with BSDF sampling,
         // which covers the rest. A map with nothing above its mean keeps the plain weights.
         let (mut sum, mut solid) = (0.0f64, 0.0f64);
-        for j in 0..rows {
+        for (j, row) in cell_lum.chunks(w).enumerate() {
             let sin = sin_of(j) as f64;
-            sum += (0..w).map(|i| cell_lum(i, j) as f64).sum::<f64>() * sin;
+            sum += row.iter().map(|&l| l as f64).sum::<f64>() * sin;
             solid += w as f64 * sin;
         }
         let average = (sum / solid) as f32;
-        let above = (0..rows).any(|j| (0..w).any(|i| cell_lum(i, j) > average));
-        let floor = if above { average } else { 0.0 };
+        let floor = if cell_lum.iter().any(|&l| l > average) { average } else { 0.0 };
         let mut conditional = Vec::with_capacity(rows);
         let mut row_weight = Vec::with_capacity(rows);
         let mut mean = 0.0f64;
@@ -148,7 +153,7 @@ impl ImageEnv {
             let mut rgb_row = 0.0f64;
             for i in 0..w {
                 let i1 = (i + 1) % w;
-                func.push((cell_lum(i, j) - floor).max(0.0) * sin);
+                func.push((cell_lum[j * w + i] - floor).max(0.0) * sin);
                 rgb_row += 0.25 * (mean_rgb(i, j) + mean_rgb(i1, j) + mean_rgb(i, j + 1) + mean_rgb(i1, j + 1));
             }
             mean += rgb_row * sin as f64;
