@@ -63,9 +63,10 @@ pub fn rmse(a: &Image, b: &Image) -> Result<f64, SizeMismatch> {
 /// fireflies no number of samples settles. Ties are broken as that script's reversed stable
 /// sort breaks them (the later pixel left out first), so both leave out the same pixels.
 pub fn rmse_masked(a: &Image, b: &Image, stderr: &Image, top: f64) -> Result<f64, SizeMismatch> {
-    diff(a, b, f32::INFINITY)?;
-    if (stderr.width, stderr.height) != (a.width, a.height) {
-        return Err(SizeMismatch { a: (a.width, a.height), b: (stderr.width, stderr.height) });
+    for other in [b, stderr] {
+        if (other.width, other.height) != (a.width, a.height) {
+            return Err(SizeMismatch { a: (a.width, a.height), b: (other.width, other.height) });
+        }
     }
     let n = a.pixels.len();
     let se: Vec<f32> = stderr.pixels.iter().map(|p| p.max_element()).collect();
