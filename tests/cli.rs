@@ -112,6 +112,34 @@ fn frames_are_bit_identical_across_thread_counts_and_subsets() {
 }
 
 #[test]
+fn camera_ray_packets_render_the_same_bits_as_single_rays() {
+    // A pixel's camera rays are traced 8 at a time; each must find the hit it finds alone.
+    // 12 spp: a full packet and a short one of 4. The flythrough's bunny is a deep tree, the
+    // kit a textured sphere under a point light and a sun.
+    let dir = tempfile::tempdir().unwrap();
+    for (name, scene) in [
+        ("cbox", "scenes/cornell-box/cornell-box.toml"),
+        ("kit", "scenes/materials/lights-texture/lights-texture.toml"),
+        ("fly", "scenes/flythrough/flythrough.toml"),
+    ] {
+        let s = repo().join(scene);
+        let mut outs = Vec::new();
+        for packets in ["on", "off"] {
+            let out = format!("{name}-{packets}.exr");
+            let o = std::process::Command::new(env!("CARGO_BIN_EXE_bake"))
+                .args([s.to_str().unwrap(), "--spp", "12", "--resolution", "64x48", "--frames", "5", "-o", &out, "-q"])
+                .env("BAKE_PACKETS", packets)
+                .current_dir(dir.path())
+                .output()
+                .expect("run bake");
+            assert!(o.status.success(), "{}", stderr(&o));
+            outs.push(fs::read(dir.path().join(&out)).unwrap());
+        }
+        assert_eq!(outs[0], outs[1], "{scene}: packets and single rays differ");
+    }
+}
+
+#[test]
 fn skip_existing_resumes_a_bake() {
     let dir = tempfile::tempdir().unwrap();
     let scene = repo().join("scenes/cornell-box/cornell-box.toml");

@@ -36,6 +36,32 @@ pub fn subdivide(mesh: &TriMesh) -> TriMesh {
 /// Rays as (origin, direction).
 pub type Rays = Vec<(Vec3, Vec3)>;
 
+/// A renderer's camera rays (bake's own set, not the Embree procedure's): the primary rays'
+/// camera at 256 x 256 pixels, 8 rays a pixel at jittered points in it (SplitMix64 outputs
+/// 16 i .. 16 i + 15 of pixel i), a pixel's rays one after another.
+pub fn make_pixel_rays(bmin: Vec3, bmax: Vec3, seed: u64) -> Rays {
+    let (lo, hi) = (bmin.as_dvec3(), bmax.as_dvec3());
+    let c = (lo + hi) * 0.5;
+    let d = (hi - lo).length();
+    let n = 256usize;
+    let eye = c + DVec3::new(0.0, 0.0, 1.5 * d);
+    let f = DVec3::new(0.0, 0.0, -1.0);
+    let r = f.cross(DVec3::Y);
+    let u = r.cross(f);
+    let tan = 20f64.to_radians().tan();
+    let mut rays = Vec::with_capacity(n * n * 8);
+    for (i, (py, px)) in (0..n).flat_map(|py| (0..n).map(move |px| (py, px))).enumerate() {
+        for k in 0..8u64 {
+            let jx = unit_f64(splitmix(seed, 16 * i as u64 + 2 * k));
+            let jy = unit_f64(splitmix(seed, 16 * i as u64 + 2 * k + 1));
+            let sx = (2.0 * (px as f64 + jx) / n as f64 - 1.0) * tan;
+            let sy = (1.0 - 2.0 * (py as f64 + jy) / n as f64) * tan;
+            rays.push((eye.as_vec3(), (f + sx * r + sy * u).normalize().as_vec3()));
+        }
+    }
+    rays
+}
+
 /// The two ray sets of the procedure (primary, incoherent), in f32.
 pub fn make_rays(bmin: Vec3, bmax: Vec3, seed: u64) -> (Rays, Rays) {
     let (lo, hi) = (bmin.as_dvec3(), bmax.as_dvec3());
@@ -87,6 +113,19 @@ pub struct RaysReport {
     pub incoherent_hits: u64,
     pub primary_t_sum: f64,
     pub incoherent_t_sum: f64,
+    /// The same rays traced 8 at a time (`Bvh::intersect8`, 8 consecutive rays a packet: 8
+    /// pixels of a row, or 8 unrelated incoherent rays), with their hits and sums of t.
+    pub primary_packet_mrays_s: f64,
+    pub incoherent_packet_mrays_s: f64,
+    pub primary_packet_hits: u64,
+    pub incoherent_packet_hits: u64,
+    pub primary_packet_t_sum: f64,
+    pub incoherent_packet_t_sum: f64,
+    /// A renderer's camera rays (`make_pixel_rays`), one at a time and a pixel's 8 as a packet.
+    pub pixel_mrays_s: f64,
+    pub pixel_packet_mrays_s: f64,
+    pub pixel_hits: u64,
+    pub pixel_packet_hits: u64,
     /// The SIMD level the traversal kernels ran at (`avx512`, `avx2`, `portable`).
     pub simd: &'static str,
 }
@@ -98,6 +137,25 @@ fn trace_all(bvh: &Bvh, rays: &[(Vec3, Vec3)]) -> (u64, f64) {
             let mut tsum = 0.0f64;
             for &(o, d) in chunk {
                 if let Some(h) = bvh.intersect(o, d, 1e37) {
+                    hits += 1;
+                    tsum += h.t as f64;
+                }
+            }
+            (hits, tsum)
+        })
+        .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
+}
+
+fn trace_packets(bvh: &Bvh, rays: &[(Vec3, Vec3)]) -> (u64, f64) {
+    rays.par_chunks(4096)
+        .map(|chunk| {
+            let mut hits = 0u64;
+            let mut tsum = 0.0f64;
+            for p in chunk.chunks(8) {
+                // A short last packet repeats its first ray; only its own rays count.
+                let o = std::array::from_fn(|r| p[r.min(p.len() - 1)].0);
+                let d = std::array::from_fn(|r| p[r.min(p.len() - 1)].1);
+                for h in bvh.intersect8(&o, &d, 1e37).iter().take(p.len()).flatten() {
                     hits += 1;
                     tsum += h.t as f64;
                 }
@@ -127,17 +185,19 @@ pub fn run(
         .iter()
         .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
     let (primary, incoherent) = make_rays(bmin, bmax, seed);
+    let pixel = make_pixel_rays(bmin, bmax, seed);
 
     let t0 = Instant::now();
     let bvh = Bvh::build_with(&tris, build.params(), layout);
     let build_s = t0.elapsed().as_secs_f64();
 
-    let mut best = [f64::INFINITY; 2];
-    let mut counts = [(0u64, 0.0f64); 2];
+    let mut best = [f64::INFINITY; 6];
+    let mut counts = [(0u64, 0.0f64); 6];
     for _ in 0..reps.max(1) {
-        for (k, set) in [&primary, &incoherent].into_iter().enumerate() {
+        let sets = [&primary, &incoherent, &primary, &incoherent, &pixel, &pixel];
+        for (k, set) in sets.into_iter().enumerate() {
             let t = Instant::now();
-            counts[k] = trace_all(&bvh, set);
+            counts[k] = if k == 2 || k == 3 || k == 5 { trace_packets(&bvh, set) } else { trace_all(&bvh, set) };
             best[k] = best[k].min(t.elapsed().as_secs_f64());
         }
     }
@@ -155,6 +215,16 @@ pub fn run(
         incoherent_hits: counts[1].0,
         primary_t_sum: counts[0].1,
         incoherent_t_sum: counts[1].1,
+        primary_packet_mrays_s: primary.len() as f64 / best[2] / 1e6,
+        incoherent_packet_mrays_s: incoherent.len() as f64 / best[3] / 1e6,
+        primary_packet_hits: counts[2].0,
+        incoherent_packet_hits: counts[3].0,
+        primary_packet_t_sum: counts[2].1,
+        incoherent_packet_t_sum: counts[3].1,
+        pixel_mrays_s: pixel.len() as f64 / best[4] / 1e6,
+        pixel_packet_mrays_s: pixel.len() as f64 / best[5] / 1e6,
+        pixel_hits: counts[4].0,
+        pixel_packet_hits: counts[5].0,
         simd: crate::simd::level().name(),
     }
 }
@@ -169,10 +239,25 @@ impl std::fmt::Display for RaysReport {
             "  primary:    {:7.2} Mrays/s  {} hits  sum t {:.2}",
             r.primary_mrays_s, r.primary_hits, r.primary_t_sum
         )?;
-        write!(
+        writeln!(
             f,
             "  incoherent: {:7.2} Mrays/s  {} hits  sum t {:.2}",
             r.incoherent_mrays_s, r.incoherent_hits, r.incoherent_t_sum
+        )?;
+        writeln!(
+            f,
+            "  8-ray packets, primary:    {:7.2} Mrays/s  {} hits  sum t {:.2}",
+            r.primary_packet_mrays_s, r.primary_packet_hits, r.primary_packet_t_sum
+        )?;
+        writeln!(
+            f,
+            "  8-ray packets, incoherent: {:7.2} Mrays/s  {} hits  sum t {:.2}",
+            r.incoherent_packet_mrays_s, r.incoherent_packet_hits, r.incoherent_packet_t_sum
+        )?;
+        write!(
+            f,
+            "  camera rays, 8 a pixel (bake's set): one at a time {:.2} Mrays/s, a pixel's as a packet {:.2} Mrays/s ({} / {} hits)",
+            r.pixel_mrays_s, r.pixel_packet_mrays_s, r.pixel_hits, r.pixel_packet_hits
         )
     }
 }

@@ -98,6 +98,9 @@ pub struct Renderer {
     shutter: Option<Box<Shutter>>,
     /// The triangles move (the tree is a motion tree; `world.motion` has their positions).
     geometry_moves: bool,
+    /// A pixel's camera rays are traced 8 at a time (`Bvh::intersect8`): a still tree without
+    /// alpha (`BAKE_PACKETS=off` turns it off, for tests that compare the two).
+    packets: bool,
     /// The neighbouring frames, for the motion AOV.
     flow: Option<Box<Flow>>,
     filter: Filter,
@@ -164,9 +167,14 @@ impl Renderer {
         let normals = world.triangles.iter().map(interaction::geometric_normal).collect();
         let shutter = world.motion.as_ref().map(|m| Box::new(Shutter::new(m, settings.width, settings.height)));
         let geometry_moves = world.geometry_moves() && accel.moves();
+        let packets = !has_alpha
+            && !geometry_moves
+            && accel.traces_packets()
+            && std::env::var("BAKE_PACKETS").as_deref() != Ok("off");
         Renderer {
             shutter,
             geometry_moves,
+            packets,
             flow: None,
             world,
             accel,
@@ -242,23 +250,68 @@ impl Renderer {
         let tiles_y = s.height.div_ceil(TILE);
         let tiles: Vec<(u32, u32)> = (0..tiles_y).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
         let geometric = self.layers.iter().any(|a| !matches!(a, Aov::Albedo | Aov::Alpha | Aov::Samples));
-        let sample = |smp: &mut Sampler, x: u32, y: u32, pixel: u64, i: u32, sum: &mut PixelSum| {
-            fs.restart(smp, x, y, pixel, i);
+        // A sample's camera numbers, in the order of its dimensions: film, lens, time.
+        let camera_numbers = |smp: &mut Sampler| {
             // Without a lens or a shutter the first vertex's numbers come next: one batch.
             let u_film = if cam.has_lens() || shutter.is_some() { smp.next_2d() } else { smp.next_2d_then_vertex() };
-            let (jx, jy) = self.filter.sample(u_film);
             // The lens and the time take a dimension only where there is one, so pinhole
             // renders of still frames keep their sample numbers.
             let u_lens = if cam.has_lens() { smp.next_2d() } else { (0.5, 0.5) };
+            let u_time = shutter.map(|_| smp.next_1d());
+            (u_film, u_lens, u_time)
+        };
+        let camera_ray = |x: u32, y: u32, (u_film, u_lens, u_time): ((f32, f32), (f32, f32), Option<f32>)| {
+            let (jx, jy) = self.filter.sample(u_film);
             let (fx, fy) = (x as f32 + jx, y as f32 + jy);
-            let (time, (o, d)) = match shutter {
-                None => (0.0, cam.generate_ray(fx, fy, u_lens)),
-                Some(sh) => {
-                    let t = sh.time(smp.next_1d());
+            match (shutter, u_time) {
+                (Some(sh), Some(u)) => {
+                    let t = sh.time(u);
                     (t, sh.ray(&cam, fx, fy, u_lens, t))
                 }
-            };
+                _ => (0.0, cam.generate_ray(fx, fy, u_lens)),
+            }
+        };
+        let sample = |smp: &mut Sampler, x: u32, y: u32, pixel: u64, i: u32, sum: &mut PixelSum| {
+            fs.restart(smp, x, y, pixel, i);
+            let (time, (o, d)) = camera_ray(x, y, camera_numbers(smp));
             sum.add(&self.li(o, d, smp, time));
+        };
+        // A pixel's camera rays traced 8 at a time (`Bvh::intersect8`): the same hits, for
+        // less traversal. Not where the tree moves or a ray may pass through a surface (alpha).
+        let packets = self.packets;
+        let samples = |smp: &mut Sampler, x: u32, y: u32, pixel: u64, upto: u32, p: &mut PixelResult| {
+            let mut i = 0;
+            while i < upto {
+                let n = (upto - i).min(8);
+                if !packets || n == 1 {
+                    if i == upto / 2 {
+                        p.half = p.sum.radiance_sum();
+                    }
+                    sample(smp, x, y, pixel, i, &mut p.sum);
+                    i += 1;
+                    continue;
+                }
+                let (mut o, mut d, mut time) = ([glam::Vec3::ZERO; 8], [glam::Vec3::ZERO; 8], [0f32; 8]);
+                for j in 0..n as usize {
+                    fs.restart(smp, x, y, pixel, i + j as u32);
+                    (time[j], (o[j], d[j])) = camera_ray(x, y, camera_numbers(smp));
+                }
+                // A short packet repeats its first ray.
+                for j in n as usize..8 {
+                    (o[j], d[j]) = (o[0], d[0]);
+                }
+                let hits = self.accel.intersect8(&o, &d, f32::INFINITY);
+                for j in 0..n as usize {
+                    if i + j as u32 == upto / 2 {
+                        p.half = p.sum.radiance_sum();
+                    }
+                    // The sample's stream again, up to where the path's numbers start.
+                    fs.restart(smp, x, y, pixel, i + j as u32);
+                    camera_numbers(smp);
+                    p.sum.add(&self.li_traced(o[j], d[j], hits[j], smp, time[j]));
+                }
+                i += n;
+            }
         };
         let tile_pixels = |tx: u32, ty: u32| {
             let (x0, y0) = (tx * TILE, ty * TILE);
@@ -278,12 +331,7 @@ impl Renderer {
                 let out = tile_pixels(tx, ty)
                     .map(|(x, y, pixel)| {
                         let mut p = PixelResult::default();
-                        for i in 0..upto {
-                            if i == upto / 2 {
-                                p.half = p.sum.radiance_sum();
-                            }
-                            sample(&mut smp, x, y, pixel, i, &mut p.sum);
-                        }
+                        samples(&mut smp, x, y, pixel, upto, &mut p);
                         if let Some((a, _)) = adaptive {
                             p.converged = a.converged(p.sum.radiance_sum(), p.half, upto);
                         }

@@ -274,6 +274,23 @@ impl Bvh {
         })
     }
 
+    /// Whether `intersect8` traces its rays together (an 8-wide tree); otherwise it takes
+    /// them one at a time.
+    pub fn traces_packets(&self) -> bool {
+        matches!(self.tree, Tree::Eight(_))
+    }
+
+    /// The closest hits (t in [0, tmax)) of eight rays that start and point nearly alike, such
+    /// as a pixel's camera rays, traced together: each ray gets the hit `intersect` gives it,
+    /// except that an exact tie in t between two triangles may go to the other one.
+    #[inline]
+    pub fn intersect8(&self, o: &[Vec3; 8], d: &[Vec3; 8], tmax: f32) -> [Option<Hit>; 8] {
+        match &self.tree {
+            Tree::Eight(t) => t.intersect8(o, d, tmax).map(|h| h.map(|(t, triangle, u, v)| Hit { t, triangle, u, v })),
+            _ => std::array::from_fn(|r| self.intersect(o[r], d[r], tmax)),
+        }
+    }
+
     /// Whether anything lies on the segment origin + t dir, t in [0, tmax].
     #[inline]
     pub fn occluded(&self, origin: Vec3, dir: Vec3, tmax: f32) -> bool {

@@ -158,16 +158,32 @@ impl Renderer {
     pub(crate) fn li(&self, origin: Vec3, dir: Vec3, sampler: &mut Sampler, time: f32) -> PathResult {
         // Compiled twice, so that a still frame's path has no motion code in it.
         if self.geometry_moves {
-            self.li_with::<true>(origin, dir, sampler, time)
+            self.li_with::<true>(origin, dir, None, sampler, time)
         } else {
-            self.li_with::<false>(origin, dir, sampler, time)
+            self.li_with::<false>(origin, dir, None, sampler, time)
         }
+    }
+
+    /// `li` for a camera ray already traced (`Bvh::intersect8`, in a still frame without alpha):
+    /// `hit` is what `trace` would have found.
+    #[inline]
+    pub(crate) fn li_traced(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        hit: Option<Hit>,
+        sampler: &mut Sampler,
+        time: f32,
+    ) -> PathResult {
+        debug_assert!(!self.geometry_moves && !self.has_alpha);
+        self.li_with::<false>(origin, dir, Some(hit), sampler, time)
     }
 
     fn li_with<const MOVING: bool>(
         &self,
         mut origin: Vec3,
         mut dir: Vec3,
+        mut traced: Option<Option<Hit>>,
         sampler: &mut Sampler,
         time: f32,
     ) -> PathResult {
@@ -189,7 +205,11 @@ impl Renderer {
             // This vertex's numbers are drawn before the ray is traced: they do not depend on
             // the hit, so the processor computes them while the traversal runs.
             let [u_light, (mut uc, rr_u), u_bsdf] = sampler.next_vertex();
-            let Some((hit, dist)) = self.trace(origin, dir, sampler, time) else {
+            let found = match traced.take() {
+                Some(h) => h.map(|h| (h, h.t)),
+                None => self.trace(origin, dir, sampler, time),
+            };
+            let Some((hit, dist)) = found else {
                 for &k in &self.lights.infinite {
                     let light = self.lights.at(k as usize, time);
                     let (le, pdf) = light.le_pdf(&ctx, dir);

@@ -84,6 +84,7 @@ impl Bvh8 {
             packs: HugePageBuf::from_slice(&packs),
             depth: max_depth,
             isa: super::Isa::detect(),
+            extent: 0.0,
         };
         out.quantise(nodes.len() * std::mem::size_of::<Node>() > QUANTISE_ABOVE);
         Some(out)
@@ -132,9 +133,14 @@ impl Bvh8 {
     }
 
     /// (Re)derives the quantised nodes from the float ones, or drops them.
+    /// Also updates `extent` from the root's boxes.
     pub(super) fn quantise(&mut self, on: bool) {
         let q: Vec<QNode> = if on { self.nodes.iter().map(QNode::from_node).collect() } else { Vec::new() };
         self.qnodes = HugePageBuf::from_slice(&q);
+        let root = &self.nodes[0];
+        let bounds = (0..8).filter(|&s| root.child[s] != EMPTY).flat_map(|s| root.bounds.map(|row| row[s]));
+        // A quantised box may reach two grid steps past its float box: a little more.
+        self.extent = bounds.fold(0.0f32, |a, b| a.max(b.abs())) * 1.01;
     }
 
     /// Sum of the child boxes' half areas: the SAH traversal term up to a constant.

@@ -10,6 +10,9 @@ use glam::Vec3;
 
 use super::RawHit;
 use super::layout::*;
+use super::packet::{
+    Best8, Packet8, Span, node_hits8_by_ray, node_span_scalar, qnode_span_scalar, tri4_closest8_by_ray,
+};
 
 /// The portable node test (and the AVX2 one's test oracle).
 #[inline(always)]
@@ -53,19 +56,55 @@ fn slabs_avx2(
     tn: &mut [f32; 8],
 ) -> u32 {
     use std::arch::x86_64::*;
-    {
-        let nx = plane(0, ray.near[0]);
-        let fx = plane(0, ray.near[0] ^ 1);
-        let ny = plane(1, ray.near[1]);
-        let fy = plane(1, ray.near[1] ^ 1);
-        let nz = plane(2, ray.near[2]);
-        let fz = plane(2, ray.near[2] ^ 1);
-        let near = _mm256_max_ps(_mm256_max_ps(nx, ny), _mm256_max_ps(nz, _mm256_setzero_ps()));
-        let far = _mm256_min_ps(_mm256_min_ps(fx, fy), _mm256_min_ps(fz, _mm256_set1_ps(tmax)));
-        // SAFETY: tn holds 8 f32s, the 32 bytes an unaligned store writes.
-        unsafe { _mm256_storeu_ps(tn.as_mut_ptr(), near) };
-        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(near, far)) as u32
+    let (near, hit) = slab_lanes_avx2(plane, ray, tmax);
+    // SAFETY: tn holds 8 f32s, the 32 bytes an unaligned store writes.
+    unsafe { _mm256_storeu_ps(tn.as_mut_ptr(), near) };
+    _mm256_movemask_ps(hit) as u32
+}
+
+/// The entry distances of the 8 children and the lanes entered (all bits set), in registers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn slab_lanes_avx2(
+    plane: impl Fn(usize, usize) -> std::arch::x86_64::__m256,
+    ray: &Ray8,
+    tmax: f32,
+) -> (std::arch::x86_64::__m256, std::arch::x86_64::__m256) {
+    use std::arch::x86_64::*;
+    let nx = plane(0, ray.near[0]);
+    let fx = plane(0, ray.near[0] ^ 1);
+    let ny = plane(1, ray.near[1]);
+    let fy = plane(1, ray.near[1] ^ 1);
+    let nz = plane(2, ray.near[2]);
+    let fz = plane(2, ray.near[2] ^ 1);
+    let near = _mm256_max_ps(_mm256_max_ps(nx, ny), _mm256_max_ps(nz, _mm256_setzero_ps()));
+    let far = _mm256_min_ps(_mm256_min_ps(fx, fy), _mm256_min_ps(fz, _mm256_set1_ps(tmax)));
+    (near, _mm256_cmp_ps::<_CMP_LE_OQ>(near, far))
+}
+
+/// A packet's slab tests (`node_hits8_by_ray` in registers): each ray's own test, the
+/// entered lanes OR-ed and the entry distances of the rays that enter kept at their minimum.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn slabs8_avx2(
+    plane: impl Fn(&Ray8, usize, usize) -> std::arch::x86_64::__m256,
+    p: &Packet8,
+    tmax: &[f32; 8],
+    dist: &mut [f32; 8],
+) -> u32 {
+    use std::arch::x86_64::*;
+    let inf = _mm256_set1_ps(f32::INFINITY);
+    let (mut nearest, mut any) = (inf, _mm256_setzero_ps());
+    for (ray, &tm) in p.rays().iter().zip(tmax) {
+        let (near, hit) = slab_lanes_avx2(|a, w| plane(ray, a, w), ray, tm);
+        nearest = _mm256_min_ps(nearest, _mm256_blendv_ps(inf, near, hit));
+        any = _mm256_or_ps(any, hit);
     }
+    // SAFETY: dist holds 8 f32s, the 32 bytes an unaligned store writes.
+    unsafe { _mm256_storeu_ps(dist.as_mut_ptr(), nearest) };
+    _mm256_movemask_ps(any) as u32
 }
 
 /// `node_hits_scalar` with AVX2.
@@ -80,6 +119,19 @@ fn node_hits_avx2(node: &Node, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 
         _mm256_fmsub_ps(v, _mm256_set1_ps(ray.rdir[axis]), _mm256_set1_ps(ray.org_rdir[axis]))
     };
     slabs_avx2(plane, ray, tmax, tn)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn node_hits8_avx2(node: &Node, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
+    use std::arch::x86_64::*;
+    let plane = |ray: &Ray8, axis: usize, which: usize| {
+        // SAFETY: as in node_hits_avx2.
+        let v = unsafe { _mm256_load_ps(node.bounds[which].as_ptr()) };
+        _mm256_fmsub_ps(v, _mm256_set1_ps(ray.rdir[axis]), _mm256_set1_ps(ray.org_rdir[axis]))
+    };
+    slabs8_avx2(plane, p, tmax, dist)
 }
 
 /// Plane distance per axis for a quantised node: q * (scale rdir) + (lo rdir - o rdir).
@@ -111,6 +163,24 @@ fn qnode_hits_avx2(node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u3
         _mm256_fmadd_ps(q, _mm256_set1_ps(m), _mm256_set1_ps(c))
     };
     slabs_avx2(plane, ray, tmax, tn)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn qnode_hits8_avx2(node: &QNode, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
+    use std::arch::x86_64::*;
+    // The 6 rows widened once for the 8 rays.
+    let rows: [__m256; 6] = std::array::from_fn(|which| {
+        // SAFETY: as in qnode_hits_avx2.
+        let q8 = unsafe { _mm_loadl_epi64(node.q[which].as_ptr() as *const __m128i) };
+        _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(q8))
+    });
+    let plane = |ray: &Ray8, axis: usize, which: usize| {
+        let (m, c) = qnode_affine(node, ray, axis);
+        _mm256_fmadd_ps(rows[which], _mm256_set1_ps(m), _mm256_set1_ps(c))
+    };
+    slabs8_avx2(plane, p, tmax, dist)
 }
 
 /// How far outside a triangle (in barycentric units) a hit still counts. Möller-Trumbore
@@ -216,6 +286,137 @@ fn tri4_closest_sse(p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
     }
 }
 
+/// `node_span_scalar` with AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn node_span_avx2(node: &Node, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
+    use std::arch::x86_64::*;
+    // SAFETY: Node is 32-byte aligned and each bounds row is 8 f32s (32 bytes).
+    let row = |which: usize| unsafe { _mm256_load_ps(node.bounds[which].as_ptr()) };
+    span_lanes_avx2(|k| span_planes_avx2(row(s.near[k]), row(s.near[k] ^ 1), s, k), tmax, dist)
+}
+
+/// `qnode_span_scalar` with AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn qnode_span_avx2(node: &QNode, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
+    use std::arch::x86_64::*;
+    let row = |which: usize| {
+        // SAFETY: q[which] is 8 bytes, what the 64-bit load reads (no alignment needed).
+        let q8 = unsafe { _mm_loadl_epi64(node.q[which].as_ptr() as *const __m128i) };
+        let q = _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(q8));
+        _mm256_fmadd_ps(q, _mm256_set1_ps(node.scale[which / 2]), _mm256_set1_ps(node.lo[which / 2]))
+    };
+    span_lanes_avx2(|k| span_planes_avx2(row(s.near[k]), row(s.near[k] ^ 1), s, k), tmax, dist)
+}
+
+/// `span_near` and `span_far` of axis k's near and far bounds, 8 children at a time.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn span_planes_avx2(
+    n: std::arch::x86_64::__m256,
+    f: std::arch::x86_64::__m256,
+    s: &Span,
+    k: usize,
+) -> (std::arch::x86_64::__m256, std::arch::x86_64::__m256) {
+    use std::arch::x86_64::*;
+    let [rl, rh] = s.rdir[k].map(|x| _mm256_set1_ps(x));
+    let m = _mm256_set1_ps(s.margin[k]);
+    let xn = _mm256_sub_ps(n, _mm256_set1_ps(s.o_near[k]));
+    let xf = _mm256_sub_ps(f, _mm256_set1_ps(s.o_far[k]));
+    (
+        _mm256_sub_ps(_mm256_min_ps(_mm256_mul_ps(xn, rl), _mm256_mul_ps(xn, rh)), m),
+        _mm256_add_ps(_mm256_max_ps(_mm256_mul_ps(xf, rl), _mm256_mul_ps(xf, rh)), m),
+    )
+}
+
+/// The slab test from each axis's (least near, greatest far) plane distances.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn span_lanes_avx2(
+    plane: impl Fn(usize) -> (std::arch::x86_64::__m256, std::arch::x86_64::__m256),
+    tmax: f32,
+    dist: &mut [f32; 8],
+) -> u32 {
+    use std::arch::x86_64::*;
+    let (nx, fx) = plane(0);
+    let (ny, fy) = plane(1);
+    let (nz, fz) = plane(2);
+    let near = _mm256_max_ps(_mm256_max_ps(nx, ny), _mm256_max_ps(nz, _mm256_setzero_ps()));
+    let far = _mm256_min_ps(_mm256_min_ps(fx, fy), _mm256_min_ps(fz, _mm256_set1_ps(tmax)));
+    // SAFETY: dist holds 8 f32s, the 32 bytes an unaligned store writes.
+    unsafe { _mm256_storeu_ps(dist.as_mut_ptr(), near) };
+    _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(near, far)) as u32
+}
+
+/// `tri4_closest8_by_ray` with the rays in AVX2 lanes: each of the pack's triangles against
+/// the 8 rays, with `tri4_closest_sse`'s operations in its order (so each ray gets the bits
+/// its single-ray test gives it), a lane's nearest kept as a strict minimum in lane order.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn tri4_closest8_avx2(pk: &Tri4, p: &Packet8, best: &mut Best8) {
+    use std::arch::x86_64::*;
+    // SAFETY: every row is 8 f32s (32 bytes), what an unaligned 256-bit load reads; Best8's
+    // rows are 32-byte aligned.
+    unsafe {
+        let ld = |a: &[f32; 8]| _mm256_loadu_ps(a.as_ptr());
+        let (ox, oy, oz) = (ld(&p.o[0]), ld(&p.o[1]), ld(&p.o[2]));
+        let (dx, dy, dz) = (ld(&p.d[0]), ld(&p.d[1]), ld(&p.d[2]));
+        let mut bt = _mm256_load_ps(best.t.as_ptr());
+        let mut bu = _mm256_load_ps(best.u.as_ptr());
+        let mut bv = _mm256_load_ps(best.v.as_ptr());
+        let mut bid = _mm256_load_ps(best.id.as_ptr().cast());
+        let one = _mm256_set1_ps(1.0);
+        let zero = _mm256_setzero_ps();
+        let eps = _mm256_set1_ps(-EDGE_EPSILON);
+        for l in 0..4 {
+            let g = |a: &[[f32; 4]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
+            let (v0, ne1, e2) = (g(&pk.v0), g(&pk.ne1), g(&pk.e2));
+            // ng = ne1 x e2 in f32, as the SSE lanes compute it.
+            let ng = [ne1.y * e2.z - e2.y * ne1.z, ne1.z * e2.x - e2.z * ne1.x, ne1.x * e2.y - e2.x * ne1.y];
+            let cx = _mm256_sub_ps(_mm256_set1_ps(v0.x), ox);
+            let cy = _mm256_sub_ps(_mm256_set1_ps(v0.y), oy);
+            let cz = _mm256_sub_ps(_mm256_set1_ps(v0.z), oz);
+            let rx = _mm256_sub_ps(_mm256_mul_ps(dy, cz), _mm256_mul_ps(dz, cy));
+            let ry = _mm256_sub_ps(_mm256_mul_ps(dz, cx), _mm256_mul_ps(dx, cz));
+            let rz = _mm256_sub_ps(_mm256_mul_ps(dx, cy), _mm256_mul_ps(dy, cx));
+            let dot = |ax: __m256, ay: __m256, az: __m256, b: [f32; 3]| {
+                _mm256_add_ps(
+                    _mm256_add_ps(_mm256_mul_ps(ax, _mm256_set1_ps(b[0])), _mm256_mul_ps(ay, _mm256_set1_ps(b[1]))),
+                    _mm256_mul_ps(az, _mm256_set1_ps(b[2])),
+                )
+            };
+            let den = dot(dx, dy, dz, ng);
+            let inv_det = _mm256_div_ps(one, den);
+            let u = _mm256_mul_ps(dot(rx, ry, rz, e2.to_array()), inv_det);
+            let v = _mm256_mul_ps(dot(rx, ry, rz, ne1.to_array()), inv_det);
+            let w = _mm256_sub_ps(_mm256_sub_ps(one, u), v);
+            let t = _mm256_mul_ps(dot(cx, cy, cz, ng), inv_det);
+            let inside = _mm256_cmp_ps::<_CMP_GE_OQ>(_mm256_min_ps(_mm256_min_ps(u, v), w), eps);
+            let ok = _mm256_andnot_ps(
+                _mm256_cmp_ps::<_CMP_EQ_OQ>(inv_det, zero),
+                _mm256_and_ps(
+                    inside,
+                    _mm256_and_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(t, zero), _mm256_cmp_ps::<_CMP_LT_OQ>(t, bt)),
+                ),
+            );
+            bt = _mm256_blendv_ps(bt, t, ok);
+            bu = _mm256_blendv_ps(bu, u, ok);
+            bv = _mm256_blendv_ps(bv, v, ok);
+            bid = _mm256_blendv_ps(bid, _mm256_castsi256_ps(_mm256_set1_epi32(pk.id[l] as i32)), ok);
+        }
+        _mm256_store_ps(best.t.as_mut_ptr(), bt);
+        _mm256_store_ps(best.u.as_mut_ptr(), bu);
+        _mm256_store_ps(best.v.as_mut_ptr(), bv);
+        _mm256_store_ps(best.id.as_mut_ptr().cast(), bid);
+    }
+}
+
 /// The three tests a traversal needs, for one instruction set.
 pub(super) trait Kernels: Copy {
     /// Bit s set when the ray enters child s's box at t <= tmax; tn gets the entry distances.
@@ -223,6 +424,25 @@ pub(super) trait Kernels: Copy {
     fn qnode_hits(self, node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32;
     /// Nearest lane hit with t in [0, tmax).
     fn tri4_closest(self, p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit>;
+    /// `node_hits` for each ray of a packet: the lanes any ray enters, and per lane the
+    /// nearest entry of the rays that enter it.
+    fn node_hits8(self, node: &Node, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
+        node_hits8_by_ray(self, node, p, tmax, dist)
+    }
+    fn qnode_hits8(self, node: &QNode, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
+        node_hits8_by_ray(self, node, p, tmax, dist)
+    }
+    /// `tri4_closest` for each ray of a packet, lowering the rays' `best` where it hits.
+    fn tri4_closest8(self, pk: &Tri4, p: &Packet8, best: &mut Best8) {
+        tri4_closest8_by_ray(self, pk, p, best)
+    }
+    /// The span test of a packet (`Span`): every lane one of its rays enters, perhaps more.
+    fn node_span(self, node: &Node, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
+        node_span_scalar(node, s, tmax, dist)
+    }
+    fn qnode_span(self, node: &QNode, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
+        qnode_span_scalar(node, s, tmax, dist)
+    }
 }
 
 /// The portable kernels (any CPU).
@@ -279,5 +499,30 @@ impl Kernels for Avx2 {
     fn tri4_closest(self, p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
         // SAFETY: as in node_hits.
         unsafe { tri4_closest_sse(p, ray, tmax) }
+    }
+    #[inline(always)]
+    fn node_hits8(self, node: &Node, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
+        // SAFETY: as in node_hits.
+        unsafe { node_hits8_avx2(node, p, tmax, dist) }
+    }
+    #[inline(always)]
+    fn qnode_hits8(self, node: &QNode, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
+        // SAFETY: as in node_hits.
+        unsafe { qnode_hits8_avx2(node, p, tmax, dist) }
+    }
+    #[inline(always)]
+    fn tri4_closest8(self, pk: &Tri4, p: &Packet8, best: &mut Best8) {
+        // SAFETY: as in node_hits.
+        unsafe { tri4_closest8_avx2(pk, p, best) }
+    }
+    #[inline(always)]
+    fn node_span(self, node: &Node, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
+        // SAFETY: as in node_hits.
+        unsafe { node_span_avx2(node, s, tmax, dist) }
+    }
+    #[inline(always)]
+    fn qnode_span(self, node: &QNode, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
+        // SAFETY: as in node_hits.
+        unsafe { qnode_span_avx2(node, s, tmax, dist) }
     }
 }

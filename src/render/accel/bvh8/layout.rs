@@ -119,12 +119,18 @@ impl Ray8 {
         // A zero component gets a huge finite inverse, so (b - o) * rdir never forms 0 * inf;
         // a power of two, so o * rdir is exact and the box test's fmsub(b, rdir, o rdir) is
         // exactly 0 for a plane through the origin (axis-parallel rays starting on a box face).
-        const BIG: f32 = (1u128 << 100) as f32;
-        let inv = |x: f32| if x.abs() < 1.0 / BIG { BIG.copysign(x) } else { 1.0 / x };
+        let inv = Ray8::inverse;
         let rdir = [inv(d.x), inv(d.y), inv(d.z)];
         let org_rdir = [o.x * rdir[0], o.y * rdir[1], o.z * rdir[2]];
         let near = [0, 2, 4].map(|k| k + usize::from(rdir[k / 2] < 0.0));
         Ray8 { o, d, rdir, org_rdir, near }
+    }
+
+    /// 1/x, or a huge finite value of x's sign where x is (nearly) zero.
+    #[inline(always)]
+    pub(super) fn inverse(x: f32) -> f32 {
+        const BIG: f32 = (1u128 << 100) as f32;
+        if x.abs() < 1.0 / BIG { BIG.copysign(x) } else { 1.0 / x }
     }
 }
 

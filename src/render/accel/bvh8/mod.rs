@@ -18,6 +18,7 @@
 mod build;
 mod kernels;
 mod layout;
+mod packet;
 mod traverse;
 
 use super::huge_pages;
@@ -34,6 +35,8 @@ pub struct Bvh8 {
     depth: usize,
     /// The kernels traversals run with, chosen when the tree is built.
     isa: Isa,
+    /// The largest absolute coordinate of the boxes (the packet tests' rounding margin).
+    extent: f32,
 }
 
 /// A tree over moving triangles: one `Bvh8` per motion step, all of one topology (built for
@@ -136,7 +139,7 @@ mod tests {
     use obvhs::triangle::Triangle;
     use std::time::Duration;
 
-    fn soup(n: usize, seed: u64) -> Vec<[Vec3; 3]> {
+    pub(super) fn soup(n: usize, seed: u64) -> Vec<[Vec3; 3]> {
         let mut s = seed;
         let mut r = move || {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -150,7 +153,7 @@ mod tests {
             .collect()
     }
 
-    fn build(tris: &[[Vec3; 3]], quantised: bool) -> Bvh8 {
+    pub(super) fn build(tris: &[[Vec3; 3]], quantised: bool) -> Bvh8 {
         let input: Vec<Triangle> =
             tris.iter().map(|t| Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() }).collect();
         let b2 = build_bvh2_from_tris(&input, BvhBuildParams::very_fast_build(), &mut Duration::default());

@@ -9,6 +9,7 @@ use glam::Vec3;
 use super::kernels::Avx2;
 use super::kernels::{Kernels, Portable};
 use super::layout::*;
+use super::packet::{Packet8, Span};
 use super::{Bvh8, Isa, LINEAR, MotionBvh8, RawHit};
 use crate::eval::world::ArcSegment;
 
@@ -339,35 +340,7 @@ fn closest<K: Kernels, S: Source>(
                     cur = node.child(i);
                     continue;
                 }
-                // Two or more: push them all, nearest on top (insertion sort of <= 8).
-                // Their fetches are started now, so that the misses overlap with the work
-                // on the nearest instead of each stalling when it is popped.
-                src.prefetch(node.child(i));
-                let mut rest = m;
-                while rest != 0 {
-                    src.prefetch(node.child(rest.trailing_zeros() as usize));
-                    rest &= rest - 1;
-                }
-                let base = sp;
-                stack[sp].write((node.child(i), tn[i]));
-                sp += 1;
-                while m != 0 {
-                    let i = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    let e = (node.child(i), tn[i]);
-                    let mut j = sp;
-                    // SAFETY: j - 1 < sp: slots below the stack pointer are written (pushes
-                    // write stack[sp] before sp grows; this sort only moves written slots).
-                    while j > base && unsafe { read(stack, j - 1) }.1 < e.1 {
-                        stack[j] = stack[j - 1];
-                        j -= 1;
-                    }
-                    stack[j].write(e);
-                    sp += 1;
-                }
-                sp -= 1;
-                // SAFETY: sp was decremented from a pushed slot, so stack[sp] is written.
-                cur = unsafe { read(stack, sp) }.0;
+                cur = push_sorted(stack, &mut sp, |s| node.child(s), &tn, i, m, |c| src.prefetch(c));
                 continue;
             }
         } else {
@@ -379,7 +352,7 @@ fn closest<K: Kernels, S: Source>(
                 return best;
             }
             sp -= 1;
-            // SAFETY: as above: sp < the count of pushed, written slots.
+            // SAFETY: sp < the count of pushed, written slots.
             let (c, t) = unsafe { read(stack, sp) };
             if t < tmax {
                 cur = c;
@@ -389,9 +362,51 @@ fn closest<K: Kernels, S: Source>(
     }
 }
 
+/// Two or more children entered (the nearest found, `i`, and the rest in `m`): pushes them
+/// all, nearest on top (an insertion sort of at most 8), and pops the nearest. Their fetches
+/// are started now, so that the misses overlap with the work on the nearest instead of each
+/// stalling when it is popped.
+#[inline(always)]
+pub(super) fn push_sorted(
+    stack: &mut [MaybeUninit<(u32, f32)>],
+    sp: &mut usize,
+    child: impl Fn(usize) -> u32,
+    tn: &[f32; 8],
+    i: usize,
+    mut m: u32,
+    prefetch: impl Fn(u32),
+) -> u32 {
+    prefetch(child(i));
+    let mut rest = m;
+    while rest != 0 {
+        prefetch(child(rest.trailing_zeros() as usize));
+        rest &= rest - 1;
+    }
+    let base = *sp;
+    stack[*sp].write((child(i), tn[i]));
+    *sp += 1;
+    while m != 0 {
+        let i = m.trailing_zeros() as usize;
+        m &= m - 1;
+        let e = (child(i), tn[i]);
+        let mut j = *sp;
+        // SAFETY: j - 1 < sp: slots below the stack pointer are written (pushes write
+        // stack[sp] before sp grows; this sort only moves written slots).
+        while j > base && unsafe { read(stack, j - 1) }.1 < e.1 {
+            stack[j] = stack[j - 1];
+            j -= 1;
+        }
+        stack[j].write(e);
+        *sp += 1;
+    }
+    *sp -= 1;
+    // SAFETY: sp was decremented from a pushed slot, so stack[sp] is written.
+    unsafe { read(stack, *sp) }.0
+}
+
 /// Starts loading child c of a tree: a node, or the first pack of a leaf.
 #[inline(always)]
-fn prefetch_child<N>(nodes: &[N], packs: &[Tri4], c: u32) {
+pub(super) fn prefetch_child<N>(nodes: &[N], packs: &[Tri4], c: u32) {
     let (p, bytes) = if c & LEAF == 0 {
         (nodes.as_ptr().wrapping_add(c as usize).cast::<u8>(), size_of::<N>())
     } else {
@@ -438,9 +453,15 @@ fn any<K: Kernels, S: Source>(k: K, src: &S, ray: &Ray8, tmax: f32, stack: &mut 
 }
 
 /// The two node layouts' common face for the traversal loops.
-trait WideNode {
+pub(super) trait WideNode {
     /// Bit s set when the ray enters child s's box at t <= tmax; tn gets the entry distances.
     fn hits<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32;
+    /// Bit s set when any ray of the packet enters child s's box at t <= its tmax; `dist`
+    /// gets the nearest of those rays' entry distances.
+    fn hits8<K: Kernels>(&self, k: K, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32;
+    /// The lanes some ray of a packet within `s` may enter before `tmax` (every lane one of
+    /// its rays enters, perhaps more), and the least entry distance.
+    fn hits_span<K: Kernels>(&self, k: K, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32;
     fn child(&self, s: usize) -> u32;
 }
 
@@ -448,6 +469,14 @@ impl WideNode for Node {
     #[inline(always)]
     fn hits<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
         k.node_hits(self, ray, tmax, tn)
+    }
+    #[inline(always)]
+    fn hits8<K: Kernels>(&self, k: K, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
+        k.node_hits8(self, p, tmax, dist)
+    }
+    #[inline(always)]
+    fn hits_span<K: Kernels>(&self, k: K, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
+        k.node_span(self, s, tmax, dist)
     }
     #[inline(always)]
     fn child(&self, s: usize) -> u32 {
@@ -461,6 +490,14 @@ impl<T: WideNode> WideNode for &T {
         (**self).hits(k, ray, tmax, tn)
     }
     #[inline(always)]
+    fn hits8<K: Kernels>(&self, k: K, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
+        (**self).hits8(k, p, tmax, dist)
+    }
+    #[inline(always)]
+    fn hits_span<K: Kernels>(&self, k: K, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
+        (**self).hits_span(k, s, tmax, dist)
+    }
+    #[inline(always)]
     fn child(&self, s: usize) -> u32 {
         (**self).child(s)
     }
@@ -470,6 +507,14 @@ impl WideNode for QNode {
     #[inline(always)]
     fn hits<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
         k.qnode_hits(self, ray, tmax, tn)
+    }
+    #[inline(always)]
+    fn hits8<K: Kernels>(&self, k: K, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
+        k.qnode_hits8(self, p, tmax, dist)
+    }
+    #[inline(always)]
+    fn hits_span<K: Kernels>(&self, k: K, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
+        k.qnode_span(self, s, tmax, dist)
     }
     #[inline(always)]
     fn child(&self, s: usize) -> u32 {
@@ -496,7 +541,7 @@ pub(super) fn prefetch_line(p: *const u8) {
 ///
 /// `stack[i]` must have been written.
 #[inline(always)]
-unsafe fn read<T: Copy>(stack: &[MaybeUninit<T>], i: usize) -> T {
+pub(super) unsafe fn read<T: Copy>(stack: &[MaybeUninit<T>], i: usize) -> T {
     // SAFETY: the caller guarantees the slot was written.
     unsafe { stack[i].assume_init() }
 }

@@ -1,0 +1,454 @@
+//! Eight rays traced together (a pixel's camera rays): a node's children are tested against
+//! every ray of the packet and entered when any ray enters them, the nearest first by the
+//! packet's nearest entry; a leaf's triangles are tested one at a time against all eight rays,
+//! in AVX2 lanes. Rays that start together and point nearly the same way meet nearly the same
+//! nodes, so a packet pays the traversal's loads, sorting and branches once for eight rays, and
+//! its triangle tests fill eight lanes where a single ray's fill four.
+//!
+//! Each ray's hit is the one its single-ray traversal finds: every node test is that ray's own
+//! slab test and every triangle test its own Möller-Trumbore arithmetic, operation for
+//! operation, so a triangle gives a ray the same t and barycentrics either way. A packet only
+//! tests more triangles (those another ray needed), and any of them that a ray hits is a real
+//! hit, so its nearest hit is the same. Only an exact tie in t between two triangles (a ray
+//! through a shared edge) may go to the other triangle, at the same t.
+
+use std::mem::MaybeUninit;
+
+use glam::Vec3;
+
+use super::kernels::Kernels;
+use super::layout::*;
+use super::traverse::{WideNode, prefetch_child, push_sorted, read};
+use super::{Bvh8, Isa, RawHit};
+
+/// The packet: each ray's slab terms, and the origins and directions across the rays.
+pub(super) struct Packet8 {
+    pub(super) o: [[f32; 8]; 3],
+    pub(super) d: [[f32; 8]; 3],
+    pub(super) test: NodeTest,
+}
+
+/// How the packet meets a node.
+// A packet lives on the stack for one traversal: boxing the rays would allocate per packet.
+#[allow(clippy::large_enum_variant)]
+pub(super) enum NodeTest {
+    /// Every axis's direction has one sign across the packet: one test of the rays' bounds.
+    Span(Span),
+    /// Otherwise each ray's own test.
+    Rays([Ray8; 8]),
+}
+
+/// Bounds of the packet's rays where every axis's direction has one sign across them. A ray's
+/// slab distance to a plane at b is (b − o)/d, which for the packet's o in [ol, oh] and 1/d in
+/// [rl, rh] lies between the products at the ends of those ranges. The single-ray test
+/// computes it as fmsub(b, 1/d, o/d), whose roundings differ from the products' by at most a
+/// few units of 2^-24 (|b| + |o|) |1/d|; `margin` (2^-20 (E + max |o|) max |1/d|, E the
+/// tree's largest coordinate) widens the bounds past both, so that every child box a ray's own
+/// test enters, the span test enters too. (Bounding b/d and o/d apart would need no margin
+/// but is useless for a ray nearly parallel to an axis plane, where both are large and
+/// their difference small.)
+pub(super) struct Span {
+    /// Per axis, the least and greatest 1/d.
+    pub(super) rdir: [[f32; 2]; 3],
+    /// The origin that gives the least distance to a near plane: the largest where 1/d > 0.
+    pub(super) o_near: [f32; 3],
+    /// The origin that gives the greatest distance to a far plane.
+    pub(super) o_far: [f32; 3],
+    pub(super) margin: [f32; 3],
+    /// The near plane's row in Node::bounds, shared by the rays.
+    pub(super) near: [usize; 3],
+}
+
+impl Packet8 {
+    /// `extent`: the largest absolute coordinate of the tree's boxes.
+    pub(super) fn new(o: &[Vec3; 8], d: &[Vec3; 8], extent: f32) -> Packet8 {
+        let o3: [[f32; 8]; 3] = [0, 1, 2].map(|k| std::array::from_fn(|r| o[r][k]));
+        let d3: [[f32; 8]; 3] = [0, 1, 2].map(|k| std::array::from_fn(|r| d[r][k]));
+        let rdir: [[f32; 8]; 3] = d3.map(|row| row.map(Ray8::inverse));
+        let negative = |k: usize| rdir[k][0] < 0.0;
+        let common = (0..3).all(|k| rdir[k].iter().all(|&x| (x < 0.0) == negative(k)));
+        let test = if common {
+            let lo = |v: &[f32; 8]| v.iter().fold(f32::INFINITY, |a, &b| a.min(b));
+            let hi = |v: &[f32; 8]| v.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
+            let span = |k: usize| {
+                let (rl, rh, ol, oh) = (lo(&rdir[k]), hi(&rdir[k]), lo(&o3[k]), hi(&o3[k]));
+                let (o_near, o_far) = if negative(k) { (ol, oh) } else { (oh, ol) };
+                let margin = (extent + ol.abs().max(oh.abs())) * rl.abs().max(rh.abs()) * (1.0 / (1 << 20) as f32);
+                ([rl, rh], o_near, o_far, margin)
+            };
+            let a = [span(0), span(1), span(2)];
+            NodeTest::Span(Span {
+                rdir: a.map(|x| x.0),
+                o_near: a.map(|x| x.1),
+                o_far: a.map(|x| x.2),
+                margin: a.map(|x| x.3),
+                near: [0, 1, 2].map(|k| 2 * k + usize::from(negative(k))),
+            })
+        } else {
+            NodeTest::Rays(std::array::from_fn(|r| Ray8::new(o[r], d[r])))
+        };
+        Packet8 { o: o3, d: d3, test }
+    }
+
+    /// The rays, for the per-ray tests.
+    #[inline(always)]
+    pub(super) fn rays(&self) -> &[Ray8; 8] {
+        match &self.test {
+            NodeTest::Rays(r) => r,
+            NodeTest::Span(_) => unreachable!("a packet with a span is tested by its span"),
+        }
+    }
+}
+
+/// The least distance over the packet to a near plane at b, and the greatest to a far one.
+#[inline(always)]
+pub(super) fn span_near(b: f32, s: &Span, k: usize) -> f32 {
+    let x = b - s.o_near[k];
+    (x * s.rdir[k][0]).min(x * s.rdir[k][1]) - s.margin[k]
+}
+
+#[inline(always)]
+pub(super) fn span_far(b: f32, s: &Span, k: usize) -> f32 {
+    let x = b - s.o_far[k];
+    (x * s.rdir[k][0]).max(x * s.rdir[k][1]) + s.margin[k]
+}
+
+/// The portable span test: lanes that some ray of the packet may enter (every lane a ray
+/// enters, perhaps more), and a lower bound of their entry distances. `plane(row, lane)` is a
+/// child's bound.
+#[inline(always)]
+pub(super) fn span_scalar(plane: impl Fn(usize, usize) -> f32, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
+    let mut mask = 0;
+    for (c, t) in dist.iter_mut().enumerate() {
+        let (mut near, mut far) = (0.0f32, tmax);
+        for k in 0..3 {
+            near = near.max(span_near(plane(s.near[k], c), s, k));
+            far = far.min(span_far(plane(s.near[k] ^ 1, c), s, k));
+        }
+        *t = near;
+        if near <= far {
+            mask |= 1 << c;
+        }
+    }
+    mask
+}
+
+#[inline(always)]
+pub(super) fn node_span_scalar(node: &Node, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
+    span_scalar(|row, c| node.bounds[row][c], s, tmax, dist)
+}
+
+/// A quantised node's planes dequantised (lo + q step; the margin covers the rounding).
+#[inline(always)]
+pub(super) fn qnode_span_scalar(node: &QNode, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
+    span_scalar(|row, c| (node.q[row][c] as f32).mul_add(node.scale[row / 2], node.lo[row / 2]), s, tmax, dist)
+}
+
+/// Each ray's nearest hit so far: `t` starts at the ray's tmax.
+#[derive(Clone, Copy)]
+#[repr(C, align(32))]
+pub(super) struct Best8 {
+    pub(super) t: [f32; 8],
+    pub(super) u: [f32; 8],
+    pub(super) v: [f32; 8],
+    /// `u32::MAX`: no hit yet.
+    pub(super) id: [u32; 8],
+}
+
+impl Best8 {
+    fn new(tmax: f32) -> Best8 {
+        Best8 { t: [tmax; 8], u: [0.0; 8], v: [0.0; 8], id: [u32::MAX; 8] }
+    }
+
+    fn hit(&self, r: usize) -> Option<RawHit> {
+        (self.id[r] != u32::MAX).then(|| (self.t[r], self.id[r], self.u[r], self.v[r]))
+    }
+}
+
+/// The portable packet kernels: each ray through the single-ray kernels.
+#[inline(always)]
+pub(super) fn node_hits8_by_ray<K: Kernels, N: WideNode>(
+    k: K,
+    node: &N,
+    p: &Packet8,
+    tmax: &[f32; 8],
+    dist: &mut [f32; 8],
+) -> u32 {
+    *dist = [f32::INFINITY; 8];
+    let mut any = 0;
+    for (ray, &tm) in p.rays().iter().zip(tmax) {
+        let mut tn = [0f32; 8];
+        let mut m = node.hits(k, ray, tm, &mut tn);
+        any |= m;
+        while m != 0 {
+            let s = m.trailing_zeros() as usize;
+            m &= m - 1;
+            dist[s] = dist[s].min(tn[s]);
+        }
+    }
+    any
+}
+
+#[inline(always)]
+pub(super) fn tri4_closest8_by_ray<K: Kernels>(k: K, pack: &Tri4, p: &Packet8, best: &mut Best8) {
+    for r in 0..8 {
+        let ray = Ray8::new(Vec3::new(p.o[0][r], p.o[1][r], p.o[2][r]), Vec3::new(p.d[0][r], p.d[1][r], p.d[2][r]));
+        if let Some((t, id, u, v)) = k.tri4_closest(pack, &ray, best.t[r]) {
+            (best.t[r], best.id[r], best.u[r], best.v[r]) = (t, id, u, v);
+        }
+    }
+}
+
+impl Bvh8 {
+    /// Each ray's closest hit with t in [0, tmax), as `intersect` finds it (see the module
+    /// comment for ties).
+    pub fn intersect8(&self, o: &[Vec3; 8], d: &[Vec3; 8], tmax: f32) -> [Option<RawHit>; 8] {
+        let p = Packet8::new(o, d, self.extent);
+        let best = match self.isa {
+            // SAFETY: the token proves the CPU has AVX2 and FMA.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2(k) => unsafe { self.intersect8_avx2(k, &p, tmax) },
+            Isa::Portable => self.intersect8_with(super::kernels::Portable, &p, tmax),
+        };
+        std::array::from_fn(|r| best.hit(r))
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn intersect8_avx2(&self, k: super::kernels::Avx2, p: &Packet8, tmax: f32) -> Best8 {
+        self.intersect8_with(k, p, tmax)
+    }
+
+    #[inline(always)]
+    fn intersect8_with<K: Kernels>(&self, k: K, p: &Packet8, tmax: f32) -> Best8 {
+        let n = self.depth * 7 + 1;
+        let (nodes, qnodes, packs) = (&*self.nodes, &*self.qnodes, &*self.packs);
+        let mut best = Best8::new(tmax);
+        match (qnodes.is_empty(), n <= STACK) {
+            (true, true) => closest8(k, nodes, packs, p, &mut best, &mut [const { MaybeUninit::uninit() }; STACK]),
+            (false, true) => closest8(k, qnodes, packs, p, &mut best, &mut [const { MaybeUninit::uninit() }; STACK]),
+            (true, false) => closest8(k, nodes, packs, p, &mut best, &mut vec![MaybeUninit::uninit(); n]),
+            (false, false) => closest8(k, qnodes, packs, p, &mut best, &mut vec![MaybeUninit::uninit(); n]),
+        }
+        best
+    }
+}
+
+/// The largest of the rays' current tmax: an entry at or beyond it is no ray's to visit.
+#[inline(always)]
+fn widest(best: &Best8) -> f32 {
+    best.t.iter().fold(0.0f32, |a, &b| a.max(b))
+}
+
+#[inline(always)]
+fn closest8<K: Kernels, N: WideNode>(
+    k: K,
+    nodes: &[N],
+    packs: &[Tri4],
+    p: &Packet8,
+    best: &mut Best8,
+    stack: &mut [MaybeUninit<(u32, f32)>],
+) {
+    let mut sp = 0usize;
+    let mut cur = 0u32;
+    let mut far = widest(best);
+    loop {
+        if cur & LEAF == 0 {
+            let node = &nodes[cur as usize];
+            let mut tn = [0f32; 8];
+            let mut m = match &p.test {
+                NodeTest::Span(s) => node.hits_span(k, s, far, &mut tn),
+                NodeTest::Rays(_) => node.hits8(k, p, &best.t, &mut tn),
+            };
+            if m != 0 {
+                let i = m.trailing_zeros() as usize;
+                m &= m - 1;
+                if m == 0 {
+                    cur = node.child(i);
+                    continue;
+                }
+                cur = push_sorted(stack, &mut sp, |s| node.child(s), &tn, i, m, |c| prefetch_child(nodes, packs, c));
+                continue;
+            }
+        } else {
+            let (first, count) = leaf_range(cur);
+            for pack in &packs[first..first + count] {
+                k.tri4_closest8(pack, p, best);
+            }
+            far = widest(best);
+        }
+        loop {
+            if sp == 0 {
+                return;
+            }
+            sp -= 1;
+            // SAFETY: sp < the count of pushed, written slots.
+            let (c, t) = unsafe { read(stack, sp) };
+            if t < far {
+                cur = c;
+                break;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::kernels::*;
+    use super::super::tests::{build, soup};
+    use super::*;
+    use crate::render::sampler::mix64;
+
+    /// Uniform numbers in [0, 1) from a hash chain.
+    fn rng(seed: u64) -> impl FnMut() -> f32 {
+        let mut h = seed;
+        move || {
+            h = mix64(h);
+            (h >> 40) as f32 / (1u64 << 24) as f32
+        }
+    }
+
+    /// Packets of three kinds: a pinhole's rays through one small patch (one origin, the
+    /// directions a pixel apart), rays from nearby origins towards one point (shadow rays to a
+    /// point light), and unrelated rays (mixed signs: the per-ray test).
+    fn packets(n: usize, seed: u64) -> Vec<([Vec3; 8], [Vec3; 8])> {
+        let mut r = rng(seed);
+        (0..n)
+            .map(|i| {
+                let base = Vec3::new(r(), r(), r()) * 14.0 - Vec3::splat(2.0);
+                let aim = Vec3::new(r(), r(), r()) * 10.0;
+                let spread = [1e-3, 2e-2, 1.0][i % 3];
+                let o: [Vec3; 8] = std::array::from_fn(|_| match i % 3 {
+                    0 => base,
+                    1 => base + Vec3::new(r(), r(), r()) * 0.05,
+                    _ => Vec3::new(r(), r(), r()) * 14.0 - Vec3::splat(2.0),
+                });
+                let d: [Vec3; 8] = std::array::from_fn(|k| {
+                    let jitter = Vec3::new(r() - 0.5, r() - 0.5, r() - 0.5) * spread;
+                    ((aim - o[k]).normalize() + jitter).normalize()
+                });
+                (o, d)
+            })
+            .collect()
+    }
+
+    fn check(bvh: &Bvh8, seed: u64) -> (usize, usize) {
+        let (mut hits, mut spans) = (0, 0);
+        for (o, d) in packets(600, seed) {
+            spans += usize::from(matches!(Packet8::new(&o, &d, bvh.extent).test, NodeTest::Span(_)));
+            for tmax in [f32::INFINITY, 6.0] {
+                let got = bvh.intersect8(&o, &d, tmax);
+                for r in 0..8 {
+                    let want = bvh.intersect(o[r], d[r], tmax);
+                    match (want, got[r]) {
+                        (Some(w), Some(g)) => {
+                            hits += 1;
+                            // The same t, bit for bit; another triangle only at an exact tie.
+                            assert_eq!(w.0.to_bits(), g.0.to_bits(), "ray {r} of {o:?} {d:?}");
+                            if w.1 == g.1 {
+                                assert_eq!((w.2.to_bits(), w.3.to_bits()), (g.2.to_bits(), g.3.to_bits()));
+                            }
+                        }
+                        (None, None) => {}
+                        (w, g) => panic!("ray {r} of {o:?} {d:?} (tmax {tmax}): single {w:?}, packet {g:?}"),
+                    }
+                }
+            }
+        }
+        (hits, spans)
+    }
+
+    #[test]
+    fn a_packet_finds_each_rays_own_hit() {
+        let tris = soup(3000, 41);
+        for (quantised, portable) in [(false, false), (true, false), (false, true), (true, true)] {
+            let mut bvh = build(&tris, quantised);
+            if portable {
+                bvh.isa = Isa::Portable;
+            }
+            let (hits, spans) = check(&bvh, 43);
+            assert!(hits > 2000, "{hits}");
+            // The coherent two kinds of packet (and some of the others) take the span test.
+            assert!(spans >= 350, "{spans}");
+        }
+    }
+
+    #[test]
+    fn the_span_test_enters_every_box_a_ray_of_the_packet_enters() {
+        let tris = soup(2000, 47);
+        for quantised in [false, true] {
+            let bvh = build(&tris, quantised);
+            for (o, d) in packets(300, 53) {
+                let p = Packet8::new(&o, &d, bvh.extent);
+                let NodeTest::Span(s) = &p.test else { continue };
+                let tmax = 9.0;
+                let check = |span_mask: u32, span_dist: &[f32; 8], ray_hits: &dyn Fn(&Ray8, &mut [f32; 8]) -> u32| {
+                    for r in 0..8 {
+                        let mut tn = [0f32; 8];
+                        let m = ray_hits(&Ray8::new(o[r], d[r]), &mut tn);
+                        assert_eq!(m & !span_mask, 0, "ray {r} enters a box the span test left out");
+                        for c in (0..8).filter(|c| m & (1 << c) != 0) {
+                            assert!(span_dist[c] <= tn[c], "the span's entry is past the ray's");
+                        }
+                    }
+                };
+                for n in bvh.nodes.iter() {
+                    let mut dist = [0f32; 8];
+                    let mask = node_span_scalar(n, s, tmax, &mut dist);
+                    check(mask, &dist, &|ray, tn| node_hits_scalar(n, ray, tmax, tn));
+                    #[cfg(target_arch = "x86_64")]
+                    if let Some(k) = Avx2::detect_cpu() {
+                        let mut dist2 = [0f32; 8];
+                        assert_eq!(k.node_span(n, s, tmax, &mut dist2), mask);
+                        assert_eq!(dist, dist2);
+                    }
+                }
+                for n in bvh.qnodes.iter() {
+                    let mut dist = [0f32; 8];
+                    let mask = qnode_span_scalar(n, s, tmax, &mut dist);
+                    check(mask, &dist, &|ray, tn| qnode_hits_scalar(n, ray, tmax, tn));
+                    #[cfg(target_arch = "x86_64")]
+                    if let Some(k) = Avx2::detect_cpu() {
+                        let mut dist2 = [0f32; 8];
+                        assert_eq!(k.qnode_span(n, s, tmax, &mut dist2), mask);
+                        assert_eq!(dist, dist2);
+                    }
+                }
+            }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn simd_packet_kernels_equal_the_portable_ones() {
+        let Some(k) = Avx2::detect_cpu() else {
+            eprintln!("simd_packet_kernels_equal_the_portable_ones: skipped, this CPU has no AVX2 + FMA");
+            return;
+        };
+        let tris = soup(400, 59);
+        let bvh = build(&tris, true);
+        for (o, d) in packets(90, 61) {
+            let p = Packet8::new(&o, &d, bvh.extent);
+            let tmax: [f32; 8] = std::array::from_fn(|r| 3.0 + r as f32);
+            if let NodeTest::Rays(_) = p.test {
+                for n in bvh.nodes.iter() {
+                    let (mut a, mut b) = ([0f32; 8], [0f32; 8]);
+                    assert_eq!(k.node_hits8(n, &p, &tmax, &mut a), node_hits8_by_ray(Portable, n, &p, &tmax, &mut b));
+                    assert_eq!(a, b);
+                }
+                for n in bvh.qnodes.iter() {
+                    let (mut a, mut b) = ([0f32; 8], [0f32; 8]);
+                    assert_eq!(k.qnode_hits8(n, &p, &tmax, &mut a), node_hits8_by_ray(Portable, n, &p, &tmax, &mut b));
+                    assert_eq!(a, b);
+                }
+            }
+            for pk in bvh.packs.iter() {
+                let (mut a, mut b) = (Best8::new(20.0), Best8::new(20.0));
+                k.tri4_closest8(pk, &p, &mut a);
+                tri4_closest8_by_ray(Portable, pk, &p, &mut b);
+                let bits = |x: &Best8| (x.t.map(f32::to_bits), x.u.map(f32::to_bits), x.v.map(f32::to_bits), x.id);
+                assert_eq!(bits(&a), bits(&b));
+            }
+        }
+    }
+}
