@@ -282,7 +282,9 @@ impl Bvh {
 
     /// The closest hits (t in [0, tmax)) of eight rays that start and point nearly alike, such
     /// as a pixel's camera rays, traced together: each ray gets the hit `intersect` gives it,
-    /// except that an exact tie in t between two triangles may go to the other one.
+    /// except that an exact tie in t between two triangles may go to the other one, and a ray
+    /// grazing a box may get a hit within the triangle test's edge tolerance just outside it
+    /// (`bvh8/packet.rs`).
     #[inline]
     pub fn intersect8(&self, o: &[Vec3; 8], d: &[Vec3; 8], tmax: f32) -> [Option<Hit>; 8] {
         match &self.tree {

@@ -10,9 +10,7 @@ use glam::Vec3;
 
 use super::RawHit;
 use super::layout::*;
-use super::packet::{
-    Best8, Packet8, Span, node_hits8_by_ray, node_span_scalar, qnode_span_scalar, tri4_closest8_by_ray,
-};
+use super::packet::{Best8, Packet8, Span, node_span_scalar, qnode_span_scalar, tri4_closest8_by_ray};
 
 /// The portable node test (and the AVX2 one's test oracle).
 #[inline(always)]
@@ -83,30 +81,6 @@ fn slab_lanes_avx2(
     (near, _mm256_cmp_ps::<_CMP_LE_OQ>(near, far))
 }
 
-/// A packet's slab tests (`node_hits8_by_ray` in registers): each ray's own test, the
-/// entered lanes OR-ed and the entry distances of the rays that enter kept at their minimum.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[inline]
-fn slabs8_avx2(
-    plane: impl Fn(&Ray8, usize, usize) -> std::arch::x86_64::__m256,
-    p: &Packet8,
-    tmax: &[f32; 8],
-    dist: &mut [f32; 8],
-) -> u32 {
-    use std::arch::x86_64::*;
-    let inf = _mm256_set1_ps(f32::INFINITY);
-    let (mut nearest, mut any) = (inf, _mm256_setzero_ps());
-    for (ray, &tm) in p.rays().iter().zip(tmax) {
-        let (near, hit) = slab_lanes_avx2(|a, w| plane(ray, a, w), ray, tm);
-        nearest = _mm256_min_ps(nearest, _mm256_blendv_ps(inf, near, hit));
-        any = _mm256_or_ps(any, hit);
-    }
-    // SAFETY: dist holds 8 f32s, the 32 bytes an unaligned store writes.
-    unsafe { _mm256_storeu_ps(dist.as_mut_ptr(), nearest) };
-    _mm256_movemask_ps(any) as u32
-}
-
 /// `node_hits_scalar` with AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
@@ -119,19 +93,6 @@ fn node_hits_avx2(node: &Node, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 
         _mm256_fmsub_ps(v, _mm256_set1_ps(ray.rdir[axis]), _mm256_set1_ps(ray.org_rdir[axis]))
     };
     slabs_avx2(plane, ray, tmax, tn)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[inline]
-fn node_hits8_avx2(node: &Node, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
-    use std::arch::x86_64::*;
-    let plane = |ray: &Ray8, axis: usize, which: usize| {
-        // SAFETY: as in node_hits_avx2.
-        let v = unsafe { _mm256_load_ps(node.bounds[which].as_ptr()) };
-        _mm256_fmsub_ps(v, _mm256_set1_ps(ray.rdir[axis]), _mm256_set1_ps(ray.org_rdir[axis]))
-    };
-    slabs8_avx2(plane, p, tmax, dist)
 }
 
 /// Plane distance per axis for a quantised node: q * (scale rdir) + (lo rdir - o rdir).
@@ -163,24 +124,6 @@ fn qnode_hits_avx2(node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u3
         _mm256_fmadd_ps(q, _mm256_set1_ps(m), _mm256_set1_ps(c))
     };
     slabs_avx2(plane, ray, tmax, tn)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[inline]
-fn qnode_hits8_avx2(node: &QNode, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
-    use std::arch::x86_64::*;
-    // The 6 rows widened once for the 8 rays.
-    let rows: [__m256; 6] = std::array::from_fn(|which| {
-        // SAFETY: as in qnode_hits_avx2.
-        let q8 = unsafe { _mm_loadl_epi64(node.q[which].as_ptr() as *const __m128i) };
-        _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(q8))
-    });
-    let plane = |ray: &Ray8, axis: usize, which: usize| {
-        let (m, c) = qnode_affine(node, ray, axis);
-        _mm256_fmadd_ps(rows[which], _mm256_set1_ps(m), _mm256_set1_ps(c))
-    };
-    slabs8_avx2(plane, p, tmax, dist)
 }
 
 /// How far outside a triangle (in barycentric units) a hit still counts. Möller-Trumbore
@@ -424,14 +367,6 @@ pub(super) trait Kernels: Copy {
     fn qnode_hits(self, node: &QNode, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32;
     /// Nearest lane hit with t in [0, tmax).
     fn tri4_closest(self, p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit>;
-    /// `node_hits` for each ray of a packet: the lanes any ray enters, and per lane the
-    /// nearest entry of the rays that enter it.
-    fn node_hits8(self, node: &Node, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
-        node_hits8_by_ray(self, node, p, tmax, dist)
-    }
-    fn qnode_hits8(self, node: &QNode, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
-        node_hits8_by_ray(self, node, p, tmax, dist)
-    }
     /// `tri4_closest` for each ray of a packet, lowering the rays' `best` where it hits.
     fn tri4_closest8(self, pk: &Tri4, p: &Packet8, best: &mut Best8) {
         tri4_closest8_by_ray(self, pk, p, best)
@@ -499,16 +434,6 @@ impl Kernels for Avx2 {
     fn tri4_closest(self, p: &Tri4, ray: &Ray8, tmax: f32) -> Option<RawHit> {
         // SAFETY: as in node_hits.
         unsafe { tri4_closest_sse(p, ray, tmax) }
-    }
-    #[inline(always)]
-    fn node_hits8(self, node: &Node, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
-        // SAFETY: as in node_hits.
-        unsafe { node_hits8_avx2(node, p, tmax, dist) }
-    }
-    #[inline(always)]
-    fn qnode_hits8(self, node: &QNode, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
-        // SAFETY: as in node_hits.
-        unsafe { qnode_hits8_avx2(node, p, tmax, dist) }
     }
     #[inline(always)]
     fn tri4_closest8(self, pk: &Tri4, p: &Packet8, best: &mut Best8) {

@@ -1,16 +1,23 @@
-//! Eight rays traced together (a pixel's camera rays): a node's children are tested against
-//! every ray of the packet and entered when any ray enters them, the nearest first by the
-//! packet's nearest entry; a leaf's triangles are tested one at a time against all eight rays,
-//! in AVX2 lanes. Rays that start together and point nearly the same way meet nearly the same
-//! nodes, so a packet pays the traversal's loads, sorting and branches once for eight rays, and
-//! its triangle tests fill eight lanes where a single ray's fill four.
+//! Eight rays traced together (a pixel's camera rays): where every axis's direction has one
+//! sign across the rays, a node is tested once for the packet against the bounds of its rays
+//! (`Span`) and each child is entered when any ray may enter it, the nearest first; a leaf's
+//! triangles are tested one at a time against all eight rays, in AVX2 lanes. Rays that start
+//! together and point nearly the same way meet nearly the same nodes, so a packet pays the
+//! traversal's node tests, sorting and branches once for eight rays, and its triangle tests
+//! fill eight lanes where a single ray's fill four. A packet whose directions differ in sign on
+//! some axis is traced ray by ray (its span would bound nothing; per-ray node tests in a
+//! packet measured half the single rays' rate on incoherent rays).
 //!
-//! Each ray's hit is the one its single-ray traversal finds: every node test is that ray's own
-//! slab test and every triangle test its own Möller-Trumbore arithmetic, operation for
-//! operation, so a triangle gives a ray the same t and barycentrics either way. A packet only
-//! tests more triangles (those another ray needed), and any of them that a ray hits is a real
-//! hit, so its nearest hit is the same. Only an exact tie in t between two triangles (a ray
-//! through a shared edge) may go to the other triangle, at the same t.
+//! Each ray's hit is, but for two rare cases, the one its single-ray traversal finds: every
+//! triangle test is its own Möller-Trumbore arithmetic, operation for operation, so a triangle
+//! gives a ray the same t and barycentrics either way, and the span test enters every box the
+//! ray's own test enters. A packet only tests more triangles (those another ray needed), and
+//! any of them that a ray hits is a real hit. The two cases: an exact tie in t between two
+//! triangles (a ray through a shared edge) may go to the other triangle, at the same t; and a
+//! ray that grazes a box its own test just rejects may be given a hit the triangle test's edge
+//! tolerance (`EDGE_EPSILON`, a millionth of the triangle) finds just outside that box. Both
+//! results are within the tests' tolerances; which one a ray gets depends only on the packet,
+//! so renders stay deterministic.
 
 use std::mem::MaybeUninit;
 
@@ -21,21 +28,11 @@ use super::layout::*;
 use super::traverse::{WideNode, prefetch_child, push_sorted, read};
 use super::{Bvh8, Isa, RawHit};
 
-/// The packet: each ray's slab terms, and the origins and directions across the rays.
+/// The packet: the origins and directions across the rays, and their bounds.
 pub(super) struct Packet8 {
     pub(super) o: [[f32; 8]; 3],
     pub(super) d: [[f32; 8]; 3],
-    pub(super) test: NodeTest,
-}
-
-/// How the packet meets a node.
-// A packet lives on the stack for one traversal: boxing the rays would allocate per packet.
-#[allow(clippy::large_enum_variant)]
-pub(super) enum NodeTest {
-    /// Every axis's direction has one sign across the packet: one test of the rays' bounds.
-    Span(Span),
-    /// Otherwise each ray's own test.
-    Rays([Ray8; 8]),
+    pub(super) span: Span,
 }
 
 /// Bounds of the packet's rays where every axis's direction has one sign across them. A ray's
@@ -60,43 +57,33 @@ pub(super) struct Span {
 }
 
 impl Packet8 {
-    /// `extent`: the largest absolute coordinate of the tree's boxes.
-    pub(super) fn new(o: &[Vec3; 8], d: &[Vec3; 8], extent: f32) -> Packet8 {
+    /// `extent`: the largest absolute coordinate of the tree's boxes. `None` where some axis's
+    /// directions differ in sign.
+    pub(super) fn new(o: &[Vec3; 8], d: &[Vec3; 8], extent: f32) -> Option<Packet8> {
         let o3: [[f32; 8]; 3] = [0, 1, 2].map(|k| std::array::from_fn(|r| o[r][k]));
         let d3: [[f32; 8]; 3] = [0, 1, 2].map(|k| std::array::from_fn(|r| d[r][k]));
         let rdir: [[f32; 8]; 3] = d3.map(|row| row.map(Ray8::inverse));
         let negative = |k: usize| rdir[k][0] < 0.0;
-        let common = (0..3).all(|k| rdir[k].iter().all(|&x| (x < 0.0) == negative(k)));
-        let test = if common {
-            let lo = |v: &[f32; 8]| v.iter().fold(f32::INFINITY, |a, &b| a.min(b));
-            let hi = |v: &[f32; 8]| v.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
-            let span = |k: usize| {
-                let (rl, rh, ol, oh) = (lo(&rdir[k]), hi(&rdir[k]), lo(&o3[k]), hi(&o3[k]));
-                let (o_near, o_far) = if negative(k) { (ol, oh) } else { (oh, ol) };
-                let margin = (extent + ol.abs().max(oh.abs())) * rl.abs().max(rh.abs()) * (1.0 / (1 << 20) as f32);
-                ([rl, rh], o_near, o_far, margin)
-            };
-            let a = [span(0), span(1), span(2)];
-            NodeTest::Span(Span {
-                rdir: a.map(|x| x.0),
-                o_near: a.map(|x| x.1),
-                o_far: a.map(|x| x.2),
-                margin: a.map(|x| x.3),
-                near: [0, 1, 2].map(|k| 2 * k + usize::from(negative(k))),
-            })
-        } else {
-            NodeTest::Rays(std::array::from_fn(|r| Ray8::new(o[r], d[r])))
-        };
-        Packet8 { o: o3, d: d3, test }
-    }
-
-    /// The rays, for the per-ray tests.
-    #[inline(always)]
-    pub(super) fn rays(&self) -> &[Ray8; 8] {
-        match &self.test {
-            NodeTest::Rays(r) => r,
-            NodeTest::Span(_) => unreachable!("a packet with a span is tested by its span"),
+        if !(0..3).all(|k| rdir[k].iter().all(|&x| (x < 0.0) == negative(k))) {
+            return None;
         }
+        let lo = |v: &[f32; 8]| v.iter().fold(f32::INFINITY, |a, &b| a.min(b));
+        let hi = |v: &[f32; 8]| v.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
+        let axis = |k: usize| {
+            let (rl, rh, ol, oh) = (lo(&rdir[k]), hi(&rdir[k]), lo(&o3[k]), hi(&o3[k]));
+            let (o_near, o_far) = if negative(k) { (ol, oh) } else { (oh, ol) };
+            let margin = (extent + ol.abs().max(oh.abs())) * rl.abs().max(rh.abs()) * (1.0 / (1 << 20) as f32);
+            ([rl, rh], o_near, o_far, margin)
+        };
+        let a = [axis(0), axis(1), axis(2)];
+        let span = Span {
+            rdir: a.map(|x| x.0),
+            o_near: a.map(|x| x.1),
+            o_far: a.map(|x| x.2),
+            margin: a.map(|x| x.3),
+            near: [0, 1, 2].map(|k| 2 * k + usize::from(negative(k))),
+        };
+        Some(Packet8 { o: o3, d: d3, span })
     }
 }
 
@@ -156,8 +143,8 @@ pub(super) struct Best8 {
 }
 
 impl Best8 {
-    fn new(tmax: f32) -> Best8 {
-        Best8 { t: [tmax; 8], u: [0.0; 8], v: [0.0; 8], id: [u32::MAX; 8] }
+    fn new(tmax: [f32; 8]) -> Best8 {
+        Best8 { t: tmax, u: [0.0; 8], v: [0.0; 8], id: [u32::MAX; 8] }
     }
 
     fn hit(&self, r: usize) -> Option<RawHit> {
@@ -165,30 +152,7 @@ impl Best8 {
     }
 }
 
-/// The portable packet kernels: each ray through the single-ray kernels.
-#[inline(always)]
-pub(super) fn node_hits8_by_ray<K: Kernels, N: WideNode>(
-    k: K,
-    node: &N,
-    p: &Packet8,
-    tmax: &[f32; 8],
-    dist: &mut [f32; 8],
-) -> u32 {
-    *dist = [f32::INFINITY; 8];
-    let mut any = 0;
-    for (ray, &tm) in p.rays().iter().zip(tmax) {
-        let mut tn = [0f32; 8];
-        let mut m = node.hits(k, ray, tm, &mut tn);
-        any |= m;
-        while m != 0 {
-            let s = m.trailing_zeros() as usize;
-            m &= m - 1;
-            dist[s] = dist[s].min(tn[s]);
-        }
-    }
-    any
-}
-
+/// The portable packet kernel: each ray through the single-ray kernel.
 #[inline(always)]
 pub(super) fn tri4_closest8_by_ray<K: Kernels>(k: K, pack: &Tri4, p: &Packet8, best: &mut Best8) {
     for r in 0..8 {
@@ -201,45 +165,55 @@ pub(super) fn tri4_closest8_by_ray<K: Kernels>(k: K, pack: &Tri4, p: &Packet8, b
 
 impl Bvh8 {
     /// Each ray's closest hit with t in [0, tmax), as `intersect` finds it (see the module
-    /// comment for ties).
+    /// comment for the two rare exceptions).
     pub fn intersect8(&self, o: &[Vec3; 8], d: &[Vec3; 8], tmax: f32) -> [Option<RawHit>; 8] {
-        let p = Packet8::new(o, d, self.extent);
-        let best = match self.isa {
+        // (The set-up compiled for AVX2 with the traversal, to vectorise its reciprocals,
+        // traced the packets of `bake bench rays` at 0.77x this rate.)
+        let Some(p) = Packet8::new(o, d, self.extent) else {
+            return std::array::from_fn(|r| self.intersect(o[r], d[r], tmax));
+        };
+        let mut best = Best8::new([tmax; 8]);
+        self.run(&p, &mut best);
+        std::array::from_fn(|r| best.hit(r))
+    }
+
+    /// The traversal for the kernels this tree chose.
+    #[inline]
+    fn run(&self, p: &Packet8, best: &mut Best8) {
+        match self.isa {
             // SAFETY: the token proves the CPU has AVX2 and FMA.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2(k) => unsafe { self.intersect8_avx2(k, &p, tmax) },
-            Isa::Portable => self.intersect8_with(super::kernels::Portable, &p, tmax),
-        };
-        std::array::from_fn(|r| best.hit(r))
+            Isa::Avx2(k) => unsafe { self.run_avx2(k, p, best) },
+            Isa::Portable => self.run_with(super::kernels::Portable, p, best),
+        }
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn intersect8_avx2(&self, k: super::kernels::Avx2, p: &Packet8, tmax: f32) -> Best8 {
-        self.intersect8_with(k, p, tmax)
+    fn run_avx2(&self, k: super::kernels::Avx2, p: &Packet8, best: &mut Best8) {
+        self.run_with(k, p, best)
     }
 
     #[inline(always)]
-    fn intersect8_with<K: Kernels>(&self, k: K, p: &Packet8, tmax: f32) -> Best8 {
+    fn run_with<K: Kernels>(&self, k: K, p: &Packet8, best: &mut Best8) {
         let n = self.depth * 7 + 1;
         let (nodes, qnodes, packs) = (&*self.nodes, &*self.qnodes, &*self.packs);
-        let mut best = Best8::new(tmax);
         match (qnodes.is_empty(), n <= STACK) {
-            (true, true) => closest8(k, nodes, packs, p, &mut best, &mut [const { MaybeUninit::uninit() }; STACK]),
-            (false, true) => closest8(k, qnodes, packs, p, &mut best, &mut [const { MaybeUninit::uninit() }; STACK]),
-            (true, false) => closest8(k, nodes, packs, p, &mut best, &mut vec![MaybeUninit::uninit(); n]),
-            (false, false) => closest8(k, qnodes, packs, p, &mut best, &mut vec![MaybeUninit::uninit(); n]),
+            (true, true) => closest8(k, nodes, packs, p, best, &mut [const { MaybeUninit::uninit() }; STACK]),
+            (false, true) => closest8(k, qnodes, packs, p, best, &mut [const { MaybeUninit::uninit() }; STACK]),
+            (true, false) => closest8(k, nodes, packs, p, best, &mut vec![MaybeUninit::uninit(); n]),
+            (false, false) => closest8(k, qnodes, packs, p, best, &mut vec![MaybeUninit::uninit(); n]),
         }
-        best
     }
 }
 
 /// The largest of the rays' current tmax: an entry at or beyond it is no ray's to visit.
 #[inline(always)]
 fn widest(best: &Best8) -> f32 {
-    best.t.iter().fold(0.0f32, |a, &b| a.max(b))
+    best.t.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b))
 }
 
+/// Each ray's closest hit, lowering its `best`.
 #[inline(always)]
 fn closest8<K: Kernels, N: WideNode>(
     k: K,
@@ -256,10 +230,7 @@ fn closest8<K: Kernels, N: WideNode>(
         if cur & LEAF == 0 {
             let node = &nodes[cur as usize];
             let mut tn = [0f32; 8];
-            let mut m = match &p.test {
-                NodeTest::Span(s) => node.hits_span(k, s, far, &mut tn),
-                NodeTest::Rays(_) => node.hits8(k, p, &best.t, &mut tn),
-            };
+            let mut m = node.hits_span(k, &p.span, far, &mut tn);
             if m != 0 {
                 let i = m.trailing_zeros() as usize;
                 m &= m - 1;
@@ -335,7 +306,7 @@ mod tests {
     fn check(bvh: &Bvh8, seed: u64) -> (usize, usize) {
         let (mut hits, mut spans) = (0, 0);
         for (o, d) in packets(600, seed) {
-            spans += usize::from(matches!(Packet8::new(&o, &d, bvh.extent).test, NodeTest::Span(_)));
+            spans += usize::from(Packet8::new(&o, &d, bvh.extent).is_some());
             for tmax in [f32::INFINITY, 6.0] {
                 let got = bvh.intersect8(&o, &d, tmax);
                 for r in 0..8 {
@@ -379,8 +350,8 @@ mod tests {
         for quantised in [false, true] {
             let bvh = build(&tris, quantised);
             for (o, d) in packets(300, 53) {
-                let p = Packet8::new(&o, &d, bvh.extent);
-                let NodeTest::Span(s) = &p.test else { continue };
+                let Some(p) = Packet8::new(&o, &d, bvh.extent) else { continue };
+                let s = &p.span;
                 let tmax = 9.0;
                 let check = |span_mask: u32, span_dist: &[f32; 8], ray_hits: &dyn Fn(&Ray8, &mut [f32; 8]) -> u32| {
                     for r in 0..8 {
@@ -428,22 +399,9 @@ mod tests {
         let tris = soup(400, 59);
         let bvh = build(&tris, true);
         for (o, d) in packets(90, 61) {
-            let p = Packet8::new(&o, &d, bvh.extent);
-            let tmax: [f32; 8] = std::array::from_fn(|r| 3.0 + r as f32);
-            if let NodeTest::Rays(_) = p.test {
-                for n in bvh.nodes.iter() {
-                    let (mut a, mut b) = ([0f32; 8], [0f32; 8]);
-                    assert_eq!(k.node_hits8(n, &p, &tmax, &mut a), node_hits8_by_ray(Portable, n, &p, &tmax, &mut b));
-                    assert_eq!(a, b);
-                }
-                for n in bvh.qnodes.iter() {
-                    let (mut a, mut b) = ([0f32; 8], [0f32; 8]);
-                    assert_eq!(k.qnode_hits8(n, &p, &tmax, &mut a), node_hits8_by_ray(Portable, n, &p, &tmax, &mut b));
-                    assert_eq!(a, b);
-                }
-            }
+            let Some(p) = Packet8::new(&o, &d, bvh.extent) else { continue };
             for pk in bvh.packs.iter() {
-                let (mut a, mut b) = (Best8::new(20.0), Best8::new(20.0));
+                let (mut a, mut b) = (Best8::new([20.0; 8]), Best8::new([20.0; 8]));
                 k.tri4_closest8(pk, &p, &mut a);
                 tri4_closest8_by_ray(Portable, pk, &p, &mut b);
                 let bits = |x: &Best8| (x.t.map(f32::to_bits), x.u.map(f32::to_bits), x.v.map(f32::to_bits), x.id);

@@ -9,7 +9,7 @@ use glam::Vec3;
 use super::kernels::Avx2;
 use super::kernels::{Kernels, Portable};
 use super::layout::*;
-use super::packet::{Packet8, Span};
+use super::packet::Span;
 use super::{Bvh8, Isa, LINEAR, MotionBvh8, RawHit};
 use crate::eval::world::ArcSegment;
 
@@ -456,9 +456,6 @@ fn any<K: Kernels, S: Source>(k: K, src: &S, ray: &Ray8, tmax: f32, stack: &mut 
 pub(super) trait WideNode {
     /// Bit s set when the ray enters child s's box at t <= tmax; tn gets the entry distances.
     fn hits<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32;
-    /// Bit s set when any ray of the packet enters child s's box at t <= its tmax; `dist`
-    /// gets the nearest of those rays' entry distances.
-    fn hits8<K: Kernels>(&self, k: K, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32;
     /// The lanes some ray of a packet within `s` may enter before `tmax` (every lane one of
     /// its rays enters, perhaps more), and the least entry distance.
     fn hits_span<K: Kernels>(&self, k: K, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32;
@@ -469,10 +466,6 @@ impl WideNode for Node {
     #[inline(always)]
     fn hits<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
         k.node_hits(self, ray, tmax, tn)
-    }
-    #[inline(always)]
-    fn hits8<K: Kernels>(&self, k: K, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
-        k.node_hits8(self, p, tmax, dist)
     }
     #[inline(always)]
     fn hits_span<K: Kernels>(&self, k: K, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
@@ -490,10 +483,6 @@ impl<T: WideNode> WideNode for &T {
         (**self).hits(k, ray, tmax, tn)
     }
     #[inline(always)]
-    fn hits8<K: Kernels>(&self, k: K, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
-        (**self).hits8(k, p, tmax, dist)
-    }
-    #[inline(always)]
     fn hits_span<K: Kernels>(&self, k: K, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
         (**self).hits_span(k, s, tmax, dist)
     }
@@ -507,10 +496,6 @@ impl WideNode for QNode {
     #[inline(always)]
     fn hits<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32, tn: &mut [f32; 8]) -> u32 {
         k.qnode_hits(self, ray, tmax, tn)
-    }
-    #[inline(always)]
-    fn hits8<K: Kernels>(&self, k: K, p: &Packet8, tmax: &[f32; 8], dist: &mut [f32; 8]) -> u32 {
-        k.qnode_hits8(self, p, tmax, dist)
     }
     #[inline(always)]
     fn hits_span<K: Kernels>(&self, k: K, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
