@@ -115,9 +115,8 @@ fn frames_are_bit_identical_across_thread_counts_and_subsets() {
 fn camera_ray_packets_render_what_single_rays_render() {
     // A pixel's camera rays are traced 8 at a time; each must find the hit it finds alone, but
     // for the rare ray that grazes a box (a hit within the triangle test's edge tolerance just
-    // outside it) or an exact tie. These scenes' camera rays render the same bits; shadow rays
-    // traced as packets (tried, not kept) made 16 of 65,536 pixels of a 256x256 Cornell box
-    // differ by at most 1e-4. 12 spp: a full packet and a short one of 4. The flythrough's
+    // outside it) or an exact tie: 2 of the flythrough's 48 frames differ from single rays in a
+    // few pixels, by at most 2/255. 12 spp: a full packet and a short one of 4. The flythrough's
     // bunny is a deep tree, the kit a textured sphere under a point light and a sun.
     let dir = tempfile::tempdir().unwrap();
     for (name, scene) in [

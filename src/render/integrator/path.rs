@@ -179,6 +179,9 @@ impl Renderer {
         self.li_with::<false>(origin, dir, Some(hit), sampler, time)
     }
 
+    // Inlined into `li` and `li_traced`: called from both, it was 1.06x the time of a
+    // flythrough bake (four pairs), its first hit passed through the stack.
+    #[inline(always)]
     fn li_with<const MOVING: bool>(
         &self,
         mut origin: Vec3,
