@@ -120,7 +120,7 @@ struct PixelResult {
 
 /// Takes sample `i` of pixel (x, y) (`pixel` its row-major index) into the sums, drawing
 /// through the sampler given (whose per-pixel tables it reuses across a pixel's samples).
-type SampleFn<'a> = dyn Fn(&mut Sampler, u32, u32, u64, u32, &mut PixelSum) + Sync + 'a;
+type SamplesFn<'a> = dyn Fn(&mut Sampler, u32, u32, u64, std::ops::Range<u32>, &mut PixelResult) + Sync + 'a;
 
 /// Tile edge in pixels: small enough to balance two cores, large enough to amortise scheduling.
 const TILE: u32 = 16;
@@ -279,40 +279,44 @@ impl Renderer {
         // A pixel's camera rays traced 8 at a time (`Bvh::intersect8`): the same hits, for
         // less traversal. Not where the tree moves or a ray may pass through a surface (alpha).
         let packets = self.packets;
-        let samples = |smp: &mut Sampler, x: u32, y: u32, pixel: u64, upto: u32, p: &mut PixelResult| {
-            let mut i = 0;
-            while i < upto {
-                let n = (upto - i).min(8);
-                if !packets || n == 1 {
-                    if i == upto / 2 {
-                        p.half = p.sum.radiance_sum();
+        // Samples `range` of a pixel, the sum of those before `range.end / 2` kept as `half`.
+        let samples =
+            |smp: &mut Sampler, x: u32, y: u32, pixel: u64, range: std::ops::Range<u32>, p: &mut PixelResult| {
+                let (mut i, upto) = (range.start, range.end);
+                while i < upto {
+                    let n = (upto - i).min(8);
+                    if !packets || n == 1 {
+                        if i == upto / 2 {
+                            p.half = p.sum.radiance_sum();
+                        }
+                        sample(smp, x, y, pixel, i, &mut p.sum);
+                        i += 1;
+                        continue;
                     }
-                    sample(smp, x, y, pixel, i, &mut p.sum);
-                    i += 1;
-                    continue;
-                }
-                let (mut o, mut d, mut time) = ([glam::Vec3::ZERO; 8], [glam::Vec3::ZERO; 8], [0f32; 8]);
-                for j in 0..n as usize {
-                    fs.restart(smp, x, y, pixel, i + j as u32);
-                    (time[j], (o[j], d[j])) = camera_ray(x, y, camera_numbers(smp));
-                }
-                // A short packet repeats its first ray.
-                for j in n as usize..8 {
-                    (o[j], d[j]) = (o[0], d[0]);
-                }
-                let hits = self.accel.intersect8(&o, &d, f32::INFINITY);
-                for j in 0..n as usize {
-                    if i + j as u32 == upto / 2 {
-                        p.half = p.sum.radiance_sum();
+                    let (mut o, mut d, mut time) = ([glam::Vec3::ZERO; 8], [glam::Vec3::ZERO; 8], [0f32; 8]);
+                    let mut at = [smp.position(); 8];
+                    for j in 0..n as usize {
+                        fs.restart(smp, x, y, pixel, i + j as u32);
+                        (time[j], (o[j], d[j])) = camera_ray(x, y, camera_numbers(smp));
+                        at[j] = smp.position();
                     }
-                    // The sample's stream again, up to where the path's numbers start.
-                    fs.restart(smp, x, y, pixel, i + j as u32);
-                    camera_numbers(smp);
-                    p.sum.add(&self.li_traced(o[j], d[j], hits[j], smp, time[j]));
+                    // A short packet repeats its first ray.
+                    for j in n as usize..8 {
+                        (o[j], d[j]) = (o[0], d[0]);
+                    }
+                    let hits = self.accel.intersect8(&o, &d, f32::INFINITY);
+                    for j in 0..n as usize {
+                        if i + j as u32 == upto / 2 {
+                            p.half = p.sum.radiance_sum();
+                        }
+                        // The sample's stream again, from where its camera's numbers ended.
+                        fs.restart(smp, x, y, pixel, i + j as u32);
+                        smp.resume(at[j]);
+                        p.sum.add(&self.li_traced(o[j], d[j], hits[j], smp, time[j]));
+                    }
+                    i += n;
                 }
-                i += n;
-            }
-        };
+            };
         let tile_pixels = |tx: u32, ty: u32| {
             let (x0, y0) = (tx * TILE, ty * TILE);
             let (x1, y1) = ((x0 + TILE).min(s.width), (y0 + TILE).min(s.height));
@@ -331,7 +335,7 @@ impl Renderer {
                 let out = tile_pixels(tx, ty)
                     .map(|(x, y, pixel)| {
                         let mut p = PixelResult::default();
-                        samples(&mut smp, x, y, pixel, upto, &mut p);
+                        samples(&mut smp, x, y, pixel, 0..upto, &mut p);
                         if let Some((a, _)) = adaptive {
                             p.converged = a.converged(p.sum.radiance_sum(), p.half, upto);
                         }
@@ -358,7 +362,7 @@ impl Renderer {
             }
         }
         if let Some((a, _)) = adaptive {
-            self.adapt(a, &mut pixels, &sample, on_tile, cancel)?;
+            self.adapt(a, &mut pixels, &samples, on_tile, cancel)?;
         }
         let mut img = Image::new(s.width, s.height);
         let (mut albedo, mut normal) = if aovs {
@@ -405,7 +409,7 @@ impl Renderer {
         &self,
         a: film::Adaptive,
         pixels: &mut [PixelResult],
-        sample: &SampleFn<'_>,
+        samples: &SamplesFn<'_>,
         on_tile: &(dyn Fn(u64) + Sync),
         cancel: &AtomicBool,
     ) -> Option<()> {
@@ -443,8 +447,8 @@ impl Renderer {
                     let (x, y) = ((*i % w) as u32, (*i / w) as u32);
                     let n = p.sum.samples;
                     let end = (2 * n).min(s.spp);
-                    p.half = p.sum.radiance_sum();
-                    (n..end).for_each(|k| sample(&mut smp, x, y, *i as u64, k, &mut p.sum));
+                    // (`half` is the sum at n = end / 2 where the check below looks at it.)
+                    samples(&mut smp, x, y, *i as u64, n..end, p);
                     p.converged = end == 2 * n && a.converged(p.sum.radiance_sum(), p.half, end);
                     taken += (end - n) as u64;
                 }

@@ -154,6 +154,14 @@ impl FrameSampler {
     }
 }
 
+/// A sample's place in its stream (`Sampler::position`).
+#[derive(Debug, Clone, Copy)]
+pub struct StreamPosition {
+    dim: u32,
+    ahead: [(f32, f32); 3],
+    ahead_dim: u32,
+}
+
 /// What the padded Sobol sampler computes once per pixel and dimension rather than once per
 /// sample: the dimension's hash seeds and, unless sampling is adaptive, its shuffle of the
 /// pixel's sample indices (a Fisher-Yates shuffle of 0..spp from the dimension's hash).
@@ -397,6 +405,21 @@ impl Sampler {
             return [a, b, c];
         }
         [self.next_2d(), self.next_2d(), self.next_2d()]
+    }
+
+    /// Where the current sample's stream stands: `resume` takes it up there again after
+    /// another sample of the same pixel has drawn through this sampler.
+    #[inline]
+    pub fn position(&self) -> StreamPosition {
+        StreamPosition { dim: self.dim, ahead: self.ahead, ahead_dim: self.ahead_dim }
+    }
+
+    /// Continues a sample's stream from `p` (its `position`), once `FrameSampler::restart`
+    /// has made this sampler the sample's again: the same numbers as if it had gone on
+    /// unbroken, without drawing again what came before.
+    #[inline]
+    pub fn resume(&mut self, p: StreamPosition) {
+        (self.dim, self.ahead, self.ahead_dim) = (p.dim, p.ahead, p.ahead_dim);
     }
 
     /// `next_2d()`, for the camera, when the next draw is the first vertex's `next_vertex()`:

@@ -225,3 +225,34 @@ fn independent_is_uniform() {
     }
     assert!((sum / n as f64 - 0.5).abs() < 0.01);
 }
+
+#[test]
+fn a_stream_left_and_resumed_draws_what_an_unbroken_one_does() {
+    // The renderer draws a pixel's camera numbers for 8 samples, traces their rays together,
+    // then takes each sample's stream up again where it stood (its first vertex's numbers
+    // already drawn with the camera's).
+    for kind in [SamplerKind::Sobol, SamplerKind::ZSobol, SamplerKind::Independent] {
+        for (spp, block) in [(8u32, None), (24, None), (64, Some(16))] {
+            let fs = FrameSampler::new(kind, 9, 1, spp, 16, 16);
+            let fs = block.map_or(fs, |b| fs.with_blocks(b));
+            let (x, y, pixel) = (5, 7, 7 * 16 + 5);
+            let mut s = Sampler::blank();
+            let mut at = Vec::new();
+            for i in 0..spp {
+                fs.restart(&mut s, x, y, pixel, i);
+                s.next_2d_then_vertex();
+                at.push(s.position());
+            }
+            for i in 0..spp {
+                fs.restart(&mut s, x, y, pixel, i);
+                s.resume(at[i as usize]);
+                let mut unbroken = fs.start(x, y, pixel, i);
+                unbroken.next_2d_then_vertex();
+                for _ in 0..4 {
+                    assert_eq!(s.next_vertex(), unbroken.next_vertex(), "{kind:?} spp {spp} sample {i}");
+                }
+                assert_eq!(s.next_1d(), unbroken.next_1d());
+            }
+        }
+    }
+}
