@@ -276,8 +276,9 @@ impl Renderer {
             let (time, (o, d)) = camera_ray(x, y, camera_numbers(smp));
             sum.add(&self.li(o, d, smp, time));
         };
-        // A pixel's camera rays traced 8 at a time (`Bvh::intersect8`): the same hits, for
-        // less traversal. Not where the tree moves or a ray may pass through a surface (alpha).
+        // A pixel's camera rays traced 8 at a time (`Bvh::intersect8`): the same hits but for
+        // rare ties and grazing rays (`bvh8/packet.rs`), for less traversal. Not where the tree
+        // moves or a ray may pass through a surface (alpha).
         let packets = self.packets;
         // Samples `range` of a pixel, the sum of those before `range.end / 2` kept as `half`.
         let samples =
