@@ -25,7 +25,7 @@ use glam::Vec3;
 
 use super::kernels::Kernels;
 use super::layout::*;
-use super::traverse::{WideNode, prefetch_child, push_sorted, read};
+use super::traverse::{WideNode, pop_before, prefetch_child, push_sorted};
 use super::{Bvh8, Isa, RawHit};
 
 /// The packet: the origins and directions across the rays, and their bounds.
@@ -248,17 +248,9 @@ fn closest8<K: Kernels, N: WideNode>(
             }
             far = widest(best);
         }
-        loop {
-            if sp == 0 {
-                return;
-            }
-            sp -= 1;
-            // SAFETY: sp < the count of pushed, written slots.
-            let (c, t) = unsafe { read(stack, sp) };
-            if t < far {
-                cur = c;
-                break;
-            }
+        match pop_before(stack, &mut sp, far) {
+            Some(c) => cur = c,
+            None => return,
         }
     }
 }

@@ -347,19 +347,26 @@ fn closest<K: Kernels, S: Source>(
             src.leaf_closest(k, cur, ray, &mut tmax, &mut best);
         }
         // Pop the nearest entry that still starts before the closest hit.
-        loop {
-            if sp == 0 {
-                return best;
-            }
-            sp -= 1;
-            // SAFETY: sp < the count of pushed, written slots.
-            let (c, t) = unsafe { read(stack, sp) };
-            if t < tmax {
-                cur = c;
-                break;
-            }
+        match pop_before(stack, &mut sp, tmax) {
+            Some(c) => cur = c,
+            None => return best,
         }
     }
+}
+
+/// Pops the nearest stack entry that starts before `tmax` (those beyond it go unvisited);
+/// `None` when the stack runs out.
+#[inline(always)]
+pub(super) fn pop_before(stack: &[MaybeUninit<(u32, f32)>], sp: &mut usize, tmax: f32) -> Option<u32> {
+    while *sp > 0 {
+        *sp -= 1;
+        // SAFETY: sp < the count of pushed, written slots.
+        let (c, t) = unsafe { read(stack, *sp) };
+        if t < tmax {
+            return Some(c);
+        }
+    }
+    None
 }
 
 /// Two or more children entered (the nearest found, `i`, and the rest in `m`): pushes them
