@@ -25,7 +25,7 @@ use glam::Vec3;
 
 use super::kernels::Kernels;
 use super::layout::*;
-use super::traverse::{WideNode, pop_before, prefetch_child, push_sorted};
+use super::traverse::{WideNode, descend, pop_before, prefetch_child};
 use super::{Bvh8, Isa, RawHit};
 
 /// The packet: the origins and directions across the rays, and their bounds.
@@ -230,15 +230,9 @@ fn closest8<K: Kernels, N: WideNode>(
         if cur & LEAF == 0 {
             let node = &nodes[cur as usize];
             let mut tn = [0f32; 8];
-            let mut m = node.hits_span(k, &p.span, far, &mut tn);
-            if m != 0 {
-                let i = m.trailing_zeros() as usize;
-                m &= m - 1;
-                if m == 0 {
-                    cur = node.child(i);
-                    continue;
-                }
-                cur = push_sorted(stack, &mut sp, |s| node.child(s), &tn, i, m, |c| prefetch_child(nodes, packs, c));
+            let m = node.hits_span(k, &p.span, far, &mut tn);
+            if let Some(c) = descend(stack, &mut sp, m, &tn, |s| node.child(s), |c| prefetch_child(nodes, packs, c)) {
+                cur = c;
                 continue;
             }
         } else {

@@ -332,15 +332,9 @@ fn closest<K: Kernels, S: Source>(
         if cur & LEAF == 0 {
             let node = src.node(cur);
             let mut tn = [0f32; 8];
-            let mut m = node.hits(k, ray, tmax, &mut tn);
-            if m != 0 {
-                let i = m.trailing_zeros() as usize;
-                m &= m - 1;
-                if m == 0 {
-                    cur = node.child(i);
-                    continue;
-                }
-                cur = push_sorted(stack, &mut sp, |s| node.child(s), &tn, i, m, |c| src.prefetch(c));
+            let m = node.hits(k, ray, tmax, &mut tn);
+            if let Some(c) = descend(stack, &mut sp, m, &tn, |s| node.child(s), |c| src.prefetch(c)) {
+                cur = c;
                 continue;
             }
         } else {
@@ -367,6 +361,28 @@ pub(super) fn pop_before(stack: &[MaybeUninit<(u32, f32)>], sp: &mut usize, tmax
         }
     }
     None
+}
+
+/// The child to visit next among those a node test entered (`m`, entry distances `tn`): the
+/// only one, or the nearest with the others pushed (`push_sorted`); `None` if none.
+#[inline(always)]
+pub(super) fn descend(
+    stack: &mut [MaybeUninit<(u32, f32)>],
+    sp: &mut usize,
+    m: u32,
+    tn: &[f32; 8],
+    child: impl Fn(usize) -> u32,
+    prefetch: impl Fn(u32),
+) -> Option<u32> {
+    if m == 0 {
+        return None;
+    }
+    let i = m.trailing_zeros() as usize;
+    let rest = m & (m - 1);
+    if rest == 0 {
+        return Some(child(i));
+    }
+    Some(push_sorted(stack, sp, child, tn, i, rest, prefetch))
 }
 
 /// Two or more children entered (the nearest found, `i`, and the rest in `m`): pushes them
