@@ -16,8 +16,13 @@ SHARED=$(cd "${SHARED:-../shared}" && pwd)
 run="sh $SHARED/peers/run"
 out=target/peers
 mkdir -p "$out"
-cargo build --release --quiet
-bake=target/release/bake
+# bake's best build, as Mitsuba's best variant: the profile-guided one (docs/build.md), which
+# renders the plain build's bits 1.1-1.2x faster. BAKE_BIN=target/release/bake measures the plain one.
+if [ -z "${BAKE_BIN:-}" ]; then
+    bash scripts/pgo-build.sh
+fi
+bake=${BAKE_BIN:-target/pgo/bake}
+echo "== bake binary: $bake"
 
 case "${1:-all}" in
 rays | all)
