@@ -7,8 +7,9 @@
 #
 #   bash scripts/pgo-build.sh            # then run target/pgo/bake
 #
-# Without llvm-profdata (rustup's llvm-tools component, installed here if rustup can) it says
-# so and builds a plain release binary into the same place. An up-to-date binary is kept.
+# Without llvm-profdata (rustup's llvm-tools component, installed here if rustup can), or with
+# BAKE_PGO=off, it says so and builds a plain release binary into the same place. An up-to-date
+# profile-guided binary is kept.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=target/pgo
@@ -22,13 +23,15 @@ fi
 
 host=$(rustc -vV | sed -n 's/^host: //p')
 profdata="$(rustc --print sysroot)/lib/rustlib/$host/bin/llvm-profdata"
-if [ ! -x "$profdata" ] && command -v rustup >/dev/null 2>&1; then
+if [ "${BAKE_PGO:-on}" != off ] && [ ! -x "$profdata" ] && command -v rustup >/dev/null 2>&1; then
     echo "pgo-build: installing rustup's llvm-tools component (for llvm-profdata)" >&2
     rustup component add llvm-tools >&2 || true
 fi
-if [ ! -x "$profdata" ]; then
-    echo "pgo-build: NOT profile-guided: no llvm-profdata at $profdata; building a plain release binary" >&2
-    cargo build --release
+if [ "${BAKE_PGO:-on}" = off ] || [ ! -x "$profdata" ]; then
+    why="no llvm-profdata at $profdata"
+    [ "${BAKE_PGO:-on}" = off ] && why="BAKE_PGO=off"
+    echo "pgo-build: NOT profile-guided ($why): building a plain release binary" >&2
+    cargo build --release --target-dir target
     rm -f "$out/built-with-pgo"
     cp target/release/bake "$out/bake"
     exit 0
