@@ -17,7 +17,7 @@ run="sh $SHARED/peers/run"
 out=target/peers
 mkdir -p "$out"
 # bake's best build, as Mitsuba's best variant: the profile-guided one (docs/build.md), which
-# renders the plain build's bits 1.1-1.2x faster. BAKE_BIN=target/release/bake measures the plain one.
+# renders the plain build's bits 1.07-1.14x faster. BAKE_BIN=target/release/bake measures the plain one.
 if [ -z "${BAKE_BIN:-}" ]; then
     bash scripts/pgo-build.sh
 fi

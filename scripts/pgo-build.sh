@@ -2,7 +2,7 @@
 # Builds bake with profile-guided optimisation (PGO) into target/pgo/bake: an instrumented
 # build renders a training set, llvm-profdata merges the counts, and the release build is
 # compiled again with them, so LLVM lays out and inlines the path tracer's hot code by how it
-# actually runs. Same results to the bit as `cargo build --release` (.ci/run checks it); 1.07-1.2x
+# actually runs. Same results to the bit as `cargo build --release` (.ci/run checks it); 1.07-1.14x
 # faster renders (docs/build.md). The training set leaves out the scenes bake is measured on.
 #
 #   bash scripts/pgo-build.sh            # then run target/pgo/bake
@@ -58,8 +58,6 @@ for s in dataset/dataset morph/morph skinning/dqs-vs-lbs ik-arm/ik-arm cesium-ma
 done
 # Post passes and ICP too: code the training never runs is compiled as cold, and measured
 # 5-15% slower than in the plain build.
-quiet "$b" post "$t/bunny_0000.png" -q --pass gaussian --pass bilateral --pass harris-overlay --pass edges-overlay \
-    -o "$t/post.png"
 quiet "$b" post "$t/train_0000.exr" -q --pass gaussian --pass bilateral -o "$t/post.exr"
 # (a 1024² frame at 1 spp: the filters' loops over large images, grey and RGB)
 quiet "$b" scenes/bunny/bunny.toml --spp 1 --resolution 1024x1024 -o "$t/big_{frame:04}.png"
