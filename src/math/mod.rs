@@ -7,3 +7,11 @@ pub mod bezier;
 pub mod rotation;
 pub(crate) mod srgb;
 pub(crate) mod trig;
+
+/// ⌊x⌋ for |x| < 2^63 (NaN gives 0). `f32::floor` is a libm call on baseline x86-64 (no
+/// SSE4.1 `roundss`); this is a conversion and a compare.
+#[inline]
+pub(crate) fn floor_i64(x: f32) -> i64 {
+    let i = x as i64;
+    if (i as f32) > x { i - 1 } else { i }
+}

@@ -215,15 +215,17 @@ impl Renderer {
             let Some((hit, dist)) = found else {
                 for &k in &self.lights.infinite {
                     let light = self.lights.at(k as usize, time);
-                    let (le, pdf) = light.le_pdf(&ctx, dir);
+                    // After a delta lobe the weight is 1 and the light's density is not
+                    // needed: an environment map's is a lookup that misses the cache.
+                    let (le, w) = if prev_delta {
+                        (light.le(dir), 1.0)
+                    } else {
+                        let (le, pdf) = light.le_pdf(&ctx, dir);
+                        (le, power_heuristic(prev_bsdf_pdf, self.light_sampler.pmf(k as usize) * pdf))
+                    };
                     if le == Vec3::ZERO {
                         continue;
                     }
-                    let w = if prev_delta {
-                        1.0
-                    } else {
-                        power_heuristic(prev_bsdf_pdf, self.light_sampler.pmf(k as usize) * pdf)
-                    };
                     l += throughput * le * w;
                 }
                 break;

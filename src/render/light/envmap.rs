@@ -18,6 +18,7 @@ use std::sync::Arc;
 
 use glam::{Mat3, Vec3};
 
+use crate::math::floor_i64;
 use crate::model::EnvMap;
 
 /// A piecewise-constant 1D distribution on [0, 1).
@@ -185,7 +186,10 @@ impl ImageEnv {
     fn uv(&self, dir: Vec3) -> (f32, f32) {
         let l = self.to_world.transpose() * dir;
         let mut u = l.x.atan2(-l.z) * (0.5 / PI);
-        u -= u.floor();
+        // u is in [-1/2, 1/2]: the floor is -1 or 0.
+        if u < 0.0 {
+            u += 1.0;
+        }
         let v = l.y.clamp(-1.0, 1.0).acos() * (1.0 / PI);
         (u, v)
     }
@@ -202,10 +206,10 @@ impl ImageEnv {
     fn lookup(&self, u: f32, v: f32) -> Vec3 {
         let (w, h) = (self.map.width as usize, self.map.height as usize);
         let fu = u * w as f32 - 0.5;
-        let fl = fu.floor();
-        let tu = fu - fl;
-        let i0 = (fl as i64).rem_euclid(w as i64) as usize;
-        let i1 = (i0 + 1) % w;
+        let fl = floor_i64(fu);
+        let tu = fu - fl as f32;
+        let i0 = wrap_column(fl, w);
+        let i1 = if i0 + 1 == w { 0 } else { i0 + 1 };
         let fv = (v * (h - 1) as f32).clamp(0.0, (h - 1) as f32);
         let j0 = (fv as usize).min(h - 2);
         let tv = fv - j0 as f32;
@@ -265,10 +269,21 @@ impl ImageEnv {
         }
         // The cell holding (u, v): columns start half a texel in.
         let fu = u * w as f32 - 0.5;
-        let i = (fu.floor() as i64).rem_euclid(w as i64) as usize;
+        let i = wrap_column(floor_i64(fu), w);
         let j = ((v * (h - 1) as f32) as usize).min(h - 2);
         let pdf_uv = self.marginal.pmf(j) * self.conditional[j].pmf(i) * (w * (h - 1)) as f32;
         pdf_uv / (2.0 * PI * PI * st)
+    }
+}
+
+/// Column `i` of a map `w` wide, wrapped: `i.rem_euclid(w)` without the division (two of
+/// them per lookup) where i is -1..w, as it is for u in [0, 1].
+#[inline]
+fn wrap_column(i: i64, w: usize) -> usize {
+    match i {
+        -1 => w - 1,
+        i if (0..w as i64).contains(&i) => i as usize,
+        i => i.rem_euclid(w as i64) as usize,
     }
 }
 
@@ -353,6 +368,15 @@ mod tests {
             rows[((env.uv(d).1 * 4.0) as usize).min(3)] += 1;
         }
         assert!(rows.iter().all(|&n| n > 100), "{rows:?}");
+    }
+
+    #[test]
+    fn columns_wrap_as_rem_euclid() {
+        for w in [1usize, 2, 7, 1024] {
+            for i in -3 * w as i64 - 2..3 * w as i64 + 2 {
+                assert_eq!(wrap_column(i, w), i.rem_euclid(w as i64) as usize, "{i} in {w}");
+            }
+        }
     }
 
     #[test]

@@ -6,6 +6,7 @@ use std::sync::OnceLock;
 
 use glam::{Vec2, Vec4};
 
+use crate::math::floor_i64;
 use crate::model::{ColorSpace, Texels, Texture, TextureFilter, TextureRef, TextureWrap};
 
 /// Texel index `i` wrapped into 0..n.
@@ -122,10 +123,10 @@ pub fn sample_texture(t: &Texture, uv: Vec2) -> Vec4 {
     let y = (uv.y * t.height as f32 - 0.5).clamp(-FAR, FAR);
     let (w, h) = (t.width, t.height);
     if t.filter == TextureFilter::Nearest {
-        let (i, j) = (floor(x + 0.5), floor(y + 0.5));
+        let (i, j) = (floor_i64(x + 0.5), floor_i64(y + 0.5));
         return texel(t, wrap(i, w, t.wrap[0]), wrap(j, h, t.wrap[1]));
     }
-    let (x0, y0) = (floor(x), floor(y));
+    let (x0, y0) = (floor_i64(x), floor_i64(y));
     let (fx, fy) = (x - x0 as f32, y - y0 as f32);
     let (c0, c1) = (wrap(x0, w, t.wrap[0]), wrap(x0 + 1, w, t.wrap[0]));
     let (r0, r1) = (wrap(y0, h, t.wrap[1]) * w as usize, wrap(y0 + 1, h, t.wrap[1]) * w as usize);
@@ -133,14 +134,6 @@ pub fn sample_texture(t: &Texture, uv: Vec2) -> Vec4 {
     let top = a * (1.0 - fx) + b * fx;
     let bottom = c * (1.0 - fx) + d * fx;
     top * (1.0 - fy) + bottom * fy
-}
-
-/// ⌊x⌋ for |x| ≤ `FAR` above. `f32::floor` is a libm call on baseline x86-64 (no SSE4.1
-/// `roundss`); this is a conversion and a compare.
-#[inline]
-fn floor(x: f32) -> i64 {
-    let i = x as i64;
-    if (i as f32) > x { i - 1 } else { i }
 }
 
 /// A material's texture at a point with texture coordinates `uv0` and `uv1`.
