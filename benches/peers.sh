@@ -208,6 +208,13 @@ envmap | all)
         done
         $bake bench render scenes/materials/$kit/$kit.toml --threads 2 --spp 48,64,96,128 --seed $seed \
             --reference "$ref" --reference-stderr "${ref%.exr}-stderr.exr" --json > "$out/bake-$kit-$seed.json"
+        # Adaptive sampling in linear radiance, first check at 16 spp, at most 1024: the pixels
+        # whose first samples hold a firefly are the ones that get more (its bias: below).
+        for t in 0.1 0.3 0.5; do
+            $bake bench render scenes/materials/$kit/$kit.toml --threads 2 --spp 1024 --adaptive $t \
+                --adaptive-min-spp 16 --adaptive-metric absolute --seed $seed --reference "$ref" \
+                --reference-stderr "${ref%.exr}-stderr.exr" --json > "$out/bake-$kit-$seed-absolute-$t.json"
+        done
     done
     echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
     python3 - "$out" <<'PY'
@@ -219,9 +226,15 @@ for l in open(f"{d}/mitsuba-{kit}.jsonl"):
     if "{" in l:
         r = json.loads(l[l.index("{"):])
         rows[("mitsuba", r["sampler"], r["spp"])].append((r["rmse_masked"], r["rmse"], r["render_s"]))
+means = defaultdict(list)  # adaptive threshold -> [(mean spp, channel means)]
 for seed in (1, 2, 3, 4):
     for r in json.load(open(f"{d}/bake-{kit}-{seed}.json"))["runs"]:
         rows[("bake", "sobol", r["spp"])].append((r["rmse_masked"], r["rmse"], r["wall_s"]))
+    for t in ("0.1", "0.3", "0.5"):
+        for r in json.load(open(f"{d}/bake-{kit}-{seed}-absolute-{t}.json"))["runs"]:
+            rows[("bake", f"adaptive {t}", r["spp"])].append((r["rmse_masked"], r["rmse"], r["wall_s"]))
+            means[t].append((r["mean_spp"], r["mean"]))
+ref_mean = json.load(open(f"tests/data/materials/{kit}/reference.json"))["mean_radiance"]
 rms = lambda xs: math.sqrt(sum(x * x for x in xs) / len(xs))
 summ = {k: (rms([v[0] for v in vs]), rms([v[1] for v in vs]), statistics.median(v[2] for v in vs), len(vs))
         for k, vs in rows.items()}
@@ -234,13 +247,19 @@ reach = [(t, k) for k, (m, p, t, n) in summ.items() if k[0] == "mitsuba" and m <
 tm, km = min(reach)
 line = (f"{kit}: target (masked, RMS over seeds) {target:.5f}; fastest Mitsuba render reaching it: "
         f"{km[1]} {km[2]} spp in {tm:.3f} s; ")
-ok = [(t, k) for k, (m, p, t, n) in summ.items() if k[0] == "bake" and m <= target]
-if ok:
-    tb, kb = min(ok)
-    line += f"bake {kb[2]} spp in {tb:.3f} s = {tb / tm:.2f}x"
-else:
-    line += "bake does not reach it at the spp run"
+for name, pick in [("uniform", lambda s: s == "sobol"), ("adaptive", lambda s: s.startswith("adaptive"))]:
+    ok = [(t, k) for k, (m, p, t, n) in summ.items() if k[0] == "bake" and pick(k[1]) and m <= target]
+    if ok:
+        tb, kb = min(ok)
+        line += f"bake {name}: {kb[1]} {kb[2]} spp in {tb:.3f} s = {tb / tm:.2f}x; "
+    else:
+        line += f"bake {name} does not reach it; "
 print(line)
+for t, ms in sorted(means.items()):
+    spp = sum(m[0] for m in ms) / len(ms)
+    bias = [sum(m[1][c] for m in ms) / len(ms) / ref_mean[c] - 1 for c in range(3)]
+    print(f"bake adaptive {t}: mean {spp:.1f} spp; channel means against the reference's: "
+          + ", ".join(f"{100 * b:+.2f}%" for b in bias) + " (mean over the seeds)")
 PY
     ;;&
 align | all)
