@@ -78,6 +78,12 @@ cbox | all)
             --adaptive-min-spp 32 --adaptive-metric absolute --reference "$ref" --json \
             > "$out/bake-cbox-adaptive-absolute-$t.json"
     done
+    # At most 256 spp: the light's edge, which reaches any cap, gets fewer (docs/sampling.md).
+    for t in 0.010 0.011; do
+        $bake bench render scenes/cornell-box/cornell-box.toml --threads 2 --spp 256 --adaptive $t \
+            --adaptive-min-spp 32 --adaptive-metric absolute --reference "$ref" --json \
+            > "$out/bake-cbox-adaptive-absolute-cap256-$t.json"
+    done
     echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
     python3 - "$out" <<'PY'
 import json, sys
@@ -102,6 +108,11 @@ for t in ["0.008", "0.011", "0.014"]:
     r = json.load(open(f"{d}/bake-cbox-adaptive-absolute-{t}.json"))["runs"][0]
     bake["sobol, adaptive absolute"].append(r)
     print(f"bake    absolute {t:6} mean {r['mean_spp']:6.1f} spp {r['wall_s']:8.3f}  {r['rmse']:.5f}  {r['samples_per_s']/1e6:6.2f}")
+bake["sobol, adaptive absolute, at most 256"] = []
+for t in ["0.010", "0.011"]:
+    r = json.load(open(f"{d}/bake-cbox-adaptive-absolute-cap256-{t}.json"))["runs"][0]
+    bake["sobol, adaptive absolute, at most 256"].append(r)
+    print(f"bake    abs ≤256 {t:6} mean {r['mean_spp']:6.1f} spp {r['wall_s']:8.3f}  {r['rmse']:.5f}  {r['samples_per_s']/1e6:6.2f}")
 target = min(r["rmse"] for r in m if r["spp"] == 64 and r["sampler"] != "orthogonal")
 reach = [r for r in m if r["rmse"] <= target]
 fast = min(reach, key=lambda r: r["render_s"])
