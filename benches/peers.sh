@@ -86,7 +86,7 @@ cbox | all)
     done
     echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
     python3 - "$out" <<'PY'
-import json, sys
+import glob, json, sys
 d = sys.argv[1]
 # (a line may start with a terminal colour reset that Mitsuba's logger printed)
 m = [json.loads(l[l.index("{"):]) for l in open(f"{d}/mitsuba-cbox.jsonl") if "{" in l]
@@ -109,8 +109,9 @@ for t in ["0.008", "0.011", "0.014"]:
     bake["sobol, adaptive absolute"].append(r)
     print(f"bake    absolute {t:6} mean {r['mean_spp']:6.1f} spp {r['wall_s']:8.3f}  {r['rmse']:.5f}  {r['samples_per_s']/1e6:6.2f}")
 bake["sobol, adaptive absolute, at most 256"] = []
-for t in ["0.010", "0.011"]:
-    r = json.load(open(f"{d}/bake-cbox-adaptive-absolute-cap256-{t}.json"))["runs"][0]
+for f in sorted(glob.glob(f"{d}/bake-cbox-adaptive-absolute-cap256-*.json")):
+    t = f.rsplit("-", 1)[1][: -len(".json")]
+    r = json.load(open(f))["runs"][0]
     bake["sobol, adaptive absolute, at most 256"].append(r)
     print(f"bake    abs ≤256 {t:6} mean {r['mean_spp']:6.1f} spp {r['wall_s']:8.3f}  {r['rmse']:.5f}  {r['samples_per_s']/1e6:6.2f}")
 target = min(r["rmse"] for r in m if r["spp"] == 64 and r["sampler"] != "orthogonal")
@@ -229,7 +230,7 @@ envmap | all)
     done
     echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
     python3 - "$out" <<'PY'
-import json, math, statistics, sys
+import glob, json, math, statistics, sys
 from collections import defaultdict
 d, kit = sys.argv[1], "spheres-envmap"
 rows = defaultdict(list)  # (renderer, sampler, spp) -> [(masked rmse, plain rmse, s)]
@@ -241,8 +242,9 @@ means = defaultdict(list)  # adaptive threshold -> [(mean spp, channel means)]
 for seed in (1, 2, 3, 4):
     for r in json.load(open(f"{d}/bake-{kit}-{seed}.json"))["runs"]:
         rows[("bake", "sobol", r["spp"])].append((r["rmse_masked"], r["rmse"], r["wall_s"]))
-    for t in ("0.1", "0.3", "0.5"):
-        for r in json.load(open(f"{d}/bake-{kit}-{seed}-absolute-{t}.json"))["runs"]:
+    for f in sorted(glob.glob(f"{d}/bake-{kit}-{seed}-absolute-*.json")):
+        t = f.rsplit("-", 1)[1][: -len(".json")]
+        for r in json.load(open(f))["runs"]:
             rows[("bake", f"adaptive {t}", r["spp"])].append((r["rmse_masked"], r["rmse"], r["wall_s"]))
             means[t].append((r["mean_spp"], r["mean"]))
 ref_mean = json.load(open(f"tests/data/materials/{kit}/reference.json"))["mean_radiance"]
