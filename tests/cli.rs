@@ -148,6 +148,84 @@ fn camera_ray_packets_render_what_single_rays_render() {
 }
 
 #[test]
+fn lanes_render_the_scalar_bits() {
+    // A packet's eight paths traced together (`render/integrator/lanes`) must give every
+    // sample what the one-path-at-a-time integrator gives it, to the bit: the Cornell box
+    // (one-sided light, Russian roulette), the flythrough (vertex normals, a sky that escaping
+    // rays find), the IK arm (a sun, which every vertex samples besides its pick), the thin
+    // lens kit (a lens dimension before the vertices'), and the Cornell box with adaptive
+    // sampling and the albedo and normal layers (the first hits): blocks of 2 samples, which
+    // the lanes draw a sample at a time, and of 8, drawn eight at once. 12 spp: a full packet
+    // and a short one of 4.
+    let dir = tempfile::tempdir().unwrap();
+    let cbox = repo().join("scenes/cornell-box");
+    let text = fs::read_to_string(cbox.join("cornell-box.toml")).unwrap();
+    let text = text.replace("file = \"", &format!("file = \"{}/", cbox.display()));
+    let text = text.replace("[output]\n", "[output]\naovs = [\"albedo\", \"normal\"]\n");
+    for min in [4, 16] {
+        let text =
+            text.replace("[render]\n", &format!("[render]\nadaptive_threshold = 0.05\nadaptive_min_spp = {min}\n"));
+        assert!(text.contains("adaptive_threshold") && text.contains("aovs"), "the scene's sections moved");
+        fs::write(dir.path().join(format!("adaptive{min}.toml")), text).unwrap();
+    }
+    let scenes = [
+        ("cbox", repo().join("scenes/cornell-box/cornell-box.toml"), "12"),
+        ("fly", repo().join("scenes/flythrough/flythrough.toml"), "12"),
+        ("sun", repo().join("scenes/ik-arm/ik-arm.toml"), "12"),
+        ("lens", repo().join("scenes/materials/thinlens/thinlens.toml"), "12"),
+        ("adaptive", dir.path().join("adaptive4.toml"), "32"),
+        ("adaptive-x8", dir.path().join("adaptive16.toml"), "64"),
+    ];
+    for (name, scene, spp) in scenes {
+        let mut files = Vec::new();
+        for lanes in ["on", "off"] {
+            let out = format!("{name}-{lanes}.exr");
+            let o = std::process::Command::new(env!("CARGO_BIN_EXE_bake"))
+                .args([
+                    scene.to_str().unwrap(),
+                    "--spp",
+                    spp,
+                    "--resolution",
+                    "64x48",
+                    "--frames",
+                    "5",
+                    "-o",
+                    &out,
+                    "-q",
+                ])
+                .env("BAKE_LANES", lanes)
+                .current_dir(dir.path())
+                .output()
+                .expect("run bake");
+            assert!(o.status.success(), "{}", stderr(&o));
+            files.push(fs::read(dir.path().join(&out)).unwrap());
+        }
+        assert!(files[0] == files[1], "{name}: the lanes render other bits than single paths");
+    }
+    // The lanes are taken where they can be (bake bench says which integrator ran).
+    for (scene, lanes) in
+        [("scenes/cornell-box/cornell-box.toml", true), ("scenes/materials/spheres-envmap/spheres-envmap.toml", false)]
+    {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_bake"))
+            .args(["bench", "render", repo().join(scene).to_str().unwrap(), "--spp", "1", "--resolution", "8x8"])
+            .output()
+            .expect("run bake bench");
+        assert!(o.status.success(), "{}", stderr(&o));
+        let text = String::from_utf8_lossy(&o.stdout).into_owned() + &stderr(&o);
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx2 = false;
+        let expect = if lanes && avx2 && std::env::var("BAKE_SIMD").as_deref() != Ok("portable") {
+            "paths in lanes of 8"
+        } else {
+            "a path at a time"
+        };
+        assert!(text.contains(expect), "{scene}: expected {expect:?} in {text}");
+    }
+}
+
+#[test]
 fn skip_existing_resumes_a_bake() {
     let dir = tempfile::tempdir().unwrap();
     let scene = repo().join("scenes/cornell-box/cornell-box.toml");

@@ -38,6 +38,8 @@ pub struct RenderReport {
     /// `sobol`, `zsobol` or `independent`.
     pub sampler: String,
     pub seed: u64,
+    /// A packet's eight paths are traced together (`render/integrator/lanes`).
+    pub lanes: bool,
     /// Adaptive sampling's threshold, first check and metric (`relative` or `absolute`;
     /// none: off).
     pub adaptive: Option<(f32, u32, String)>,
@@ -95,6 +97,7 @@ pub fn run(
         triangles: renderer.accel.len(),
         sampler: format!("{:?}", settings.sampler).to_lowercase(),
         seed: settings.seed,
+        lanes: renderer.traces_lanes(),
         adaptive: settings.adaptive.map(|a| {
             let last = spps.last().copied().unwrap_or(1);
             (a.threshold, a.first_check(last).unwrap_or(0), format!("{:?}", a.metric).to_lowercase())
@@ -111,8 +114,16 @@ impl std::fmt::Display for RenderReport {
         let r = self;
         write!(
             f,
-            "{} at {}x{}, {} triangles, {} thread(s), sampler {} seed {}; BVH + lights {:.3} s",
-            r.scene, r.width, r.height, r.triangles, r.threads, r.sampler, r.seed, r.build_s
+            "{} at {}x{}, {} triangles, {} thread(s), sampler {} seed {}, {}; BVH + lights {:.3} s",
+            r.scene,
+            r.width,
+            r.height,
+            r.triangles,
+            r.threads,
+            r.sampler,
+            r.seed,
+            if r.lanes { "paths in lanes of 8" } else { "a path at a time" },
+            r.build_s
         )?;
         if let Some((t, first, metric)) = &r.adaptive {
             write!(f, "; adaptive sampling ({metric} error), threshold {t}, first check at {first} spp")?;

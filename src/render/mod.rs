@@ -101,6 +101,9 @@ pub struct Renderer {
     /// A pixel's camera rays are traced 8 at a time (`Bvh::intersect8`): a still tree without
     /// alpha (`BAKE_PACKETS=off` turns it off, for tests that compare the two).
     packets: bool,
+    /// The scene in the form `integrator/lanes.rs` reads, if the lanes can render it: then a
+    /// packet's eight paths are traced together.
+    lanes: Option<Box<integrator::lanes::LaneScene>>,
     /// The neighbouring frames, for the motion AOV.
     flow: Option<Box<Flow>>,
     filter: Filter,
@@ -171,10 +174,11 @@ impl Renderer {
             && !geometry_moves
             && accel.traces_packets()
             && std::env::var("BAKE_PACKETS").as_deref() != Ok("off");
-        Renderer {
+        let mut r = Renderer {
             shutter,
             geometry_moves,
             packets,
+            lanes: None,
             flow: None,
             world,
             accel,
@@ -186,7 +190,9 @@ impl Renderer {
             layers: Vec::new(),
             filter: Filter::Box,
             settings,
-        }
+        };
+        r.lanes = integrator::lanes::LaneScene::new(&r).map(Box::new);
+        r
     }
 
     /// Makes `render_frame` also write these AOV layers (`[output] aovs`).
@@ -208,6 +214,11 @@ impl Renderer {
             next: (next.0, Camera::new(&next.1, w, h)),
         }));
         self
+    }
+
+    /// A packet's eight paths are traced together (`integrator/lanes`).
+    pub fn traces_lanes(&self) -> bool {
+        self.lanes.is_some()
     }
 
     /// The geometry's motion, when rays must see triangles where they are at their time.
@@ -306,6 +317,21 @@ impl Renderer {
                         (o[j], d[j]) = (o[0], d[0]);
                     }
                     let hits = self.accel.intersect8(&o, &d, f32::INFINITY);
+                    if let Some(lanes) = &self.lanes {
+                        // The eight paths together, each drawing from its own stream.
+                        let mut streams = integrator::lanes::LaneStreams { fs: &fs, smp, x, y, pixel, first: i, at };
+                        let rays =
+                            integrator::lanes::CameraRays { o: &o, d: &d, hits: &hits, time: &time, n: n as usize };
+                        let r = self.li_lanes(lanes, &rays, &mut streams);
+                        for (j, r) in r.iter().enumerate().take(n as usize) {
+                            if i + j as u32 == upto / 2 {
+                                p.half = p.sum.radiance_sum();
+                            }
+                            p.sum.add(r);
+                        }
+                        i += n;
+                        continue;
+                    }
                     for j in 0..n as usize {
                         if i + j as u32 == upto / 2 {
                             p.half = p.sum.radiance_sum();

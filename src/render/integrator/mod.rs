@@ -2,6 +2,7 @@
 //! `aov.rs` the surface at a pixel's centre, for the geometric AOV layers.
 
 pub(crate) mod aov;
+pub(crate) mod lanes;
 mod path;
 
 use glam::Vec3;

@@ -31,7 +31,7 @@ use super::super::sampler::Sampler;
 use super::{FirstHit, PathResult};
 
 #[inline]
-fn power_heuristic(a: f32, b: f32) -> f32 {
+pub(super) fn power_heuristic(a: f32, b: f32) -> f32 {
     let (a2, b2) = (a * a, b * b);
     if a2 + b2 > 0.0 { a2 / (a2 + b2) } else { 0.0 }
 }
@@ -151,6 +151,36 @@ impl Renderer {
         throughput * f * ls.li * (tr * ls.wi.dot(frame.ns).abs() * w / pdf_l)
     }
 
+    /// Adds to `l` what a ray escaping along `dir` with `throughput` gathers from the lights at
+    /// infinity, the last BSDF sample's density `prev_bsdf_pdf` weighing it against light
+    /// sampling (`prev_delta`: the sample was a delta lobe's, or the camera's).
+    #[inline(always)]
+    pub(super) fn escaped(
+        &self,
+        l: &mut Vec3,
+        ctx: &LightCtx,
+        throughput: Vec3,
+        dir: Vec3,
+        prev_delta: bool,
+        prev_bsdf_pdf: f32,
+    ) {
+        for &k in &self.lights.infinite {
+            let light = self.lights.at(k as usize, ctx.time);
+            // After a delta lobe the weight is 1 and the light's density is not needed: an
+            // environment map's is a lookup that misses the cache.
+            let (le, w) = if prev_delta {
+                (light.le(dir), 1.0)
+            } else {
+                let (le, pdf) = light.le_pdf(ctx, dir);
+                (le, power_heuristic(prev_bsdf_pdf, self.light_sampler.pmf(k as usize) * pdf))
+            };
+            if le == Vec3::ZERO {
+                continue;
+            }
+            *l += throughput * le * w;
+        }
+    }
+
     /// Radiance arriving at the camera along the ray (origin, dir), and the first hit's
     /// albedo and shading normal (none on a miss) for denoising guides. Every ray of the
     /// path is at `time` in the shutter.
@@ -213,21 +243,7 @@ impl Renderer {
                 None => self.trace(origin, dir, sampler, time),
             };
             let Some((hit, dist)) = found else {
-                for &k in &self.lights.infinite {
-                    let light = self.lights.at(k as usize, time);
-                    // After a delta lobe the weight is 1 and the light's density is not
-                    // needed: an environment map's is a lookup that misses the cache.
-                    let (le, w) = if prev_delta {
-                        (light.le(dir), 1.0)
-                    } else {
-                        let (le, pdf) = light.le_pdf(&ctx, dir);
-                        (le, power_heuristic(prev_bsdf_pdf, self.light_sampler.pmf(k as usize) * pdf))
-                    };
-                    if le == Vec3::ZERO {
-                        continue;
-                    }
-                    l += throughput * le * w;
-                }
+                self.escaped(&mut l, &ctx, throughput, dir, prev_delta, prev_bsdf_pdf);
                 break;
             };
             hit_any = true;

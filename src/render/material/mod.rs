@@ -91,6 +91,17 @@ impl Material {
         self.emission_two_sided
     }
 
+    /// (albedo, emission, two-sided, emits on both sides) of an opaque untextured Lambertian
+    /// material without a normal map: the materials `integrator/lanes.rs` renders.
+    pub fn lane_parts(&self) -> Option<(Vec3, Vec3, bool, bool)> {
+        match (&self.kind, &self.emission_texture, &self.normal_map, self.alpha) {
+            (Kind::Diffuse { albedo, texture: None }, None, None, Alpha::Opaque) => {
+                Some((*albedo, self.emission, self.two_sided, self.emission_two_sided))
+            }
+            _ => None,
+        }
+    }
+
     /// Whether the surface is everywhere fully opaque (no alpha test needed).
     #[inline]
     pub fn is_opaque(&self) -> bool {

@@ -162,6 +162,19 @@ pub struct StreamPosition {
     ahead_dim: u32,
 }
 
+impl StreamPosition {
+    /// The next dimension the stream draws.
+    pub fn dim(&self) -> u32 {
+        self.dim
+    }
+
+    /// The next vertex's numbers if the camera's draw took them already
+    /// (`next_2d_then_vertex`): what `next_vertex` returns next.
+    pub fn ahead(&self) -> Option<[(f32, f32); 3]> {
+        (self.ahead_dim == self.dim).then_some(self.ahead)
+    }
+}
+
 /// What the padded Sobol sampler computes once per pixel and dimension rather than once per
 /// sample: the dimension's hash seeds and, unless sampling is adaptive, its shuffle of the
 /// pixel's sample indices (a Fisher-Yates shuffle of 0..spp from the dimension's hash).
@@ -405,6 +418,58 @@ impl Sampler {
             return [a, b, c];
         }
         [self.next_2d(), self.next_2d(), self.next_2d()]
+    }
+
+    /// `next_vertex()` of the pixel's samples `first..first + 8` whose streams all stand at
+    /// dimension `dim` (with nothing drawn ahead): each dimension of the eight samples at once
+    /// in AVX2 lanes (`avx2::dimension_x8`), the same bits; the numbers of dimension `dim + k`
+    /// are `[2k]` (x) and `[2k + 1]` (y), a lane each. Lanes past the pixel's samples are
+    /// filler. `None` where the sampler cannot (`draws_x8`).
+    #[inline]
+    pub fn vertex_x8(&mut self, first: u32, dim: u32) -> Option<[[f32; 8]; 6]> {
+        #[cfg(target_arch = "x86_64")]
+        if self.draws_x8(first) {
+            self.seeds(dim + 2);
+            let n = self.spp as usize;
+            let blocks = self.block != self.spp;
+            let mut out = [[0f32; 8]; 6];
+            for k in 0..3 {
+                let d = (dim + k) as usize;
+                let [p, sx, sy] = self.table.seeds[d];
+                let j: [u32; 8] = if blocks {
+                    // Adaptive sampling: the eight are in one block (see `draws_x8`).
+                    let (b, r) = (first >> self.block_log2, (first & (self.block - 1)) as usize);
+                    if self.table.block_place.get(d).is_none_or(|&(built, _)| built != b) {
+                        self.build_block(d, b, p);
+                    }
+                    let place = self.table.block_place[d].1 << self.block_log2;
+                    let perms = &self.table.block_perms[d * self.block as usize + r..][..8];
+                    std::array::from_fn(|l| place | perms[l] as u32)
+                } else {
+                    let perms = &self.table.perms[d * n..(d + 1) * n];
+                    std::array::from_fn(|l| perms[(first as usize + l).min(n - 1)] as u32)
+                };
+                let mut xy = [0f32; 16];
+                // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
+                unsafe { avx2::dimension_x8(&j, sx, sy, &mut xy) };
+                out[2 * k as usize].copy_from_slice(&xy[..8]);
+                out[2 * k as usize + 1].copy_from_slice(&xy[8..]);
+            }
+            return Some(out);
+        }
+        let _ = (first, dim);
+        None
+    }
+
+    /// Whether `vertex_x8` draws samples `first..first + 8` here: the Sobol sampler with AVX2
+    /// and tabled shuffles, and with adaptive sampling's blocks, eight of one block.
+    #[inline]
+    pub fn draws_x8(&self, first: u32) -> bool {
+        cfg!(target_arch = "x86_64")
+            && self.kind == SamplerKind::Sobol
+            && self.avx2
+            && self.spp <= TABLE_SPP
+            && (self.block == self.spp || (self.block >= 8 && first.is_multiple_of(8)))
     }
 
     /// Where the current sample's stream stands: `resume` takes it up there again after

@@ -256,3 +256,53 @@ fn a_stream_left_and_resumed_draws_what_an_unbroken_one_does() {
         }
     }
 }
+
+#[test]
+fn eight_samples_vertex_numbers_match_each_samples_own() {
+    // `vertex_x8` draws a vertex of eight samples at once; each lane must be what the
+    // sample's own stream draws there, for a full group and for the short last one.
+    let fs = FrameSampler::new(SamplerKind::Sobol, 9, 1, 20, 8, 8);
+    let mut s = Sampler::blank();
+    fs.restart(&mut s, 3, 5, 43, 0);
+    if !s.avx2 {
+        println!("vertex_x8: skipped, this CPU has no AVX2 (the lanes never call it there)");
+        return;
+    }
+    for first in [0u32, 8, 16] {
+        for dim in [1u32, 4, 13] {
+            let all = s.vertex_x8(first, dim).unwrap();
+            for l in 0..8u32 {
+                let i = (first + l).min(19);
+                let mut own = fs.start(3, 5, 43, i);
+                for _ in 0..dim {
+                    own.next_1d();
+                }
+                let v = own.next_vertex();
+                for (k, &(x, y)) in v.iter().enumerate() {
+                    assert_eq!((all[2 * k][l as usize], all[2 * k + 1][l as usize]), (x, y), "sample {i} dim {dim}");
+                }
+            }
+        }
+    }
+    // Adaptive sampling's blocks: eight of one block at once, others a sample at a time.
+    for (spp, block) in [(64u32, 16u32), (48, 8), (64, 4)] {
+        let blocks = FrameSampler::new(SamplerKind::Sobol, 9, 1, spp, 8, 8).with_blocks(block);
+        blocks.restart(&mut s, 3, 5, 43, 0);
+        for first in (0..spp).step_by(8).rev() {
+            let Some(all) = s.vertex_x8(first, 7) else {
+                assert!(block < 8, "spp {spp} block {block}: eight of one block are drawn at once");
+                continue;
+            };
+            for l in 0..8u32 {
+                let mut own = blocks.start(3, 5, 43, first + l);
+                for _ in 0..7 {
+                    own.next_1d();
+                }
+                let v = own.next_vertex();
+                for (k, &(x, y)) in v.iter().enumerate() {
+                    assert_eq!((all[2 * k][l as usize], all[2 * k + 1][l as usize]), (x, y), "spp {spp} block {block}");
+                }
+            }
+        }
+    }
+}

@@ -20,7 +20,7 @@ impl Bvh8 {
         match self.isa {
             // SAFETY: the token proves the CPU has AVX2 and FMA.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2(k) => unsafe { self.intersect_avx2(k, o, d, tmax) },
+            Isa::Avx2(k) => unsafe { self.intersect_avx2(k, o.x, o.y, o.z, d.x, d.y, d.z, tmax) },
             Isa::Portable => self.intersect_with(Portable, &Ray8::new(o, d), tmax),
         }
     }
@@ -33,22 +33,37 @@ impl Bvh8 {
         match self.isa {
             // SAFETY: the token proves the CPU has AVX2 and FMA.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2(k) => unsafe { self.occluded_avx2(k, o, d, tmax) },
+            Isa::Avx2(k) => unsafe { self.occluded_avx2(k, o.x, o.y, o.z, d.x, d.y, d.z, tmax) },
             Isa::Portable => self.occluded_with(Portable, &Ray8::new(o, d), tmax),
         }
     }
 
-    /// The traversal compiled for AVX2, so that its kernels inline.
+    /// The traversal compiled for AVX2, so that its kernels inline. The ray comes as scalars,
+    /// in registers: a `Vec3` is passed through memory, and its wide loads here stalled on
+    /// a caller's narrow stores of the components (store forwarding; the lanes of
+    /// `integrator/lanes.rs` keep rays a component per array).
     #[cfg(target_arch = "x86_64")]
+    #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
-    fn intersect_avx2(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32) -> Option<RawHit> {
-        self.intersect_with(k, &Ray8::new(o, d), tmax)
+    fn intersect_avx2(
+        &self,
+        k: Avx2,
+        ox: f32,
+        oy: f32,
+        oz: f32,
+        dx: f32,
+        dy: f32,
+        dz: f32,
+        tmax: f32,
+    ) -> Option<RawHit> {
+        self.intersect_with(k, &Ray8::new(Vec3::new(ox, oy, oz), Vec3::new(dx, dy, dz)), tmax)
     }
 
     #[cfg(target_arch = "x86_64")]
+    #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
-    fn occluded_avx2(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32) -> bool {
-        self.occluded_with(k, &Ray8::new(o, d), tmax)
+    fn occluded_avx2(&self, k: Avx2, ox: f32, oy: f32, oz: f32, dx: f32, dy: f32, dz: f32, tmax: f32) -> bool {
+        self.occluded_with(k, &Ray8::new(Vec3::new(ox, oy, oz), Vec3::new(dx, dy, dz)), tmax)
     }
 
     #[inline(always)]
