@@ -101,7 +101,7 @@ pub struct Renderer {
     /// A pixel's camera rays are traced 8 at a time (`Bvh::intersect8`): a still tree without
     /// alpha (`BAKE_PACKETS=off` turns it off, for tests that compare the two).
     packets: bool,
-    /// The scene in the form `integrator/lanes.rs` reads, if the lanes can render it: then a
+    /// The scene in the form `integrator/lanes` reads, if the lanes can render it: then a
     /// packet's eight paths are traced together.
     lanes: Option<Box<integrator::lanes::LaneScene>>,
     /// The neighbouring frames, for the motion AOV.

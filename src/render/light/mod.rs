@@ -422,13 +422,13 @@ impl Lights {
         Lights { all, area_of, infinite, radius: radius.max(1e-3), moving }
     }
 
-    /// The light on world triangle `tri`, if it emits.
-    #[inline]
     /// Some light moves during the shutter.
     pub fn moves(&self) -> bool {
         self.moving.iter().any(Option::is_some)
     }
 
+    /// The light on world triangle `tri`, if it emits.
+    #[inline]
     pub fn area_light_of(&self, tri: u32) -> Option<u32> {
         match self.area_of.get(tri as usize) {
             Some(&k) if k != u32::MAX => Some(k),

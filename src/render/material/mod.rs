@@ -92,7 +92,7 @@ impl Material {
     }
 
     /// (albedo, emission, two-sided, emits on both sides) of an opaque untextured Lambertian
-    /// material without a normal map: the materials `integrator/lanes.rs` renders.
+    /// material without a normal map: the materials `integrator/lanes` renders.
     pub fn lane_parts(&self) -> Option<(Vec3, Vec3, bool, bool)> {
         match (&self.kind, &self.emission_texture, &self.normal_map, self.alpha) {
             (Kind::Diffuse { albedo, texture: None }, None, None, Alpha::Opaque) => {

@@ -41,7 +41,7 @@ impl Bvh8 {
     /// The traversal compiled for AVX2, so that its kernels inline. The ray comes as scalars,
     /// in registers: a `Vec3` is passed through memory, and its wide loads here stalled on
     /// a caller's narrow stores of the components (store forwarding; the lanes of
-    /// `integrator/lanes.rs` keep rays a component per array).
+    /// `integrator/lanes` keep rays a component per array).
     #[cfg(target_arch = "x86_64")]
     #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
