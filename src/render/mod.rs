@@ -351,8 +351,12 @@ impl Renderer {
         };
         // Every pixel's samples (with adaptive sampling, its first `first` ones).
         let upto = adaptive.map_or(s.spp, |(_, first)| first);
+        // Every tile its own task (`with_max_len(1)`): rayon's adaptive split otherwise ends
+        // a frame with one thread working through a run of tiles it took whole while the
+        // other waits (seen: 67 ms of a 1.3 s Cornell-box render, 5%, one core idle).
         let results: Vec<Option<Vec<PixelResult>>> = tiles
             .par_iter()
+            .with_max_len(1)
             .map(|&(tx, ty)| {
                 if cancel.load(Ordering::Relaxed) {
                     return None;
@@ -464,7 +468,7 @@ impl Renderer {
             }
             // The round's pixels in parallel, a few at a time (they are few and costly: the
             // tiles they lie in would leave a core idle).
-            work.par_chunks_mut(8).try_for_each(|chunk| {
+            work.par_chunks_mut(8).with_max_len(1).try_for_each(|chunk| {
                 if cancel.load(Ordering::Relaxed) {
                     return None;
                 }
