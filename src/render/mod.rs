@@ -111,7 +111,7 @@ pub struct Renderer {
 }
 
 /// A pixel's sums over its samples, and the surface at its centre (for the geometric AOVs).
-#[derive(Default)]
+#[derive(Default, Clone, Copy)]
 struct PixelResult {
     sum: PixelSum,
     /// Adaptive sampling: the radiance sum over the first half of the samples, and whether
@@ -381,17 +381,26 @@ impl Renderer {
                 Some(out)
             })
             .collect();
-        // Into image order.
+        // Into image order, a row per task: serially this was 2-3% of a flythrough frame
+        // (4-7 ms of 210), with a core idle.
+        let results: Vec<Vec<PixelResult>> = results.into_iter().collect::<Option<_>>()?;
         let n = (s.width * s.height) as usize;
-        let mut pixels: Vec<PixelResult> = Vec::with_capacity(n);
-        pixels.resize_with(n, PixelResult::default);
-        for (&(tx, ty), px) in tiles.iter().zip(results) {
-            let tw = (tx * TILE + TILE).min(s.width) - tx * TILE;
-            for (k, p) in px?.into_iter().enumerate() {
-                let (x, y) = (tx * TILE + k as u32 % tw, ty * TILE + k as u32 / tw);
-                pixels[(y * s.width + x) as usize] = p;
-            }
-        }
+        // SAFETY: each call writes every element of its row.
+        let mut pixels: Vec<PixelResult> = unsafe {
+            crate::par::fill(
+                n,
+                s.width as usize,
+                || (),
+                |_, y, row| {
+                    let (ty, ry) = (y as u32 / TILE, y as u32 % TILE);
+                    for (x, e) in row.iter_mut().enumerate() {
+                        let (tx, rx) = (x as u32 / TILE, x as u32 % TILE);
+                        let tw = (tx * TILE + TILE).min(s.width) - tx * TILE;
+                        e.write(results[(ty * tiles_x + tx) as usize][(ry * tw + rx) as usize]);
+                    }
+                },
+            )
+        };
         if let Some((a, _)) = adaptive {
             self.adapt(a, &mut pixels, &samples, on_tile, cancel)?;
         }
