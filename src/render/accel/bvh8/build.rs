@@ -3,6 +3,7 @@
 
 use glam::Vec3;
 use obvhs::bvh2::Bvh2;
+use rayon::prelude::*;
 
 use super::Bvh8;
 use super::huge_pages::HugePageBuf;
@@ -99,30 +100,41 @@ impl Bvh8 {
     /// `refit` with each triangle's box grown by `pad[i]` on every side (none if `pad` is
     /// empty): for triangles that move along arcs between two refitted steps.
     pub fn refit_padded(&mut self, tris: &[[Vec3; 3]], pad: &[f32]) {
-        for p in self.packs.iter_mut() {
-            *p = pack(tris, &p.id);
-        }
+        // The packs and the leaves' boxes depend on the triangles alone, so they are redone
+        // in parallel; serially the refit was 5-10 ms of a 250 ms flythrough frame (70,747
+        // triangles) with a core idle. Then the inner children's boxes, bottom-up (a node's
+        // children come after it in the array), from the child nodes' own boxes.
+        self.packs.par_chunks_mut(1024).for_each(|c| c.iter_mut().for_each(|p| *p = pack(tris, &p.id)));
+        let packs = &*self.packs;
+        self.nodes.par_chunks_mut(64).for_each(|c| {
+            for node in c {
+                for s in 0..8 {
+                    let c = node.child[s];
+                    if c == EMPTY || c & LEAF == 0 {
+                        continue;
+                    }
+                    let (first, count) = leaf_range(c);
+                    let ids = || packs[first..first + count].iter().flat_map(|p| p.id);
+                    let (lo, hi) = tri_bounds(tris, ids());
+                    let grow = if pad.is_empty() { 0.0 } else { ids().map(|i| pad[i as usize]).fold(0.0f32, f32::max) };
+                    let (lo, hi) = (lo - Vec3::splat(grow), hi + Vec3::splat(grow));
+                    for k in 0..3 {
+                        node.bounds[2 * k][s] = lo[k];
+                        node.bounds[2 * k + 1][s] = hi[k];
+                    }
+                }
+            }
+        });
         for i in (0..self.nodes.len()).rev() {
             for s in 0..8 {
                 let c = self.nodes[i].child[s];
-                if c == EMPTY {
+                if c == EMPTY || c & LEAF != 0 {
                     continue;
                 }
-                let (lo, hi) = if c & LEAF != 0 {
-                    let (first, count) = leaf_range(c);
-                    let ids = || self.packs[first..first + count].iter().flat_map(|p| p.id);
-                    let (lo, hi) = tri_bounds(tris, ids());
-                    let grow = if pad.is_empty() { 0.0 } else { ids().map(|i| pad[i as usize]).fold(0.0f32, f32::max) };
-                    (lo - Vec3::splat(grow), hi + Vec3::splat(grow))
-                } else {
-                    let n = &self.nodes[c as usize];
-                    let lo =
-                        Vec3::from_array([0, 2, 4].map(|a| n.bounds[a].iter().copied().fold(f32::INFINITY, f32::min)));
-                    let hi = Vec3::from_array(
-                        [1, 3, 5].map(|a| n.bounds[a].iter().copied().fold(f32::NEG_INFINITY, f32::max)),
-                    );
-                    (lo, hi)
-                };
+                let n = &self.nodes[c as usize];
+                let lo = Vec3::from_array([0, 2, 4].map(|a| n.bounds[a].iter().copied().fold(f32::INFINITY, f32::min)));
+                let hi =
+                    Vec3::from_array([1, 3, 5].map(|a| n.bounds[a].iter().copied().fold(f32::NEG_INFINITY, f32::max)));
                 for k in 0..3 {
                     self.nodes[i].bounds[2 * k][s] = lo[k];
                     self.nodes[i].bounds[2 * k + 1][s] = hi[k];
