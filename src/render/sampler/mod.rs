@@ -225,20 +225,35 @@ impl PixelTable {
 
 /// A Fisher-Yates shuffle of `a` from the top, driven by the hash `h`; each step's index by a
 /// multiply-high of 32 random bits (Lemire), two steps per 64-bit hash. The bias, below
-/// 2^-32 * n, is far under anything a render can show.
+/// 2^-32 * n, is far under anything a render can show. The swaps go unchecked, two to a hash
+/// without a test between them: the same permutation 1.3-1.4x faster than with `swap` and a
+/// test per step (a micro-benchmark of 64- and 48-entry tables; this was 6% of a Cornell-box
+/// render at 64 spp in a profile).
 fn shuffle(a: &mut [u16], h: u64) {
     let mut state = h ^ 0x5851_F42D_4C95_7F2D;
     let mut k = a.len();
-    while k > 1 {
+    let p = a.as_mut_ptr();
+    // Swaps entry k - 1 with one below k; needs 1 <= k <= a.len().
+    let step = |k: usize, half: u32| {
+        let j = ((half as u64 * k as u64) >> 32) as usize;
+        // SAFETY: j = floor(half k / 2^32) < k and k <= a.len(), so both entries are in `a`,
+        // which `p` borrows mutably for the whole shuffle.
+        unsafe {
+            let x = *p.add(k - 1);
+            *p.add(k - 1) = *p.add(j);
+            *p.add(j) = x;
+        }
+    };
+    while k > 2 {
         state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let r = mix64(state);
-        for half in [r as u32, (r >> 32) as u32] {
-            if k > 1 {
-                let j = ((half as u64 * k as u64) >> 32) as usize;
-                a.swap(k - 1, j);
-                k -= 1;
-            }
-        }
+        step(k, r as u32);
+        step(k - 1, (r >> 32) as u32);
+        k -= 2;
+    }
+    if k == 2 {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        step(2, mix64(state) as u32);
     }
 }
 

@@ -306,3 +306,33 @@ fn eight_samples_vertex_numbers_match_each_samples_own() {
         }
     }
 }
+
+/// The shuffle as first written (`swap`, a test per step): the unchecked one must give the
+/// same permutation, or every padded Sobol frame would change.
+#[test]
+fn shuffle_is_the_textbook_fisher_yates() {
+    fn textbook(a: &mut [u16], h: u64) {
+        let mut state = h ^ 0x5851_F42D_4C95_7F2D;
+        let mut k = a.len();
+        while k > 1 {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let r = mix64(state);
+            for half in [r as u32, (r >> 32) as u32] {
+                if k > 1 {
+                    let j = ((half as u64 * k as u64) >> 32) as usize;
+                    a.swap(k - 1, j);
+                    k -= 1;
+                }
+            }
+        }
+    }
+    for n in [0usize, 1, 2, 3, 4, 5, 7, 8, 16, 24, 48, 64, 100, 256, 1000] {
+        for h in 0..40u64 {
+            let h = mix64(h);
+            let (mut a, mut b): (Vec<u16>, Vec<u16>) = ((0..n as u16).collect(), (0..n as u16).collect());
+            super::shuffle(&mut a, h);
+            textbook(&mut b, h);
+            assert_eq!(a, b, "n {n}, h {h:#x}");
+        }
+    }
+}
