@@ -3,7 +3,8 @@
 # is shared and noisy: only the ratios in one run mean anything).
 #
 #   bash benches/peers.sh rays      # bake bench rays vs Embree 4.4 (single thread)
-#   bash benches/peers.sh cbox      # Cornell box time-to-RMSE vs Mitsuba 3 llvm_ad_rgb, every sampler of both
+#   bash benches/peers.sh cbox      # Cornell box time-to-RMSE vs Mitsuba 3 llvm_ad_rgb, every sampler of both,
+#                                   # then ROUNDS (default 5) paired rounds of the two criteria
 #   bash benches/peers.sh kits      # the same for the material kits lights-texture and cornell-glass-metal
 #   bash benches/peers.sh envmap    # the same for spheres-envmap: masked RMSE, RMS over four seeds
 #   bash benches/peers.sh align     # ICP + kd-tree vs Open3D 0.20 and SciPy cKDTree (bunny and 1M points)
@@ -130,6 +131,48 @@ ind = [r for r in m if r["sampler"] == "independent" and r["spp"] == 64][0]
 bs = [r for r in bake["sobol"] if r["spp"] == 64][0]
 print(f"samples/s at 64 spp: bake sobol {bs['samples_per_s']/1e6:.2f} M, Mitsuba independent "
       f"{ind['width']*ind['height']*64/ind['render_s']/1e6:.2f} M")
+PY
+    # The two criteria again as paired rounds (the machine is noisy, and one run of each
+    # renderer is one sample of that noise): per round, Mitsuba independent 64 spp then bake
+    # sobol 64 spp (samples/s), and Mitsuba multijitter 64 spp then bake's adaptive render
+    # (absolute 0.011, at most 256: time to Mitsuba's 64-spp error); the median of the
+    # per-round ratios and their range. ROUNDS=0 skips them.
+    rounds=${ROUNDS:-5}
+    : > "$out/paired-cbox.jsonl"
+    for r in $(seq "$rounds"); do
+        for s in independent multijitter; do
+            (cd "$out" && $run render mitsuba_cbox.py --variant llvm_ad_rgb --threads 2 --sampler $s --spp 64 \
+                --ref "$ref" 2>/dev/null | tail -1 | sed "s/^[^{]*{/{\"who\": \"mitsuba\", \"sampler\": \"$s\", /" \
+                >> paired-cbox.jsonl)
+            if [ $s = independent ]; then
+                args="--spp 64"
+            else
+                args="--spp 256 --adaptive 0.011 --adaptive-min-spp 32 --adaptive-metric absolute"
+            fi
+            $bake bench render scenes/cornell-box/cornell-box.toml --threads 2 $args --reference "$ref" --json \
+                | python3 -c "import json,sys; r=json.load(sys.stdin)['runs'][0]; r['who']='bake'; print(json.dumps(r))" \
+                >> "$out/paired-cbox.jsonl"
+        done
+    done
+    echo "== load after the rounds: $(cut -d' ' -f1-3 /proc/loadavg)"
+    python3 - "$out" "$rounds" <<'PY'
+import json, statistics, sys
+d, n = sys.argv[1], int(sys.argv[2])
+if n == 0:
+    sys.exit()
+rows = [json.loads(l[l.index("{"):]) for l in open(f"{d}/paired-cbox.jsonl") if "{" in l]
+sps, time, rmse = [], [], []
+for k in range(0, len(rows) - 3, 4):
+    mi, bs, mm, ba = rows[k : k + 4]
+    m_sps = mi["width"] * mi["height"] * 64 / mi["render_s"]
+    sps.append(bs["samples_per_s"] / m_sps)
+    time.append(ba["wall_s"] / mm["render_s"])
+    rmse.append((ba["rmse"], mm["rmse"]))
+    print(f"round {k // 4 + 1}: samples/s bake {bs['samples_per_s']/1e6:.2f} M / Mitsuba independent {m_sps/1e6:.2f} M"
+          f" = {sps[-1]:.3f} | bake adaptive {ba['wall_s']:.3f} s (RMSE {ba['rmse']:.5f}) / Mitsuba multijitter"
+          f" 64 spp {mm['render_s']:.3f} s (RMSE {mm['rmse']:.5f}) = {time[-1]:.3f}")
+print(f"paired rounds ({len(sps)}): samples/s ratio median {statistics.median(sps):.3f} ({min(sps):.3f}-{max(sps):.3f}),"
+      f" target >= 1; time ratio median {statistics.median(time):.3f} ({min(time):.3f}-{max(time):.3f}), target <= 0.75")
 PY
     ;;&
 kits | all)
