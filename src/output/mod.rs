@@ -75,8 +75,7 @@ pub fn encode_png(img: &Image, depth: u32, display: DisplaySettings) -> Result<V
     let h = img.height;
     let to_display = |v: f32| srgb::encode(tonemap(v, display));
     let result = if depth == 16 {
-        let data: Vec<u16> =
-            img.pixels.iter().flat_map(|p| p.to_array()).map(|v| (to_display(v) * 65535.0 + 0.5) as u16).collect();
+        let data: Vec<u16> = display_values(img, |v| (to_display(v) * 65535.0 + 0.5) as u16);
         let got = data.len();
         let buf = image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(w, h, data).ok_or(OutputError::Size {
             width: w,
@@ -85,8 +84,7 @@ pub fn encode_png(img: &Image, depth: u32, display: DisplaySettings) -> Result<V
         })?;
         buf.write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
     } else {
-        let data: Vec<u8> =
-            img.pixels.iter().flat_map(|p| p.to_array()).map(|v| (to_display(v) * 255.0 + 0.5) as u8).collect();
+        let data: Vec<u8> = display_values(img, |v| (to_display(v) * 255.0 + 0.5) as u8);
         let got = data.len();
         let buf = image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(w, h, data).ok_or(OutputError::Size {
             width: w,
@@ -97,6 +95,14 @@ pub fn encode_png(img: &Image, depth: u32, display: DisplaySettings) -> Result<V
     };
     result.map_err(OutputError::EncodePng)?;
     Ok(bytes)
+}
+
+/// The film's channel values through `f`, in order, computed in parallel: the tone map and the
+/// sRGB curve (a `powf`) per value were most of a flythrough frame's 3-5 ms PNG encoding, on one
+/// thread while the other core idled.
+fn display_values<T: Send>(img: &Image, f: impl Fn(f32) -> T + Sync) -> Vec<T> {
+    use rayon::prelude::*;
+    img.pixels.par_chunks(4096).flat_map_iter(|c| c.iter().flat_map(|p| p.to_array()).map(&f)).collect()
 }
 
 /// Encodes an 8-bit grey or RGB image as PNG as is.
