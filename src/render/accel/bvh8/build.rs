@@ -101,7 +101,7 @@ impl Bvh8 {
     /// empty): for triangles that move along arcs between two refitted steps.
     pub fn refit_padded(&mut self, tris: &[[Vec3; 3]], pad: &[f32]) {
         // The packs and the leaves' boxes depend on the triangles alone, so they are redone
-        // in parallel; serially the refit was 5-10 ms of a 250 ms flythrough frame (70,747
+        // in parallel; serially the refit was 4-9 ms of a 250 ms flythrough frame (70,747
         // triangles) with a core idle. Then the inner children's boxes, bottom-up (a node's
         // children come after it in the array), from the child nodes' own boxes.
         self.packs.par_chunks_mut(1024).for_each(|c| c.iter_mut().for_each(|p| *p = pack(tris, &p.id)));
