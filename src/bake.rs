@@ -59,6 +59,28 @@ pub fn frame_files(scene: &Scene, f: i64) -> Vec<(ImageFormat, PathBuf)> {
     scene.output.formats.iter().map(|&fmt| (fmt, output::frame_path(&scene.output.pattern, f, fmt))).collect()
 }
 
+/// How one of a frame's files is encoded, on the writer thread.
+enum Encode {
+    /// The image's values are ready; PNG compresses them.
+    Png(image::DynamicImage),
+    /// The film and the AOV layers.
+    Exr(Arc<(crate::render::film::Image, Vec<crate::render::film::Layer>)>, crate::model::ExrPrecision),
+}
+
+/// Encodes and writes (atomically) one frame's files, in order; the paths written.
+fn write_frame(files: Vec<(PathBuf, Encode)>) -> Result<Vec<PathBuf>, OutputError> {
+    let mut written = Vec::with_capacity(files.len());
+    for (path, encode) in files {
+        let bytes = match encode {
+            Encode::Png(img) => output::encode_png_image(&img)?,
+            Encode::Exr(frame, precision) => output::encode_exr_layers(&frame.0, &frame.1, precision)?,
+        };
+        output::write_atomic(&path, &bytes)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
 /// `ids.json` beside the frames: what each object and material ID of the AOV layers names
 /// (ID = 1 + the index below; 0 is the background).
 fn write_id_map(scene: &Scene) -> Result<PathBuf, BakeError> {
@@ -130,81 +152,115 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> 
     let neighbour = |g: i64| vertices_and_camera(scene, g);
     let mut renderer: Option<Renderer> = None;
     let mut trees = FrameTrees::new();
-    for &f in &todo {
-        if opts.cancel.load(Ordering::Relaxed) {
-            summary.cancelled = true;
-            break;
-        }
-        let new_world = !(is_static && renderer.is_some());
-        if new_world || opts.export_geometry.is_some() {
-            let pose = crate::eval::pose(scene, scene.frame_time(f));
-            let deformed = deform_all(scene, &pose);
-            if let Some(pattern) = &opts.export_geometry {
-                summary.meshes_written += output::geometry::write_sample(&scene.objects, &deformed, pattern, f)?.len();
-            }
-            if new_world {
-                let mut world = World::from_pose(scene, &pose, &deformed);
-                world.motion = shutter_motion(scene, f);
-                let r = match (renderer.take(), geometry_static) {
-                    (None, true) => Renderer::new(world, settings),
-                    (Some(r), true) => Renderer::with_accel(world, settings, r.into_accel()),
-                    // Triangles moving during the shutter: a motion tree of this frame.
-                    (_, false) if world.geometry_moves() => {
-                        let bvh = Renderer::build_accel(&world);
-                        Renderer::with_accel(world, settings, bvh)
-                    }
-                    (previous, false) => {
-                        let tris = world.triangle_positions();
-                        let previous = previous.map(Renderer::into_accel);
-                        let bvh = trees.tree_for(&tris, previous, || World::at_frame(scene, 0).triangle_positions());
-                        Renderer::with_accel(world, settings, bvh)
-                    }
+    // Frame f's files are compressed and written on a writer thread while frame f + 1
+    // renders: a flythrough frame's PNG compression and write with its two `fsync`s were
+    // 2.5-3 ms of its ~300, on one core while the other idled, and a write now and then
+    // waits 80 ms for the file system's journal. One frame is in flight at a time (the loop
+    // takes a frame's result before it hands over the next), so a failed write stops the bake
+    // one frame later, and the frames on disk are still a prefix of those rendered.
+    std::thread::scope(|scope| -> Result<(), BakeError> {
+        let (to_writer, jobs) = std::sync::mpsc::channel::<Vec<(PathBuf, Encode)>>();
+        let (written_tx, written) = std::sync::mpsc::channel::<Result<Vec<PathBuf>, OutputError>>();
+        scope.spawn(move || {
+            for job in jobs {
+                if written_tx.send(write_frame(job)).is_err() {
+                    break;
                 }
-                .with_layers(&scene.output.aovs);
-                renderer = Some(if wants_flow { r.with_flow(neighbour(f - 1), neighbour(f + 1)) } else { r });
             }
-        }
-        let r = renderer.as_ref().expect("built above");
-        one.set_prefix(format!("f{f}"));
-        one.reset();
-        let done = AtomicU64::new(0);
-        let frame_start = Instant::now();
-        let on_tile = |n: u64| {
-            let d = done.fetch_add(n, Ordering::Relaxed) + n;
-            one.set_position(d);
-            let secs = frame_start.elapsed().as_secs_f64().max(1e-9);
-            one.set_message(format!("{:.2} Msamples/s", d as f64 / secs / 1e6));
+        });
+        let mut in_flight = false;
+        let take_written = |summary: &mut BakeSummary, in_flight: &mut bool| -> Result<(), BakeError> {
+            if std::mem::take(in_flight) {
+                let paths = written.recv().expect("the writer answers every frame it is given")?;
+                summary.written.extend(paths);
+                all.inc(1);
+            }
+            Ok(())
         };
-        let Some(frame) = r.render_frame(f, needs_guides, &on_tile, &opts.cancel) else {
-            summary.cancelled = true;
-            break;
-        };
-        // Adaptive sampling takes fewer samples than the bar's length: the frame is done.
-        one.set_position(samples_per_frame);
-        let out = pipeline::process(&scene.post, &frame.image, frame.albedo.as_ref(), frame.normal.as_ref(), display)?;
-        if let Some(pat) = &scene.output.corners {
-            let json =
-                serde_json::json!({"frame": f, "count": out.findings.corners.len(), "corners": out.findings.corners});
-            let path = output::pattern::expand(pat, f)?;
-            let text = serde_json::to_string_pretty(&json).expect("JSON of numbers");
-            output::write_atomic(std::path::Path::new(&path), text.as_bytes())?;
-        }
-        summary.samples += frame.stats.samples;
-        summary.invalid_samples += frame.stats.invalid_samples;
-        for (fmt, path) in frame_files(scene, f) {
-            let bytes = match fmt {
-                ImageFormat::Png => match &out.display {
-                    Some(d) => output::encode_png_u8(d)?,
-                    None => output::encode_png(&out.film, scene.output.png_depth, display)?,
-                },
-                ImageFormat::Exr => output::encode_exr_layers(&out.film, &frame.layers, scene.output.exr_precision)?,
+        for &f in &todo {
+            if opts.cancel.load(Ordering::Relaxed) {
+                summary.cancelled = true;
+                break;
+            }
+            let new_world = !(is_static && renderer.is_some());
+            if new_world || opts.export_geometry.is_some() {
+                let pose = crate::eval::pose(scene, scene.frame_time(f));
+                let deformed = deform_all(scene, &pose);
+                if let Some(pattern) = &opts.export_geometry {
+                    summary.meshes_written +=
+                        output::geometry::write_sample(&scene.objects, &deformed, pattern, f)?.len();
+                }
+                if new_world {
+                    let mut world = World::from_pose(scene, &pose, &deformed);
+                    world.motion = shutter_motion(scene, f);
+                    let r = match (renderer.take(), geometry_static) {
+                        (None, true) => Renderer::new(world, settings),
+                        (Some(r), true) => Renderer::with_accel(world, settings, r.into_accel()),
+                        // Triangles moving during the shutter: a motion tree of this frame.
+                        (_, false) if world.geometry_moves() => {
+                            let bvh = Renderer::build_accel(&world);
+                            Renderer::with_accel(world, settings, bvh)
+                        }
+                        (previous, false) => {
+                            let tris = world.triangle_positions();
+                            let previous = previous.map(Renderer::into_accel);
+                            let bvh =
+                                trees.tree_for(&tris, previous, || World::at_frame(scene, 0).triangle_positions());
+                            Renderer::with_accel(world, settings, bvh)
+                        }
+                    }
+                    .with_layers(&scene.output.aovs);
+                    renderer = Some(if wants_flow { r.with_flow(neighbour(f - 1), neighbour(f + 1)) } else { r });
+                }
+            }
+            let r = renderer.as_ref().expect("built above");
+            one.set_prefix(format!("f{f}"));
+            one.reset();
+            let done = AtomicU64::new(0);
+            let frame_start = Instant::now();
+            let on_tile = |n: u64| {
+                let d = done.fetch_add(n, Ordering::Relaxed) + n;
+                one.set_position(d);
+                let secs = frame_start.elapsed().as_secs_f64().max(1e-9);
+                one.set_message(format!("{:.2} Msamples/s", d as f64 / secs / 1e6));
             };
-            output::write_atomic(&path, &bytes)?;
-            summary.written.push(path);
+            let Some(frame) = r.render_frame(f, needs_guides, &on_tile, &opts.cancel) else {
+                summary.cancelled = true;
+                break;
+            };
+            // Adaptive sampling takes fewer samples than the bar's length: the frame is done.
+            one.set_position(samples_per_frame);
+            let out =
+                pipeline::process(&scene.post, &frame.image, frame.albedo.as_ref(), frame.normal.as_ref(), display)?;
+            if let Some(pat) = &scene.output.corners {
+                let json = serde_json::json!({"frame": f, "count": out.findings.corners.len(), "corners": out.findings.corners});
+                let path = output::pattern::expand(pat, f)?;
+                let text = serde_json::to_string_pretty(&json).expect("JSON of numbers");
+                output::write_atomic(std::path::Path::new(&path), text.as_bytes())?;
+            }
+            summary.samples += frame.stats.samples;
+            summary.invalid_samples += frame.stats.invalid_samples;
+            // What runs in parallel (the PNG's display values) runs here, in rayon's pool;
+            // the writer thread only compresses and writes.
+            let exr = Arc::new((out.film, frame.layers));
+            let mut job = Vec::new();
+            for (fmt, path) in frame_files(scene, f) {
+                let encode = match fmt {
+                    ImageFormat::Png => Encode::Png(match &out.display {
+                        Some(d) => output::png_image_u8(d)?,
+                        None => output::png_image(&exr.0, scene.output.png_depth, display)?,
+                    }),
+                    ImageFormat::Exr => Encode::Exr(exr.clone(), scene.output.exr_precision),
+                };
+                job.push((path, encode));
+            }
+            take_written(&mut summary, &mut in_flight)?;
+            to_writer.send(job).expect("the writer runs until the loop ends");
+            in_flight = true;
+            summary.rendered += 1;
         }
-        summary.rendered += 1;
-        all.inc(1);
-    }
+        take_written(&mut summary, &mut in_flight)
+    })?;
     one.finish_and_clear();
     all.finish_and_clear();
     summary.elapsed = start.elapsed();

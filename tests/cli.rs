@@ -295,6 +295,31 @@ fn png_16_bit_and_exr_half_are_written() {
 }
 
 #[test]
+fn a_failed_write_stops_the_bake_with_the_frames_before_it_on_disk() {
+    // Frames are written on a writer thread while the next one renders: frame 1's folder
+    // cannot be made (a file is in its way), so the bake fails naming it, frame 0's files
+    // are whole on disk, and no frame after the failure is written.
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(
+        dir.path(),
+        "s.toml",
+        &format!(
+            "[output]\npath = \"o_{{frame}}/x.png\"\nformats = [\"exr\", \"png\"]\nframes = \"0..4\"\nresolution = [8, 4]\n{CAM}[environment]\nradiance = [0.25, 0.5, 1.0]\n"
+        ),
+    );
+    std::fs::write(dir.path().join("o_1"), b"in the way").unwrap();
+    let o = bake(dir.path(), &[&f, "-q"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("o_1"), "{}", stderr(&o));
+    let png = image::open(dir.path().join("o_0/x.png")).unwrap();
+    assert_eq!((png.width(), png.height()), (8, 4));
+    assert!(bake::output::read_exr(&dir.path().join("o_0/x.exr")).is_ok());
+    for later in ["o_2", "o_3"] {
+        assert!(!dir.path().join(later).exists(), "{later} was written after the failure");
+    }
+}
+
+#[test]
 fn export_cameras_writes_intrinsics_and_both_extrinsics() {
     let dir = tempfile::tempdir().unwrap();
     let scene = repo().join("scenes/flythrough/flythrough.toml");

@@ -70,31 +70,25 @@ pub enum OutputError {
 
 /// Encodes film as an sRGB PNG (8 or 16 bits per channel).
 pub fn encode_png(img: &Image, depth: u32, display: DisplaySettings) -> Result<Vec<u8>, OutputError> {
-    let mut bytes = Vec::new();
-    let w = img.width;
-    let h = img.height;
+    encode_png_image(&png_image(img, depth, display)?)
+}
+
+/// Film as the image a PNG stores: tone-mapped, sRGB-encoded values of 8 or 16 bits,
+/// computed in parallel (the part of `encode_png` that is not the serial compression, so a
+/// bake can compress and write on another thread what it made here).
+pub fn png_image(img: &Image, depth: u32, display: DisplaySettings) -> Result<image::DynamicImage, OutputError> {
+    let (w, h) = (img.width, img.height);
     let to_display = |v: f32| srgb::encode(tonemap(v, display));
-    let result = if depth == 16 {
+    let size = |got: usize| OutputError::Size { width: w, height: h, got };
+    Ok(if depth == 16 {
         let data: Vec<u16> = display_values(img, |v| (to_display(v) * 65535.0 + 0.5) as u16);
         let got = data.len();
-        let buf = image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(w, h, data).ok_or(OutputError::Size {
-            width: w,
-            height: h,
-            got,
-        })?;
-        buf.write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
+        image::DynamicImage::ImageRgb16(image::ImageBuffer::from_raw(w, h, data).ok_or(size(got))?)
     } else {
         let data: Vec<u8> = display_values(img, |v| (to_display(v) * 255.0 + 0.5) as u8);
         let got = data.len();
-        let buf = image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(w, h, data).ok_or(OutputError::Size {
-            width: w,
-            height: h,
-            got,
-        })?;
-        buf.write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
-    };
-    result.map_err(OutputError::EncodePng)?;
-    Ok(bytes)
+        image::DynamicImage::ImageRgb8(image::ImageBuffer::from_raw(w, h, data).ok_or(size(got))?)
+    })
 }
 
 /// The film's channel values through `f`, in order, computed in parallel: the tone map and the
@@ -105,21 +99,26 @@ fn display_values<T: Send>(img: &Image, f: impl Fn(f32) -> T + Sync) -> Vec<T> {
     img.pixels.par_chunks(4096).flat_map_iter(|c| c.iter().flat_map(|p| p.to_array()).map(&f)).collect()
 }
 
-/// Encodes an 8-bit grey or RGB image as PNG as is.
-pub fn encode_png_u8(img: &crate::post::ImageU8) -> Result<Vec<u8>, OutputError> {
-    let mut bytes = Vec::new();
+/// An 8-bit grey or RGB image as the image a PNG stores, as is.
+pub fn png_image_u8(img: &crate::post::ImageU8) -> Result<image::DynamicImage, OutputError> {
     let (w, h) = (img.width as u32, img.height as u32);
     let size = OutputError::Size { width: w, height: h, got: img.data.len() };
-    let r = if img.channels == 1 {
-        image::ImageBuffer::<image::Luma<u8>, _>::from_raw(w, h, img.data.clone())
-            .ok_or(size)?
-            .write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
+    Ok(if img.channels == 1 {
+        image::DynamicImage::ImageLuma8(image::ImageBuffer::from_raw(w, h, img.data.clone()).ok_or(size)?)
     } else {
-        image::ImageBuffer::<image::Rgb<u8>, _>::from_raw(w, h, img.data.clone())
-            .ok_or(size)?
-            .write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
-    };
-    r.map_err(OutputError::EncodePng)?;
+        image::DynamicImage::ImageRgb8(image::ImageBuffer::from_raw(w, h, img.data.clone()).ok_or(size)?)
+    })
+}
+
+/// Encodes an 8-bit grey or RGB image as PNG as is.
+pub fn encode_png_u8(img: &crate::post::ImageU8) -> Result<Vec<u8>, OutputError> {
+    encode_png_image(&png_image_u8(img)?)
+}
+
+/// Compresses an image into PNG bytes (one thread: the `png` crate's encoder is serial).
+pub fn encode_png_image(img: &image::DynamicImage) -> Result<Vec<u8>, OutputError> {
+    let mut bytes = Vec::new();
+    img.write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png).map_err(OutputError::EncodePng)?;
     Ok(bytes)
 }
 
