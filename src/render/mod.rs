@@ -291,6 +291,8 @@ impl Renderer {
         // rare ties and grazing rays (`bvh8/packet.rs`), for less traversal. Not where the tree
         // moves or a ray may pass through a surface (alpha).
         let packets = self.packets;
+        // A pinhole at a still instant: a packet's camera rays need only its film positions.
+        let pinhole = !cam.has_lens() && shutter.is_none();
         // Samples `range` of a pixel, the sum of those before `range.end / 2` kept as `half`.
         let samples =
             |smp: &mut Sampler, x: u32, y: u32, pixel: u64, range: std::ops::Range<u32>, p: &mut PixelResult| {
@@ -307,14 +309,30 @@ impl Renderer {
                     }
                     let (mut o, mut d, mut time) = ([glam::Vec3::ZERO; 8], [glam::Vec3::ZERO; 8], [0f32; 8]);
                     let mut at = [smp.position(); 8];
-                    for j in 0..n as usize {
-                        fs.restart(smp, x, y, pixel, i + j as u32);
-                        (time[j], (o[j], d[j])) = camera_ray(x, y, camera_numbers(smp));
-                        at[j] = smp.position();
-                    }
-                    // A short packet repeats its first ray.
-                    for j in n as usize..8 {
-                        (o[j], d[j]) = (o[0], d[0]);
+                    if pinhole {
+                        // The film positions first, then the eight directions at once.
+                        let (mut fx, mut fy) = ([0f32; 8], [0f32; 8]);
+                        for j in 0..n as usize {
+                            fs.restart(smp, x, y, pixel, i + j as u32);
+                            let (jx, jy) = self.filter.sample(camera_numbers(smp).0);
+                            (fx[j], fy[j]) = (x as f32 + jx, y as f32 + jy);
+                            at[j] = smp.position();
+                        }
+                        // A short packet repeats its first ray.
+                        for j in n as usize..8 {
+                            (fx[j], fy[j]) = (fx[0], fy[0]);
+                        }
+                        d = cam.pinhole_directions8(&fx, &fy).expect("a pinhole camera");
+                        o = [cam.origin(); 8];
+                    } else {
+                        for j in 0..n as usize {
+                            fs.restart(smp, x, y, pixel, i + j as u32);
+                            (time[j], (o[j], d[j])) = camera_ray(x, y, camera_numbers(smp));
+                            at[j] = smp.position();
+                        }
+                        for j in n as usize..8 {
+                            (o[j], d[j]) = (o[0], d[0]);
+                        }
                     }
                     let hits = self.accel.intersect8(&o, &d, f32::INFINITY);
                     if let Some(lanes) = &self.lanes {

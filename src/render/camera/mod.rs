@@ -115,6 +115,24 @@ impl Camera {
         self.generate_ray_posed(&self.base().pose, fx, fy, u_lens)
     }
 
+    /// The unit directions of eight pinhole rays through film positions (fx[j], fy[j]), all
+    /// from `origin()`: for the pixel loop's packets of camera rays. `None` for a thin lens
+    /// (its rays need their lens numbers). Where the CPU has AVX2 the eight are computed in
+    /// one register per component, each operation the one `generate_ray` does (no fused
+    /// multiply-adds), so the bits are `generate_ray`'s (a test checks): the scalar
+    /// normalisation's square root and division, one ray after another, were about 2% of a
+    /// flythrough frame (`perf annotate`).
+    #[inline]
+    pub fn pinhole_directions8(&self, fx: &[f32; 8], fy: &[f32; 8]) -> Option<[Vec3; 8]> {
+        let Camera::Perspective(c) = self else { return None };
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::level() >= crate::simd::Level::Avx2 {
+            // SAFETY: the CPU has AVX2 (`simd::level()` checked it).
+            return Some(unsafe { c.directions8_avx2(fx, fy) });
+        }
+        Some(std::array::from_fn(|j| c.direction(&c.pose, fx[j], fy[j])))
+    }
+
     /// The same ray from the camera placed at `pose` instead of its own (a moving camera at
     /// a ray's time; the intrinsics stay).
     #[inline(always)]
@@ -162,6 +180,42 @@ impl Perspective {
         let sy = self.tan_half - fy * self.ky;
         (pose.forward + sx * pose.right + sy * pose.up).normalize()
     }
+
+    /// `direction` at its own pose for eight film positions, in AVX2 lanes, operation for
+    /// operation (glam's `normalize` is `v * (1.0 / sqrt(dot(v, v)))`, its dot
+    /// `(x * x + y * y) + z * z`).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn directions8_avx2(&self, fx: &[f32; 8], fy: &[f32; 8]) -> [Vec3; 8] {
+        use std::arch::x86_64::*;
+        let s = _mm256_set1_ps;
+        // SAFETY: `fx` and `fy` are 8 f32s each, the 32 bytes an unaligned load reads.
+        let (fx, fy) = unsafe { (_mm256_loadu_ps(fx.as_ptr()), _mm256_loadu_ps(fy.as_ptr())) };
+        let sx = _mm256_sub_ps(_mm256_mul_ps(fx, s(self.kx)), s(self.tan_half * self.aspect));
+        let sy = _mm256_sub_ps(s(self.tan_half), _mm256_mul_ps(fy, s(self.ky)));
+        let p = &self.pose;
+        let axis = |f: f32, r: f32, u: f32| {
+            _mm256_add_ps(_mm256_add_ps(s(f), _mm256_mul_ps(sx, s(r))), _mm256_mul_ps(sy, s(u)))
+        };
+        let (x, y, z) = (
+            axis(p.forward.x, p.right.x, p.up.x),
+            axis(p.forward.y, p.right.y, p.up.y),
+            axis(p.forward.z, p.right.z, p.up.z),
+        );
+        let dot = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(x, x), _mm256_mul_ps(y, y)), _mm256_mul_ps(z, z));
+        let recip = _mm256_div_ps(s(1.0), _mm256_sqrt_ps(dot));
+        let (mut ox, mut oy, mut oz) = ([0f32; 8], [0f32; 8], [0f32; 8]);
+        // SAFETY: each array is 8 f32s, the 32 bytes an unaligned store writes.
+        unsafe {
+            _mm256_storeu_ps(ox.as_mut_ptr(), _mm256_mul_ps(x, recip));
+            _mm256_storeu_ps(oy.as_mut_ptr(), _mm256_mul_ps(y, recip));
+            _mm256_storeu_ps(oz.as_mut_ptr(), _mm256_mul_ps(z, recip));
+        }
+        std::array::from_fn(|j| Vec3::new(ox[j], oy[j], oz[j]))
+    }
 }
 
 #[cfg(test)]
@@ -177,6 +231,27 @@ mod tests {
         let m = glam::DMat4::from_rotation_translation(q, glam::DVec3::new(0.0, 1.0, 5.0)).as_mat4();
         let c = model::Camera { aperture_radius, focus_distance: 4.0, blades, ..model::Camera::pinhole(m, 35.0) };
         Camera::new(&c, 64, 48)
+    }
+
+    #[test]
+    fn eight_pinhole_directions_are_generate_rays_bits() {
+        let pinhole = camera(0.0, 0);
+        assert!(camera(0.3, 0).pinhole_directions8(&[0.0; 8], &[0.0; 8]).is_none());
+        let mut state = 7u64;
+        let mut next = || {
+            state = crate::render::sampler::mix64(state);
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for _ in 0..200 {
+            let fx: [f32; 8] = std::array::from_fn(|_| next() * 64.0);
+            let fy: [f32; 8] = std::array::from_fn(|_| next() * 48.0);
+            let d8 = pinhole.pinhole_directions8(&fx, &fy).expect("a pinhole");
+            for j in 0..8 {
+                let (o, d) = pinhole.generate_ray(fx[j], fy[j], (0.5, 0.5));
+                assert_eq!(o, pinhole.origin());
+                assert_eq!(d.to_array().map(f32::to_bits), d8[j].to_array().map(f32::to_bits), "lane {j}");
+            }
+        }
     }
 
     #[test]
