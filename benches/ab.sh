@@ -1,0 +1,82 @@
+#!/usr/bin/env bash
+# Whole-process A/B runs of two bake binaries, the way issue #15's criteria are measured (the
+# machine is shared and noisy: only ratios from alternating runs in one session mean anything).
+#
+#   bash benches/ab.sh flythrough BIN_A BIN_B [ROUNDS]   # the README's main job, 48 frames
+#   bash benches/ab.sh tiny BIN [PAIRS]                   # 500 against 5,000 tiny frames
+#
+# flythrough: each round runs both binaries on scenes/flythrough/flythrough.toml (its 48
+# frames, all cores, PNG into a fresh folder), the first of the pair alternating, and prints
+# B's time over A's; the summary is the median ratio and its range (ROUNDS default 4).
+# tiny: `--spp 1 --resolution 8x8` Cornell-box frames into a fresh folder, `sync; sleep 2`
+# before each run so one run's writes do not land in the next; per pair the time of 5,000
+# frames over that of 500 (PAIRS default 3; #15 asks for at most 12x).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$PWD
+abs() { echo "$(cd "$(dirname "$1")" && pwd)/$(basename "$1")"; }
+seconds() { # seconds BIN ARGS...: wall time of one run, output discarded
+    local s e
+    s=$(date +%s.%N)
+    "$@" -q >/dev/null
+    e=$(date +%s.%N)
+    awk -v s="$s" -v e="$e" 'BEGIN { print e - s }'
+}
+summary() { # the median and range of the ratios on stdin
+    sort -g | awk '{ r[NR] = $1 } END {
+        m = (NR % 2) ? r[(NR + 1) / 2] : (r[NR / 2] + r[NR / 2 + 1]) / 2
+        printf "median %.3f (%.3f-%.3f) over %d\n", m, r[1], r[NR], NR }'
+}
+
+case "${1:-}" in
+flythrough)
+    a=$(abs "$2")
+    b=$(abs "$3")
+    rounds=${4:-4}
+    echo "A: $a"
+    echo "B: $b"
+    echo "load $(cut -d' ' -f1-3 /proc/loadavg)"
+    ratios=()
+    for r in $(seq "$rounds"); do
+        declare -A t=()
+        order=("$a" "$b")
+        [ $((r % 2)) = 0 ] && order=("$b" "$a")
+        for bin in "${order[@]}"; do
+            d=$(mktemp -d)
+            t[$bin]=$(seconds "$bin" "$root/scenes/flythrough/flythrough.toml" -o "$d/f_{frame:04}.png")
+            rm -rf "$d"
+        done
+        ratio=$(awk -v x="${t[$b]}" -v y="${t[$a]}" 'BEGIN { print x / y }')
+        ratios+=("$ratio")
+        printf "round %d: A %.2f s  B %.2f s  B/A %.3f\n" "$r" "${t[$a]}" "${t[$b]}" "$ratio"
+        unset t
+    done
+    printf "%s\n" "${ratios[@]}" | summary | sed 's/^/B\/A time: /'
+    ;;
+tiny)
+    bin=$(abs "$2")
+    pairs=${3:-3}
+    echo "bake: $bin"
+    ratios=()
+    for p in $(seq "$pairs"); do
+        declare -A t=()
+        for n in 500 5000; do
+            d=$(mktemp -d)
+            sync
+            sleep 2
+            t[$n]=$(seconds "$bin" "$root/scenes/cornell-box/cornell-box.toml" --spp 1 --resolution 8x8 \
+                --frames "0..$n" -o "$d/f_{frame:05}.png")
+            rm -rf "$d"
+        done
+        ratio=$(awk -v x="${t[5000]}" -v y="${t[500]}" 'BEGIN { print x / y }')
+        ratios+=("$ratio")
+        printf "pair %d: 500 frames %.2f s, 5000 frames %.2f s: %.1fx\n" "$p" "${t[500]}" "${t[5000]}" "$ratio"
+        unset t
+    done
+    printf "%s\n" "${ratios[@]}" | summary | sed 's/^/5000\/500 time: /'
+    ;;
+*)
+    sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'
+    exit 2
+    ;;
+esac
