@@ -15,13 +15,16 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$PWD
 abs() { echo "$(cd "$(dirname "$1")" && pwd)/$(basename "$1")"; }
-seconds() { # seconds BIN ARGS...: wall time of one run, output discarded
-    local s e
+seconds() { # seconds BIN ARGS...: wall time of one run, its frames into a fresh folder
+    local s e d
+    d=$(mktemp -d)
     s=$(date +%s.%N)
-    "$@" -q >/dev/null
+    "$@" -o "$d/f_{frame:05}.png" -q >/dev/null
     e=$(date +%s.%N)
+    rm -rf "$d"
     awk -v s="$s" -v e="$e" 'BEGIN { print e - s }'
 }
+ratio() { awk -v x="$1" -v y="$2" 'BEGIN { print x / y }'; }
 summary() { # the median and range of the ratios on stdin
     sort -g | awk '{ r[NR] = $1 } END {
         m = (NR % 2) ? r[(NR + 1) / 2] : (r[NR / 2] + r[NR / 2 + 1]) / 2
@@ -39,16 +42,15 @@ flythrough)
     ratios=()
     for r in $(seq "$rounds"); do
         declare -A t=()
-        order=("$a" "$b")
-        [ $((r % 2)) = 0 ] && order=("$b" "$a")
-        for bin in "${order[@]}"; do
-            d=$(mktemp -d)
-            t[$bin]=$(seconds "$bin" "$root/scenes/flythrough/flythrough.toml" -o "$d/f_{frame:04}.png")
-            rm -rf "$d"
+        order=(A B)
+        [ $((r % 2)) = 0 ] && order=(B A)
+        for k in "${order[@]}"; do
+            bin=$a
+            [ "$k" = B ] && bin=$b
+            t[$k]=$(seconds "$bin" "$root/scenes/flythrough/flythrough.toml")
         done
-        ratio=$(awk -v x="${t[$b]}" -v y="${t[$a]}" 'BEGIN { print x / y }')
-        ratios+=("$ratio")
-        printf "round %d: A %.2f s  B %.2f s  B/A %.3f\n" "$r" "${t[$a]}" "${t[$b]}" "$ratio"
+        ratios+=("$(ratio "${t[B]}" "${t[A]}")")
+        printf "round %d: A %.2f s  B %.2f s  B/A %.3f\n" "$r" "${t[A]}" "${t[B]}" "${ratios[-1]}"
         unset t
     done
     printf "%s\n" "${ratios[@]}" | summary | sed 's/^/B\/A time: /'
@@ -61,16 +63,12 @@ tiny)
     for p in $(seq "$pairs"); do
         declare -A t=()
         for n in 500 5000; do
-            d=$(mktemp -d)
             sync
             sleep 2
-            t[$n]=$(seconds "$bin" "$root/scenes/cornell-box/cornell-box.toml" --spp 1 --resolution 8x8 \
-                --frames "0..$n" -o "$d/f_{frame:05}.png")
-            rm -rf "$d"
+            t[$n]=$(seconds "$bin" "$root/scenes/cornell-box/cornell-box.toml" --spp 1 --resolution 8x8 --frames "0..$n")
         done
-        ratio=$(awk -v x="${t[5000]}" -v y="${t[500]}" 'BEGIN { print x / y }')
-        ratios+=("$ratio")
-        printf "pair %d: 500 frames %.2f s, 5000 frames %.2f s: %.1fx\n" "$p" "${t[500]}" "${t[5000]}" "$ratio"
+        ratios+=("$(ratio "${t[5000]}" "${t[500]}")")
+        printf "pair %d: 500 frames %.2f s, 5000 frames %.2f s: %.1fx\n" "$p" "${t[500]}" "${t[5000]}" "${ratios[-1]}"
         unset t
     done
     printf "%s\n" "${ratios[@]}" | summary | sed 's/^/5000\/500 time: /'
