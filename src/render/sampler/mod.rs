@@ -52,6 +52,7 @@ pub fn hash(words: &[u64]) -> u64 {
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 mod pmj02;
+mod pool;
 mod sobol;
 
 use sobol::*;
@@ -75,6 +76,10 @@ pub struct FrameSampler {
     block: u32,
     block_log2: u32,
     block_bits: u32,
+    /// Sobol and pmj02 up to `TABLE_SPP` samples: the pools of permutations of 0..spp and of
+    /// 0..block that the index shuffles are composed from (`pool.rs`; empty where unused).
+    pool: &'static [u16],
+    block_pool: &'static [u16],
 }
 
 impl FrameSampler {
@@ -85,7 +90,21 @@ impl FrameSampler {
         let avx2 = crate::simd::level() >= crate::simd::Level::Avx2;
         let spp = spp.max(1);
         let frame_key = hash(&[seed, frame as u64]);
-        FrameSampler { kind, frame_key, spp, log2_spp, base4_digits, avx2, block: spp, block_log2: 0, block_bits: 0 }
+        let padded = matches!(kind, SamplerKind::Sobol | SamplerKind::Pmj02) && spp <= TABLE_SPP;
+        let pool = if padded { pool::of(spp) } else { &[] };
+        FrameSampler {
+            kind,
+            frame_key,
+            spp,
+            log2_spp,
+            base4_digits,
+            avx2,
+            block: spp,
+            block_log2: 0,
+            block_bits: 0,
+            pool,
+            block_pool: &[],
+        }
     }
 
     /// For adaptive sampling, which stops a pixel after `block` x 2^k samples (`block` a
@@ -106,6 +125,9 @@ impl FrameSampler {
             self.block = block;
             self.block_log2 = block.trailing_zeros();
             self.block_bits = self.spp.div_ceil(block).next_power_of_two().trailing_zeros();
+            if !self.pool.is_empty() {
+                self.block_pool = pool::of(block);
+            }
         }
         self
     }
@@ -143,6 +165,8 @@ impl FrameSampler {
                 block: self.block,
                 block_log2: self.block_log2,
                 block_bits: self.block_bits,
+                pool: self.pool,
+                block_pool: self.block_pool,
                 table: std::mem::take(&mut s.table),
                 ..Sampler::blank()
             };
@@ -179,49 +203,56 @@ impl StreamPosition {
 }
 
 /// What the padded Sobol sampler computes once per pixel and dimension rather than once per
-/// sample: the dimension's hash seeds and, unless sampling is adaptive, its shuffle of the
-/// pixel's sample indices (a Fisher-Yates shuffle of 0..spp from the dimension's hash).
-/// Built lazily, a dimension at a time as the first of the pixel's samples reaches it (a
-/// sample uses its dimensions in order, so the built ones are a prefix). Drawing Kensler's
-/// permutation per sample instead, with its cycle walk for an spp that is not a power of two,
-/// was 13% of a flythrough frame (`perf record`); this makes the shuffle a load. (Above
-/// `TABLE_SPP` samples per pixel the shuffle stays Kensler's, per sample.)
+/// sample: the dimension's hash seeds, whose first also picks the dimension's shuffle of the
+/// pixel's sample indices from the frame's pool (`pool.rs`). Built lazily, a dimension at a
+/// time as the first of the pixel's samples reaches it (a sample uses its dimensions in
+/// order, so the built ones are a prefix). Drawing Kensler's permutation per sample instead,
+/// with its cycle walk for an spp that is not a power of two, was 13% of a flythrough frame
+/// (`perf record`), and a Fisher-Yates shuffle per pixel and dimension 7%; the pool makes the
+/// shuffle two loads. (Above `TABLE_SPP` samples per pixel the shuffle stays Kensler's, per
+/// sample.)
 ///
 /// With adaptive sampling the shuffle is per block (`FrameSampler::with_blocks`), and a
 /// pixel's samples come in rounds of consecutive samples, so each dimension keeps the block
-/// its last sample was in: the block's place and the shuffle of its indices, rebuilt when a
-/// sample reaches the next block. Kensler's permutation and the place's scramble per sample
-/// were 12% and the vertex batch they feed 11% of an adaptive Cornell-box render (`perf
-/// record`, threshold 0.02), where a render without adaptive sampling spends 2% and 4% there.
+/// its last sample was in: the block's place and the pick of its indices' shuffle, redone
+/// when a sample reaches the next block. Kensler's permutation and the place's scramble per
+/// sample were 12% and the vertex batch they feed 11% of an adaptive Cornell-box render
+/// (`perf record`, threshold 0.02), where a render without adaptive sampling spends 2% and 4%
+/// there.
 #[derive(Debug, Default)]
 struct PixelTable {
     /// The table belongs to the sampler's pixel (cleared when it moves to another).
     valid: bool,
-    /// Per dimension: the permutation seed p, and the Owen seeds of x and y.
+    /// Per dimension: the permutation seed p (its low 16 bits pick the shuffle), and the
+    /// Owen seeds of x and y.
     seeds: Vec<[u32; 3]>,
-    /// Per dimension, the shuffled index of each sample: `perms[d * spp + i]`.
-    perms: Vec<u16>,
-    /// Adaptive sampling, per dimension: the block its shuffle is of (`u32::MAX`: none yet)
-    /// and that block's place, and the shuffle of the block's indices at
-    /// `block_perms[d * block..]`.
-    block_place: Vec<(u32, u32)>,
-    block_perms: Vec<u16>,
+    /// Adaptive sampling, per dimension: the block its shuffle is of (`u32::MAX`: none
+    /// yet), that block's place, and the pick of the shuffle of its indices from the block
+    /// pool.
+    blocks: Vec<BlockShuffle>,
     /// Per sample, its first four 2D numbers (the camera's and the first vertex's, which every
     /// sample draws), computed for all of the pixel's samples at once in AVX2 lanes when its
     /// first sample draws them (`Sampler::next_2d_then_vertex`); empty until then.
     first: Vec<[(f32, f32); 4]>,
 }
 
-/// The most samples per pixel whose shuffles are tabled (u16 entries, 128 KiB a dimension).
+/// One dimension's shuffle of one block of a pixel's samples (adaptive sampling).
+#[derive(Debug, Clone, Copy)]
+struct BlockShuffle {
+    block: u32,
+    place: u32,
+    pick: (u32, u32),
+}
+
+/// The most samples per pixel whose shuffles come from a pool (u16 entries, 32 MiB a pool
+/// at most).
 const TABLE_SPP: u32 = 1 << 16;
 
 impl PixelTable {
     fn clear(&mut self) {
         self.valid = true;
         self.seeds.clear();
-        self.perms.clear();
-        self.block_place.clear();
-        self.block_perms.clear();
+        self.blocks.clear();
         self.first.clear();
     }
 }
@@ -230,8 +261,8 @@ impl PixelTable {
 /// multiply-high of 32 random bits (Lemire), two steps per 64-bit hash. The bias, below
 /// 2^-32 * n, is far under anything a render can show. The swaps go unchecked, two to a hash
 /// without a test between them: the same permutation 1.3-1.4x faster than with `swap` and a
-/// test per step (a micro-benchmark of 64- and 48-entry tables; this was 6% of a Cornell-box
-/// render at 64 spp in a profile).
+/// test per step (a micro-benchmark of 64- and 48-entry tables). It makes the permutation
+/// pools (`pool.rs`).
 fn shuffle(a: &mut [u16], h: u64) {
     let mut state = h ^ 0x5851_F42D_4C95_7F2D;
     let mut k = a.len();
@@ -292,6 +323,8 @@ pub struct Sampler {
     block: u32,
     block_log2: u32,
     block_bits: u32,
+    pool: &'static [u16],
+    block_pool: &'static [u16],
     dim: u32,
     table: PixelTable,
     /// The first vertex's numbers, drawn with the camera's (`next_2d_then_vertex`), and the
@@ -315,6 +348,8 @@ impl Sampler {
             block: 0,
             block_log2: 0,
             block_bits: 0,
+            pool: &[],
+            block_pool: &[],
             dim: 0,
             table: PixelTable::default(),
             ahead: [(0.0, 0.0); 3],
@@ -354,17 +389,10 @@ impl Sampler {
     #[cold]
     #[inline(never)]
     fn build(&mut self, d: u32) {
-        let tabled = self.block == self.spp && self.spp <= TABLE_SPP;
-        let n = self.spp as usize;
         for dd in self.table.seeds.len() as u32..=d {
             let h = self.dim_hash(dd);
             let (p, sx) = (h as u32, (h >> 32) as u32);
             self.table.seeds.push([p, sx, lowbias32(sx ^ p)]);
-            if tabled {
-                let base = self.table.perms.len();
-                self.table.perms.extend((0..self.spp).map(|i| i as u16));
-                shuffle(&mut self.table.perms[base..base + n], h);
-            }
         }
     }
 
@@ -377,18 +405,24 @@ impl Sampler {
             if self.spp > TABLE_SPP {
                 return permutation_element(i, self.spp, p);
             }
-            return self.table.perms[d as usize * self.spp as usize + i as usize] as u32;
+            return pool::element(self.pool, pool::pick(p, self.spp), i);
         }
         let (b, r) = (i >> self.block_log2, i & (self.block - 1));
         if self.spp > TABLE_SPP {
             return (self.block_place(b, p) << self.block_log2)
                 | permutation_element(r, self.block, p ^ b.wrapping_mul(0x9E37_79B9));
         }
-        if self.table.block_place.get(d as usize).is_none_or(|&(built, _)| built != b) {
-            self.build_block(d as usize, b, p);
+        let s = self.block_shuffle(d as usize, b, p);
+        (s.place << self.block_log2) | pool::element(self.block_pool, s.pick, r)
+    }
+
+    /// Dimension `d`'s shuffle of block `b`, whose permutation seed is `p`.
+    #[inline]
+    fn block_shuffle(&mut self, d: usize, b: u32, p: u32) -> BlockShuffle {
+        match self.table.blocks.get(d) {
+            Some(&s) if s.block == b => s,
+            _ => self.build_block(d, b, p),
         }
-        let place = self.table.block_place[d as usize].1;
-        (place << self.block_log2) | self.table.block_perms[d as usize * self.block as usize + r as usize] as u32
     }
 
     /// The place of block `b` among the pixel's blocks: its number's bits Owen-scrambled,
@@ -403,16 +437,14 @@ impl Sampler {
     /// Tables block `b` of dimension `d`, whose permutation seed is `p`.
     #[cold]
     #[inline(never)]
-    fn build_block(&mut self, d: usize, b: u32, p: u32) {
-        let n = self.block as usize;
-        if d >= self.table.block_place.len() {
-            self.table.block_place.resize(d + 1, (u32::MAX, 0));
-            self.table.block_perms.resize((d + 1) * n, 0);
+    fn build_block(&mut self, d: usize, b: u32, p: u32) -> BlockShuffle {
+        if d >= self.table.blocks.len() {
+            self.table.blocks.resize(d + 1, BlockShuffle { block: u32::MAX, place: 0, pick: (0, 0) });
         }
-        self.table.block_place[d] = (b, self.block_place(b, p));
-        let a = &mut self.table.block_perms[d * n..(d + 1) * n];
-        a.iter_mut().enumerate().for_each(|(i, v)| *v = i as u16);
-        shuffle(a, mix64(((p as u64) << 32 | b as u64) ^ 0xB10C_5EED_0000_0000));
+        let h = mix64(((p as u64) << 32 | b as u64) ^ 0xB10C_5EED_0000_0000) as u32;
+        let s = BlockShuffle { block: b, place: self.block_place(b, p), pick: pool::pick(h, self.block) };
+        self.table.blocks[d] = s;
+        s
     }
 
     /// One number in [0, 1).
@@ -468,7 +500,7 @@ impl Sampler {
         #[cfg(target_arch = "x86_64")]
         if self.draws_x8(first) {
             self.seeds(dim + 2);
-            let n = self.spp as usize;
+            let n = self.spp;
             let blocks = self.block != self.spp;
             let mut out = [[0f32; 8]; 6];
             for k in 0..3 {
@@ -476,16 +508,13 @@ impl Sampler {
                 let [p, sx, sy] = self.table.seeds[d];
                 let j: [u32; 8] = if blocks {
                     // Adaptive sampling: the eight are in one block (see `draws_x8`).
-                    let (b, r) = (first >> self.block_log2, (first & (self.block - 1)) as usize);
-                    if self.table.block_place.get(d).is_none_or(|&(built, _)| built != b) {
-                        self.build_block(d, b, p);
-                    }
-                    let place = self.table.block_place[d].1 << self.block_log2;
-                    let perms = &self.table.block_perms[d * self.block as usize + r..][..8];
-                    std::array::from_fn(|l| place | perms[l] as u32)
+                    let (b, r) = (first >> self.block_log2, first & (self.block - 1));
+                    let s = self.block_shuffle(d, b, p);
+                    let place = s.place << self.block_log2;
+                    std::array::from_fn(|l| place | pool::element(self.block_pool, s.pick, r + l as u32))
                 } else {
-                    let perms = &self.table.perms[d * n..(d + 1) * n];
-                    std::array::from_fn(|l| perms[(first as usize + l).min(n - 1)] as u32)
+                    let pick = pool::pick(p, n);
+                    std::array::from_fn(|l| pool::element(self.pool, pick, (first + l as u32).min(n - 1)))
                 };
                 let mut xy = [0f32; 16];
                 // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
@@ -557,18 +586,18 @@ impl Sampler {
     #[inline(never)]
     fn build_first(&mut self) {
         self.seeds(3);
-        let n = self.spp as usize;
-        self.table.first.resize(n, [(0.0, 0.0); 4]);
+        let n = self.spp;
+        self.table.first.resize(n as usize, [(0.0, 0.0); 4]);
         for k in 0..4 {
-            let [_, sx, sy] = self.table.seeds[k];
-            let perms = &self.table.perms[k * n..(k + 1) * n];
-            for (c, chunk) in perms.chunks(8).enumerate() {
-                let mut j = [0u32; 8];
-                j.iter_mut().zip(chunk).for_each(|(j, &p)| *j = p as u32);
+            let [p, sx, sy] = self.table.seeds[k];
+            let pick = pool::pick(p, n);
+            for (c, first) in self.table.first.chunks_mut(8).enumerate() {
+                let base = c as u32 * 8;
+                let j: [u32; 8] = std::array::from_fn(|l| pool::element(self.pool, pick, (base + l as u32).min(n - 1)));
                 let mut out = [0f32; 16];
                 // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
                 unsafe { avx2::dimension_x8(&j, sx, sy, &mut out) };
-                for (l, e) in self.table.first[c * 8..(c * 8 + chunk.len())].iter_mut().enumerate() {
+                for (l, e) in first.iter_mut().enumerate() {
                     e[k] = (out[l], out[8 + l]);
                 }
             }
@@ -630,9 +659,7 @@ impl Sampler {
             table: PixelTable {
                 valid: self.table.valid,
                 seeds: self.table.seeds.clone(),
-                perms: self.table.perms.clone(),
-                block_place: self.table.block_place.clone(),
-                block_perms: self.table.block_perms.clone(),
+                blocks: self.table.blocks.clone(),
                 first: self.table.first.clone(),
             },
             ..*self
