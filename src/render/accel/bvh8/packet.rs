@@ -85,6 +85,95 @@ impl Packet8 {
         };
         Some(Packet8 { o: o3, d: d3, span })
     }
+
+    /// `new` in AVX2 registers, the same bits: the rays' components transposed by permutes
+    /// and blends, the 24 reciprocals in three divisions, the bounds by horizontal min and
+    /// max. The scalar set-up was 3.6% of a flythrough render (`perf record`, plain build),
+    /// most of it moves through the stack; a packet with a NaN component takes `new` (whose
+    /// `min` and `max` skip NaNs where the instructions would not).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn new_avx2(o: &[Vec3; 8], d: &[Vec3; 8], extent: f32) -> Option<Packet8> {
+        use std::arch::x86_64::*;
+        // Component k of the eight rays: lane l is float 3l + k of the 24, in register
+        // (3l + k) / 8 at place (3l + k) % 8.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        fn component<const B1: i32, const B2: i32>(m: &[__m256; 3], k: i32) -> __m256 {
+            let idx = _mm256_setr_epi32(k, 3 + k, 6 + k, 9 + k, 12 + k, 15 + k, 18 + k, 21 + k);
+            let idx = _mm256_and_si256(idx, _mm256_set1_epi32(7));
+            let p = m.map(|r| _mm256_permutevar8x32_ps(r, idx));
+            _mm256_blend_ps::<B2>(_mm256_blend_ps::<B1>(p[0], p[1]), p[2])
+        }
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        fn transpose(v: &[Vec3; 8]) -> [__m256; 3] {
+            let f = v.as_ptr() as *const f32;
+            // SAFETY: [Vec3; 8] is 24 contiguous f32s (glam's Vec3 is three f32s, repr(C)):
+            // three unaligned 8-float loads cover it.
+            let m = unsafe { [_mm256_loadu_ps(f), _mm256_loadu_ps(f.add(8)), _mm256_loadu_ps(f.add(16))] };
+            // Which lanes come from the second and the third register, per component.
+            [component::<0x38, 0xC0>(&m, 0), component::<0x18, 0xE0>(&m, 1), component::<0x1C, 0xE0>(&m, 2)]
+        }
+        let (ov, dv) = (transpose(o), transpose(d));
+        const BIG: f32 = (1u128 << 100) as f32;
+        let sign = _mm256_set1_ps(-0.0);
+        let rv = dv.map(|x| {
+            let tiny = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_andnot_ps(sign, x), _mm256_set1_ps(1.0 / BIG));
+            let big = _mm256_or_ps(_mm256_and_ps(x, sign), _mm256_set1_ps(BIG));
+            _mm256_blendv_ps(_mm256_div_ps(_mm256_set1_ps(1.0), x), big, tiny)
+        });
+        let nan = |v: &[__m256; 3]| v.iter().any(|&x| _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_UNORD_Q>(x, x)) != 0);
+        if nan(&ov) || nan(&rv) {
+            return Packet8::new(o, d, extent);
+        }
+        let mut negative = [false; 3];
+        for k in 0..3 {
+            match _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(rv[k], _mm256_setzero_ps())) {
+                0 => {}
+                0xFF => negative[k] = true,
+                _ => return None,
+            }
+        }
+        // The least and greatest lane, in every lane.
+        let fold = |v: __m256, f: unsafe fn(__m256, __m256) -> __m256| {
+            // SAFETY: `f` is `_mm256_min_ps` or `_mm256_max_ps`, which this function's AVX2
+            // allows.
+            unsafe {
+                let v = f(v, _mm256_permute2f128_ps::<1>(v, v));
+                let v = f(v, _mm256_permute_ps::<0b0100_1110>(v));
+                _mm256_cvtss_f32(f(v, _mm256_permute_ps::<0b1011_0001>(v)))
+            }
+        };
+        let mut o3 = [[0f32; 8]; 3];
+        let mut d3 = [[0f32; 8]; 3];
+        for k in 0..3 {
+            // SAFETY: each row is 8 f32s, the 32 bytes an unaligned store writes.
+            unsafe {
+                _mm256_storeu_ps(o3[k].as_mut_ptr(), ov[k]);
+                _mm256_storeu_ps(d3[k].as_mut_ptr(), dv[k]);
+            }
+        }
+        let axis = |k: usize| {
+            let (rl, rh) = (fold(rv[k], _mm256_min_ps), fold(rv[k], _mm256_max_ps));
+            let (ol, oh) = (fold(ov[k], _mm256_min_ps), fold(ov[k], _mm256_max_ps));
+            let (o_near, o_far) = if negative[k] { (ol, oh) } else { (oh, ol) };
+            let margin = (extent + ol.abs().max(oh.abs())) * rl.abs().max(rh.abs()) * (1.0 / (1 << 20) as f32);
+            ([rl, rh], o_near, o_far, margin)
+        };
+        let a = [axis(0), axis(1), axis(2)];
+        let span = Span {
+            rdir: a.map(|x| x.0),
+            o_near: a.map(|x| x.1),
+            o_far: a.map(|x| x.2),
+            margin: a.map(|x| x.3),
+            near: [0, 1, 2].map(|k| 2 * k + usize::from(negative[k])),
+        };
+        Some(Packet8 { o: o3, d: d3, span })
+    }
 }
 
 /// The least distance over the packet to a near plane at b, and the greatest to a far one.
@@ -167,9 +256,15 @@ impl Bvh8 {
     /// Each ray's closest hit with t in [0, tmax), as `intersect` finds it (see the module
     /// comment for the two rare exceptions).
     pub fn intersect8(&self, o: &[Vec3; 8], d: &[Vec3; 8], tmax: f32) -> [Option<RawHit>; 8] {
-        // (The set-up compiled for AVX2 with the traversal, to vectorise its reciprocals,
-        // traced the packets of `bake bench rays` at 0.77x this rate.)
-        let Some(p) = Packet8::new(o, d, self.extent) else {
+        // (The scalar set-up compiled for AVX2 with the traversal, to vectorise its
+        // reciprocals, traced the packets of `bake bench rays` at 0.77x this rate.)
+        let p = match self.isa {
+            // SAFETY: the token proves the CPU has AVX2.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2(_) => unsafe { Packet8::new_avx2(o, d, self.extent) },
+            Isa::Portable => Packet8::new(o, d, self.extent),
+        };
+        let Some(p) = p else {
             return std::array::from_fn(|r| self.intersect(o[r], d[r], tmax));
         };
         let mut best = Best8::new([tmax; 8]);
@@ -287,6 +382,50 @@ mod tests {
                 (o, d)
             })
             .collect()
+    }
+
+    /// Every field of a packet's set-up as bits (None: traced ray by ray).
+    fn set_up_bits(p: Option<Packet8>) -> Option<Vec<u32>> {
+        p.map(|p| {
+            let s = &p.span;
+            let f = p.o.iter().chain(&p.d).flatten().chain(s.rdir.iter().flatten());
+            let f = f.chain(&s.o_near).chain(&s.o_far).chain(&s.margin);
+            f.map(|x| x.to_bits()).chain(s.near.iter().map(|&n| n as u32)).collect()
+        })
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx2_set_up_is_the_scalar_ones_bits() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("SKIPPED the_avx2_set_up_is_the_scalar_ones_bits: this CPU has no AVX2");
+            return;
+        }
+        let mut cases = packets(900, 71);
+        // Axis-parallel rays (zero, negative zero, tiny and huge reciprocals), and NaNs.
+        let mut r = rng(73);
+        for special in [0.0, -0.0, 1e-31, -1e-31, 1e-20, f32::NAN] {
+            for k in 0..3 {
+                let (o, mut d) = packets(1, (k * 10) as u64 + 5)[0];
+                for ray in d.iter_mut() {
+                    ray[k] = if r() < 0.5 { special } else { ray[k] };
+                }
+                cases.push((o, d));
+                let mut o2 = o;
+                o2[3][k] = special;
+                cases.push((o2, d));
+            }
+        }
+        let (mut spans, mut some) = (0, 0);
+        for (o, d) in &cases {
+            let scalar = set_up_bits(Packet8::new(o, d, 14.0));
+            // SAFETY: the CPU has AVX2 (checked above).
+            let simd = set_up_bits(unsafe { Packet8::new_avx2(o, d, 14.0) });
+            assert_eq!(scalar, simd, "o {o:?} d {d:?}");
+            spans += 1;
+            some += usize::from(scalar.is_some());
+        }
+        assert!(some > spans / 4 && some < spans, "{some} of {spans} packets have a span");
     }
 
     fn check(bvh: &Bvh8, seed: u64) -> (usize, usize) {
