@@ -45,7 +45,44 @@ pub unsafe fn four_pairs(j01: u64, j23: u64, h0: u64, h1: u64, h2: u64, h3: u64)
 #[target_feature(enable = "avx2")]
 pub unsafe fn dimension_x8(j: &[u32; 8], sx: u32, sy: u32, out: &mut [f32; 16]) {
     // SAFETY: `j` is 8 u32s, the 32 bytes an unaligned 256-bit load reads.
-    let v = unsafe { _mm256_loadu_si256(j.as_ptr() as *const __m256i) };
+    dimension_x8_v(unsafe { _mm256_loadu_si256(j.as_ptr() as *const __m256i) }, sx, sy, out)
+}
+
+/// `dimension_x8` of the eight indices `place | A[B[i]]`, i = first..first + 8, of the pool
+/// shuffle at offsets (a, b) (`pool::element`): B's eight entries by one load, A's by a
+/// gather, where the scalar loads with their bounds checks were half of the pixel's table of
+/// first numbers (`Sampler::build_first`, `perf record`, Zen 3; Intel CPUs with the Downfall
+/// microcode gather more slowly, which this machine cannot measure).
+///
+/// # Safety
+/// The CPU must have AVX2; `b + first + 8 <= pool.len()`, and every entry of B plus `a` is
+/// below `pool.len() - 1` (the gather reads the two bytes after an entry too: a pool ends in
+/// one spare entry, `pool::of`).
+#[target_feature(enable = "avx2")]
+#[inline]
+pub unsafe fn pool_dimension_x8(
+    pool: &[u16],
+    (a, b): (u32, u32),
+    first: u32,
+    place: u32,
+    sx: u32,
+    sy: u32,
+    out: &mut [f32; 16],
+) {
+    debug_assert!((b + first + 8) as usize <= pool.len());
+    // SAFETY: the caller guarantees b + first + 8 <= pool.len(): the 16 bytes read are in it.
+    let bi = unsafe { _mm_loadu_si128(pool.as_ptr().add((b + first) as usize) as *const __m128i) };
+    let idx = _mm256_add_epi32(_mm256_cvtepu16_epi32(bi), _mm256_set1_epi32(a as i32));
+    // SAFETY: each lane reads 4 bytes at entry a + B[i] < pool.len() - 1 (the caller's
+    // guarantee): that entry and the next, both in the pool.
+    let g = unsafe { _mm256_i32gather_epi32::<2>(pool.as_ptr() as *const i32, idx) };
+    let j = _mm256_or_si256(_mm256_and_si256(g, _mm256_set1_epi32(0xFFFF)), _mm256_set1_epi32(place as i32));
+    dimension_x8_v(j, sx, sy, out)
+}
+
+#[target_feature(enable = "avx2")]
+#[inline]
+fn dimension_x8_v(v: __m256i, sx: u32, sy: u32, out: &mut [f32; 16]) {
     let y = _mm256_set_m128i(
         sobol_dim1_reversed_x4(_mm256_extracti128_si256::<1>(v)),
         sobol_dim1_reversed_x4(_mm256_castsi256_si128(v)),

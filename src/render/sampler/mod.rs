@@ -506,19 +506,27 @@ impl Sampler {
             for k in 0..3 {
                 let d = (dim + k) as usize;
                 let [p, sx, sy] = self.table.seeds[d];
-                let j: [u32; 8] = if blocks {
+                let mut xy = [0f32; 16];
+                if blocks {
                     // Adaptive sampling: the eight are in one block (see `draws_x8`).
                     let (b, r) = (first >> self.block_log2, first & (self.block - 1));
                     let s = self.block_shuffle(d, b, p);
-                    let place = s.place << self.block_log2;
-                    std::array::from_fn(|l| place | pool::element(self.block_pool, s.pick, r + l as u32))
+                    // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU;
+                    // r + 8 <= block (`draws_x8`), so B's eight entries are in the block pool,
+                    // whose A entries plus one are too (`pool::of`).
+                    unsafe {
+                        avx2::pool_dimension_x8(self.block_pool, s.pick, r, s.place << self.block_log2, sx, sy, &mut xy)
+                    };
+                } else if first + 8 <= n {
+                    // SAFETY: as above, with first + 8 <= n = spp.
+                    unsafe { avx2::pool_dimension_x8(self.pool, pool::pick(p, n), first, 0, sx, sy, &mut xy) };
                 } else {
+                    // The pixel's last samples, a short packet: lanes past them repeat its last.
                     let pick = pool::pick(p, n);
-                    std::array::from_fn(|l| pool::element(self.pool, pick, (first + l as u32).min(n - 1)))
-                };
-                let mut xy = [0f32; 16];
-                // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
-                unsafe { avx2::dimension_x8(&j, sx, sy, &mut xy) };
+                    let j = std::array::from_fn(|l| pool::element(self.pool, pick, (first + l as u32).min(n - 1)));
+                    // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
+                    unsafe { avx2::dimension_x8(&j, sx, sy, &mut xy) };
+                }
                 out[2 * k as usize].copy_from_slice(&xy[..8]);
                 out[2 * k as usize + 1].copy_from_slice(&xy[8..]);
             }
@@ -593,10 +601,16 @@ impl Sampler {
             let pick = pool::pick(p, n);
             for (c, first) in self.table.first.chunks_mut(8).enumerate() {
                 let base = c as u32 * 8;
-                let j: [u32; 8] = std::array::from_fn(|l| pool::element(self.pool, pick, (base + l as u32).min(n - 1)));
                 let mut out = [0f32; 16];
-                // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
-                unsafe { avx2::dimension_x8(&j, sx, sy, &mut out) };
+                if base + 8 <= n {
+                    // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU;
+                    // base + 8 <= n, so B's entries are in the pool, and A's plus one (`pool::of`).
+                    unsafe { avx2::pool_dimension_x8(self.pool, pick, base, 0, sx, sy, &mut out) };
+                } else {
+                    let j = std::array::from_fn(|l| pool::element(self.pool, pick, (base + l as u32).min(n - 1)));
+                    // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
+                    unsafe { avx2::dimension_x8(&j, sx, sy, &mut out) };
+                }
                 for (l, e) in first.iter_mut().enumerate() {
                     e[k] = (out[l], out[8 + l]);
                 }

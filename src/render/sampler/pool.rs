@@ -19,8 +19,9 @@ use super::hash;
 /// Permutations per pool: each pick is two bytes of the dimension's hash.
 pub(super) const SIZE: usize = 256;
 
-/// `SIZE` permutations of 0..n, the k-th at `[k * n..(k + 1) * n]`; n at most 65,536 (the
-/// entries are u16). Made on first use and kept for the process (one pool per n that a
+/// `SIZE` permutations of 0..n, the k-th at `[k * n..(k + 1) * n]`, and one spare entry (so
+/// that a 4-byte gather of any entry stays in the pool: `avx2::pool_dimension_x8`); n at
+/// most 65,536 (the entries are u16). Made on first use and kept for the process (one pool per n that a
 /// render asks for: the samples per pixel, and adaptive sampling's block).
 pub(super) fn of(n: u32) -> &'static [u16] {
     debug_assert!((1..=1 << 16).contains(&n));
@@ -31,12 +32,13 @@ pub(super) fn of(n: u32) -> &'static [u16] {
         return pool;
     }
     let len = n as usize;
-    let mut v = Vec::with_capacity(SIZE * len);
+    let mut v = Vec::with_capacity(SIZE * len + 1);
     for k in 0..SIZE as u64 {
         let base = v.len();
         v.extend((0..n).map(|i| i as u16));
         super::shuffle(&mut v[base..], hash(&[0x9001_5EED, n as u64, k]));
     }
+    v.push(0);
     // Kept for the process: a render's samplers hold it without a lifetime or a count.
     let pool: &'static [u16] = Box::leak(v.into_boxed_slice());
     pools.push((n, pool));
@@ -64,7 +66,7 @@ mod tests {
     fn a_pools_entries_are_permutations_and_its_shuffles_differ() {
         for n in [1u32, 2, 3, 24, 64, 100] {
             let pool = of(n);
-            assert_eq!(pool.len(), SIZE * n as usize);
+            assert_eq!(pool.len(), SIZE * n as usize + 1);
             assert!(std::ptr::eq(pool, of(n)), "one pool per n");
             for p in [0u32, 1, 0x1234, 0xFFFF, 0xDEAD_BEEF] {
                 let ab = pick(p, n);
