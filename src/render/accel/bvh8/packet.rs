@@ -69,21 +69,8 @@ impl Packet8 {
         }
         let lo = |v: &[f32; 8]| v.iter().fold(f32::INFINITY, |a, &b| a.min(b));
         let hi = |v: &[f32; 8]| v.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
-        let axis = |k: usize| {
-            let (rl, rh, ol, oh) = (lo(&rdir[k]), hi(&rdir[k]), lo(&o3[k]), hi(&o3[k]));
-            let (o_near, o_far) = if negative(k) { (ol, oh) } else { (oh, ol) };
-            let margin = (extent + ol.abs().max(oh.abs())) * rl.abs().max(rh.abs()) * (1.0 / (1 << 20) as f32);
-            ([rl, rh], o_near, o_far, margin)
-        };
-        let a = [axis(0), axis(1), axis(2)];
-        let span = Span {
-            rdir: a.map(|x| x.0),
-            o_near: a.map(|x| x.1),
-            o_far: a.map(|x| x.2),
-            margin: a.map(|x| x.3),
-            near: [0, 1, 2].map(|k| 2 * k + usize::from(negative(k))),
-        };
-        Some(Packet8 { o: o3, d: d3, span })
+        let bounds = [0, 1, 2].map(|k| [lo(&rdir[k]), hi(&rdir[k]), lo(&o3[k]), hi(&o3[k])]);
+        Some(Packet8 { o: o3, d: d3, span: Span::new(bounds, [0, 1, 2].map(negative), extent) })
     }
 
     /// `new` in AVX2 registers, the same bits: the rays' components transposed by permutes
@@ -157,22 +144,33 @@ impl Packet8 {
                 _mm256_storeu_ps(d3[k].as_mut_ptr(), dv[k]);
             }
         }
+        let bounds = [0, 1, 2].map(|k| {
+            let (min, max) = (_mm256_min_ps, _mm256_max_ps);
+            [fold(rv[k], min), fold(rv[k], max), fold(ov[k], min), fold(ov[k], max)]
+        });
+        Some(Packet8 { o: o3, d: d3, span: Span::new(bounds, negative, extent) })
+    }
+}
+
+impl Span {
+    /// The span from each axis's least and greatest 1/d and origin (`[rl, rh, ol, oh]`) and
+    /// the sign its directions share.
+    #[inline(always)]
+    fn new(bounds: [[f32; 4]; 3], negative: [bool; 3], extent: f32) -> Span {
         let axis = |k: usize| {
-            let (rl, rh) = (fold(rv[k], _mm256_min_ps), fold(rv[k], _mm256_max_ps));
-            let (ol, oh) = (fold(ov[k], _mm256_min_ps), fold(ov[k], _mm256_max_ps));
+            let [rl, rh, ol, oh] = bounds[k];
             let (o_near, o_far) = if negative[k] { (ol, oh) } else { (oh, ol) };
             let margin = (extent + ol.abs().max(oh.abs())) * rl.abs().max(rh.abs()) * (1.0 / (1 << 20) as f32);
             ([rl, rh], o_near, o_far, margin)
         };
         let a = [axis(0), axis(1), axis(2)];
-        let span = Span {
+        Span {
             rdir: a.map(|x| x.0),
             o_near: a.map(|x| x.1),
             o_far: a.map(|x| x.2),
             margin: a.map(|x| x.3),
             near: [0, 1, 2].map(|k| 2 * k + usize::from(negative[k])),
-        };
-        Some(Packet8 { o: o3, d: d3, span })
+        }
     }
 }
 
