@@ -1,7 +1,8 @@
 //! Four 2D Sobol numbers at once (a path vertex's three, and the camera's with the first
-//! vertex's): the shuffled indices from the pixel's table, then the second Sobol dimension
+//! vertex's): the shuffled indices from the pool (`pool.rs`), then the second Sobol dimension
 //! in four AVX2 lanes and the eight Owen scrambles and bit reversals in eight; and one
-//! dimension of eight samples at once (`dimension_x8`, for the pixel's table of first numbers). Integer
+//! dimension of eight samples at once (`dimension_x8`, `pool_dimension_x8` with its indices
+//! gathered from the pool: a vertex of eight samples, the pixel's table of first numbers). Integer
 //! arithmetic only, so the result is bit-identical to the scalar path (a test checks), and
 //! frames do not depend on the CPU. The scalar path was 22% of a flythrough frame (`perf
 //! record`): each number costs a permutation, two scrambles and two bit reversals, which

@@ -6,9 +6,9 @@
 //! Four samplers (docs/sampling.md has their error-vs-spp curves):
 //! - `sobol` (default): pbrt-v4's `PaddedSobolSampler`: each pair of dimensions is the 2D
 //!   Sobol (0,2)-sequence, Owen-scrambled per dimension by Burley's (2020) hash, with the
-//!   sample index shuffled per pair by a random permutation of the pixel's 0..spp (made once
-//!   per pixel and pair: `PixelTable`), so dimensions are decorrelated while each pair stays
-//!   a (0,m,2)-net over a pixel's 2^m samples;
+//!   sample index shuffled per pair by a random permutation of the pixel's 0..spp (two of a
+//!   pool's permutations composed, picked per pixel and pair: `pool.rs`), so dimensions are
+//!   decorrelated while each pair stays a (0,m,2)-net over a pixel's 2^m samples;
 //! - `zsobol`: pbrt-v4's `ZSobolSampler` (Ahmed and Wonka 2020): one global Sobol sequence
 //!   indexed along a Morton curve over the pixels with randomly permuted base-4 digits, so
 //!   neighbouring pixels' errors are negatively correlated (blue-noise error);
@@ -109,7 +109,7 @@ impl FrameSampler {
 
     /// For adaptive sampling, which stops a pixel after `block` x 2^k samples (`block` a
     /// power of two): every such prefix of a pixel's samples must be a well-stratified set,
-    /// which a shuffle of all `spp` indices (`PixelTable`'s) does not give — its first 16 of
+    /// which a shuffle of all `spp` indices (the non-adaptive one) does not give — its first 16 of
     /// 256 samples are 16 random points of the sequence. So the indices are shuffled
     /// within aligned blocks of `block`, and the blocks are taken in an order that is a
     /// nested uniform scramble of the block number (Owen scrambling of its bits, as Burley
@@ -204,7 +204,7 @@ impl StreamPosition {
 
 /// What the padded Sobol sampler computes once per pixel and dimension rather than once per
 /// sample: the dimension's hash seeds, whose first also picks the dimension's shuffle of the
-/// pixel's sample indices from the frame's pool (`pool.rs`). Built lazily, a dimension at a
+/// pixel's sample indices from the process's pool (`pool.rs`). Built lazily, a dimension at a
 /// time as the first of the pixel's samples reaches it (a sample uses its dimensions in
 /// order, so the built ones are a prefix). Drawing Kensler's permutation per sample instead,
 /// with its cycle walk for an spp that is not a power of two, was 13% of a flythrough frame
