@@ -307,6 +307,26 @@ fn pmj02_point(j: u32, sx: u32, sy: u32) -> (u32, u32) {
     (owen_core(x.reverse_bits(), sx).reverse_bits(), owen_core(y.reverse_bits(), sy).reverse_bits())
 }
 
+/// `dimension_x8` of samples `first..first + 8` under the shuffle `pick` of `pool`, the pool of
+/// 0..n: gathered where all eight are the pixel's, else a lane at a time, the lanes past
+/// the pixel's samples repeating its last (filler).
+///
+/// # Safety
+/// The CPU must have AVX2 (`Sampler::avx2`); `pool` is `pool::of(n)` and `pick` is `pool::pick(_, n)`.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+unsafe fn pool_x8(pool: &[u16], n: u32, pick: (u32, u32), first: u32, sx: u32, sy: u32, out: &mut [f32; 16]) {
+    if first + 8 <= n {
+        // SAFETY: the caller guarantees AVX2; first + 8 <= n, so B's eight entries are in
+        // the pool, and each A entry with the one after it too (`pool::of`).
+        unsafe { avx2::pool_dimension_x8(pool, pick, first, 0, sx, sy, out) }
+    } else {
+        let j = std::array::from_fn(|l| pool::element(pool, pick, (first + l as u32).min(n - 1)));
+        // SAFETY: the caller guarantees AVX2.
+        unsafe { avx2::dimension_x8(&j, sx, sy, out) }
+    }
+}
+
 /// The sample stream of one (pixel, sample) pair.
 pub struct Sampler {
     kind: SamplerKind,
@@ -517,15 +537,9 @@ impl Sampler {
                     unsafe {
                         avx2::pool_dimension_x8(self.block_pool, s.pick, r, s.place << self.block_log2, sx, sy, &mut xy)
                     };
-                } else if first + 8 <= n {
-                    // SAFETY: as above, with first + 8 <= n = spp.
-                    unsafe { avx2::pool_dimension_x8(self.pool, pool::pick(p, n), first, 0, sx, sy, &mut xy) };
                 } else {
-                    // The pixel's last samples, a short packet: lanes past them repeat its last.
-                    let pick = pool::pick(p, n);
-                    let j = std::array::from_fn(|l| pool::element(self.pool, pick, (first + l as u32).min(n - 1)));
-                    // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
-                    unsafe { avx2::dimension_x8(&j, sx, sy, &mut xy) };
+                    // SAFETY: `draws_x8` holds only where `avx2` is set.
+                    unsafe { pool_x8(self.pool, n, pool::pick(p, n), first, sx, sy, &mut xy) };
                 }
                 out[2 * k as usize].copy_from_slice(&xy[..8]);
                 out[2 * k as usize + 1].copy_from_slice(&xy[8..]);
@@ -600,17 +614,9 @@ impl Sampler {
             let [p, sx, sy] = self.table.seeds[k];
             let pick = pool::pick(p, n);
             for (c, first) in self.table.first.chunks_mut(8).enumerate() {
-                let base = c as u32 * 8;
                 let mut out = [0f32; 16];
-                if base + 8 <= n {
-                    // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU;
-                    // base + 8 <= n, so B's entries are in the pool, and A's plus one (`pool::of`).
-                    unsafe { avx2::pool_dimension_x8(self.pool, pick, base, 0, sx, sy, &mut out) };
-                } else {
-                    let j = std::array::from_fn(|l| pool::element(self.pool, pick, (base + l as u32).min(n - 1)));
-                    // SAFETY: `avx2` is set only where `simd::level()` found AVX2 on this CPU.
-                    unsafe { avx2::dimension_x8(&j, sx, sy, &mut out) };
-                }
+                // SAFETY: `build_first` is called only where `avx2` is set.
+                unsafe { pool_x8(self.pool, n, pick, c as u32 * 8, sx, sy, &mut out) };
                 for (l, e) in first.iter_mut().enumerate() {
                     e[k] = (out[l], out[8 + l]);
                 }
