@@ -14,8 +14,7 @@ fn cornell() -> bake::model::Scene {
 
 fn render(scene: &bake::model::Scene, aovs: &[bake::model::Aov]) -> bake::render::film::Frame {
     let settings = bake::render::Settings::new(&scene.render, &scene.output);
-    let r = bake::render::Renderer::new(bake::eval::World::at_frame(scene, 0), settings).with_layers(aovs);
-    r.render_frame(0, false, &|_| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap()
+    render_frame_at_every_width(&bake::eval::World::at_frame(scene, 0), settings, aovs, 0)
 }
 
 #[test]

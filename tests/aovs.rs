@@ -11,8 +11,7 @@ use bake::render::film::{Frame, Layer};
 fn render(text: &str, aovs: &[Aov]) -> Frame {
     let scene = scene_from_str(text);
     let settings = bake::render::Settings::new(&scene.render, &scene.output);
-    let r = bake::render::Renderer::new(bake::eval::World::at_frame(&scene, 0), settings).with_layers(aovs);
-    r.render_frame(0, false, &|_| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap()
+    render_frame_at_every_width(&bake::eval::World::at_frame(&scene, 0), settings, aovs, 0)
 }
 
 fn channel(f: &Frame, aov: Aov, k: usize) -> &[f32] {
@@ -98,8 +97,7 @@ fn sphere_normals_are_radial_and_ids_and_alpha_exact() {
     scene.animation.camera.lens.aperture_radius = 0.0;
     let settings = bake::render::Settings::new(&scene.render, &scene.output);
     let aovs = [Aov::Normal, Aov::Position, Aov::ObjectId, Aov::MaterialId, Aov::Alpha];
-    let r = bake::render::Renderer::new(bake::eval::World::at_frame(&scene, 0), settings).with_layers(&aovs);
-    let f = r.render_frame(0, false, &|_| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap();
+    let f = render_frame_at_every_width(&bake::eval::World::at_frame(&scene, 0), settings, &aovs, 0);
     let centres = [
         (1u32, glam::Vec3::new(-0.8, 0.5001, 2.0)),
         (2, glam::Vec3::new(0.0, 0.5001, 0.0)),

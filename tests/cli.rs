@@ -128,12 +128,23 @@ fn camera_ray_packets_render_what_single_rays_render() {
         let mut images = Vec::new();
         for packets in ["on", "off"] {
             let out = format!("{name}-{packets}.exr");
-            let o = std::process::Command::new(env!("CARGO_BIN_EXE_bake"))
-                .args([s.to_str().unwrap(), "--spp", "12", "--resolution", "96x72", "--frames", "5", "-o", &out, "-q"])
-                .env("BAKE_PACKETS", packets)
-                .current_dir(dir.path())
-                .output()
-                .expect("run bake");
+            let o = bake(
+                dir.path(),
+                &[
+                    s.to_str().unwrap(),
+                    "--spp",
+                    "12",
+                    "--resolution",
+                    "96x72",
+                    "--frames",
+                    "5",
+                    "-o",
+                    &out,
+                    "-q",
+                    "--packets",
+                    packets,
+                ],
+            );
             assert!(o.status.success(), "{}", stderr(&o));
             images.push(bake::output::read_exr(&dir.path().join(&out)).unwrap());
         }
@@ -148,15 +159,18 @@ fn camera_ray_packets_render_what_single_rays_render() {
 }
 
 #[test]
-fn lanes_render_the_scalar_bits() {
-    // A packet's eight paths traced together (`render/integrator/lanes`) must give every
-    // sample what the one-path-at-a-time integrator gives it, to the bit: the Cornell box
-    // (one-sided light, Russian roulette), the flythrough (vertex normals, a sky that escaping
-    // rays find), the IK arm (a sun, which every vertex samples besides its pick), the thin
-    // lens kit (a lens dimension before the vertices'), and the Cornell box with adaptive
-    // sampling and the albedo and normal layers (the first hits): blocks of 2 samples, which
-    // the lanes draw a sample at a time, and of 8, drawn eight at once. 12 spp: a full packet
-    // and a short one of 4.
+fn every_width_renders_the_same_bits() {
+    // The path loop at width 8 (AVX2 lanes) must give every sample what width 1 gives it,
+    // to the bit, so a frame does not depend on the CPU it ran on: every shipped scene (the
+    // Cornell box's one-sided light and Russian roulette, the flythrough's vertex normals
+    // and sky, the kits' glass, metal, textures, point and spot lights, sun and HDRI, the
+    // thin lens, the glTF models' PBR textures, normal maps and alpha, the CesiumMan
+    // dataset's motion blur and AOVs), and the Cornell box with adaptive sampling and the
+    // albedo and normal layers (the first hits): blocks of 2 samples, which the lanes draw a
+    // sample at a time, and of 8, drawn eight at once. 12 spp: a full batch and one of 4.
+    if !lanes8_run_here() {
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let cbox = repo().join("scenes/cornell-box");
     let text = fs::read_to_string(cbox.join("cornell-box.toml")).unwrap();
@@ -168,61 +182,73 @@ fn lanes_render_the_scalar_bits() {
         assert!(text.contains("adaptive_threshold") && text.contains("aovs"), "the scene's sections moved");
         fs::write(dir.path().join(format!("adaptive{min}.toml")), text).unwrap();
     }
-    let scenes = [
-        ("cbox", repo().join("scenes/cornell-box/cornell-box.toml"), "12"),
-        ("fly", repo().join("scenes/flythrough/flythrough.toml"), "12"),
-        ("sun", repo().join("scenes/ik-arm/ik-arm.toml"), "12"),
-        ("lens", repo().join("scenes/materials/thinlens/thinlens.toml"), "12"),
-        ("adaptive", dir.path().join("adaptive4.toml"), "32"),
-        ("adaptive-x8", dir.path().join("adaptive16.toml"), "64"),
+    let mut scenes: Vec<(String, std::path::PathBuf, &str)> = vec![
+        ("adaptive".into(), dir.path().join("adaptive4.toml"), "32"),
+        ("adaptive-x8".into(), dir.path().join("adaptive16.toml"), "64"),
     ];
-    for (name, scene, spp) in scenes {
+    let mut shipped: Vec<_> = glob_scenes(&repo().join("scenes"));
+    shipped.sort();
+    assert!(shipped.len() >= 13, "the shipped scenes moved: {shipped:?}");
+    for s in shipped {
+        scenes.push((s.file_stem().unwrap().to_string_lossy().into_owned(), s, "12"));
+    }
+    for (name, scene, spp) in &scenes {
         let mut files = Vec::new();
-        for lanes in ["on", "off"] {
+        for lanes in ["1", "8"] {
             let out = format!("{name}-{lanes}.exr");
-            let o = std::process::Command::new(env!("CARGO_BIN_EXE_bake"))
-                .args([
-                    scene.to_str().unwrap(),
-                    "--spp",
-                    spp,
-                    "--resolution",
-                    "64x48",
-                    "--frames",
-                    "5",
-                    "-o",
-                    &out,
-                    "-q",
-                ])
-                .env("BAKE_LANES", lanes)
-                .current_dir(dir.path())
-                .output()
-                .expect("run bake");
-            assert!(o.status.success(), "{}", stderr(&o));
+            let args =
+                [scene.to_str().unwrap(), "--spp", spp, "--resolution", "64x48", "--frames", "5", "-o", &out, "-q"];
+            let o = bake(dir.path(), &[&args[..], &["--lanes", lanes]].concat());
+            assert!(o.status.success(), "{name}: {}", stderr(&o));
             files.push(fs::read(dir.path().join(&out)).unwrap());
         }
-        assert!(files[0] == files[1], "{name}: the lanes render other bits than single paths");
+        assert!(files[0] == files[1], "{name}: 8 lanes render other bits than 1");
     }
-    // The lanes are taken where they can be (bake bench says which integrator ran).
-    for (scene, lanes) in
-        [("scenes/cornell-box/cornell-box.toml", true), ("scenes/materials/spheres-envmap/spheres-envmap.toml", false)]
-    {
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_bake"))
-            .args(["bench", "render", repo().join(scene).to_str().unwrap(), "--spp", "1", "--resolution", "8x8"])
-            .output()
-            .expect("run bake bench");
+    // bake bench says which width ran: 8 where the CPU can, whatever the scene.
+    for scene in ["scenes/cornell-box/cornell-box.toml", "scenes/materials/spheres-envmap/spheres-envmap.toml"] {
+        let o = bake(repo().as_path(), &["bench", "render", scene, "--spp", "1", "--resolution", "8x8"]);
         assert!(o.status.success(), "{}", stderr(&o));
         let text = String::from_utf8_lossy(&o.stdout).into_owned() + &stderr(&o);
-        #[cfg(target_arch = "x86_64")]
-        let avx2 = std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
-        #[cfg(not(target_arch = "x86_64"))]
-        let avx2 = false;
-        let expect = if lanes && avx2 && std::env::var("BAKE_SIMD").as_deref() != Ok("portable") {
-            "paths in lanes of 8"
-        } else {
-            "a path at a time"
-        };
-        assert!(text.contains(expect), "{scene}: expected {expect:?} in {text}");
+        assert!(text.contains("paths in lanes of 8"), "{scene}: expected 8 lanes in {text}");
     }
+}
+
+/// The scene files under `dir`, recursively.
+fn glob_scenes(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(glob_scenes(&p));
+        } else if p.extension().is_some_and(|x| x == "toml") {
+            out.push(p);
+        }
+    }
+    out
+}
+
+#[test]
+fn eight_lanes_where_the_cpu_cannot_is_a_usage_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = repo().join("scenes/cornell-box/cornell-box.toml");
+    let o = bake(
+        dir.path(),
+        &[
+            scene.to_str().unwrap(),
+            "--spp",
+            "1",
+            "--resolution",
+            "8x8",
+            "-o",
+            "a.png",
+            "--simd",
+            "portable",
+            "--lanes",
+            "8",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("8 lanes") && stderr(&o).contains("AVX2"), "{}", stderr(&o));
 }
 
 #[test]

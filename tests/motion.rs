@@ -15,8 +15,8 @@ use common::*;
 use bake::eval::World;
 use bake::eval::world::deform_all;
 use bake::model::Scene;
+use bake::render::Settings;
 use bake::render::film::Image;
-use bake::render::{Renderer, Settings};
 
 fn load(path: &str) -> Scene {
     bake::io::load_scene(&repo().join(path)).unwrap_or_else(|e| panic!("{e}"))
@@ -26,8 +26,7 @@ fn render_world(world: World, scene: &Scene, seed: u64, spp: u32, frame: i64) ->
     let mut settings = Settings::new(&scene.render, &scene.output);
     settings.seed = seed;
     settings.spp = spp;
-    let r = Renderer::new(world, settings);
-    r.render(frame, &|_| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap().0
+    render_frame_at_every_width(&world, settings, &[], frame).image
 }
 
 /// The shutter curve's density at s in [0, 1] (1 without a curve).

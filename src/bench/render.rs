@@ -38,8 +38,8 @@ pub struct RenderReport {
     /// `sobol`, `zsobol`, `pmj02` or `independent`.
     pub sampler: String,
     pub seed: u64,
-    /// A packet's eight paths are traced together (`render/integrator/lanes`).
-    pub lanes: bool,
+    /// Paths the path loop traces together: 8 (AVX2 lanes) or 1.
+    pub lanes: usize,
     /// Adaptive sampling's threshold, first check and metric (`relative` or `absolute`;
     /// none: off).
     pub adaptive: Option<(f32, u32, String)>,
@@ -97,7 +97,7 @@ pub fn run(
         triangles: renderer.accel.len(),
         sampler: format!("{:?}", settings.sampler).to_lowercase(),
         seed: settings.seed,
-        lanes: renderer.traces_lanes(),
+        lanes: renderer.lane_width(),
         adaptive: settings.adaptive.map(|a| {
             let last = spps.last().copied().unwrap_or(1);
             (a.threshold, a.first_check(last).unwrap_or(0), format!("{:?}", a.metric).to_lowercase())
@@ -122,7 +122,7 @@ impl std::fmt::Display for RenderReport {
             r.threads,
             r.sampler,
             r.seed,
-            if r.lanes { "paths in lanes of 8" } else { "a path at a time" },
+            if r.lanes == 8 { "paths in lanes of 8" } else { "a path at a time" },
             r.build_s
         )?;
         if let Some((t, first, metric)) = &r.adaptive {

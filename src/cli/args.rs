@@ -14,6 +14,11 @@ pub struct Cli {
     pub command: Option<Command>,
     #[command(flatten)]
     pub bake: BakeArgs,
+    /// The SIMD instructions bake may use: auto (the CPU's best), avx2, or portable (none
+    /// beyond baseline x86-64). Every choice renders the same frames. A scene's
+    /// `[render] simd` may lower it further.
+    #[arg(long, global = true, value_enum, env = "BAKE_SIMD", value_name = "LEVEL")]
+    pub simd: Option<SimdArg>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -30,6 +35,46 @@ pub struct RenderOverrides {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    #[command(flatten)]
+    pub engine: EngineArgs,
+}
+
+/// How the renderer runs on this CPU: the same frames either way (docs/cli.md).
+#[derive(Args, Debug, Clone, Default)]
+pub struct EngineArgs {
+    /// Paths traced together, 1 or 8 (overrides render.lanes; 8 needs AVX2).
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(["1", "8"]))]
+    pub lanes: Option<String>,
+    /// Coherent camera rays as 8-ray packets, on or off (overrides render.packets).
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(["on", "off"]))]
+    pub packets: Option<String>,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SimdArg {
+    Auto,
+    Avx2,
+    Portable,
+}
+
+impl From<SimdArg> for crate::model::SimdChoice {
+    fn from(s: SimdArg) -> Self {
+        match s {
+            SimdArg::Auto => crate::model::SimdChoice::Auto,
+            SimdArg::Avx2 => crate::model::SimdChoice::Avx2,
+            SimdArg::Portable => crate::model::SimdChoice::Portable,
+        }
+    }
+}
+
+impl SimdArg {
+    pub fn name(self) -> &'static str {
+        match self {
+            SimdArg::Auto => "auto",
+            SimdArg::Avx2 => "avx2",
+            SimdArg::Portable => "portable",
+        }
+    }
 }
 
 #[derive(Args, Debug)]
@@ -352,6 +397,8 @@ pub enum BenchCommand {
         /// Which lights a path vertex samples, instead of the scene's.
         #[arg(long, value_enum)]
         light_strategy: Option<LightStrategyArg>,
+        #[command(flatten)]
+        engine: EngineArgs,
         #[arg(long)]
         json: bool,
     },

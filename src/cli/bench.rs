@@ -118,10 +118,11 @@ pub(super) fn run(b: BenchCommand) -> Result<(), Error> {
             adaptive_min_spp,
             adaptive_metric,
             light_strategy,
+            engine,
             json,
         } => {
             let mut s = load(&scene)?;
-            apply_overrides(&mut s, &RenderOverrides { spp: None, resolution, seed, threads: None })?;
+            apply_overrides(&mut s, &RenderOverrides { spp: None, resolution, seed, threads: None, engine })?;
             if let Some(k) = sampler {
                 s.render.sampler = k.into();
             }

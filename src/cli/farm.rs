@@ -3,13 +3,13 @@
 
 use std::path::Path;
 
-use super::args::{FarmCommand, RotationInterpolationArg};
+use super::args::{FarmCommand, RotationInterpolationArg, SimdArg};
 use super::error::{Error, usage};
 use super::job::resolve;
 use crate::bake;
 use crate::output::OutputError;
 
-pub(super) fn run(f: FarmCommand) -> Result<(), Error> {
+pub(super) fn run(f: FarmCommand, simd: Option<SimdArg>) -> Result<(), Error> {
     match f {
         FarmCommand::Status { job } => {
             let (s, frames) = resolve(&job.scene, &job.job)?;
@@ -59,6 +59,15 @@ pub(super) fn run(f: FarmCommand) -> Result<(), Error> {
             }
             if let Some(v) = o.threads {
                 a.extend(["--threads".into(), v.to_string()]);
+            }
+            if let Some(v) = simd {
+                a.extend(["--simd".into(), v.name().into()]);
+            }
+            if let Some(v) = &o.engine.lanes {
+                a.extend(["--lanes".into(), v.clone()]);
+            }
+            if let Some(v) = &o.engine.packets {
+                a.extend(["--packets".into(), v.clone()]);
             }
             if let Some(out) = &job.job.output {
                 a.extend(["--output".into(), abs(Path::new(out)).display().to_string()]);

@@ -67,7 +67,21 @@ pub(super) fn apply_overrides(scene: &mut Scene, o: &RenderOverrides) -> Result<
     if let Some(seed) = o.seed {
         scene.render.seed = seed;
     }
-    Ok(())
+    let e = &o.engine;
+    if let Some(v) = &e.lanes {
+        scene.render.lanes = if v == "1" { crate::model::Lanes::One } else { crate::model::Lanes::Eight };
+    }
+    if let Some(v) = &e.packets {
+        scene.render.packets = v == "on";
+    }
+    engine(scene)
+}
+
+/// Lowers the process's SIMD level to the scene's `simd` (the command line's `--simd` set it
+/// before), and refuses 8 lanes where the CPU (or that cap) has no AVX2.
+pub(super) fn engine(scene: &Scene) -> Result<(), Error> {
+    crate::render::lower_simd(scene.render.simd);
+    crate::render::check_lanes(scene.render.lanes).map_err(usage)
 }
 
 /// Runs `f` on a rayon pool with `threads` workers (all cores when `None`).

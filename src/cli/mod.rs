@@ -21,10 +21,12 @@ use args::Command;
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<(), Error> {
+    let simd = cli.simd.map_or(crate::model::SimdChoice::Auto, Into::into);
+    crate::render::cap_simd(simd);
     match cli.command {
         Some(Command::Check { scene, frames }) => check::run(&scene, frames.as_deref()),
         Some(Command::Bench(b)) => bench::run(b),
-        Some(Command::Farm(f)) => farm::run(f),
+        Some(Command::Farm(f)) => farm::run(f, cli.simd),
         Some(Command::Post(p)) => post::run(p),
         Some(Command::Align(a)) => {
             let threads = a.threads;

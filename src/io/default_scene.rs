@@ -119,6 +119,9 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
             adaptive_threshold: 0.0,
             adaptive_min_spp: 0,
             adaptive_metric: Default::default(),
+            simd: Default::default(),
+            lanes: Default::default(),
+            packets: true,
         },
         environment: Environment::constant(Vec3::new(0.35, 0.4, 0.5)),
         lights: vec![Light {

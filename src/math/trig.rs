@@ -1,37 +1,42 @@
-//! sin and cos for sampling routines, as short polynomials on a reduced argument. libm's
-//! `sincosf` was 3.7% of a Cornell-box sample (one call per diffuse bounce, `perf record`),
-//! the polynomials cost a dozen multiply-adds without a call; their error (< 4e-7 absolute)
-//! is below the f32 rounding of the directions they build.
+//! sin and cos for sampling routines, as short polynomials on a reduced argument, generic
+//! over the lane type (`simd::lanes`) so the path tracer's lanes compute them as one lane
+//! does, with no libm call; their error (< 4e-7 absolute) is below the f32 rounding of the
+//! directions they build.
 
 use std::f32::consts::FRAC_PI_4;
 
+use crate::simd::lanes::Real;
+
 /// (sin, cos) of x for |x| <= π/4: Taylor polynomials to x^7 and x^8 (truncation error
 /// < 3e-7 and < 3e-8 there).
-#[inline]
-pub fn sin_cos_small(x: f32) -> (f32, f32) {
+#[inline(always)]
+pub fn sin_cos_small<F: Real>(x: F) -> (F, F) {
+    let c = F::splat;
     let x2 = x * x;
-    let s = x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0))));
-    let c = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0))));
-    (s, c)
+    let s = x * (c(1.0) + x2 * (c(-1.0 / 6.0) + x2 * (c(1.0 / 120.0) + x2 * c(-1.0 / 5040.0))));
+    let co = c(1.0) + x2 * (c(-0.5) + x2 * (c(1.0 / 24.0) + x2 * (c(-1.0 / 720.0) + x2 * c(1.0 / 40320.0))));
+    (s, co)
 }
 
-/// (sin, cos) of 2π·u, for any finite u (in turns; sampling passes u in [0, 1)).
-#[inline]
-pub fn sin_cos_turns(u: f32) -> (f32, f32) {
+/// (sin, cos) of 2π·u, for |u| below 2²⁹ (in turns; sampling passes u in [0, 1)).
+#[inline(always)]
+pub fn sin_cos_turns<F: Real>(u: F) -> (F, F) {
+    let c = F::splat;
     // Nearest quarter turn q, remainder within ±1/8 turn (±π/4). Rounded by a truncating
-    // conversion: `f32::round` is a libm call on baseline x86-64 (no SSE4.1), which
-    // showed in profiles of the moving camera; ties may go either way, the polynomials
-    // are accurate a little past π/4.
-    let x = u * 4.0;
-    let q = (x + 0.5f32.copysign(x)) as i64 as f32;
-    let r = u - q * 0.25;
-    let (s, c) = sin_cos_small(r * (8.0 * FRAC_PI_4));
-    match (q as i64).rem_euclid(4) {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
+    // conversion (`f32::round` is a libm call on baseline x86-64); ties may go either way,
+    // the polynomials are accurate a little past π/4.
+    let x = u * c(4.0);
+    let q = (x + c(0.5).copysign(x)).trunc();
+    let r = u - q * c(0.25);
+    let (s, co) = sin_cos_small(r * c(8.0 * FRAC_PI_4));
+    // The quarter q mod 4 (exact: q is an integer well inside f32's): (s, c), (c, -s),
+    // (-s, -c), (-c, s).
+    let k = q - (q * c(0.25)).floor() * c(4.0);
+    let odd = k.eq(c(1.0)) | k.eq(c(3.0));
+    let (sin, cos) = (F::select(odd, co, s), F::select(odd, s, co));
+    let sin = F::select(k.ge(c(2.0)), -sin, sin);
+    let cos = F::select(k.eq(c(1.0)) | k.eq(c(2.0)), -cos, cos);
+    (sin, cos)
 }
 
 #[cfg(test)]

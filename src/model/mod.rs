@@ -31,8 +31,8 @@ pub use material::{
 };
 pub use object::{AlignRequest, Object, TriMesh};
 pub use settings::{
-    AdaptiveMetric, Aov, ExrPrecision, ImageFormat, LightSampling, LightStrategy, OutputSettings, RenderSettings,
-    SamplerKind, ShutterPosition, ToneMap,
+    AdaptiveMetric, Aov, ExrPrecision, ImageFormat, Lanes, LightSampling, LightStrategy, OutputSettings,
+    RenderSettings, SamplerKind, ShutterPosition, SimdChoice, ToneMap,
 };
 
 /// A validated scene, ready to be evaluated frame by frame.

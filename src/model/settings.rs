@@ -44,6 +44,41 @@ pub enum Aov {
     Samples,
 }
 
+impl Aov {
+    /// A property of the surface at the pixel centre (a ray through it, `integrator/aov.rs`),
+    /// not a mean over the pixel's samples.
+    pub fn is_geometric(self) -> bool {
+        match self {
+            Aov::Normal | Aov::Depth | Aov::Position | Aov::ObjectId | Aov::MaterialId | Aov::Motion => true,
+            Aov::Albedo | Aov::Alpha | Aov::Samples => false,
+        }
+    }
+}
+
+/// The SIMD instructions the process may use (`[render] simd`, `--simd`): a cap on what the
+/// CPU has, so that the portable code can be run on a machine that has the fast paths.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SimdChoice {
+    /// The CPU's best.
+    #[default]
+    Auto,
+    /// At most AVX2 with FMA.
+    Avx2,
+    /// No x86 extensions beyond the baseline (and a path at a time).
+    Portable,
+}
+
+/// How many paths the path loop traces together (`[render] lanes`, `--lanes`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Lanes {
+    /// 8 where the CPU has AVX2 (and `simd` allows it), else 1.
+    #[default]
+    Auto,
+    One,
+    /// 8 AVX2 lanes; an error on a CPU without AVX2.
+    Eight,
+}
+
 /// Where the shutter interval lies relative to the frame's time (Blender's meaning).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ShutterPosition {
@@ -85,6 +120,13 @@ pub struct RenderSettings {
     pub adaptive_min_spp: u32,
     /// What adaptive sampling's error is relative to.
     pub adaptive_metric: AdaptiveMetric,
+    /// The SIMD instructions the process may use.
+    pub simd: SimdChoice,
+    /// The path loop's width.
+    pub lanes: Lanes,
+    /// Coherent camera rays traced as 8-ray packets (the same hits but for exact ties and
+    /// hits within the triangle test's edge tolerance).
+    pub packets: bool,
 }
 
 impl RenderSettings {

@@ -1,12 +1,16 @@
 //! The surface interaction a ray hit makes: the point, its geometric and shading normals (on
 //! the triangle's front side; the material turns them to the side light leaves from),
-//! texture coordinates, tangent and material.
+//! texture coordinates, tangent and material. `Interactions` makes those of a set of lanes'
+//! hits: the triangles' vertices and normals gathered a lane at a time, the point and the
+//! normals interpolated in lanes (what every BSDF needs), texture coordinates and tangents a
+//! lane at a time (what textured materials read, a lane at a time).
 
 use glam::{Vec2, Vec3, Vec4};
 
 use super::accel::Hit;
 use crate::eval::world::Motion;
 use crate::eval::{ATTR_NORMALS, ATTR_TANGENTS, ATTR_UV0, ATTR_UV1, World, WorldTriangle};
+use crate::simd::lanes::{MAX, Mask, Real, V3, lanes_of};
 
 /// The unit geometric normal of a triangle's front side ((v1 − v0) × (v2 − v0)).
 #[inline]
@@ -18,21 +22,14 @@ pub fn geometric_normal(tri: &WorldTriangle) -> Vec3 {
 pub struct SurfaceInteraction {
     /// The hit point, from the barycentrics (see `new`).
     pub p: Vec3,
-    /// Unit geometric normal of the front side (the winding's, (v1 − v0) × (v2 − v0)).
-    pub ng: Vec3,
-    /// Unit shading normal (interpolated vertex normals, or `ng`), turned to the front side.
+    /// Unit shading normal (interpolated vertex normals, or the geometric normal).
     pub ns: Vec3,
-    /// Cosine between `ng` and the direction back along the ray: > 0 when the ray arrives on
-    /// the front side.
-    pub cos_out: f32,
     pub uv0: Vec2,
     pub uv1: Vec2,
     /// The object has texture coordinates.
     pub has_uv: bool,
     /// Interpolated tangent (xyz) and bitangent sign (w), if the object has tangents.
     pub tangent: Option<Vec4>,
-    pub material: u32,
-    pub triangle: u32,
 }
 
 /// Interpolates a per-vertex attribute with barycentrics (w0, w1, w2).
@@ -54,75 +51,131 @@ pub fn interpolate_uvs(world: &World, tri: &WorldTriangle, w: [f32; 3]) -> (Vec2
 }
 
 impl SurfaceInteraction {
-    /// The interaction of `hit` on a ray with direction `dir`; `ng` is the triangle's unit
-    /// geometric normal (the renderer keeps them per triangle: a normalisation per hit, its
-    /// square root and division, was the costliest line of a Cornell-box vertex).
-    // Inlined into the path loop: called, it returned its result through the stack, and the
-    // caller's wide load of it stalled on the callee's narrow stores (store forwarding).
-    #[inline(always)]
-    pub fn new(world: &World, hit: &Hit, dir: Vec3, ng: Vec3) -> SurfaceInteraction {
-        let tri = &world.triangles[hit.triangle as usize];
-        let vn = (tri.attrs & ATTR_NORMALS != 0).then(|| tri.v.map(|i| world.normals[i as usize]));
-        Self::on(world, tri, hit, dir, &tri.p, ng, vn)
+    /// The interaction of `hit` on a ray with direction `dir` at `time` (`motion`: the
+    /// geometry moves); `normals` are the triangles' unit geometric normals (kept per
+    /// triangle: a normalisation per hit, its square root and division, was the costliest
+    /// line of a Cornell-box vertex).
+    pub fn new(world: &World, normals: &[Vec3], motion: Option<&Motion>, hit: &Hit, dir: Vec3, time: f32) -> Self {
+        let mut hits = [None; MAX];
+        hits[0] = Some(*hit);
+        let mut times = [0.0; MAX];
+        times[0] = time;
+        Interactions::<f32>::new(world, normals, motion, &hits, dir.into(), 1, &times, None).lane(0)
     }
+}
 
-    /// The interaction of `hit` on a ray at `time` when the geometry moves: the triangle and
-    /// its vertex normals as they are at that time.
-    #[inline]
-    pub fn moving(world: &World, motion: &Motion, hit: &Hit, dir: Vec3, time: f32) -> SurfaceInteraction {
-        let tri = &world.triangles[hit.triangle as usize];
-        let p = motion.triangle(tri, time);
-        let ng = (p[1] - p[0]).cross(p[2] - p[0]).normalize();
-        let vn = (tri.attrs & ATTR_NORMALS != 0).then(|| {
-            if motion.normals.is_empty() {
-                tri.v.map(|i| world.normals[i as usize])
-            } else {
-                motion.vertex_normals(tri.object, tri.v, time)
-            }
-        });
-        Self::on(world, tri, hit, dir, &p, ng, vn)
-    }
+/// The interactions of a set of lanes' hits (see the module's note).
+#[derive(Debug, Clone, Copy)]
+pub struct Interactions<F: Real> {
+    /// The hit points, from the barycentrics (see `new`).
+    pub p: V3<F>,
+    /// Unit geometric normals of the front sides.
+    pub ng: V3<F>,
+    /// Unit shading normals (interpolated vertex normals, or `ng`).
+    pub ns: V3<F>,
+    /// Cosines between `ng` and the directions back along the rays.
+    pub cos_out: F,
+    pub uv0: [Vec2; MAX],
+    pub uv1: [Vec2; MAX],
+    pub has_uv: [bool; MAX],
+    pub tangent: [Option<Vec4>; MAX],
+    pub material: [u32; MAX],
+    pub triangle: [u32; MAX],
+}
 
-    /// On triangle `tri` with vertices `p3`, unit normal `ng` and vertex normals `vn`.
+impl<F: Real> Interactions<F> {
+    /// The interactions of the hits of the lanes `live` (the others' values are filler) on
+    /// rays with directions `dir` at times `time`; texture coordinates and tangents only
+    /// where `reads_uvs` says the hit's material reads them (`None`: everywhere).
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn on(
+    pub fn new(
         world: &World,
-        tri: &WorldTriangle,
-        hit: &Hit,
-        dir: Vec3,
-        p3: &[Vec3; 3],
-        ng: Vec3,
-        vn: Option<[Vec3; 3]>,
-    ) -> SurfaceInteraction {
+        normals: &[Vec3],
+        motion: Option<&Motion>,
+        hits: &[Option<Hit>; MAX],
+        dir: V3<F>,
+        live: u32,
+        time: &[f32; MAX],
+        reads_uvs: Option<&[bool]>,
+    ) -> Self {
+        let mut p3 = [[Vec3::ZERO; MAX]; 3];
+        let mut n3 = [[Vec3::ZERO; MAX]; 3];
+        let (mut ng, mut has_vn) = ([Vec3::ZERO; MAX], 0u32);
+        let (mut bu, mut bv) = ([0f32; MAX], [0f32; MAX]);
+        let mut si = Interactions {
+            p: V3::zero(),
+            ng: V3::zero(),
+            ns: V3::zero(),
+            cos_out: F::zero(),
+            uv0: [Vec2::ZERO; MAX],
+            uv1: [Vec2::ZERO; MAX],
+            has_uv: [false; MAX],
+            tangent: [None; MAX],
+            material: [0; MAX],
+            triangle: [0; MAX],
+        };
+        for j in lanes_of(live) {
+            let Some(hit) = &hits[j] else { continue };
+            let tri = &world.triangles[hit.triangle as usize];
+            // The triangle (and its vertex normals) where it is at the ray's time.
+            let (p, n) = match motion {
+                None => (tri.p, normals[hit.triangle as usize]),
+                Some(m) => {
+                    let p = m.triangle(tri, time[j]);
+                    (p, (p[1] - p[0]).cross(p[2] - p[0]).normalize())
+                }
+            };
+            if tri.attrs & ATTR_NORMALS != 0 {
+                let vn = match motion {
+                    Some(m) if !m.normals.is_empty() => m.vertex_normals(tri.object, tri.v, time[j]),
+                    _ => tri.v.map(|i| world.normals[i as usize]),
+                };
+                has_vn |= 1 << j;
+                (n3[0][j], n3[1][j], n3[2][j]) = (vn[0], vn[1], vn[2]);
+            }
+            (p3[0][j], p3[1][j], p3[2][j], ng[j]) = (p[0], p[1], p[2], n);
+            (bu[j], bv[j]) = (hit.u, hit.v);
+            (si.material[j], si.triangle[j]) = (tri.material, hit.triangle);
+            si.has_uv[j] = tri.attrs & ATTR_UV0 != 0;
+            if reads_uvs.is_none_or(|r| r[tri.material as usize]) {
+                let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
+                (si.uv0[j], si.uv1[j]) = interpolate_uvs(world, tri, w);
+                si.tangent[j] = (tri.attrs & ATTR_TANGENTS != 0).then(|| lerp3(&world.tangents, tri.v, w));
+            }
+        }
         // The hit point from the barycentrics, not origin + t dir: its error is then relative
         // to the vertices (a point on the plane y = 0 has y = 0 exactly), which is what the
         // origin offset assumes. o + t dir can land a few ULPs of |o| + t below the surface,
         // past the offset, and the next ray then hits the surface it leaves.
-        let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
-        let p = w[0] * p3[0] + w[1] * p3[1] + w[2] * p3[2];
-        let cos_out = -dir.dot(ng);
-        let ns = match vn {
-            // Vertex normals as the file gives them (outwards on closed meshes), not turned
-            // towards the ray: a material decides the side from them, as Mitsuba does.
-            Some(n) => {
-                let n = (n[0] * w[0] + n[1] * w[1] + n[2] * w[2]).normalize_or_zero();
-                if n == Vec3::ZERO { ng } else { n }
-            }
-            None => ng,
+        let (u, v) = (F::from_array(&bu), F::from_array(&bv));
+        let w0 = F::one() - u - v;
+        let g = V3::from_lanes(&ng);
+        si.p = V3::from_lanes(&p3[0]) * w0 + V3::from_lanes(&p3[1]) * u + V3::from_lanes(&p3[2]) * v;
+        si.ng = g;
+        si.cos_out = -dir.dot(g);
+        // Vertex normals as the file gives them (outwards on closed meshes), not turned
+        // towards the ray: a material decides the side from them, as Mitsuba does.
+        si.ns = if has_vn == 0 {
+            g
+        } else {
+            let n = (V3::from_lanes(&n3[0]) * w0 + V3::from_lanes(&n3[1]) * u + V3::from_lanes(&n3[2]) * v)
+                .normalize_or_zero();
+            V3::select(F::M::from_bits(has_vn) & !n.is_zero(), n, g)
         };
-        let (uv0, uv1) = interpolate_uvs(world, tri, w);
-        let tangent = (tri.attrs & ATTR_TANGENTS != 0).then(|| lerp3(&world.tangents, tri.v, w));
+        si
+    }
+
+    /// Lane j's interaction.
+    #[inline(always)]
+    pub fn lane(&self, j: usize) -> SurfaceInteraction {
         SurfaceInteraction {
-            p,
-            ng,
-            ns,
-            cos_out,
-            uv0,
-            uv1,
-            has_uv: tri.attrs & ATTR_UV0 != 0,
-            tangent,
-            material: tri.material,
-            triangle: hit.triangle,
+            p: self.p.lane(j),
+            ns: self.ns.lane(j),
+            uv0: self.uv0[j],
+            uv1: self.uv1[j],
+            has_uv: self.has_uv[j],
+            tangent: self.tangent[j],
         }
     }
 }

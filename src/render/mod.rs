@@ -33,11 +33,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use crate::eval::World;
-use crate::model::{Aov, LightSampling, LightStrategy, SamplerKind};
+use crate::model::{Aov, Lanes, LightSampling, LightStrategy, SamplerKind, SimdChoice};
 use accel::Bvh;
 use camera::Camera;
-use film::{Filter, Frame, FrameStats, Image, Layer, PixelSum};
-use integrator::aov::{CentreHit, Flow};
+use film::{Filter, Frame, FrameStats, Image, Layer};
+use integrator::aov::Flow;
+use integrator::pixels::{FramePixels, PixelResult};
 use light::Lights;
 use light::sampler::LightSampler;
 use material::Material;
@@ -58,6 +59,10 @@ pub struct Settings {
     pub light_strategy: LightStrategy,
     /// Adaptive sampling (`None`: every pixel takes `spp`).
     pub adaptive: Option<film::Adaptive>,
+    /// The path loop's width.
+    pub lanes: Lanes,
+    /// Coherent camera rays traced as 8-ray packets.
+    pub packets: bool,
 }
 
 impl Settings {
@@ -77,6 +82,8 @@ impl Settings {
                 min_spp: render.adaptive_min_spp,
                 metric: render.adaptive_metric,
             }),
+            lanes: render.lanes,
+            packets: render.packets,
         }
     }
 }
@@ -86,6 +93,8 @@ pub struct Renderer {
     pub(crate) world: World,
     pub(crate) accel: Bvh,
     materials: Vec<Material>,
+    /// Per material: it reads texture coordinates at a hit (`Material::reads_uvs`).
+    reads_uvs: Vec<bool>,
     /// Unit geometric normal per world triangle.
     normals: Vec<glam::Vec3>,
     lights: Lights,
@@ -98,30 +107,22 @@ pub struct Renderer {
     shutter: Option<Box<Shutter>>,
     /// The triangles move (the tree is a motion tree; `world.motion` has their positions).
     geometry_moves: bool,
-    /// A pixel's camera rays are traced 8 at a time (`Bvh::intersect8`): a still tree without
-    /// alpha (`BAKE_PACKETS=off` turns it off, for tests that compare the two).
+    /// A pixel's coherent camera rays may be traced 8 at a time (`Bvh::intersect8`): a still
+    /// tree without alpha (`[render] packets = false` turns it off, for tests that compare
+    /// the two).
     packets: bool,
-    /// The scene in the form `integrator/lanes` reads, if the lanes can render it: then a
-    /// packet's eight paths are traced together.
-    lanes: Option<Box<integrator::lanes::LaneScene>>,
+    /// The path loop runs 8 lanes wide (AVX2); `None`: a lane at a time.
+    #[cfg(target_arch = "x86_64")]
+    lanes: Option<crate::simd::x8::Avx2>,
+    #[cfg(not(target_arch = "x86_64"))]
+    lanes: Option<()>,
     /// The neighbouring frames, for the motion AOV.
     flow: Option<Box<Flow>>,
     filter: Filter,
     pub(crate) settings: Settings,
 }
 
-/// A pixel's sums over its samples, and the surface at its centre (for the geometric AOVs).
-#[derive(Default, Clone, Copy)]
-struct PixelResult {
-    sum: PixelSum,
-    /// Adaptive sampling: the radiance sum over the first half of the samples, and whether
-    /// the last check found the pixel converged.
-    half: glam::Vec3,
-    converged: bool,
-    centre: Option<CentreHit>,
-}
-
-/// Takes sample `i` of pixel (x, y) (`pixel` its row-major index) into the sums, drawing
+/// Takes samples `range` of pixel (x, y) (`pixel` its row-major index) into the sums, drawing
 /// through the sampler given (whose per-pixel tables it reuses across a pixel's samples).
 type SamplesFn<'a> = dyn Fn(&mut Sampler, u32, u32, u64, std::ops::Range<u32>, &mut PixelResult) + Sync + 'a;
 
@@ -167,22 +168,21 @@ impl Renderer {
         let light_sampler =
             LightSampler::new(&lights.all, settings.light_sampling, settings.light_strategy, lights.radius);
         let has_alpha = materials.iter().any(|m| !m.is_opaque());
+        let reads_uvs = materials.iter().map(Material::reads_uvs).collect();
         let normals = world.triangles.iter().map(interaction::geometric_normal).collect();
         let shutter = world.motion.as_ref().map(|m| Box::new(Shutter::new(m, settings.width, settings.height)));
         let geometry_moves = world.geometry_moves() && accel.moves();
-        let packets = !has_alpha
-            && !geometry_moves
-            && accel.traces_packets()
-            && std::env::var("BAKE_PACKETS").as_deref() != Ok("off");
-        let mut r = Renderer {
+        let packets = !has_alpha && !geometry_moves && accel.traces_packets() && settings.packets;
+        Renderer {
             shutter,
             geometry_moves,
             packets,
-            lanes: None,
+            lanes: Self::lanes_for(settings.lanes),
             flow: None,
             world,
             accel,
             materials,
+            reads_uvs,
             normals,
             lights,
             light_sampler,
@@ -190,9 +190,22 @@ impl Renderer {
             layers: Vec::new(),
             filter: Filter::Box,
             settings,
-        };
-        r.lanes = integrator::lanes::LaneScene::new(&r).map(Box::new);
-        r
+        }
+    }
+
+    /// The path loop's width for the setting (`Lanes::Eight` where the CPU lacks AVX2 was
+    /// refused by the caller: `Settings::check`).
+    #[cfg(target_arch = "x86_64")]
+    fn lanes_for(lanes: Lanes) -> Option<crate::simd::x8::Avx2> {
+        match lanes {
+            Lanes::One => None,
+            Lanes::Auto | Lanes::Eight => crate::simd::x8::Avx2::detect(),
+        }
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    fn lanes_for(_: Lanes) -> Option<()> {
+        None
     }
 
     /// Makes `render_frame` also write these AOV layers (`[output] aovs`).
@@ -216,9 +229,9 @@ impl Renderer {
         self
     }
 
-    /// A packet's eight paths are traced together (`integrator/lanes`).
-    pub fn traces_lanes(&self) -> bool {
-        self.lanes.is_some()
+    /// The path loop's width: 8 (AVX2 lanes) or 1.
+    pub fn lane_width(&self) -> usize {
+        if self.lanes.is_some() { 8 } else { 1 }
     }
 
     /// The geometry's motion, when rays must see triangles where they are at their time.
@@ -251,127 +264,49 @@ impl Renderer {
     ) -> Option<Frame> {
         let s = self.settings;
         let cam = Camera::new(&self.world.camera, s.width, s.height);
-        let shutter = self.shutter.as_ref();
         let mut fs = FrameSampler::new(s.sampler, s.seed, frame, s.spp, s.width, s.height);
         let adaptive = s.adaptive.and_then(|a| a.first_check(s.spp).map(|first| (a, first)));
         if let Some((_, first)) = adaptive {
             fs = fs.with_blocks(first / 2);
         }
+        let px = FramePixels::new(self, cam, self.shutter.as_deref(), fs);
+        let samples =
+            |smp: &mut Sampler, x, y, pixel, range, p: &mut PixelResult| px.samples(smp, x, y, pixel, range, p);
+        // Every pixel's samples (with adaptive sampling, its first `first` ones).
+        let upto = adaptive.map_or(s.spp, |(_, first)| first);
+        let geometric = self.layers.iter().any(|a| a.is_geometric());
+        let pixel = |smp: &mut Sampler, x: u32, y: u32, pixel: u64| {
+            let mut p = PixelResult::default();
+            samples(smp, x, y, pixel, 0..upto, &mut p);
+            if let Some((a, _)) = adaptive {
+                p.converged = a.converged(p.sum.radiance_sum(), p.half, upto);
+            }
+            if geometric {
+                p.centre = self.centre_hit(&px.cam, x, y, &px.fs.start(x, y, pixel, 0));
+            }
+            p
+        };
+        let mut pixels = self.tiles(&pixel, on_tile, cancel)?;
+        if let Some((a, _)) = adaptive {
+            self.adapt(a, &mut pixels, &samples, on_tile, cancel)?;
+        }
+        Some(self.film(pixels, aovs))
+    }
+
+    /// Every pixel of the frame by `pixel`, a tile per rayon task, in image order.
+    fn tiles(
+        &self,
+        pixel: &(dyn Fn(&mut Sampler, u32, u32, u64) -> PixelResult + Sync),
+        on_tile: &(dyn Fn(u64) + Sync),
+        cancel: &AtomicBool,
+    ) -> Option<Vec<PixelResult>> {
+        let s = self.settings;
         let tiles_x = s.width.div_ceil(TILE);
         let tiles_y = s.height.div_ceil(TILE);
         let tiles: Vec<(u32, u32)> = (0..tiles_y).flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty))).collect();
-        let geometric = self.layers.iter().any(|a| !matches!(a, Aov::Albedo | Aov::Alpha | Aov::Samples));
-        // A sample's camera numbers, in the order of its dimensions: film, lens, time.
-        let camera_numbers = |smp: &mut Sampler| {
-            // Without a lens or a shutter the first vertex's numbers come next: one batch.
-            let u_film = if cam.has_lens() || shutter.is_some() { smp.next_2d() } else { smp.next_2d_then_vertex() };
-            // The lens and the time take a dimension only where there is one, so pinhole
-            // renders of still frames keep their sample numbers.
-            let u_lens = if cam.has_lens() { smp.next_2d() } else { (0.5, 0.5) };
-            let u_time = shutter.map(|_| smp.next_1d());
-            (u_film, u_lens, u_time)
-        };
-        let camera_ray = |x: u32, y: u32, (u_film, u_lens, u_time): ((f32, f32), (f32, f32), Option<f32>)| {
-            let (jx, jy) = self.filter.sample(u_film);
-            let (fx, fy) = (x as f32 + jx, y as f32 + jy);
-            match (shutter, u_time) {
-                (Some(sh), Some(u)) => {
-                    let t = sh.time(u);
-                    (t, sh.ray(&cam, fx, fy, u_lens, t))
-                }
-                _ => (0.0, cam.generate_ray(fx, fy, u_lens)),
-            }
-        };
-        let sample = |smp: &mut Sampler, x: u32, y: u32, pixel: u64, i: u32, sum: &mut PixelSum| {
-            fs.restart(smp, x, y, pixel, i);
-            let (time, (o, d)) = camera_ray(x, y, camera_numbers(smp));
-            sum.add(&self.li(o, d, smp, time));
-        };
-        // A pixel's camera rays traced 8 at a time (`Bvh::intersect8`): the same hits but for
-        // rare ties and grazing rays (`bvh8/packet.rs`), for less traversal. Not where the tree
-        // moves or a ray may pass through a surface (alpha).
-        let packets = self.packets;
-        // A pinhole at a still instant: a packet's camera rays need only its film positions.
-        let pinhole = !cam.has_lens() && shutter.is_none();
-        // Samples `range` of a pixel, the sum of those before `range.end / 2` kept as `half`.
-        let samples =
-            |smp: &mut Sampler, x: u32, y: u32, pixel: u64, range: std::ops::Range<u32>, p: &mut PixelResult| {
-                let (mut i, upto) = (range.start, range.end);
-                while i < upto {
-                    let n = (upto - i).min(8);
-                    if !packets || n == 1 {
-                        if i == upto / 2 {
-                            p.half = p.sum.radiance_sum();
-                        }
-                        sample(smp, x, y, pixel, i, &mut p.sum);
-                        i += 1;
-                        continue;
-                    }
-                    let (mut o, mut d, mut time) = ([glam::Vec3::ZERO; 8], [glam::Vec3::ZERO; 8], [0f32; 8]);
-                    let mut at = [smp.position(); 8];
-                    if pinhole {
-                        // The film positions first, then the eight directions at once.
-                        let (mut fx, mut fy) = ([0f32; 8], [0f32; 8]);
-                        for j in 0..n as usize {
-                            fs.restart(smp, x, y, pixel, i + j as u32);
-                            let (jx, jy) = self.filter.sample(camera_numbers(smp).0);
-                            (fx[j], fy[j]) = (x as f32 + jx, y as f32 + jy);
-                            at[j] = smp.position();
-                        }
-                        // A short packet repeats its first ray.
-                        for j in n as usize..8 {
-                            (fx[j], fy[j]) = (fx[0], fy[0]);
-                        }
-                        d = cam.pinhole_directions8(&fx, &fy).expect("a pinhole camera");
-                        o = [cam.origin(); 8];
-                    } else {
-                        for j in 0..n as usize {
-                            fs.restart(smp, x, y, pixel, i + j as u32);
-                            (time[j], (o[j], d[j])) = camera_ray(x, y, camera_numbers(smp));
-                            at[j] = smp.position();
-                        }
-                        for j in n as usize..8 {
-                            (o[j], d[j]) = (o[0], d[0]);
-                        }
-                    }
-                    let hits = self.accel.intersect8(&o, &d, f32::INFINITY);
-                    if let Some(lanes) = &self.lanes {
-                        // The eight paths together, each drawing from its own stream.
-                        let mut streams = integrator::lanes::LaneStreams { fs: &fs, smp, x, y, pixel, first: i, at };
-                        let rays =
-                            integrator::lanes::CameraRays { o: &o, d: &d, hits: &hits, time: &time, n: n as usize };
-                        let r = self.li_lanes(lanes, &rays, &mut streams);
-                        for (j, r) in r.iter().enumerate().take(n as usize) {
-                            if i + j as u32 == upto / 2 {
-                                p.half = p.sum.radiance_sum();
-                            }
-                            p.sum.add(r);
-                        }
-                        i += n;
-                        continue;
-                    }
-                    for j in 0..n as usize {
-                        if i + j as u32 == upto / 2 {
-                            p.half = p.sum.radiance_sum();
-                        }
-                        // The sample's stream again, from where its camera's numbers ended.
-                        fs.restart(smp, x, y, pixel, i + j as u32);
-                        smp.resume(at[j]);
-                        p.sum.add(&self.li_traced(o[j], d[j], hits[j], smp, time[j]));
-                    }
-                    i += n;
-                }
-            };
-        let tile_pixels = |tx: u32, ty: u32| {
-            let (x0, y0) = (tx * TILE, ty * TILE);
-            let (x1, y1) = ((x0 + TILE).min(s.width), (y0 + TILE).min(s.height));
-            (y0..y1).flat_map(move |y| (x0..x1).map(move |x| (x, y, y as u64 * s.width as u64 + x as u64)))
-        };
-        // Every pixel's samples (with adaptive sampling, its first `first` ones).
-        let upto = adaptive.map_or(s.spp, |(_, first)| first);
         // Every tile its own task (`with_max_len(1)`): rayon's adaptive split otherwise ends
         // a frame with one thread working through a run of tiles it took whole while the
-        // other waits (seen: 67 ms of a 1.3 s Cornell-box render, 5%, one core idle).
+        // other waits.
         let results: Vec<Option<Vec<PixelResult>>> = tiles
             .par_iter()
             .with_max_len(1)
@@ -379,32 +314,22 @@ impl Renderer {
                 if cancel.load(Ordering::Relaxed) {
                     return None;
                 }
-                let mut taken = 0u64;
                 let mut smp = Sampler::blank();
-                let out = tile_pixels(tx, ty)
-                    .map(|(x, y, pixel)| {
-                        let mut p = PixelResult::default();
-                        samples(&mut smp, x, y, pixel, 0..upto, &mut p);
-                        if let Some((a, _)) = adaptive {
-                            p.converged = a.converged(p.sum.radiance_sum(), p.half, upto);
-                        }
-                        taken += p.sum.samples as u64;
-                        if geometric {
-                            p.centre = self.centre_hit(&cam, x, y, &fs.start(x, y, pixel, 0));
-                        }
-                        p
-                    })
+                let (x0, y0) = (tx * TILE, ty * TILE);
+                let (x1, y1) = ((x0 + TILE).min(s.width), (y0 + TILE).min(s.height));
+                let out: Vec<PixelResult> = (y0..y1)
+                    .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+                    .map(|(x, y)| pixel(&mut smp, x, y, y as u64 * s.width as u64 + x as u64))
                     .collect();
-                on_tile(taken);
+                on_tile(out.iter().map(|p| p.sum.samples as u64).sum());
                 Some(out)
             })
             .collect();
-        // Into image order, a row per task: serially this was 2-3% of a flythrough frame
-        // (4-7 ms of 210), with a core idle.
+        // Into image order, a row per task (serially, a core would idle).
         let results: Vec<Vec<PixelResult>> = results.into_iter().collect::<Option<_>>()?;
         let n = (s.width * s.height) as usize;
         // SAFETY: each call writes every element of its row.
-        let mut pixels: Vec<PixelResult> = unsafe {
+        Some(unsafe {
             crate::par::fill(
                 n,
                 s.width as usize,
@@ -418,10 +343,14 @@ impl Renderer {
                     }
                 },
             )
-        };
-        if let Some((a, _)) = adaptive {
-            self.adapt(a, &mut pixels, &samples, on_tile, cancel)?;
-        }
+        })
+    }
+
+    /// The film of a frame's pixels: the image, the denoiser's guides (`aovs`) and the AOV
+    /// layers.
+    fn film(&self, pixels: Vec<PixelResult>, aovs: bool) -> Frame {
+        let s = self.settings;
+        let n = pixels.len();
         let mut img = Image::new(s.width, s.height);
         let (mut albedo, mut normal) = if aovs {
             (Some(Image::new(s.width, s.height)), Some(Image::new(s.width, s.height)))
@@ -455,7 +384,7 @@ impl Renderer {
                 }
             }
         }
-        Some(Frame { image: img, albedo, normal, layers, stats })
+        Frame { image: img, albedo, normal, layers, stats }
     }
 
     /// Adaptive sampling's rounds (see `film::Adaptive`): each round, a pixel that has not
@@ -524,6 +453,48 @@ impl Renderer {
         cancel: &AtomicBool,
     ) -> Option<(Image, FrameStats)> {
         self.render_frame(frame, false, on_tile, cancel).map(|f| (f.image, f.stats))
+    }
+}
+
+/// The SIMD level of `choice`: a cap on the CPU's (`None`: no cap).
+fn simd_level(choice: SimdChoice) -> Option<crate::simd::Level> {
+    use crate::simd::Level;
+    match choice {
+        SimdChoice::Auto => None,
+        SimdChoice::Avx2 => Some(Level::Avx2),
+        SimdChoice::Portable => Some(Level::Portable),
+    }
+}
+
+/// Caps the SIMD instructions the process uses at `choice` (the command line's `--simd`):
+/// the portable code runs where it says so, on a CPU that has the fast paths, with the same
+/// frames.
+pub fn cap_simd(choice: SimdChoice) {
+    crate::simd::cap(simd_level(choice));
+}
+
+/// Lowers the process's SIMD cap to `choice` where that is lower (a scene's `[render] simd`).
+pub fn lower_simd(choice: SimdChoice) {
+    if let Some(l) = simd_level(choice) {
+        crate::simd::lower(l);
+    }
+}
+
+/// Whether the path loop can run at `lanes` here: 8 lanes need AVX2 (and a SIMD cap that
+/// allows it).
+pub fn check_lanes(lanes: Lanes) -> Result<(), String> {
+    use crate::simd::Level;
+    match lanes {
+        Lanes::Auto | Lanes::One => Ok(()),
+        Lanes::Eight if crate::simd::level() >= Level::Avx2 => Ok(()),
+        Lanes::Eight => Err(format!(
+            "8 lanes (render.lanes, --lanes) need AVX2 with FMA: {}",
+            if crate::simd::cpu_level() < Level::Avx2 {
+                "this CPU has none"
+            } else {
+                "the SIMD cap (--simd) forbids it"
+            }
+        )),
     }
 }
 

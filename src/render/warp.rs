@@ -5,22 +5,21 @@
 use std::f32::consts::PI;
 
 use crate::math::trig::sin_cos_small;
+use crate::simd::lanes::Real;
 
 /// A uniform point on the unit disk (Shirley and Chiu's concentric map: its angle is within
 /// ±π/4 of an axis, so the short polynomials serve).
-#[inline]
-pub fn concentric_disk((u1, u2): (f32, f32)) -> (f32, f32) {
-    let (a, b) = (2.0 * u1 - 1.0, 2.0 * u2 - 1.0);
-    if a == 0.0 && b == 0.0 {
-        (0.0, 0.0)
-    } else if a.abs() > b.abs() {
-        let (s, c) = sin_cos_small(PI / 4.0 * (b / a));
-        (a * c, a * s)
-    } else {
-        // φ = π/2 − π/4 (a/b): cos φ = sin(π/4 a/b), sin φ = cos(π/4 a/b).
-        let (s, c) = sin_cos_small(PI / 4.0 * (a / b));
-        (b * s, b * c)
-    }
+#[inline(always)]
+pub fn concentric_disk<F: Real>((u1, u2): (F, F)) -> (F, F) {
+    let c = F::splat;
+    let (a, b) = (c(2.0) * u1 - c(1.0), c(2.0) * u2 - c(1.0));
+    let centre = a.eq(c(0.0)) & b.eq(c(0.0));
+    // |a| > |b|: φ = π/4 (b/a); else φ = π/2 − π/4 (a/b), whose cos is sin(π/4 a/b).
+    let wide = a.abs().gt(b.abs());
+    let (s, co) = sin_cos_small(c(PI / 4.0) * (F::select(wide, b, a) / F::select(wide, a, b)));
+    let x = F::select(wide, a * co, b * s);
+    let y = F::select(wide, a * s, b * co);
+    (F::select(centre, c(0.0), x), F::select(centre, c(0.0), y))
 }
 
 /// A uniform point in the regular `n`-gon (n >= 3) inscribed in the unit circle with a vertex

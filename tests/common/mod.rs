@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use bake::compare;
-use bake::render::film::Image;
+use bake::render::film::{Frame, Image};
 
 pub fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -14,6 +14,24 @@ pub fn repo() -> PathBuf {
 /// Runs `bake` with arguments in `dir`.
 pub fn bake(dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_bake")).args(args).current_dir(dir).output().expect("run bake")
+}
+
+/// Whether the width-8 path loop can run in this test run: a CPU with AVX2 and FMA, and no
+/// `BAKE_SIMD=portable` (CI's second pass, which the binaries inherit). Prints why not.
+pub fn lanes8_run_here() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    let avx2 = std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
+    #[cfg(not(target_arch = "x86_64"))]
+    let avx2 = false;
+    if !avx2 {
+        eprintln!("skipped: this CPU has no AVX2 with FMA, so the width-8 path loop cannot run here");
+        return false;
+    }
+    if std::env::var("BAKE_SIMD").is_ok_and(|v| v == "portable") {
+        eprintln!("skipped: BAKE_SIMD=portable, so the width-8 path loop cannot run in this pass");
+        return false;
+    }
+    true
 }
 
 pub fn stderr(o: &Output) -> String {
@@ -74,11 +92,59 @@ pub fn write_png(img: &Image, path: &Path) {
     bake::output::write_atomic(path, &bytes).unwrap();
 }
 
-/// Renders frame `frame` of a scene through the library (no process).
+/// The path loop's widths this run tests: 1, and 8 where `lanes8_run_here`.
+pub fn widths() -> Vec<bake::model::Lanes> {
+    if std::env::var("BAKE_SIMD").is_ok_and(|v| v == "portable") {
+        bake::render::cap_simd(bake::model::SimdChoice::Portable);
+    }
+    let mut w = vec![bake::model::Lanes::One];
+    if lanes8_run_here() {
+        w.push(bake::model::Lanes::Eight);
+    }
+    w
+}
+
+/// A frame's bits: the image, the guides and every layer's values.
+fn frame_bits(f: &Frame) -> Vec<u32> {
+    let img = |i: &Image| i.pixels.iter().flat_map(|p| p.to_array()).map(f32::to_bits).collect::<Vec<_>>();
+    let mut v = img(&f.image);
+    for g in [&f.albedo, &f.normal].into_iter().flatten() {
+        v.extend(img(g));
+    }
+    for l in &f.layers {
+        for (_, c) in &l.channels {
+            v.extend(c.iter().map(|x| x.to_bits()));
+        }
+    }
+    v
+}
+
+/// Renders frame `frame` of `world` with `settings` (and `layers`) through the library, at
+/// every width of `widths()`: the frames must be the same bits (the first is returned).
+pub fn render_frame_at_every_width(
+    world: &bake::eval::World,
+    settings: bake::render::Settings,
+    layers: &[bake::model::Aov],
+    frame: i64,
+) -> Frame {
+    let mut first: Option<Frame> = None;
+    for lanes in widths() {
+        let s = bake::render::Settings { lanes, ..settings };
+        let r = bake::render::Renderer::new(world.clone(), s).with_layers(layers);
+        let f = r.render_frame(frame, true, &|_| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap();
+        match &first {
+            None => first = Some(f),
+            Some(a) => assert!(frame_bits(a) == frame_bits(&f), "{lanes:?} renders other bits than 1 lane"),
+        }
+    }
+    first.expect("a width")
+}
+
+/// Renders frame `frame` of a scene through the library (no process), at every width (the
+/// same bits), on the portable SIMD paths under `BAKE_SIMD=portable` (as the binary would).
 pub fn render_scene(scene: &bake::model::Scene, frame: i64) -> Image {
     let settings = bake::render::Settings::new(&scene.render, &scene.output);
-    let r = bake::render::Renderer::new(bake::eval::World::at_frame(scene, 0), settings);
-    r.render(frame, &|_| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap().0
+    render_frame_at_every_width(&bake::eval::World::at_frame(scene, 0), settings, &[], frame).image
 }
 
 pub fn scene_from_str(text: &str) -> bake::model::Scene {

@@ -148,6 +148,17 @@ pub(super) fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneE
             format!("expected 0 (automatic) or a power of two in 4..=spp ({}), found {m}", r.spp),
         ));
     }
+    let lanes = match r.lanes {
+        None => crate::model::Lanes::Auto,
+        Some(1) => crate::model::Lanes::One,
+        Some(8) => crate::model::Lanes::Eight,
+        Some(n) => {
+            return Err(ctx.err(
+                &p("lanes"),
+                format!("expected 1 or 8 (paths traced together; leave it out for 8 where the CPU can), found {n}"),
+            ));
+        }
+    };
     Ok(RenderSettings {
         spp: r.spp as u32,
         max_depth,
@@ -165,5 +176,8 @@ pub(super) fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneE
         adaptive_threshold: r.adaptive_threshold as f32,
         adaptive_min_spp: m as u32,
         adaptive_metric: r.adaptive_metric.into(),
+        simd: r.simd.into(),
+        lanes,
+        packets: r.packets,
     })
 }

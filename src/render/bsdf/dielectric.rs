@@ -11,176 +11,169 @@
 //! side it points to (which is the side of `wo` for the frame the interaction builds): a ray
 //! entering glass from air sees 1.5, one leaving it 1/1.5.
 
-use glam::Vec3;
-
-use super::fresnel;
 use super::microfacet::{Ggx, MIN_ALPHA, reflect, refract};
-use super::{BsdfFlags, BsdfSample};
+use super::{BsdfFlags, Sample, fresnel};
+use crate::simd::lanes::{Mask, Real, V3, choose};
 
 #[derive(Debug, Clone, Copy)]
-pub struct Dielectric {
-    pub eta: f32,
-    pub alpha: f32,
+pub struct Dielectric<F> {
+    pub eta: F,
+    pub alpha: F,
 }
 
 /// Flips `w` to the +z hemisphere.
-#[inline]
-fn up(w: Vec3) -> Vec3 {
-    if w.z < 0.0 { -w } else { w }
+#[inline(always)]
+fn up<F: Real>(w: V3<F>) -> V3<F> {
+    V3::select(w.z.lt(F::zero()), -w, w)
 }
 
-impl Dielectric {
-    fn smooth(&self) -> bool {
-        self.alpha < MIN_ALPHA
-    }
-
+impl Dielectric<f32> {
     pub fn flags(&self) -> BsdfFlags {
-        if self.smooth() { BsdfFlags::DELTA_BOTH } else { BsdfFlags::GLOSSY_BOTH }
+        if self.alpha < MIN_ALPHA { BsdfFlags::DELTA_BOTH } else { BsdfFlags::GLOSSY_BOTH }
+    }
+}
+
+/// The half vector of a pair of directions and what `f` and `pdf` share.
+struct Half<F: Real> {
+    m: V3<F>,
+    /// The relative index seen from `wo`'s side.
+    eta: F,
+    reflect: F::M,
+    /// The pair has a half vector on the +z side that both directions see the front of.
+    ok: F::M,
+}
+
+impl<F: Real> Dielectric<F> {
+    #[inline(always)]
+    fn smooth(&self) -> F::M {
+        self.alpha.lt(F::splat(MIN_ALPHA))
     }
 
     /// The relative index seen from `wo`'s side and the half vector of the pair (+z side).
-    #[inline]
-    fn half(&self, wo: Vec3, wi: Vec3) -> Option<(Vec3, f32, bool)> {
-        if wo.z == 0.0 || wi.z == 0.0 {
-            return None;
-        }
-        let reflect = wo.z * wi.z > 0.0;
-        let eta = if wo.z > 0.0 { self.eta } else { 1.0 / self.eta };
-        let m = if reflect { wo + wi } else { wo + wi * eta };
-        if m.length_squared() == 0.0 {
-            return None;
-        }
+    #[inline(always)]
+    fn half(&self, wo: V3<F>, wi: V3<F>) -> Half<F> {
+        let zero = F::zero();
+        let reflect = (wo.z * wi.z).gt(zero);
+        let eta = F::select(wo.z.gt(zero), self.eta, F::one() / self.eta);
+        let m = V3::select(reflect, wo + wi, wo + wi * eta);
+        let nonzero = !m.length_squared().eq(zero);
         let m = up(m.normalize());
         // Back-facing microfacets contribute nothing.
-        if wo.dot(m) * wo.z <= 0.0 || wi.dot(m) * wi.z <= 0.0 {
-            return None;
-        }
-        Some((m, eta, reflect))
+        let front = !(wo.dot(m) * wo.z).le(zero) & !(wi.dot(m) * wi.z).le(zero);
+        let ok = !wo.z.eq(zero) & !wi.z.eq(zero) & nonzero & front;
+        Half { m, eta, reflect, ok }
     }
 
-    #[inline]
-    pub fn f(&self, wo: Vec3, wi: Vec3) -> Vec3 {
-        if self.smooth() {
-            return Vec3::ZERO;
-        }
-        let Some((m, eta, reflect)) = self.half(wo, wi) else { return Vec3::ZERO };
+    /// (f, pdf) for the local directions (wo, wi).
+    #[inline(always)]
+    pub fn eval(&self, wo: V3<F>, wi: V3<F>) -> (V3<F>, F) {
+        let zero = F::zero();
+        let Half { m, eta, reflect, ok } = self.half(wo, wi);
+        let ok = ok & !self.smooth();
         let g = Ggx::new(self.alpha);
         let (fr, _, _) = fresnel::dielectric(wo.dot(m), self.eta);
         let dg = g.d(m) * g.g_separable(wo, wi, m);
-        let v = if reflect {
-            fr * dg / (4.0 * (wo.z * wi.z).abs())
-        } else {
-            let denom = wo.dot(m) + eta * wi.dot(m);
-            // Radiance: the eta² of importance transport is divided out.
-            (1.0 - fr) * dg * (wo.dot(m) * wi.dot(m)).abs() / ((wo.z * wi.z).abs() * denom * denom)
-        };
-        Vec3::splat(v)
-    }
-
-    #[inline]
-    pub fn sample_f(&self, wo: Vec3, uc: f32, u: (f32, f32)) -> Option<BsdfSample> {
-        if wo.z == 0.0 {
-            return None;
-        }
-        if self.smooth() {
-            let (fr, cos_t, eta_it) = fresnel::dielectric(wo.z, self.eta);
-            return Some(if uc < fr {
-                BsdfSample {
-                    wi: Vec3::new(-wo.x, -wo.y, wo.z),
-                    weight: Vec3::ONE,
-                    pdf: fr,
-                    flags: BsdfFlags::DELTA_REFLECTION,
-                    eta: 1.0,
-                }
-            } else {
-                let eta_ti = 1.0 / eta_it;
-                BsdfSample {
-                    wi: refract(wo, Vec3::Z, cos_t, eta_ti),
-                    weight: Vec3::splat(eta_ti * eta_ti),
-                    pdf: 1.0 - fr,
-                    flags: BsdfFlags::DELTA_TRANSMISSION,
-                    eta: eta_it,
-                }
-            });
-        }
-        let g = Ggx::new(self.alpha);
-        let m = g.sample_visible(up(wo), u);
-        let (fr, cos_t, eta_it) = fresnel::dielectric(wo.dot(m), self.eta);
-        let (wi, flags, eta, scale) = if uc < fr {
-            (reflect(wo, m), BsdfFlags::GLOSSY_REFLECTION, 1.0, 1.0)
-        } else {
-            let eta_ti = 1.0 / eta_it;
-            (refract(wo, m, cos_t, eta_ti), BsdfFlags::GLOSSY_TRANSMISSION, eta_it, eta_ti * eta_ti)
-        };
-        let same_side = wi.z * wo.z > 0.0;
-        if same_side != flags.reflection || wi.z == 0.0 {
-            return None;
-        }
-        let pdf = self.pdf(wo, wi);
-        if pdf <= 0.0 {
-            return None;
-        }
-        // With visible normals and F chosen by F, f |cos| / pdf = G1(wi) (times 1/eta² through
-        // a refraction).
-        let weight = Vec3::splat(g.g1(wi, m) * scale);
-        Some(BsdfSample { wi, weight, pdf, flags, eta })
-    }
-
-    #[inline]
-    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
-        if self.smooth() {
-            return 0.0;
-        }
-        let Some((m, eta, reflect)) = self.half(wo, wi) else { return 0.0 };
-        let g = Ggx::new(self.alpha);
-        let (fr, _, _) = fresnel::dielectric(wo.dot(m), self.eta);
+        let denom = wo.dot(m) + eta * wi.dot(m);
+        let f_r = fr * dg / (F::splat(4.0) * (wo.z * wi.z).abs());
+        // Radiance: the eta² of importance transport is divided out.
+        let f_t = (F::one() - fr) * dg * (wo.dot(m) * wi.dot(m)).abs() / ((wo.z * wi.z).abs() * denom * denom);
+        let f = F::select(reflect, f_r, f_t);
         let pm = g.pdf_visible(up(wo), m);
-        if reflect {
-            pm * fr / (4.0 * wo.dot(m).abs())
-        } else {
-            let denom = wo.dot(m) + eta * wi.dot(m);
-            pm * (1.0 - fr) * eta * eta * wi.dot(m).abs() / (denom * denom)
-        }
+        let p_r = pm * fr / (F::splat(4.0) * wo.dot(m).abs());
+        let p_t = pm * (F::one() - fr) * eta * eta * wi.dot(m).abs() / (denom * denom);
+        let pdf = F::select(reflect, p_r, p_t);
+        (V3::select(ok, V3::new(f, f, f), V3::zero()), F::select(ok, pdf, zero))
+    }
+
+    /// The density of sampling `wi` (local) for `wo`.
+    #[inline(always)]
+    fn pdf(&self, wo: V3<F>, wi: V3<F>) -> F {
+        self.eval(wo, wi).1
+    }
+
+    #[inline(always)]
+    pub fn sample(&self, wo: V3<F>, uc: F, u: (F, F)) -> Sample<F> {
+        let zero = F::zero();
+        let smooth = self.smooth();
+        let valid = !wo.z.eq(zero);
+        choose!(
+            smooth,
+            {
+                let (fr, cos_t, eta_it) = fresnel::dielectric(wo.z, self.eta);
+                let refl = uc.lt(fr);
+                let eta_ti = F::one() / eta_it;
+                Sample {
+                    wi: V3::select(
+                        refl,
+                        V3::new(-wo.x, -wo.y, wo.z),
+                        refract(wo, V3::splat(glam::Vec3::Z), cos_t, eta_ti),
+                    ),
+                    weight: V3::select(refl, V3::splat(glam::Vec3::ONE), {
+                        let s = eta_ti * eta_ti;
+                        V3::new(s, s, s)
+                    }),
+                    pdf: F::select(refl, fr, F::one() - fr),
+                    delta: F::M::splat(true),
+                    eta: F::select(refl, F::one(), eta_it),
+                    valid,
+                }
+            },
+            {
+                let g = Ggx::new(self.alpha);
+                let m = g.sample_visible(up(wo), u);
+                let (fr, cos_t, eta_it) = fresnel::dielectric(wo.dot(m), self.eta);
+                let refl = uc.lt(fr);
+                let eta_ti = F::one() / eta_it;
+                let wi = V3::select(refl, reflect(wo, m), refract(wo, m, cos_t, eta_ti));
+                let scale = F::select(refl, F::one(), eta_ti * eta_ti);
+                let same_side = (wi.z * wo.z).gt(zero);
+                let pdf = self.pdf(wo, wi);
+                // With visible normals and F chosen by F, f |cos| / pdf = G1(wi) (times 1/eta²
+                // through a refraction).
+                let w = g.g1(wi, m) * scale;
+                Sample {
+                    wi,
+                    weight: V3::new(w, w, w),
+                    pdf,
+                    delta: F::M::splat(false),
+                    eta: F::select(refl, F::one(), eta_it),
+                    valid: valid & same_side.same(refl) & !wi.z.eq(zero) & !pdf.le(zero),
+                }
+            },
+        )
     }
 }
 
 /// A thin dielectric slab of index `eta` (a window pane): light is reflected or passes
 /// straight through, both delta.
 #[derive(Debug, Clone, Copy)]
-pub struct ThinDielectric {
-    pub eta: f32,
+pub struct ThinDielectric<F> {
+    pub eta: F,
     /// Multiplies the transmitted light (glTF transmission tints it by the base colour).
-    pub tint: Vec3,
+    pub tint: V3<F>,
 }
 
-impl ThinDielectric {
+impl<F: Real> ThinDielectric<F> {
     /// Reflectance of the slab, the inter-reflections inside it summed.
-    #[inline]
-    pub fn reflectance(&self, cos: f32) -> f32 {
-        let (mut r, _, _) = fresnel::dielectric(cos.abs(), self.eta);
-        if r < 1.0 {
-            let t = 1.0 - r;
-            r += t * t * r / (1.0 - r * r);
-        }
-        r
+    #[inline(always)]
+    pub fn reflectance(&self, cos: F) -> F {
+        let (r, _, _) = fresnel::dielectric(cos.abs(), self.eta);
+        let t = F::one() - r;
+        let sum = r + t * t * r / (F::one() - r * r);
+        F::select(r.lt(F::one()), sum, r)
     }
 
-    #[inline]
-    pub fn sample_f(&self, wo: Vec3, uc: f32) -> Option<BsdfSample> {
-        if wo.z == 0.0 {
-            return None;
-        }
+    #[inline(always)]
+    pub fn sample(&self, wo: V3<F>, uc: F) -> Sample<F> {
         let r = self.reflectance(wo.z);
-        Some(if uc < r {
-            BsdfSample {
-                wi: Vec3::new(-wo.x, -wo.y, wo.z),
-                weight: Vec3::ONE,
-                pdf: r,
-                flags: BsdfFlags::DELTA_REFLECTION,
-                eta: 1.0,
-            }
-        } else {
-            BsdfSample { wi: -wo, weight: self.tint, pdf: 1.0 - r, flags: BsdfFlags::DELTA_TRANSMISSION, eta: 1.0 }
-        })
+        let refl = uc.lt(r);
+        Sample {
+            wi: V3::select(refl, V3::new(-wo.x, -wo.y, wo.z), -wo),
+            weight: V3::select(refl, V3::splat(glam::Vec3::ONE), self.tint),
+            pdf: F::select(refl, r, F::one() - r),
+            delta: F::M::splat(true),
+            eta: F::one(),
+            valid: !wo.z.eq(F::zero()),
+        }
     }
 }

@@ -2,40 +2,41 @@
 
 use std::f32::consts::PI;
 
-use glam::Vec3;
-
-use super::{BsdfFlags, BsdfSample};
+use super::Sample;
+use crate::simd::lanes::{Mask, Real, V3};
 
 #[derive(Debug, Clone, Copy)]
-pub struct Diffuse {
-    pub albedo: Vec3,
+pub struct Diffuse<F> {
+    pub albedo: V3<F>,
 }
 
-impl Diffuse {
-    #[inline]
-    pub fn f(&self, wo: Vec3, wi: Vec3) -> Vec3 {
-        if wi.z > 0.0 && wo.z > 0.0 { self.albedo * (1.0 / PI) } else { Vec3::ZERO }
+impl<F: Real> Diffuse<F> {
+    /// (f, pdf) for the local directions (wo, wi).
+    #[inline(always)]
+    pub fn eval(&self, wo: V3<F>, wi: V3<F>) -> (V3<F>, F) {
+        let ok = wi.z.gt(F::zero()) & wo.z.gt(F::zero());
+        let f = V3::select(ok, self.albedo * F::splat(1.0 / PI), V3::zero());
+        (f, F::select(ok, wi.z / F::splat(PI), F::zero()))
     }
 
-    #[inline]
-    pub fn sample_f(&self, wo: Vec3, u: (f32, f32)) -> Option<BsdfSample> {
-        if wo.z <= 0.0 {
-            return None;
-        }
+    #[inline(always)]
+    pub fn sample(&self, wo: V3<F>, u: (F, F)) -> Sample<F> {
         let wi = cosine_hemisphere(u);
         // f cos / pdf = albedo exactly, so it is not computed as a quotient.
-        Some(BsdfSample { wi, weight: self.albedo, pdf: wi.z / PI, flags: BsdfFlags::DIFFUSE_REFLECTION, eta: 1.0 })
-    }
-
-    #[inline]
-    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
-        if wi.z > 0.0 && wo.z > 0.0 { wi.z / PI } else { 0.0 }
+        Sample {
+            wi,
+            weight: self.albedo,
+            pdf: wi.z / F::splat(PI),
+            delta: F::M::splat(false),
+            eta: F::one(),
+            valid: !wo.z.le(F::zero()),
+        }
     }
 }
 
 /// A cosine-weighted direction about +z (Malley's method on the concentric disk).
-#[inline]
-pub fn cosine_hemisphere(u: (f32, f32)) -> Vec3 {
+#[inline(always)]
+pub fn cosine_hemisphere<F: Real>(u: (F, F)) -> V3<F> {
     let (x, y) = super::super::warp::concentric_disk(u);
-    Vec3::new(x, y, (1.0 - x * x - y * y).max(0.0).sqrt())
+    V3::new(x, y, (F::one() - x * x - y * y).max(F::zero()).sqrt())
 }

@@ -2,51 +2,51 @@
 //! conductors (complex index of refraction, per RGB channel), and Schlick's approximation as
 //! the glTF specification's Appendix B writes it.
 
-use glam::Vec3;
+use crate::simd::lanes::{Real, V3};
 
 /// Unpolarised reflectance of a dielectric interface for `cos_i` (the cosine on the incident
 /// side, may be negative: the ray then arrives from the other side) and the relative index
 /// `eta` = n_transmitted / n_incident seen from the side the normal points to. Returns
 /// (reflectance, cos_t, eta_it) with cos_t the transmitted cosine (sign opposite to cos_i's)
 /// and eta_it the relative index for the side actually arrived from (Mitsuba's `fresnel`).
-#[inline]
-pub fn dielectric(cos_i: f32, eta: f32) -> (f32, f32, f32) {
-    let outside = cos_i >= 0.0;
-    let eta_it = if outside { eta } else { 1.0 / eta };
-    let eta_ti = 1.0 / eta_it;
+#[inline(always)]
+pub fn dielectric<F: Real>(cos_i: F, eta: F) -> (F, F, F) {
+    let one = F::one();
+    let outside = cos_i.ge(F::zero());
+    let eta_it = F::select(outside, eta, one / eta);
+    let eta_ti = one / eta_it;
     let cos_i_abs = cos_i.abs();
-    let cos_t2 = 1.0 - (1.0 - cos_i_abs * cos_i_abs) * (eta_ti * eta_ti);
-    if cos_t2 <= 0.0 {
-        return (1.0, 0.0, eta_it); // total internal reflection
-    }
+    let cos_t2 = one - (one - cos_i_abs * cos_i_abs) * (eta_ti * eta_ti);
+    // Total internal reflection where cos_t2 <= 0: (1, 0, eta_it).
+    let tir = cos_t2.le(F::zero());
     let cos_t_abs = cos_t2.sqrt();
     let a_s = (cos_i_abs - eta_it * cos_t_abs) / (cos_i_abs + eta_it * cos_t_abs);
     let a_p = (eta_it * cos_i_abs - cos_t_abs) / (eta_it * cos_i_abs + cos_t_abs);
-    let r = 0.5 * (a_s * a_s + a_p * a_p);
-    let cos_t = if outside { -cos_t_abs } else { cos_t_abs };
-    (r, cos_t, eta_it)
+    let r = F::splat(0.5) * (a_s * a_s + a_p * a_p);
+    let cos_t = F::select(outside, -cos_t_abs, cos_t_abs);
+    (F::select(tir, one, r), F::select(tir, F::zero(), cos_t), eta_it)
 }
 
 /// Unpolarised reflectance of a conductor with complex index eta + i k (exterior index 1) at
 /// `cos_i` in [0, 1], one channel (pbrt-v4's `FrComplex`, Mitsuba's `fresnel_conductor`).
-#[inline]
-pub fn conductor_channel(cos_i: f32, eta: f32, k: f32) -> f32 {
-    let cos_i = cos_i.clamp(0.0, 1.0);
-    let c = C::new(cos_i, 0.0);
+#[inline(always)]
+pub fn conductor_channel<F: Real>(cos_i: F, eta: F, k: F) -> F {
+    let cos_i = cos_i.clamp(F::zero(), F::one());
+    let c = C::new(cos_i, F::zero());
     let n = C::new(eta, k);
-    let sin2_i = 1.0 - cos_i * cos_i;
+    let sin2_i = F::one() - cos_i * cos_i;
     // sin²t = sin²i / n², cos t = sqrt(1 - sin²t).
-    let sin2_t = C::new(sin2_i, 0.0).div(n.mul(n));
-    let cos_t = C::new(1.0, 0.0).sub(sin2_t).sqrt();
+    let sin2_t = C::new(sin2_i, F::zero()).div(n.mul(n));
+    let cos_t = C::new(F::one(), F::zero()).sub(sin2_t).sqrt();
     let r_parl = n.mul(c).sub(cos_t).div(n.mul(c).add(cos_t));
     let r_perp = c.sub(n.mul(cos_t)).div(c.add(n.mul(cos_t)));
-    0.5 * (r_parl.norm() + r_perp.norm())
+    F::splat(0.5) * (r_parl.norm() + r_perp.norm())
 }
 
 /// `conductor_channel` per RGB channel.
-#[inline]
-pub fn conductor(cos_i: f32, eta: Vec3, k: Vec3) -> Vec3 {
-    Vec3::new(
+#[inline(always)]
+pub fn conductor<F: Real>(cos_i: F, eta: V3<F>, k: V3<F>) -> V3<F> {
+    V3::new(
         conductor_channel(cos_i, eta.x, k.x),
         conductor_channel(cos_i, eta.y, k.y),
         conductor_channel(cos_i, eta.z, k.z),
@@ -54,49 +54,56 @@ pub fn conductor(cos_i: f32, eta: Vec3, k: Vec3) -> Vec3 {
 }
 
 /// Schlick's weight (1 - |cos|)^5.
-#[inline]
-pub fn schlick_weight(cos: f32) -> f32 {
-    let m = (1.0 - cos.abs()).clamp(0.0, 1.0);
+#[inline(always)]
+pub fn schlick_weight<F: Real>(cos: F) -> F {
+    let m = (F::one() - cos.abs()).clamp(F::zero(), F::one());
     let m2 = m * m;
     m2 * m2 * m
 }
 
 /// A complex number, just what the conductor Fresnel needs.
 #[derive(Clone, Copy, Debug)]
-struct C {
-    re: f32,
-    im: f32,
+struct C<F> {
+    re: F,
+    im: F,
 }
 
-impl C {
-    fn new(re: f32, im: f32) -> C {
+impl<F: Real> C<F> {
+    #[inline(always)]
+    fn new(re: F, im: F) -> Self {
         C { re, im }
     }
-    fn add(self, o: C) -> C {
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
         C::new(self.re + o.re, self.im + o.im)
     }
-    fn sub(self, o: C) -> C {
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
         C::new(self.re - o.re, self.im - o.im)
     }
-    fn mul(self, o: C) -> C {
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
         C::new(self.re * o.re - self.im * o.im, self.re * o.im + self.im * o.re)
     }
-    fn div(self, o: C) -> C {
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
         let d = o.re * o.re + o.im * o.im;
         C::new((self.re * o.re + self.im * o.im) / d, (self.im * o.re - self.re * o.im) / d)
     }
-    fn norm(self) -> f32 {
+    #[inline(always)]
+    fn norm(self) -> F {
         self.re * self.re + self.im * self.im
     }
     /// The principal square root (non-negative real part).
-    fn sqrt(self) -> C {
+    #[inline(always)]
+    fn sqrt(self) -> Self {
         let n = self.norm().sqrt();
-        if n == 0.0 {
-            return C::new(0.0, 0.0);
-        }
-        let t1 = (0.5 * (n + self.re.abs())).sqrt();
-        let t2 = 0.5 * self.im / t1;
-        if self.re >= 0.0 { C::new(t1, t2) } else { C::new(t2.abs(), t1.copysign(self.im)) }
+        let t1 = (F::splat(0.5) * (n + self.re.abs())).sqrt();
+        let t2 = F::splat(0.5) * self.im / t1;
+        let pos = self.re.ge(F::zero());
+        let r = C::new(F::select(pos, t1, t2.abs()), F::select(pos, t2, t1.copysign(self.im)));
+        let zero = n.eq(F::zero());
+        C::new(F::select(zero, F::zero(), r.re), F::select(zero, F::zero(), r.im))
     }
 }
 

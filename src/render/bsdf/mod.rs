@@ -29,7 +29,9 @@ pub use dielectric::{Dielectric, ThinDielectric};
 pub use diffuse::Diffuse;
 pub use pbr::Pbr;
 
-/// What kind of scattering a BSDF (or one of its samples) does.
+use crate::simd::lanes::{MAX, Mask, Real, Select, V3, lanes_of};
+
+/// What kind of scattering a BSDF does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BsdfFlags {
     pub reflection: bool,
@@ -43,74 +45,104 @@ impl BsdfFlags {
     pub const DIFFUSE_REFLECTION: BsdfFlags = BsdfFlags { reflection: true, transmission: false, delta: false };
     pub const GLOSSY_REFLECTION: BsdfFlags = BsdfFlags::DIFFUSE_REFLECTION;
     pub const DELTA_REFLECTION: BsdfFlags = BsdfFlags { reflection: true, transmission: false, delta: true };
-    pub const DELTA_TRANSMISSION: BsdfFlags = BsdfFlags { reflection: false, transmission: true, delta: true };
-    pub const GLOSSY_TRANSMISSION: BsdfFlags = BsdfFlags { reflection: false, transmission: true, delta: false };
     pub const DELTA_BOTH: BsdfFlags = BsdfFlags { reflection: true, transmission: true, delta: true };
     pub const GLOSSY_BOTH: BsdfFlags = BsdfFlags { reflection: true, transmission: true, delta: false };
 }
 
-/// A sampled incident direction.
+/// Sampled incident directions, a lane each.
 #[derive(Debug, Clone, Copy)]
-pub struct BsdfSample {
-    pub wi: Vec3,
+pub struct Sample<F: Real> {
+    /// In the local frame from a BSDF's `sample`; in the world from `Bsdfs::sample`.
+    pub wi: V3<F>,
     /// f(wo, wi) |cos θi| / pdf: what the path throughput is multiplied by.
-    pub weight: Vec3,
+    pub weight: V3<F>,
     /// Solid-angle density of `wi` (for a delta lobe, the discrete probability of the lobe).
-    pub pdf: f32,
-    pub flags: BsdfFlags,
+    pub pdf: F,
+    /// The sample is a delta lobe's.
+    pub delta: F::M,
     /// n_t / n_i of a refraction (1 otherwise): Russian roulette undoes its radiance scaling.
-    pub eta: f32,
+    pub eta: F,
+    /// The lane's sample carries light (else the path ends there).
+    pub valid: F::M,
+}
+
+impl<F: Real> Select<F::M> for Sample<F> {
+    #[inline(always)]
+    fn select(m: F::M, a: Self, b: Self) -> Self {
+        Sample {
+            wi: V3::select(m, a.wi, b.wi),
+            weight: V3::select(m, a.weight, b.weight),
+            pdf: F::select(m, a.pdf, b.pdf),
+            delta: (m & a.delta) | (!m & b.delta),
+            eta: F::select(m, a.eta, b.eta),
+            valid: (m & a.valid) | (!m & b.valid),
+        }
+    }
 }
 
 /// The shading frame a BSDF is evaluated in: an orthonormal basis around the shading normal,
 /// and the geometric normal, both on the side of `wo`.
 #[derive(Debug, Clone, Copy)]
-pub struct Frame {
-    pub t: Vec3,
-    pub b: Vec3,
+pub struct Frame<F> {
+    pub t: V3<F>,
+    pub b: V3<F>,
     /// Unit shading normal, on the side of `wo`.
-    pub ns: Vec3,
+    pub ns: V3<F>,
     /// Unit geometric normal, on the side of `wo`.
-    pub ng: Vec3,
+    pub ng: V3<F>,
 }
 
-impl Frame {
-    #[inline]
-    pub fn new(ns: Vec3, ng: Vec3) -> Frame {
+impl<F: Real> Frame<F> {
+    #[inline(always)]
+    pub fn new(ns: V3<F>, ng: V3<F>) -> Frame<F> {
         let (t, b) = basis(ns);
         Frame { t, b, ns, ng }
     }
 
-    #[inline]
-    pub fn to_local(self, v: Vec3) -> Vec3 {
-        Vec3::new(v.dot(self.t), v.dot(self.b), v.dot(self.ns))
+    #[inline(always)]
+    pub fn local(&self, v: V3<F>) -> V3<F> {
+        V3::new(v.dot(self.t), v.dot(self.b), v.dot(self.ns))
     }
 
-    #[inline]
-    pub fn to_world(self, v: Vec3) -> Vec3 {
-        v.x * self.t + v.y * self.b + v.z * self.ns
+    #[inline(always)]
+    pub fn world(&self, v: V3<F>) -> V3<F> {
+        self.t * v.x + self.b * v.y + self.ns * v.z
     }
 
     /// Whether world direction `wi` lies on the geometric side that a reflection (`true`) or
     /// a transmission (`false`) must reach: interpolated normals must not let light through a
     /// facet, nor reflect it from below.
-    #[inline]
-    pub fn geometric_side_ok(&self, wi: Vec3, reflection: bool) -> bool {
-        (wi.dot(self.ng) > 0.0) == reflection
+    #[inline(always)]
+    pub fn geometric_side_ok(&self, wi: V3<F>, reflection: F::M) -> F::M {
+        wi.dot(self.ng).gt(F::zero()).same(reflection)
     }
 }
 
+/// One lane's BSDF: what a material makes at a hit.
 #[derive(Debug, Clone, Copy)]
 pub enum Bsdf {
-    Diffuse(Diffuse),
+    Diffuse(Diffuse<f32>),
     /// glTF 2.0 metallic-roughness (the specification's Appendix B).
-    Pbr(Pbr),
-    Conductor(Conductor),
-    Dielectric(Dielectric),
-    ThinDielectric(ThinDielectric),
+    Pbr(Pbr<f32>),
+    Conductor(Conductor<f32>),
+    Dielectric(Dielectric<f32>),
+    ThinDielectric(ThinDielectric<f32>),
+}
+
+/// The variants of `Bsdf`, for the lanes' dispatch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Diffuse,
+    Pbr,
+    Conductor,
+    Dielectric,
+    ThinDielectric,
 }
 
 impl Bsdf {
+    /// A lane with no BSDF (its results are never used).
+    pub const NONE: Bsdf = Bsdf::Diffuse(Diffuse { albedo: V3 { x: 0.0, y: 0.0, z: 0.0 } });
+
     pub fn flags(&self) -> BsdfFlags {
         match self {
             Bsdf::Diffuse(_) => BsdfFlags::DIFFUSE_REFLECTION,
@@ -121,90 +153,224 @@ impl Bsdf {
         }
     }
 
-    /// f(wo, wi), without the cosine (world directions).
-    #[cfg(test)]
-    #[inline]
-    pub fn f(&self, frame: &Frame, wo: Vec3, wi: Vec3) -> Vec3 {
-        self.eval(frame, frame.to_local(wo), wi).0
-    }
-
-    /// The solid-angle density with which `sample_f` returns wi.
-    #[cfg(test)]
-    #[inline]
-    pub fn pdf(&self, frame: &Frame, wo: Vec3, wi: Vec3) -> f32 {
-        self.eval(frame, frame.to_local(wo), wi).1
-    }
-
-    /// f(wo, wi) without the cosine, and the density of sampling wi, at once (what next-event
-    /// estimation with MIS needs), for `lo` = wo in the frame (world `wi`).
-    #[inline]
-    pub fn eval(&self, frame: &Frame, lo: Vec3, wi: Vec3) -> (Vec3, f32) {
-        let li = frame.to_local(wi);
-        let reflection = li.z * lo.z > 0.0;
-        if !frame.geometric_side_ok(wi, reflection) {
-            return (Vec3::ZERO, 0.0);
-        }
-        match self {
-            Bsdf::Diffuse(d) => (d.f(lo, li), d.pdf(lo, li)),
-            Bsdf::Pbr(p) => (p.f(lo, li), p.pdf(lo, li)),
-            Bsdf::Conductor(c) => (c.f(lo, li), c.pdf(lo, li)),
-            Bsdf::Dielectric(d) => (d.f(lo, li), d.pdf(lo, li)),
-            Bsdf::ThinDielectric(_) => (Vec3::ZERO, 0.0),
-        }
-    }
-
-    /// Samples wi for `wo` with the 1D number `uc` (choosing a lobe) and the 2D number `u`;
-    /// `None` when the sample carries no light.
-    #[cfg(test)]
-    #[inline]
-    pub fn sample_f(&self, frame: &Frame, wo: Vec3, uc: f32, u: (f32, f32)) -> Option<BsdfSample> {
-        self.sample_local(frame, frame.to_local(wo), uc, u)
-    }
-
-    /// `sample_f` for `lo` = wo in the frame.
-    // Inlined into the path loop: called, it returned its result through the stack, and the
-    // caller's wide load of it stalled on the callee's narrow stores (store forwarding).
     #[inline(always)]
-    pub fn sample_local(&self, frame: &Frame, lo: Vec3, uc: f32, u: (f32, f32)) -> Option<BsdfSample> {
-        let s = match self {
-            Bsdf::Diffuse(d) => d.sample_f(lo, u),
-            Bsdf::Pbr(p) => p.sample_f(lo, uc, u),
-            Bsdf::Conductor(c) => c.sample_f(lo, u),
-            Bsdf::Dielectric(d) => d.sample_f(lo, uc, u),
-            Bsdf::ThinDielectric(t) => t.sample_f(lo, uc),
-        }?;
-        // Unit already: the frame is orthonormal (no renormalisation, as Mitsuba).
-        let wi = frame.to_world(s.wi);
-        let reflection = s.wi.z * lo.z > 0.0;
-        if !frame.geometric_side_ok(wi, reflection) {
-            return None;
+    fn kind(&self) -> Kind {
+        match self {
+            Bsdf::Diffuse(_) => Kind::Diffuse,
+            Bsdf::Pbr(_) => Kind::Pbr,
+            Bsdf::Conductor(_) => Kind::Conductor,
+            Bsdf::Dielectric(_) => Kind::Dielectric,
+            Bsdf::ThinDielectric(_) => Kind::ThinDielectric,
         }
-        Some(BsdfSample { wi, ..s })
     }
 
     /// The reflectance a denoiser's albedo guide (and the albedo AOV) shows.
     pub fn albedo(&self) -> Vec3 {
         match self {
-            Bsdf::Diffuse(d) => d.albedo,
-            Bsdf::Pbr(p) => p.base_color,
-            Bsdf::Conductor(c) => fresnel::conductor(1.0, c.eta, c.k),
+            Bsdf::Diffuse(d) => d.albedo.into(),
+            Bsdf::Pbr(p) => p.base_color.into(),
+            Bsdf::Conductor(c) => fresnel::conductor(1.0, c.eta, c.k).into(),
             Bsdf::Dielectric(_) | Bsdf::ThinDielectric(_) => Vec3::ONE,
         }
     }
 }
 
+/// The BSDFs of a set of lanes, one per lane, evaluated and sampled together: each kind
+/// present among the lanes once, its parameters gathered from the lanes that have it, its
+/// result selected into theirs (Mitsuba 3's masked dispatch over a BSDF array). At width 1 that
+/// is the lane's own BSDF, computed as written.
+pub struct Bsdfs {
+    pub lanes: [Bsdf; MAX],
+    /// The lanes whose BSDF is a delta one (no light sampling there).
+    pub delta: u32,
+}
+
+impl Bsdfs {
+    /// No lane has a BSDF yet.
+    #[inline(always)]
+    pub fn empty() -> Bsdfs {
+        Bsdfs { lanes: [Bsdf::NONE; MAX], delta: 0 }
+    }
+
+    /// Lane j's BSDF is `b`.
+    #[inline(always)]
+    pub fn set(&mut self, j: usize, b: Bsdf) {
+        self.delta |= (b.flags().delta as u32) << j;
+        self.lanes[j] = b;
+    }
+
+    /// Each kind of BSDF among the lanes `live`, with the lanes that have it. (An iterator,
+    /// not a callback: a closure would be compiled without the caller's AVX2.)
+    #[inline(always)]
+    fn kinds(&self, live: u32) -> impl Iterator<Item = (Kind, u32)> + '_ {
+        let mut rest = live;
+        std::iter::from_fn(move || {
+            if rest == 0 {
+                return None;
+            }
+            let kind = self.lanes[rest.trailing_zeros() as usize].kind();
+            let bits = lanes_of(rest).filter(|&j| self.lanes[j].kind() == kind).fold(0, |m, j| m | 1 << j);
+            rest &= !bits;
+            Some((kind, bits))
+        })
+    }
+
+    #[inline(always)]
+    fn diffuse<F: Real>(&self) -> Diffuse<F> {
+        let d = |j: usize| if let Bsdf::Diffuse(d) = &self.lanes[j] { Some(d) } else { None };
+        Diffuse { albedo: V3::from_fn(|j| d(j).map_or(Vec3::ZERO, |d| d.albedo.into())) }
+    }
+
+    #[inline(always)]
+    fn pbr<F: Real>(&self) -> Pbr<F> {
+        let p = |j: usize| if let Bsdf::Pbr(p) = &self.lanes[j] { Some(p) } else { None };
+        let ms = (0..F::W).filter(|&j| p(j).is_some_and(|p| p.multiscatter)).fold(0, |m, j| m | 1 << j);
+        Pbr {
+            base_color: V3::from_fn(|j| p(j).map_or(Vec3::ZERO, |p| p.base_color.into())),
+            metallic: F::from_fn(|j| p(j).map_or(0.0, |p| p.metallic)),
+            roughness: F::from_fn(|j| p(j).map_or(0.0, |p| p.roughness)),
+            f0: F::from_fn(|j| p(j).map_or(0.0, |p| p.f0)),
+            multiscatter: F::M::from_bits(ms),
+        }
+    }
+
+    #[inline(always)]
+    fn conductor<F: Real>(&self) -> Conductor<F> {
+        let c = |j: usize| if let Bsdf::Conductor(c) = &self.lanes[j] { Some(c) } else { None };
+        Conductor {
+            eta: V3::from_fn(|j| c(j).map_or(Vec3::ZERO, |c| c.eta.into())),
+            k: V3::from_fn(|j| c(j).map_or(Vec3::ZERO, |c| c.k.into())),
+            alpha: F::from_fn(|j| c(j).map_or(0.0, |c| c.alpha)),
+        }
+    }
+
+    #[inline(always)]
+    fn dielectric<F: Real>(&self) -> Dielectric<F> {
+        let d = |j: usize| if let Bsdf::Dielectric(d) = &self.lanes[j] { Some(d) } else { None };
+        Dielectric {
+            eta: F::from_fn(|j| d(j).map_or(1.0, |d| d.eta)),
+            alpha: F::from_fn(|j| d(j).map_or(0.0, |d| d.alpha)),
+        }
+    }
+
+    #[inline(always)]
+    fn thin<F: Real>(&self) -> ThinDielectric<F> {
+        let t = |j: usize| if let Bsdf::ThinDielectric(t) = &self.lanes[j] { Some(t) } else { None };
+        ThinDielectric {
+            eta: F::from_fn(|j| t(j).map_or(1.0, |t| t.eta)),
+            tint: V3::from_fn(|j| t(j).map_or(Vec3::ZERO, |t| t.tint.into())),
+        }
+    }
+
+    /// f(wo, wi) without the cosine, and the density of sampling wi, at once (what next-event
+    /// estimation with MIS needs), for `lo` = wo in the frame and world `wi`; zero in the
+    /// lanes outside `live`.
+    #[inline(always)]
+    pub fn eval<F: Real>(&self, frame: &Frame<F>, lo: V3<F>, wi: V3<F>, live: F::M) -> (V3<F>, F) {
+        let li = frame.local(wi);
+        let reflection = (li.z * lo.z).gt(F::zero());
+        let live = live & frame.geometric_side_ok(wi, reflection);
+        let (mut f, mut pdf) = (V3::zero(), F::zero());
+        for (kind, bits) in self.kinds(live.bits()) {
+            let (kf, kp) = match kind {
+                Kind::Diffuse => self.diffuse::<F>().eval(lo, li),
+                Kind::Pbr => self.pbr::<F>().eval(lo, li),
+                Kind::Conductor => self.conductor::<F>().eval(lo, li),
+                Kind::Dielectric => self.dielectric::<F>().eval(lo, li),
+                Kind::ThinDielectric => (V3::zero(), F::zero()),
+            };
+            let m = F::M::from_bits(bits);
+            (f, pdf) = (V3::select(m, kf, f), F::select(m, kp, pdf));
+        }
+        (f, pdf)
+    }
+
+    /// Samples wi (world) for `lo` = wo in the frame with the 1D number `uc` (choosing a lobe)
+    /// and the 2D number `u`; `valid` is false where the sample carries no light, and in the
+    /// lanes outside `live`.
+    #[inline(always)]
+    pub fn sample<F: Real>(&self, frame: &Frame<F>, lo: V3<F>, uc: F, u: (F, F), live: F::M) -> Sample<F> {
+        let mut s = Sample {
+            wi: V3::zero(),
+            weight: V3::zero(),
+            pdf: F::zero(),
+            delta: F::M::splat(false),
+            eta: F::one(),
+            valid: F::M::splat(false),
+        };
+        for (kind, bits) in self.kinds(live.bits()) {
+            let k = match kind {
+                Kind::Diffuse => self.diffuse::<F>().sample(lo, u),
+                Kind::Pbr => self.pbr::<F>().sample(lo, uc, u),
+                Kind::Conductor => self.conductor::<F>().sample(lo, u),
+                Kind::Dielectric => self.dielectric::<F>().sample(lo, uc, u),
+                Kind::ThinDielectric => self.thin::<F>().sample(lo, uc),
+            };
+            s = Sample::select(F::M::from_bits(bits), k, s);
+        }
+        // Unit already: the frame is orthonormal (no renormalisation, as Mitsuba).
+        let wi = frame.world(s.wi);
+        let reflection = (s.wi.z * lo.z).gt(F::zero());
+        Sample { wi, valid: s.valid & live & frame.geometric_side_ok(wi, reflection), ..s }
+    }
+}
+
+/// One sample of a single BSDF, in world directions (for tests and one-off uses).
+#[cfg(test)]
+#[derive(Debug, Clone, Copy)]
+pub struct BsdfSample {
+    pub wi: Vec3,
+    pub weight: Vec3,
+    pub pdf: f32,
+    pub flags: BsdfFlags,
+}
+
+#[cfg(test)]
+impl Bsdf {
+    fn one(self) -> Bsdfs {
+        let mut b = Bsdfs::empty();
+        b.set(0, self);
+        b
+    }
+
+    /// f(wo, wi), without the cosine (world directions).
+    pub fn f(&self, frame: &Frame<f32>, wo: Vec3, wi: Vec3) -> Vec3 {
+        self.one().eval(frame, frame.local(wo.into()), wi.into(), true).0.into()
+    }
+
+    /// The solid-angle density with which `sample_f` returns wi.
+    pub fn pdf(&self, frame: &Frame<f32>, wo: Vec3, wi: Vec3) -> f32 {
+        self.one().eval(frame, frame.local(wo.into()), wi.into(), true).1
+    }
+
+    /// Samples wi for `wo` with the 1D number `uc` (choosing a lobe) and the 2D number `u`;
+    /// `None` when the sample carries no light.
+    pub fn sample_f(&self, frame: &Frame<f32>, wo: Vec3, uc: f32, u: (f32, f32)) -> Option<BsdfSample> {
+        let lo = frame.local(wo.into());
+        let s = self.one().sample(frame, lo, uc, u, true);
+        let reflection = frame.local(s.wi).z * lo.z > 0.0;
+        s.valid.then(|| BsdfSample {
+            wi: s.wi.into(),
+            weight: s.weight.into(),
+            pdf: s.pdf,
+            flags: BsdfFlags { reflection, transmission: !reflection, delta: s.delta },
+        })
+    }
+}
+
 /// Builds an orthonormal basis around unit `n` (Duff et al. 2017, "Building an Orthonormal
 /// Basis, Revisited").
-#[inline]
-pub fn basis(n: Vec3) -> (Vec3, Vec3) {
-    let sign = 1f32.copysign(n.z);
-    let a = -1.0 / (sign + n.z);
+#[inline(always)]
+pub fn basis<F: Real>(n: V3<F>) -> (V3<F>, V3<F>) {
+    let one = F::one();
+    let sign = one.copysign(n.z);
+    let a = F::splat(-1.0) / (sign + n.z);
     let b = n.x * n.y * a;
-    (Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x), Vec3::new(b, sign + n.y * n.y * a, -n.y))
+    (V3::new(one + sign * n.x * n.x * a, sign * b, -sign * n.x), V3::new(b, sign + n.y * n.y * a, -n.y))
 }
 
 /// Luminance (Rec. 709 weights) of linear RGB.
-#[inline]
-pub fn luminance(c: Vec3) -> f32 {
-    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+#[inline(always)]
+pub fn luminance<F: Real>(c: V3<F>) -> F {
+    F::splat(0.2126) * c.x + F::splat(0.7152) * c.y + F::splat(0.0722) * c.z
 }

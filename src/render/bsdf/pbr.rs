@@ -28,17 +28,18 @@ use glam::Vec3;
 use super::diffuse::cosine_hemisphere;
 use super::fresnel::schlick_weight;
 use super::microfacet::{Ggx, reflect};
-use super::{BsdfFlags, BsdfSample, luminance};
+use super::{Sample, luminance};
+use crate::simd::lanes::{MAX, Mask, Real, V3, choose};
 
 #[derive(Debug, Clone, Copy)]
-pub struct Pbr {
-    pub base_color: Vec3,
-    pub metallic: f32,
+pub struct Pbr<F: Real> {
+    pub base_color: V3<F>,
+    pub metallic: F,
     /// The glTF (perceptual) roughness; alpha = roughness².
-    pub roughness: f32,
+    pub roughness: F,
     /// Reflectance at normal incidence of the dielectric part.
-    pub f0: f32,
-    pub multiscatter: bool,
+    pub f0: F,
+    pub multiscatter: F::M,
 }
 
 /// f0 of a dielectric of index `ior` against air.
@@ -46,107 +47,100 @@ pub fn f0_of_ior(ior: f32) -> f32 {
     ((ior - 1.0) / (ior + 1.0)).powi(2)
 }
 
-impl Pbr {
-    fn ggx(&self) -> Ggx {
+impl<F: Real> Pbr<F> {
+    #[inline(always)]
+    fn ggx(&self) -> Ggx<F> {
         Ggx::new(self.roughness * self.roughness)
     }
 
     /// D Vis of Appendix B.
-    #[inline]
-    fn specular(&self, v: Vec3, l: Vec3, h: Vec3) -> f32 {
-        if h.dot(l) <= 0.0 || h.dot(v) <= 0.0 {
-            return 0.0;
-        }
+    #[inline(always)]
+    fn specular(&self, v: V3<F>, l: V3<F>, h: V3<F>) -> F {
+        let one = F::one();
         let a = self.roughness * self.roughness;
         let a2 = a * a;
         let (nl, nv) = (l.z, v.z);
-        let vis = 1.0 / (2.0 * (nv * (a2 + (1.0 - a2) * nl * nl).sqrt() + nl * (a2 + (1.0 - a2) * nv * nv).sqrt()));
-        self.ggx().d(h) * vis
+        let vis =
+            one / (F::splat(2.0) * (nv * (a2 + (one - a2) * nl * nl).sqrt() + nl * (a2 + (one - a2) * nv * nv).sqrt()));
+        let back = h.dot(l).le(F::zero()) | h.dot(v).le(F::zero());
+        F::select(back, F::zero(), self.ggx().d(h) * vis)
     }
 
-    #[inline]
-    pub fn f(&self, v: Vec3, l: Vec3) -> Vec3 {
-        if v.z <= 0.0 || l.z <= 0.0 {
-            return Vec3::ZERO;
-        }
+    /// f for the local directions (v, l).
+    #[inline(always)]
+    fn f(&self, v: V3<F>, l: V3<F>) -> V3<F> {
+        let one = F::one();
         let h = (v + l).normalize();
         let spec = self.specular(v, l, h);
         let fw = schlick_weight(v.dot(h));
-        let f = self.f0 + (1.0 - self.f0) * fw;
+        let f = self.f0 + (one - self.f0) * fw;
         let c = self.base_color;
-        let dielectric = c * ((1.0 - f) / PI) + Vec3::splat(f * spec);
-        let mut metal = (c + (Vec3::ONE - c) * fw) * spec;
-        if self.multiscatter {
-            metal += self.multiscatter_lobe(v.z, l.z);
+        let spec3 = V3::new(f * spec, f * spec, f * spec);
+        let dielectric = c * ((one - f) / F::splat(PI)) + spec3;
+        let mut metal = (c + (V3::splat(Vec3::ONE) - c) * fw) * spec;
+        if self.multiscatter.any() {
+            let ms = metal + self.multiscatter_lobe(v.z, l.z);
+            metal = V3::select(self.multiscatter, ms, metal);
         }
-        dielectric * (1.0 - self.metallic) + metal * self.metallic
+        let f = dielectric * (one - self.metallic) + metal * self.metallic;
+        V3::select(v.z.le(F::zero()) | l.z.le(F::zero()), V3::zero(), f)
     }
 
     /// Kulla-Conty's lobe for the metal (per channel: F_avg depends on the base colour).
-    #[inline]
-    fn multiscatter_lobe(&self, mu_o: f32, mu_i: f32) -> Vec3 {
+    #[inline(always)]
+    fn multiscatter_lobe(&self, mu_o: F, mu_i: F) -> V3<F> {
+        let one = F::one();
         let t = tables();
         let (eo, ei, eavg) = (t.e(self.roughness, mu_o), t.e(self.roughness, mu_i), t.e_avg(self.roughness));
-        if eavg >= 1.0 {
-            return Vec3::ZERO;
-        }
         let c = self.base_color;
-        let favg = c + (Vec3::ONE - c) / 21.0;
-        let fms = favg * favg * eavg / (Vec3::ONE - favg * (1.0 - eavg));
-        fms * ((1.0 - eo) * (1.0 - ei) / (PI * (1.0 - eavg)))
+        let white = V3::splat(Vec3::ONE);
+        let favg = c + (white - c) / F::splat(21.0);
+        let fms = favg * favg * eavg / (white - favg * (one - eavg));
+        let lobe = fms * ((one - eo) * (one - ei) / (F::splat(PI) * (one - eavg)));
+        V3::select(eavg.ge(one), V3::zero(), lobe)
     }
 
     /// The probability of sampling the specular lobe.
-    #[inline]
-    fn specular_probability(&self, nv: f32) -> f32 {
+    #[inline(always)]
+    fn specular_probability(&self, nv: F) -> F {
+        let one = F::one();
         let fw = schlick_weight(nv);
         let m = self.metallic;
         let c = self.base_color;
-        let f = self.f0 + (1.0 - self.f0) * fw;
-        let spec = (1.0 - m) * f + m * luminance(c + (Vec3::ONE - c) * fw);
-        let mut diffuse = (1.0 - m) * (1.0 - f) * luminance(c);
-        if self.multiscatter {
-            diffuse += m * 0.25 * luminance(c);
-        }
-        if spec + diffuse <= 0.0 { 1.0 } else { (spec / (spec + diffuse)).clamp(0.0, 1.0) }
+        let f = self.f0 + (one - self.f0) * fw;
+        let spec = (one - m) * f + m * luminance(c + (V3::splat(Vec3::ONE) - c) * fw);
+        let lc = luminance(c);
+        let diffuse = (one - m) * (one - f) * lc;
+        let diffuse = F::select(self.multiscatter, diffuse + m * F::splat(0.25) * lc, diffuse);
+        let p = (spec / (spec + diffuse)).clamp(F::zero(), one);
+        F::select((spec + diffuse).le(F::zero()), one, p)
     }
 
-    #[inline]
-    pub fn sample_f(&self, v: Vec3, uc: f32, u: (f32, f32)) -> Option<BsdfSample> {
-        if v.z <= 0.0 {
-            return None;
-        }
+    #[inline(always)]
+    pub fn sample(&self, v: V3<F>, uc: F, u: (F, F)) -> Sample<F> {
         let ps = self.specular_probability(v.z);
-        let l = if uc < ps {
-            let h = self.ggx().sample_visible(v, u);
-            reflect(v, h)
-        } else {
-            cosine_hemisphere(u)
-        };
-        if l.z <= 0.0 {
-            return None;
-        }
+        let l = choose!(uc.lt(ps), reflect(v, self.ggx().sample_visible(v, u)), cosine_hemisphere(u));
         let pdf = self.pdf_with(v, l, ps);
-        if pdf <= 0.0 {
-            return None;
-        }
         let weight = self.f(v, l) * (l.z / pdf);
-        Some(BsdfSample { wi: l, weight, pdf, flags: BsdfFlags::GLOSSY_REFLECTION, eta: 1.0 })
+        let valid = !v.z.le(F::zero()) & !l.z.le(F::zero()) & !pdf.le(F::zero());
+        Sample { wi: l, weight, pdf, delta: F::M::splat(false), eta: F::one(), valid }
     }
 
-    #[inline]
-    fn pdf_with(&self, v: Vec3, l: Vec3, ps: f32) -> f32 {
+    #[inline(always)]
+    fn pdf_with(&self, v: V3<F>, l: V3<F>, ps: F) -> F {
         let h = (v + l).normalize();
-        let spec = if ps > 0.0 && v.dot(h) > 0.0 { self.ggx().pdf_visible(v, h) / (4.0 * v.dot(h)) } else { 0.0 };
-        ps * spec + (1.0 - ps) * l.z / PI
+        let vh = v.dot(h);
+        let spec = self.ggx().pdf_visible(v, h) / (F::splat(4.0) * vh);
+        let spec = F::select(ps.gt(F::zero()) & vh.gt(F::zero()), spec, F::zero());
+        ps * spec + (F::one() - ps) * l.z / F::splat(PI)
     }
 
-    #[inline]
-    pub fn pdf(&self, v: Vec3, l: Vec3) -> f32 {
-        if v.z <= 0.0 || l.z <= 0.0 {
-            return 0.0;
-        }
-        self.pdf_with(v, l, self.specular_probability(v.z))
+    /// (f, pdf) for the local directions (v, l).
+    #[inline(always)]
+    pub fn eval(&self, v: V3<F>, l: V3<F>) -> (V3<F>, F) {
+        let off = v.z.le(F::zero()) | l.z.le(F::zero());
+        let pdf = self.pdf_with(v, l, self.specular_probability(v.z));
+        (self.f(v, l), F::select(off, F::zero(), pdf))
     }
 }
 
@@ -169,12 +163,12 @@ pub(crate) fn tables() -> &'static MsTables {
         const Q: usize = 64;
         for ri in 0..MS_N {
             let roughness = ri as f32 / (MS_N - 1) as f32;
-            let p = Pbr { base_color: Vec3::ONE, metallic: 1.0, roughness, f0: 1.0, multiscatter: false };
+            let p = Pbr { base_color: V3::splat(Vec3::ONE), metallic: 1.0, roughness, f0: 1.0, multiscatter: false };
             let g = p.ggx();
             let mut avg = 0.0f64;
             for mi in 0..MS_N {
                 let mu = ((mi as f32 + 0.5) / MS_N as f32).max(1e-3);
-                let v = Vec3::new((1.0 - mu * mu).max(0.0).sqrt(), 0.0, mu);
+                let v = V3::new((1.0 - mu * mu).max(0.0).sqrt(), 0.0, mu);
                 let mut sum = 0.0f64;
                 for a in 0..Q {
                     for b in 0..Q {
@@ -196,23 +190,40 @@ pub(crate) fn tables() -> &'static MsTables {
 }
 
 impl MsTables {
-    fn e(&self, roughness: f32, mu: f32) -> f32 {
-        let x = roughness.clamp(0.0, 1.0) * (MS_N - 1) as f32;
-        let y = (mu.clamp(0.0, 1.0) * MS_N as f32 - 0.5).clamp(0.0, (MS_N - 1) as f32);
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-        let (x1, y1) = ((x0 + 1).min(MS_N - 1), (y0 + 1).min(MS_N - 1));
-        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-        let at = |r: usize, m: usize| self.e[r * MS_N + m];
-        let top = at(x0, y0) * (1.0 - fy) + at(x0, y1) * fy;
-        let bot = at(x1, y0) * (1.0 - fy) + at(x1, y1) * fy;
-        top * (1.0 - fx) + bot * fx
+    /// E at (roughness, μ), bilinear on the grid, a lane at a time for the loads.
+    #[inline(always)]
+    fn e<F: Real>(&self, roughness: F, mu: F) -> F {
+        let n = MS_N as f32;
+        let x = roughness.clamp(F::zero(), F::one()) * F::splat(n - 1.0);
+        let y = (mu.clamp(F::zero(), F::one()) * F::splat(n) - F::splat(0.5)).clamp(F::zero(), F::splat(n - 1.0));
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let (xi, yi) = (x0.to_array(), y0.to_array());
+        let mut c = [[0f32; MAX]; 4];
+        for j in 0..F::W {
+            let (x0, y0) = (xi[j] as usize, yi[j] as usize);
+            let (x1, y1) = ((x0 + 1).min(MS_N - 1), (y0 + 1).min(MS_N - 1));
+            let at = |r: usize, m: usize| self.e[r * MS_N + m];
+            (c[0][j], c[1][j], c[2][j], c[3][j]) = (at(x0, y0), at(x0, y1), at(x1, y0), at(x1, y1));
+        }
+        let c = c.map(|a| F::from_array(&a));
+        let one = F::one();
+        let top = c[0] * (one - fy) + c[1] * fy;
+        let bot = c[2] * (one - fy) + c[3] * fy;
+        top * (one - fx) + bot * fx
     }
 
-    fn e_avg(&self, roughness: f32) -> f32 {
-        let x = roughness.clamp(0.0, 1.0) * (MS_N - 1) as f32;
-        let x0 = x.floor() as usize;
-        let x1 = (x0 + 1).min(MS_N - 1);
-        let fx = x - x0 as f32;
-        self.e_avg[x0] * (1.0 - fx) + self.e_avg[x1] * fx
+    #[inline(always)]
+    fn e_avg<F: Real>(&self, roughness: F) -> F {
+        let x = roughness.clamp(F::zero(), F::one()) * F::splat((MS_N - 1) as f32);
+        let x0 = x.floor();
+        let fx = x - x0;
+        let xi = x0.to_array();
+        let (mut a, mut b) = ([0f32; MAX], [0f32; MAX]);
+        for j in 0..F::W {
+            let x0 = xi[j] as usize;
+            (a[j], b[j]) = (self.e_avg[x0], self.e_avg[(x0 + 1).min(MS_N - 1)]);
+        }
+        F::from_array(&a) * (F::one() - fx) + F::from_array(&b) * fx
     }
 }

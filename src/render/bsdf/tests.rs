@@ -7,6 +7,7 @@ use std::f64::consts::PI;
 use glam::Vec3;
 
 use super::*;
+use crate::simd::lanes::{Mask, Real, V3};
 
 /// SplitMix64 numbers in [0, 1).
 struct Rng(u64);
@@ -21,8 +22,8 @@ impl Rng {
     }
 }
 
-fn frame() -> Frame {
-    Frame::new(Vec3::Z, Vec3::Z)
+fn frame() -> Frame<f32> {
+    Frame::new(Vec3::Z.into(), Vec3::Z.into())
 }
 
 /// One-dimensional adaptive Simpson.
@@ -54,17 +55,67 @@ fn chi2_p_value(bsdf: &Bsdf, wo: Vec3, n: usize, seed: u64) -> f64 {
     chi2_p_value_of(bsdf, bsdf, wo, n, seed)
 }
 
-/// As `chi2_p_value`, sampling `sampled` and integrating the pdf of `density`.
+/// Eight samples at once in AVX2 lanes (`Bsdfs::sample` at width 8): lane j samples
+/// `bsdfs[j]` with `uc[j]` and `u[j]`; `None` on a CPU without AVX2.
+fn sample8(bsdfs: &[Bsdf; 8], wo: Vec3, uc: [f32; 8], u: [(f32, f32); 8]) -> Option<[Option<BsdfSample>; 8]> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use crate::simd::x8::{Avx2, F8};
+        #[target_feature(enable = "avx2,fma")]
+        fn go(bsdfs: &[Bsdf; 8], wo: Vec3, uc: [f32; 8], u: [(f32, f32); 8]) -> [Option<BsdfSample>; 8] {
+            let mut b = Bsdfs::empty();
+            for (j, x) in bsdfs.iter().enumerate() {
+                b.set(j, *x);
+            }
+            let fr = Frame::<F8>::new(V3::splat(Vec3::Z), V3::splat(Vec3::Z));
+            let lo = fr.local(V3::splat(wo));
+            let (u0, u1) = (F8::from_fn(|j| u[j].0), F8::from_fn(|j| u[j].1));
+            let s = b.sample(&fr, lo, F8::from_array(&uc), (u0, u1), Mask::splat(true));
+            let (wi, weight, pdf) = (s.wi.lanes(), s.weight.lanes(), s.pdf.to_array());
+            std::array::from_fn(|j| {
+                let reflection = wi[j].z * wo.z > 0.0;
+                s.valid.lane(j).then(|| BsdfSample {
+                    wi: wi[j],
+                    weight: weight[j],
+                    pdf: pdf[j],
+                    flags: BsdfFlags { reflection, transmission: !reflection, delta: s.delta.lane(j) },
+                })
+            })
+        }
+        // SAFETY: `Avx2::detect` found AVX2 and FMA.
+        Avx2::detect().map(|_| unsafe { go(bsdfs, wo, uc, u) })
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    None
+}
+
+/// As `chi2_p_value`, sampling `sampled` and integrating the pdf of `density`, with the
+/// samples drawn `width` (1 or 8) at a time.
 fn chi2_p_value_of(sampled: &Bsdf, density: &Bsdf, wo: Vec3, n: usize, seed: u64) -> f64 {
+    chi2_p_value_at(sampled, density, wo, n, seed, 1)
+}
+
+fn chi2_p_value_at(sampled: &Bsdf, density: &Bsdf, wo: Vec3, n: usize, seed: u64, width: usize) -> f64 {
     const TH: usize = 40;
     const PH: usize = 80;
     let fr = frame();
     let bsdf = sampled;
     let mut hist = vec![0f64; TH * PH];
     let mut rng = Rng(seed);
-    for _ in 0..n {
-        let (uc, u) = (rng.next(), (rng.next(), rng.next()));
-        let Some(s) = bsdf.sample_f(&fr, wo, uc, u) else { continue };
+    let mut samples: Vec<Option<BsdfSample>> = Vec::with_capacity(n);
+    while samples.len() < n {
+        let k = width.min(n - samples.len());
+        let nums: Vec<(f32, (f32, f32))> = (0..k).map(|_| (rng.next(), (rng.next(), rng.next()))).collect();
+        if width == 8 && k == 8 {
+            let got = sample8(&[*bsdf; 8], wo, std::array::from_fn(|j| nums[j].0), std::array::from_fn(|j| nums[j].1))
+                .expect("AVX2");
+            samples.extend(got);
+        } else {
+            samples.extend(nums.iter().map(|&(uc, u)| bsdf.sample_f(&fr, wo, uc, u)));
+        }
+    }
+    for s in samples {
+        let Some(s) = s else { continue };
         if s.flags.delta {
             continue;
         }
@@ -104,10 +155,53 @@ fn check_chi2(name: &str, bsdf: Bsdf, wo: Vec3) {
     let p = chi2_p_value(&bsdf, wo.normalize(), 1_000_000, 7);
     eprintln!("{name}: chi-square p-value {p:.3}");
     assert!(p > alpha, "{name}: chi-square p-value {p:.3e} below {alpha:.3e}: sampling disagrees with the pdf");
+    // At width 8 the same samples, so the same histogram and p-value (the AVX2 lanes' test).
+    if crate::simd::x8::Avx2::detect().is_some() {
+        let p8 = chi2_p_value_at(&bsdf, &bsdf, wo.normalize(), 1_000_000, 7, 8);
+        assert_eq!(p.to_bits(), p8.to_bits(), "{name}: 8 lanes sample another distribution ({p8} vs {p})");
+    } else {
+        eprintln!("{name}: width 8 skipped: this CPU has no AVX2 with FMA");
+    }
+}
+
+/// Each lane of the width-8 BSDFs, lanes of every kind mixed, samples and evaluates what
+/// width 1 does for it, to the bit.
+#[test]
+fn eight_lanes_of_mixed_bsdfs_give_each_lane_the_width_1_bits() {
+    if crate::simd::x8::Avx2::detect().is_none() {
+        eprintln!("skipped: this CPU has no AVX2 with FMA (the width-8 lanes are never taken here)");
+        return;
+    }
+    let kinds = [
+        Bsdf::Diffuse(Diffuse { albedo: Vec3::splat(0.5).into() }),
+        pbr(0.0, 0.4),
+        Bsdf::Pbr(Pbr { base_color: Vec3::ONE.into(), metallic: 1.0, roughness: 0.8, f0: 0.04, multiscatter: true }),
+        Bsdf::Conductor(Conductor { eta: Vec3::splat(0.2).into(), k: Vec3::splat(3.0).into(), alpha: 0.2 }),
+        Bsdf::Conductor(Conductor { eta: Vec3::splat(0.2).into(), k: Vec3::splat(3.0).into(), alpha: 0.0 }),
+        Bsdf::Dielectric(Dielectric { eta: 1.5, alpha: 0.2 }),
+        Bsdf::Dielectric(Dielectric { eta: 1.0 / 1.5, alpha: 0.0 }),
+        Bsdf::ThinDielectric(ThinDielectric { eta: 1.5, tint: Vec3::new(0.9, 0.8, 0.7).into() }),
+    ];
+    let fr = frame();
+    let mut rng = Rng(11);
+    for round in 0..4000 {
+        let wo = Vec3::new(rng.next() - 0.5, rng.next() - 0.5, rng.next() - 0.3).normalize();
+        let lanes: [Bsdf; 8] = std::array::from_fn(|j| kinds[(j * 3 + round) % kinds.len()]);
+        let uc: [f32; 8] = std::array::from_fn(|_| rng.next());
+        let u: [(f32, f32); 8] = std::array::from_fn(|_| (rng.next(), rng.next()));
+        let got = sample8(&lanes, wo, uc, u).expect("AVX2");
+        for j in 0..8 {
+            let want = lanes[j].sample_f(&fr, wo, uc[j], u[j]);
+            let bits = |s: &Option<BsdfSample>| {
+                s.map(|s| (s.wi.to_array().map(f32::to_bits), s.weight.to_array().map(f32::to_bits), s.pdf.to_bits()))
+            };
+            assert_eq!(bits(&got[j]), bits(&want), "round {round} lane {j}: {:?}", lanes[j]);
+        }
+    }
 }
 
 fn pbr(metallic: f32, roughness: f32) -> Bsdf {
-    Bsdf::Pbr(Pbr { base_color: Vec3::new(0.9, 0.6, 0.3), metallic, roughness, f0: 0.04, multiscatter: false })
+    Bsdf::Pbr(Pbr { base_color: Vec3::new(0.9, 0.6, 0.3).into(), metallic, roughness, f0: 0.04, multiscatter: false })
 }
 
 #[test]
@@ -121,7 +215,7 @@ fn chi2_detects_a_wrong_density() {
 #[test]
 fn chi2_diffuse_and_pbr() {
     let wo = Vec3::new(0.4, -0.3, 0.7);
-    check_chi2("diffuse", Bsdf::Diffuse(Diffuse { albedo: Vec3::splat(0.5) }), wo);
+    check_chi2("diffuse", Bsdf::Diffuse(Diffuse { albedo: Vec3::splat(0.5).into() }), wo);
     for m in [0.0, 1.0] {
         for r in [0.05, 0.3, 1.0] {
             check_chi2(&format!("pbr metallic {m} roughness {r}"), pbr(m, r), wo);
@@ -133,7 +227,7 @@ fn chi2_diffuse_and_pbr() {
 fn chi2_rough_conductor_and_dielectric() {
     let wo = Vec3::new(0.5, 0.2, 0.6);
     for a in [0.05, 0.3] {
-        let c = Conductor { eta: Vec3::new(0.2, 0.9, 1.1), k: Vec3::new(3.9, 2.4, 2.1), alpha: a };
+        let c = Conductor { eta: Vec3::new(0.2, 0.9, 1.1).into(), k: Vec3::new(3.9, 2.4, 2.1).into(), alpha: a };
         check_chi2(&format!("rough conductor alpha {a}"), Bsdf::Conductor(c), wo);
         // Entering (eta 1.5) and leaving (1/1.5, with total internal reflection) glass: the
         // histogram covers both hemispheres, so reflection and transmission are tested.
@@ -154,13 +248,13 @@ fn sample_weights_are_f_cos_over_pdf() {
         pbr(0.0, 0.4),
         pbr(1.0, 0.6),
         Bsdf::Pbr(Pbr {
-            base_color: Vec3::new(0.9, 0.6, 0.3),
+            base_color: Vec3::new(0.9, 0.6, 0.3).into(),
             metallic: 1.0,
             roughness: 0.8,
             f0: 0.04,
             multiscatter: true,
         }),
-        Bsdf::Conductor(Conductor { eta: Vec3::splat(0.2), k: Vec3::splat(3.0), alpha: 0.2 }),
+        Bsdf::Conductor(Conductor { eta: Vec3::splat(0.2).into(), k: Vec3::splat(3.0).into(), alpha: 0.2 }),
         Bsdf::Dielectric(Dielectric { eta: 1.5, alpha: 0.2 }),
         Bsdf::Dielectric(Dielectric { eta: 1.0 / 1.5, alpha: 0.2 }),
     ];
@@ -196,7 +290,7 @@ fn smooth_lobes_conserve_energy() {
         assert!((refl / n as f64 - f as f64).abs() < 0.01);
         assert!((trans / n as f64 - ((1.0 - f) / (eta_it * eta_it)) as f64).abs() < 0.01, "{eta}");
     }
-    let t = ThinDielectric { eta: 1.5, tint: Vec3::ONE };
+    let t = ThinDielectric { eta: 1.5, tint: Vec3::ONE.into() };
     let r = t.reflectance(1.0);
     // Two surfaces of 0.04 with the inter-reflections: 2 R / (1 + R) = 0.0769.
     assert!((r - 0.08 / 1.04).abs() < 1e-5, "{r}");
@@ -253,7 +347,13 @@ fn multiscatter_restores_the_rough_metals_energy() {
     for r in [0.5f32, 0.75, 1.0] {
         let mut e = [0.0f64; 2];
         for (i, ms) in [false, true].into_iter().enumerate() {
-            let b = Bsdf::Pbr(Pbr { base_color: Vec3::ONE, metallic: 1.0, roughness: r, f0: 0.04, multiscatter: ms });
+            let b = Bsdf::Pbr(Pbr {
+                base_color: Vec3::ONE.into(),
+                metallic: 1.0,
+                roughness: r,
+                f0: 0.04,
+                multiscatter: ms,
+            });
             let wo = Vec3::new(0.6, 0.0, 0.8);
             let q = 256;
             let mut rng = Rng(9);

@@ -115,22 +115,20 @@ impl Camera {
         self.generate_ray_posed(&self.base().pose, fx, fy, u_lens)
     }
 
-    /// The unit directions of eight pinhole rays through film positions (fx[j], fy[j]), all
-    /// from `origin()`: for the pixel loop's packets of camera rays. `None` for a thin lens
-    /// (its rays need their lens numbers). Where the CPU has AVX2 the eight are computed in
-    /// one register per component, each operation the one `generate_ray` does (no fused
-    /// multiply-adds), so the bits are `generate_ray`'s (a test checks): the scalar
-    /// normalisation's square root and division, one ray after another, were about 2% of a
-    /// flythrough frame (`perf annotate`).
+    /// The unit directions of the eight rays through film positions (fx[j], fy[j]) and the
+    /// centre of projection (a pinhole's rays, a thin lens's central ones): for the pixel
+    /// loop's batches of camera rays. Where the CPU has AVX2 the eight are computed in one
+    /// register per component, each operation the one `generate_ray` does (no fused
+    /// multiply-adds), so the bits are `generate_ray`'s (a test checks).
     #[inline]
-    pub fn pinhole_directions8(&self, fx: &[f32; 8], fy: &[f32; 8]) -> Option<[Vec3; 8]> {
-        let Camera::Perspective(c) = self else { return None };
+    pub fn pinhole_directions8(&self, fx: &[f32; 8], fy: &[f32; 8]) -> [Vec3; 8] {
+        let c = self.base();
         #[cfg(target_arch = "x86_64")]
         if crate::simd::level() >= crate::simd::Level::Avx2 {
             // SAFETY: the CPU has AVX2 (`simd::level()` checked it).
-            return Some(unsafe { c.directions8_avx2(fx, fy) });
+            return unsafe { c.directions8_avx2(fx, fy) };
         }
-        Some(std::array::from_fn(|j| c.direction(&c.pose, fx[j], fy[j])))
+        std::array::from_fn(|j| c.direction(&c.pose, fx[j], fy[j]))
     }
 
     /// The same ray from the camera placed at `pose` instead of its own (a moving camera at
@@ -236,7 +234,6 @@ mod tests {
     #[test]
     fn eight_pinhole_directions_are_generate_rays_bits() {
         let pinhole = camera(0.0, 0);
-        assert!(camera(0.3, 0).pinhole_directions8(&[0.0; 8], &[0.0; 8]).is_none());
         let mut state = 7u64;
         let mut next = || {
             state = crate::render::sampler::mix64(state);
@@ -245,7 +242,7 @@ mod tests {
         for _ in 0..200 {
             let fx: [f32; 8] = std::array::from_fn(|_| next() * 64.0);
             let fy: [f32; 8] = std::array::from_fn(|_| next() * 48.0);
-            let d8 = pinhole.pinhole_directions8(&fx, &fy).expect("a pinhole");
+            let d8 = pinhole.pinhole_directions8(&fx, &fy);
             for j in 0..8 {
                 let (o, d) = pinhole.generate_ray(fx[j], fy[j], (0.5, 0.5));
                 assert_eq!(o, pinhole.origin());

@@ -57,12 +57,9 @@ impl Renderer {
     pub(crate) fn centre_hit(&self, cam: &Camera, x: u32, y: u32, sampler: &Sampler) -> Option<CentreHit> {
         let time = self.frame_time();
         let (o, d) = cam.generate_ray(x as f32 + 0.5, y as f32 + 0.5, (0.5, 0.5));
-        let (hit, _) = self.trace(o, d, sampler, time)?;
+        let (hit, _) = self.trace(o, d, &mut |salt| sampler.hash_1d(salt), time)?;
         let tri = &self.world.triangles[hit.triangle as usize];
-        let si = match self.moving() {
-            None => SurfaceInteraction::new(&self.world, &hit, d, self.normals[hit.triangle as usize]),
-            Some(m) => SurfaceInteraction::moving(&self.world, m, &hit, d, time),
-        };
+        let si = SurfaceInteraction::new(&self.world, &self.normals, self.moving(), &hit, d, time);
         let n = if si.ns.dot(d) > 0.0 { -si.ns } else { si.ns };
         let motion = match &self.flow {
             None => [0.0; 4],

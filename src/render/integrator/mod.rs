@@ -1,9 +1,10 @@
-//! Integrators: radiance along a camera ray. `path.rs` is the path tracer (NEE + MIS);
-//! `aov.rs` the surface at a pixel's centre, for the geometric AOV layers.
+//! Integrators: radiance along camera rays. `pixels.rs` takes a frame's pixels, a pixel's
+//! samples and their camera rays to `path.rs`, the path tracer (NEE + MIS), written once over
+//! the lane width; `aov.rs` the surface at a pixel's centre, for the geometric AOV layers.
 
 pub(crate) mod aov;
-pub(crate) mod lanes;
 mod path;
+pub(crate) mod pixels;
 
 use glam::Vec3;
 
@@ -15,6 +16,11 @@ pub struct PathResult {
     pub first: Option<FirstHit>,
     /// The camera ray hit a surface (for the alpha AOV).
     pub hit: bool,
+}
+
+impl PathResult {
+    /// Nothing (a lane past a batch's samples).
+    pub const NONE: PathResult = PathResult { radiance: Vec3::ZERO, first: None, hit: false };
 }
 
 #[derive(Debug, Clone, Copy)]

@@ -5,6 +5,14 @@
 //! the refractions' relative indices (so a path inside glass is not killed for the 1/η² its
 //! radiance carries).
 //!
+//! Written once, over the lane type `F` (`simd::lanes`): a pixel's samples go through the loop
+//! together, one per lane, eight at a time on AVX2 (`F8`) and one at a time elsewhere (`f32`).
+//! A lane computes what the width-1 loop computes for its sample, operation for operation,
+//! so every width renders the same bits (tests/cli.rs checks). Lanes whose paths end idle
+//! until all have; lanes that hit different materials or sample different lights take each
+//! kind's code under a mask (`Bsdfs`, `Lights::sample`). What must load per lane (the rays'
+//! traversals, the materials' textures, the lights' picks) goes a lane at a time.
+//!
 //! At each vertex one light is picked (by power, `light/sampler.rs`) and sampled, and with
 //! `light_strategy = "all"` every light but the emissive triangles is sampled too; a delta
 //! light gets weight 1, any other is weighted against BSDF sampling, and a BSDF-sampled ray
@@ -24,29 +32,419 @@ use glam::Vec3;
 
 use super::super::Renderer;
 use super::super::accel::{Hit, offset_ray_origin};
-use super::super::bsdf::{Bsdf, Frame};
-use super::super::interaction::SurfaceInteraction;
+use super::super::bsdf::{Bsdfs, Frame};
+use super::super::interaction::{Interactions, interpolate_uvs};
 use super::super::light::LightCtx;
-use super::super::sampler::Sampler;
+use super::super::sampler::{FrameSampler, Sampler, StreamPosition};
 use super::{FirstHit, PathResult};
-
-#[inline]
-pub(super) fn power_heuristic(a: f32, b: f32) -> f32 {
-    let (a2, b2) = (a * a, b * b);
-    if a2 + b2 > 0.0 { a2 / (a2 + b2) } else { 0.0 }
-}
+use crate::simd::lanes::{self, MAX, Mask, Real, V3, lanes_of, power_heuristic};
 
 /// Surfaces a ray may pass through before it is given up (a stack of leaves).
 const MAX_ALPHA_CROSSINGS: u32 = 64;
 
+/// A pixel's camera rays in lanes 0..n, with their hits where the pixel loop traced them
+/// together (`Bvh::intersect8`), and their times in the shutter.
+pub(crate) struct CameraRays {
+    pub o: [Vec3; MAX],
+    pub d: [Vec3; MAX],
+    pub time: [f32; MAX],
+    pub hits: Option<[Option<Hit>; MAX]>,
+    pub n: usize,
+}
+
+/// The sample streams of a pixel's lanes: lane j draws sample `first + j`'s, from where its
+/// camera's numbers left it (`at[j]`).
+pub(crate) struct Streams<'a> {
+    pub fs: &'a FrameSampler,
+    pub smp: &'a mut Sampler,
+    pub x: u32,
+    pub y: u32,
+    pub pixel: u64,
+    pub first: u32,
+    pub at: [StreamPosition; MAX],
+    /// The lane whose stream `smp` stands in (`usize::MAX`: none).
+    current: usize,
+}
+
+impl<'a> Streams<'a> {
+    pub(crate) fn new(
+        fs: &'a FrameSampler,
+        smp: &'a mut Sampler,
+        (x, y, pixel): (u32, u32, u64),
+        first: u32,
+        at: [StreamPosition; MAX],
+    ) -> Self {
+        Streams { fs, smp, x, y, pixel, first, at, current: usize::MAX }
+    }
+
+    /// Makes the sampler lane j's stream.
+    #[inline]
+    fn enter(&mut self, j: usize) {
+        if self.current != j {
+            if self.current != usize::MAX {
+                self.at[self.current] = self.smp.position();
+            }
+            self.fs.restart(self.smp, self.x, self.y, self.pixel, self.first + j as u32);
+            self.smp.resume(self.at[j]);
+            self.current = j;
+        }
+    }
+
+    /// Lane j's next vertex numbers (`Sampler::next_vertex` of its stream).
+    #[inline]
+    fn lane(&mut self, j: usize) -> [(f32, f32); 3] {
+        self.enter(j);
+        self.smp.next_vertex()
+    }
+
+    /// A number from lane j's hash at its stream's place, taking no dimension.
+    #[inline]
+    fn hash_1d(&mut self, j: usize, salt: u64) -> f32 {
+        self.enter(j);
+        self.smp.hash_1d(salt)
+    }
+
+    /// The numbers of vertex `depth` of the lanes `live` (the others' are filler): eight
+    /// lanes' at once where the sampler draws them so (`Sampler::vertex_x8`; every lane's
+    /// stream stands at the same dimension, their cameras drew alike), else a lane at a time.
+    /// [light x, light y, lobe, roulette, direction x, direction y].
+    #[inline(always)]
+    fn vertex<F: Real>(&mut self, depth: u32, live: u32) -> [F; 6] {
+        let mut v = [[0f32; MAX]; 6];
+        if F::W == 8 && self.current == usize::MAX && self.smp.draws_x8(self.first) {
+            if depth == 0 && self.at[0].ahead().is_some() {
+                for (j, at) in self.at.iter().enumerate() {
+                    let a = at.ahead().unwrap_or([(0.0, 0.0); 3]);
+                    for k in 0..3 {
+                        (v[2 * k][j], v[2 * k + 1][j]) = a[k];
+                    }
+                }
+                for at in &mut self.at {
+                    *at = at.skip_ahead();
+                }
+                return v.map(|a| F::from_array(&a));
+            }
+            let dim = self.at[0].dim();
+            if let Some(x8) = self.smp.vertex_x8(self.first, dim) {
+                for at in &mut self.at {
+                    *at = at.advanced(3);
+                }
+                return x8.map(|a| F::from_array(&a));
+            }
+        }
+        for j in lanes_of(live) {
+            let [(a, b), (c, d), (e, f)] = self.lane(j);
+            (v[0][j], v[1][j], v[2][j], v[3][j], v[4][j], v[5][j]) = (a, b, c, d, e, f);
+        }
+        v.map(|a| F::from_array(&a))
+    }
+}
+
+/// A path vertex's place and frame in lanes, for next-event estimation.
+struct Vertex<'b, F: Real> {
+    p: V3<F>,
+    frame: Frame<F>,
+    /// wo in the frame.
+    lo: V3<F>,
+    bsdfs: &'b Bsdfs,
+    throughput: V3<F>,
+}
+
 impl Renderer {
+    /// Radiance along each of the camera rays `rays` (lane j: sample `streams.first + j`) and
+    /// their first hits, at this renderer's width.
+    pub(crate) fn li(&self, rays: &CameraRays, streams: &mut Streams) -> [PathResult; MAX] {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(avx2) = self.lanes {
+            // SAFETY: an `Avx2` value exists only where the CPU has AVX2 and FMA.
+            return unsafe { self.li_avx2(avx2, rays, streams) };
+        }
+        // One lane at a time: lane j's rays and stream as lane 0.
+        let mut out = [PathResult::NONE; MAX];
+        for j in 0..rays.n {
+            let one = CameraRays {
+                o: lane0(rays.o[j]),
+                d: lane0(rays.d[j]),
+                time: lane0(rays.time[j]),
+                hits: rays.hits.map(|h| lane0(h[j])),
+                n: 1,
+            };
+            let at = lane0(streams.at[j]);
+            let mut s = Streams::new(
+                streams.fs,
+                streams.smp,
+                (streams.x, streams.y, streams.pixel),
+                streams.first + j as u32,
+                at,
+            );
+            out[j] = self.li_lanes::<f32>(&one, &mut s)[0];
+        }
+        out
+    }
+
+    /// # Safety
+    /// The CPU must have AVX2 and FMA (`_proof` says so).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn li_avx2(
+        &self,
+        _proof: crate::simd::x8::Avx2,
+        rays: &CameraRays,
+        streams: &mut Streams,
+    ) -> [PathResult; MAX] {
+        self.li_lanes::<crate::simd::x8::F8>(rays, streams)
+    }
+
+    /// The path loop, for the lanes 0..rays.n of width `F`.
+    #[inline(always)]
+    fn li_lanes<F: Real>(&self, rays: &CameraRays, streams: &mut Streams) -> [PathResult; MAX] {
+        let max_depth = self.settings.max_depth.unwrap_or(u32::MAX);
+        let rr_depth = self.settings.rr_depth;
+        let motion = self.moving();
+        let ctx = LightCtx { world: &self.world, materials: &self.materials, motion };
+        let time = &rays.time;
+        let (zero, one) = (F::zero(), F::one());
+        let mut origin = V3::<F>::from_lanes(&rays.o);
+        let mut dir = V3::<F>::from_lanes(&rays.d);
+        let mut l = V3::<F>::zero();
+        let mut throughput = V3::<F>::splat(Vec3::ONE);
+        let mut eta = one;
+        let mut prev_pdf = zero;
+        // After a delta lobe (or at the camera), an emitter the ray finds gets the whole
+        // weight: light sampling could not have found it.
+        let mut prev_delta = F::M::splat(true);
+        let mut live: u32 = (1u32 << rays.n) - 1;
+        let mut first = [None; MAX];
+        let mut hit_any = 0u32;
+        let mut depth: u32 = 0; // index of the current path vertex; segments so far = depth + 1
+        loop {
+            // This vertex's numbers are drawn before the rays are traced: they do not depend
+            // on the hits, so the processor computes them while the traversals run.
+            let [ulx, uly, mut uc, rr, ubx, uby] = streams.vertex::<F>(depth, live);
+            let mut hits = [None; MAX];
+            let mut dist = [0f32; MAX];
+            let (o, d) = (origin.lanes(), dir.lanes());
+            for j in lanes_of(live) {
+                let found = match &rays.hits {
+                    Some(h) if depth == 0 => h[j].map(|h| (h, h.t)),
+                    _ => self.trace(o[j], d[j], &mut |salt| streams.hash_1d(j, salt), time[j]),
+                };
+                if let Some((h, t)) = found {
+                    (hits[j], dist[j]) = (Some(h), t);
+                }
+            }
+            let found = lanes_of(live).filter(|&j| hits[j].is_some()).fold(0, |m, j| m | 1 << j);
+            if live & !found != 0 {
+                self.escaped(&mut l, throughput, dir, prev_delta, prev_pdf, live & !found, time);
+            }
+            live = found;
+            if depth == 0 {
+                hit_any = found;
+            }
+            if live == 0 {
+                break;
+            }
+            let si = Interactions::<F>::new(
+                &self.world,
+                &self.normals,
+                motion,
+                &hits,
+                dir,
+                live,
+                time,
+                Some(&self.reads_uvs),
+            );
+
+            // What the surfaces emit back along the rays (few lanes: each alone).
+            let (mut le, mut pdf_light, mut emits) = ([Vec3::ZERO; MAX], [0f32; MAX], 0u32);
+            if lanes_of(live).any(|j| self.materials[si.material[j] as usize].emits()) {
+                let cos_out = si.cos_out.to_array();
+                for j in lanes_of(live) {
+                    let e = self.materials[si.material[j] as usize].emitted(cos_out[j], si.uv0[j], si.uv1[j]);
+                    if e == Vec3::ZERO {
+                        continue;
+                    }
+                    (le[j], emits) = (e, emits | 1 << j);
+                    if let Some(k) = self.lights.area_light_of(si.triangle[j]) {
+                        pdf_light[j] = self.light_sampler.pmf(k as usize)
+                            * self.lights.all[k as usize].pdf_hit(&ctx, dist[j], cos_out[j], time[j]);
+                    }
+                }
+            }
+            if emits != 0 {
+                let w = F::select(prev_delta, one, power_heuristic(prev_pdf, F::from_array(&pdf_light)));
+                let add = l + throughput * V3::from_lanes(&le) * w;
+                l = V3::select(F::M::from_bits(emits), add, l);
+            }
+            if depth + 1 >= max_depth {
+                break;
+            }
+
+            // The BSDFs and their frames (`Material::bsdf`): the shading normals (a normal
+            // map's a lane at a time), turned to the side of `wo` as Mitsuba decides it (by
+            // the shading normal, by the geometric one where that is tangent), then each
+            // lane's BSDF; a lane whose surface scatters nothing ends.
+            let wo = -dir;
+            let mut ns = si.ns;
+            if lanes_of(live).any(|j| self.materials[si.material[j] as usize].has_normal_map()) {
+                let (mut mapped, mut bits) = ([Vec3::ZERO; MAX], 0u32);
+                for j in lanes_of(live) {
+                    let mat = &self.materials[si.material[j] as usize];
+                    if mat.has_normal_map() {
+                        (mapped[j], bits) = (mat.shading_normal(&si.lane(j)), bits | 1 << j);
+                    }
+                }
+                ns = V3::select(F::M::from_bits(bits), V3::from_lanes(&mapped), ns);
+            }
+            let cos_s = wo.dot(ns);
+            let front = (cos_s.ne(zero) & cos_s.gt(zero)) | (cos_s.eq(zero) & si.cos_out.gt(zero));
+            let ns = V3::select(front, ns, -ns);
+            let ng = V3::select(wo.dot(si.ng).ge(zero), si.ng, -si.ng);
+            let mut uc_a = uc.to_array();
+            let mut bsdfs = Bsdfs::empty();
+            let mut scatters = 0u32;
+            let front_bits = front.bits();
+            for j in lanes_of(live) {
+                let mat = &self.materials[si.material[j] as usize];
+                let front = front_bits >> j & 1 != 0;
+                if let Some(b) = mat.bsdf(si.uv0[j], si.uv1[j], si.has_uv[j], front, &mut uc_a[j]) {
+                    bsdfs.set(j, b);
+                    scatters |= 1 << j;
+                }
+            }
+            live &= scatters;
+            if live == 0 {
+                break;
+            }
+            uc = F::from_array(&uc_a);
+            let frame = Frame::new(ns, ng);
+            if depth == 0 {
+                let n = ns.lanes();
+                for j in lanes_of(live) {
+                    first[j] = Some(FirstHit { albedo: bsdfs.lanes[j].albedo(), normal: n[j] });
+                }
+            }
+            let lo = frame.local(wo);
+            let at = Vertex { p: si.p, frame, lo, bsdfs: &bsdfs, throughput };
+
+            // Next-event estimation, where the BSDF is not a delta: the lights every vertex
+            // samples (each with the same numbers: their estimates need not be independent),
+            // then the pick (`LightSampler::pick`), each added in that order.
+            let nee = live & !bsdfs.delta;
+            if nee != 0 {
+                for &k in self.light_sampler.every() {
+                    l = l + self.direct(&ctx, &at, &[k; MAX], one, (ulx, uly), nee, time);
+                }
+                if !self.light_sampler.is_empty() {
+                    let (mut ks, mut pmf, mut u0) = ([0u32; MAX], [0f32; MAX], [0f32; MAX]);
+                    let ux = ulx.to_array();
+                    for j in lanes_of(nee) {
+                        let (k, p, u) = self.light_sampler.pick(ux[j]);
+                        (ks[j], pmf[j], u0[j]) = (k as u32, p, u);
+                    }
+                    l = l + self.direct(&ctx, &at, &ks, F::from_array(&pmf), (F::from_array(&u0), uly), nee, time);
+                }
+            }
+
+            // The bounce and Russian roulette.
+            let bs = bsdfs.sample(&frame, lo, uc, (ubx, uby), F::M::from_bits(live));
+            let mut go = bs.valid;
+            prev_pdf = bs.pdf;
+            prev_delta = bs.delta;
+            throughput = throughput * bs.weight;
+            eta = eta * bs.eta;
+            depth += 1;
+            if depth >= rr_depth {
+                let q = (throughput.max_element() * eta * eta).min(F::splat(0.95));
+                go = go & !rr.ge(q);
+                throughput = throughput / q;
+            }
+            go = go & !(throughput.max_element().le(zero) | throughput.is_nan());
+            live &= go.bits();
+            if live == 0 {
+                break;
+            }
+            // Rays leave from the side of `wo` (every reflection) or the other (transmission).
+            let up = bs.wi.dot(frame.ng).ge(zero);
+            origin = lanes::offset_ray_origin(si.p, V3::select(up, frame.ng, -frame.ng));
+            dir = bs.wi;
+        }
+        let radiance = l.lanes();
+        std::array::from_fn(|j| PathResult { radiance: radiance[j], first: first[j], hit: hit_any >> j & 1 != 0 })
+    }
+
+    /// Adds to `l`, in the lanes `escaped`, what their rays along `dir` with `throughput`
+    /// gather from the lights at infinity, the last BSDF samples' densities `prev_pdf` weighing
+    /// it against light sampling (`prev_delta`: the sample was a delta lobe's, or the camera's).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn escaped<F: Real>(
+        &self,
+        l: &mut V3<F>,
+        throughput: V3<F>,
+        dir: V3<F>,
+        prev_delta: F::M,
+        prev_pdf: F,
+        escaped: u32,
+        time: &[f32; MAX],
+    ) {
+        for &k in &self.lights.infinite {
+            // After a delta lobe the weight is 1 and the light's density is not needed.
+            let with_pdf = escaped & !prev_delta.bits();
+            let (le, pdf) = self.lights.le_pdf::<F>(k, dir, escaped, with_pdf, time);
+            let pmf = F::splat(self.light_sampler.pmf(k as usize));
+            let w = F::select(prev_delta, F::one(), power_heuristic(prev_pdf, pmf * pdf));
+            let add = F::M::from_bits(escaped) & !le.is_zero();
+            *l = V3::select(add, *l + throughput * le * w, *l);
+        }
+    }
+
+    /// Next-event estimation in the lanes `live` of the light `ks[j]`, sampled with
+    /// probability `pmf` with numbers `u` at the vertices `at`: the radiance each scatters
+    /// towards its `wo`, times the path's throughput (zero where the light is hidden or the
+    /// lane is not live).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn direct<F: Real>(
+        &self,
+        ctx: &LightCtx,
+        at: &Vertex<F>,
+        ks: &[u32; MAX],
+        pmf: F,
+        u: (F, F),
+        live: u32,
+        time: &[f32; MAX],
+    ) -> V3<F> {
+        let zero = F::zero();
+        let ls = self.lights.sample::<F>(ctx, ks, at.p, u, live, time);
+        let (f, bsdf_pdf) = at.bsdfs.eval(&at.frame, at.lo, ls.wi, F::M::from_bits(live) & ls.valid);
+        let ok = F::M::from_bits(live) & ls.valid & !(f.is_zero() | pmf.le(zero));
+        if ok.none() {
+            return V3::zero();
+        }
+        let tmax = F::select(ls.dist.is_finite(), ls.dist * F::splat(1.0 - 1e-4), F::splat(f32::INFINITY));
+        // Shadow rays leave from the side they go to (transmission: the other side).
+        let ng = at.frame.ng;
+        let from = lanes::offset_ray_origin(at.p, V3::select(ls.wi.dot(ng).ge(zero), ng, -ng));
+        let (o, d, t) = (from.lanes(), ls.wi.lanes(), tmax.to_array());
+        let mut tr = [0f32; MAX];
+        for j in lanes_of(ok.bits()) {
+            tr[j] = self.transmittance(o[j], d[j], t[j], time[j]);
+        }
+        let tr = F::from_array(&tr);
+        let pdf_l = pmf * ls.pdf;
+        let w = F::select(ls.delta, F::one(), power_heuristic(pdf_l, bsdf_pdf));
+        let c = at.throughput * f * ls.li * (tr * ls.wi.dot(at.frame.ns).abs() * w / pdf_l);
+        V3::select(ok & tr.gt(zero), c, V3::zero())
+    }
+
     /// A non-opaque surface a ray along `dir` hits: its coverage there, and the origin of the
     /// ray that goes on through it.
     #[inline]
     fn crossing(&self, hit: &Hit, dir: Vec3, time: f32) -> (f32, Vec3) {
         let tri = &self.world.triangles[hit.triangle as usize];
         let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
-        let (uv0, uv1) = super::super::interaction::interpolate_uvs(&self.world, tri, w);
+        let (uv0, uv1) = interpolate_uvs(&self.world, tri, w);
         let c = self.materials[tri.material as usize].coverage(uv0, uv1);
         let (p3, ng) = match self.moving() {
             None => (tri.p, self.normals[hit.triangle as usize]),
@@ -59,12 +457,16 @@ impl Renderer {
         (c, offset_ray_origin(p, if ng.dot(dir) > 0.0 { ng } else { -ng }))
     }
 
-    /// The first surface the ray stops at (alpha taken into account), with the distance from
-    /// `origin` to it, on a ray at `time` in the shutter.
-    // Inlined into the path loop: called, it returned its result through the stack, and the
-    // caller's wide load of it stalled on the callee's narrow stores (store forwarding).
-    #[inline(always)]
-    pub(super) fn trace(&self, mut origin: Vec3, dir: Vec3, sampler: &Sampler, time: f32) -> Option<(Hit, f32)> {
+    /// The first surface the ray stops at (alpha taken into account, with the numbers of
+    /// `hash`), with the distance from `origin` to it, on a ray at `time` in the shutter.
+    #[inline]
+    pub(super) fn trace(
+        &self,
+        mut origin: Vec3,
+        dir: Vec3,
+        hash: &mut dyn FnMut(u64) -> f32,
+        time: f32,
+    ) -> Option<(Hit, f32)> {
         let mut travelled = 0.0f32;
         for crossing in 0..MAX_ALPHA_CROSSINGS {
             let hit = self.accel.intersect_at(origin, dir, f32::INFINITY, time)?;
@@ -77,7 +479,7 @@ impl Renderer {
                 return Some((hit, travelled + hit.t));
             }
             let (c, next) = self.crossing(&hit, dir, time);
-            if c >= 1.0 || (c > 0.0 && sampler.hash_1d(crossing as u64) < c) {
+            if c >= 1.0 || (c > 0.0 && hash(crossing as u64) < c) {
                 return Some((hit, travelled + hit.t));
             }
             travelled += (next - origin).length();
@@ -114,206 +516,10 @@ impl Renderer {
         }
         0.0
     }
+}
 
-    /// Next-event estimation of light `k`, sampled with probability `pmf` at the point `p`
-    /// with number `u`: the radiance it scatters towards `lo` (in `frame`), times the path's
-    /// `throughput`.
-    // Inlined at both of its calls: called, it ran 5-8% slower on the Cornell box.
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn direct(
-        &self,
-        ctx: &LightCtx,
-        k: usize,
-        pmf: f32,
-        u: (f32, f32),
-        bsdf: &Bsdf,
-        frame: &Frame,
-        lo: Vec3,
-        p: Vec3,
-        throughput: Vec3,
-    ) -> Vec3 {
-        let light = self.lights.at(k, ctx.time);
-        let Some(ls) = light.sample_li(ctx, p, u) else { return Vec3::ZERO };
-        let (f, bsdf_pdf) = bsdf.eval(frame, lo, ls.wi);
-        if f == Vec3::ZERO || pmf <= 0.0 {
-            return Vec3::ZERO;
-        }
-        let tmax = if ls.dist.is_finite() { ls.dist * (1.0 - 1e-4) } else { f32::INFINITY };
-        // Shadow rays leave from the side they go to (transmission: the other side).
-        let origin = offset_ray_origin(p, if ls.wi.dot(frame.ng) >= 0.0 { frame.ng } else { -frame.ng });
-        let tr = self.transmittance(origin, ls.wi, tmax, ctx.time);
-        if tr <= 0.0 {
-            return Vec3::ZERO;
-        }
-        let pdf_l = pmf * ls.pdf;
-        let w = if ls.delta { 1.0 } else { power_heuristic(pdf_l, bsdf_pdf) };
-        throughput * f * ls.li * (tr * ls.wi.dot(frame.ns).abs() * w / pdf_l)
-    }
-
-    /// Adds to `l` what a ray escaping along `dir` with `throughput` gathers from the lights at
-    /// infinity, the last BSDF sample's density `prev_bsdf_pdf` weighing it against light
-    /// sampling (`prev_delta`: the sample was a delta lobe's, or the camera's).
-    #[inline(always)]
-    pub(super) fn escaped(
-        &self,
-        l: &mut Vec3,
-        ctx: &LightCtx,
-        throughput: Vec3,
-        dir: Vec3,
-        prev_delta: bool,
-        prev_bsdf_pdf: f32,
-    ) {
-        for &k in &self.lights.infinite {
-            let light = self.lights.at(k as usize, ctx.time);
-            // After a delta lobe the weight is 1 and the light's density is not needed: an
-            // environment map's is a lookup that misses the cache.
-            let (le, w) = if prev_delta {
-                (light.le(dir), 1.0)
-            } else {
-                let (le, pdf) = light.le_pdf(ctx, dir);
-                (le, power_heuristic(prev_bsdf_pdf, self.light_sampler.pmf(k as usize) * pdf))
-            };
-            if le == Vec3::ZERO {
-                continue;
-            }
-            *l += throughput * le * w;
-        }
-    }
-
-    /// Radiance arriving at the camera along the ray (origin, dir), and the first hit's
-    /// albedo and shading normal (none on a miss) for denoising guides. Every ray of the
-    /// path is at `time` in the shutter.
-    #[inline]
-    pub(crate) fn li(&self, origin: Vec3, dir: Vec3, sampler: &mut Sampler, time: f32) -> PathResult {
-        // Compiled twice, so that a still frame's path has no motion code in it.
-        if self.geometry_moves {
-            self.li_with::<true>(origin, dir, None, sampler, time)
-        } else {
-            self.li_with::<false>(origin, dir, None, sampler, time)
-        }
-    }
-
-    /// `li` for a camera ray already traced (`Bvh::intersect8`, in a still frame without alpha):
-    /// `hit` is what `trace` would have found.
-    #[inline]
-    pub(crate) fn li_traced(
-        &self,
-        origin: Vec3,
-        dir: Vec3,
-        hit: Option<Hit>,
-        sampler: &mut Sampler,
-        time: f32,
-    ) -> PathResult {
-        debug_assert!(!self.geometry_moves && !self.has_alpha);
-        self.li_with::<false>(origin, dir, Some(hit), sampler, time)
-    }
-
-    // Inlined into `li` and `li_traced`: called from both, it was 1.06x the time of a
-    // flythrough bake (four pairs), its first hit passed through the stack.
-    #[inline(always)]
-    fn li_with<const MOVING: bool>(
-        &self,
-        mut origin: Vec3,
-        mut dir: Vec3,
-        mut traced: Option<Option<Hit>>,
-        sampler: &mut Sampler,
-        time: f32,
-    ) -> PathResult {
-        let max_depth = self.settings.max_depth.unwrap_or(u32::MAX);
-        let rr_depth = self.settings.rr_depth;
-        let moving = if MOVING { self.moving() } else { None };
-        let ctx = LightCtx { world: &self.world, materials: &self.materials, motion: moving, time };
-        let mut l = Vec3::ZERO;
-        let mut first = None;
-        let mut throughput = Vec3::ONE;
-        let mut eta = 1.0f32;
-        let mut prev_bsdf_pdf = 0.0f32;
-        // After a delta lobe (or at the camera), an emitter the ray finds gets the whole
-        // weight: light sampling could not have found it.
-        let mut prev_delta = true;
-        let mut depth: u32 = 0; // index of the current path vertex; segments so far = depth + 1
-        let mut hit_any = false;
-        loop {
-            // This vertex's numbers are drawn before the ray is traced: they do not depend on
-            // the hit, so the processor computes them while the traversal runs.
-            let [u_light, (mut uc, rr_u), u_bsdf] = sampler.next_vertex();
-            let found = match traced.take() {
-                Some(h) => h.map(|h| (h, h.t)),
-                None => self.trace(origin, dir, sampler, time),
-            };
-            let Some((hit, dist)) = found else {
-                self.escaped(&mut l, &ctx, throughput, dir, prev_delta, prev_bsdf_pdf);
-                break;
-            };
-            hit_any = true;
-            let si = match moving {
-                None => SurfaceInteraction::new(&self.world, &hit, dir, self.normals[hit.triangle as usize]),
-                Some(m) => SurfaceInteraction::moving(&self.world, m, &hit, dir, time),
-            };
-            let mat = &self.materials[si.material as usize];
-
-            let le = mat.emitted(&si);
-            if le != Vec3::ZERO {
-                let w = if prev_delta {
-                    1.0
-                } else {
-                    let pdf_light = self.lights.area_light_of(si.triangle).map_or(0.0, |k| {
-                        self.light_sampler.pmf(k as usize)
-                            * self.lights.all[k as usize].pdf_li(&ctx, dir, dist, si.cos_out)
-                    });
-                    power_heuristic(prev_bsdf_pdf, pdf_light)
-                };
-                l += throughput * le * w;
-            }
-            if depth + 1 >= max_depth {
-                break;
-            }
-            let wo = -dir;
-            let Some((bsdf, frame)) = mat.bsdf(&si, wo, &mut uc) else { break };
-            if depth == 0 {
-                first = Some(FirstHit { albedo: bsdf.albedo(), normal: frame.ns });
-            }
-
-            // Next-event estimation: the lights sampled at every vertex, and one picked by
-            // power (`light/sampler.rs`).
-            let lo = frame.to_local(wo);
-            // Rays leave from the side of `wo` (every reflection) or the other (transmission).
-            let above = offset_ray_origin(si.p, frame.ng);
-            let spawn = |d: Vec3| if d.dot(frame.ng) >= 0.0 { above } else { offset_ray_origin(si.p, -frame.ng) };
-            let delta_bsdf = bsdf.flags().delta;
-            if !delta_bsdf {
-                // The lights every vertex samples (each with the same number: the lights'
-                // estimates need not be independent), then the pick.
-                for &k in self.light_sampler.every() {
-                    l += self.direct(&ctx, k as usize, 1.0, u_light, &bsdf, &frame, lo, si.p, throughput);
-                }
-                if !self.light_sampler.is_empty() {
-                    let (k, pmf, u0) = self.light_sampler.pick(u_light.0);
-                    l += self.direct(&ctx, k, pmf, (u0, u_light.1), &bsdf, &frame, lo, si.p, throughput);
-                }
-            }
-
-            let Some(bs) = bsdf.sample_local(&frame, lo, uc, u_bsdf) else { break };
-            prev_bsdf_pdf = bs.pdf;
-            prev_delta = bs.flags.delta;
-            throughput *= bs.weight;
-            eta *= bs.eta;
-            depth += 1;
-
-            if depth >= rr_depth {
-                let q = (throughput.max_element() * eta * eta).min(0.95);
-                if rr_u >= q {
-                    break;
-                }
-                throughput /= q;
-            }
-            if throughput.max_element() <= 0.0 || throughput.is_nan() {
-                break;
-            }
-            origin = spawn(bs.wi);
-            dir = bs.wi;
-        }
-        PathResult { radiance: l, first, hit: hit_any }
-    }
+/// `v` in lane 0 of an array of lanes (the others: copies, never read).
+#[inline]
+fn lane0<T: Copy>(v: T) -> [T; MAX] {
+    [v; MAX]
 }

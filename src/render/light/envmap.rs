@@ -247,7 +247,7 @@ impl ImageEnv {
     }
 
     /// The solid-angle density with which `sample` gives `dir`.
-    #[inline]
+    #[cfg(test)]
     pub fn pdf(&self, dir: Vec3) -> f32 {
         let (u, v) = self.uv(dir);
         self.pdf_uv(u, v)
@@ -484,7 +484,7 @@ mod tests {
         let mut s = 0.0f64;
         for k in 0..n {
             let d = crate::render::light::uniform_sphere((unit(hash(&[k, 3])), unit(hash(&[k, 4]))));
-            let l = env.le(d);
+            let l = env.le(d.into());
             s += ((l.x + l.y + l.z) / 3.0) as f64;
         }
         let mc = s / n as f64;

@@ -11,6 +11,7 @@
 mod envmap;
 pub mod sampler;
 
+use std::borrow::Cow;
 use std::f32::consts::PI;
 
 use glam::Vec3;
@@ -21,6 +22,7 @@ use super::material::Material;
 use crate::eval::World;
 use crate::eval::world::Motion;
 use crate::model::LightKind;
+use crate::simd::lanes::{MAX, Mask, Real, V3, lanes_of};
 
 /// An emissive triangle.
 #[derive(Debug, Clone, Copy)]
@@ -34,6 +36,8 @@ pub struct AreaLight {
     pub two_sided: bool,
     /// Emission without a texture, or the texture's mean times it (for the power).
     pub mean_radiance: Vec3,
+    /// The radiance everywhere on it, if it has no texture.
+    pub radiance: Option<Vec3>,
 }
 
 #[derive(Debug, Clone)]
@@ -70,18 +74,21 @@ pub enum Light {
     Image(Box<ImageEnv>),
 }
 
-/// Light arriving at a point from a sampled point or direction of a light.
+/// Light arriving at points from sampled points or directions of lights, a lane each.
 #[derive(Debug, Clone, Copy)]
-pub struct LightSample {
-    /// Unit direction towards the light.
-    pub wi: Vec3,
-    /// Distance to the sampled point (infinite for lights at infinity).
-    pub dist: f32,
+pub struct LightSamples<F: Real> {
+    /// Unit directions towards the lights.
+    pub wi: V3<F>,
+    /// Distances to the sampled points (infinite for lights at infinity).
+    pub dist: F,
     /// Incident radiance (for a delta light: the incident irradiance or intensity / r²).
-    pub li: Vec3,
-    /// Solid-angle density of `wi` (1 for a delta light), without the light's pick probability.
-    pub pdf: f32,
-    pub delta: bool,
+    pub li: V3<F>,
+    /// Solid-angle densities of `wi` (1 for a delta light), without the lights' pick
+    /// probabilities.
+    pub pdf: F,
+    pub delta: F::M,
+    /// The lane's sample carries light.
+    pub valid: F::M,
 }
 
 /// What light samples need from the frame's world: geometry and materials (for textured
@@ -89,20 +96,19 @@ pub struct LightSample {
 pub struct LightCtx<'a> {
     pub world: &'a World,
     pub materials: &'a [Material],
-    /// The geometry's motion over the shutter, if it moves, and the ray's time in it:
-    /// emissive triangles are sampled where they are at that time.
+    /// The geometry's motion over the shutter, if it moves: emissive triangles are sampled
+    /// where they are at a ray's time.
     pub motion: Option<&'a Motion>,
-    pub time: f32,
 }
 
 impl LightCtx<'_> {
-    /// Area light `a` as it is at the ray's time.
+    /// Area light `a` as it is at `time`.
     #[inline]
-    fn area_at(&self, a: &AreaLight) -> AreaLight {
+    fn area_at(&self, a: &AreaLight, time: f32) -> AreaLight {
         match self.motion {
             None => *a,
             Some(m) => {
-                let p = m.triangle(&self.world.triangles[a.triangle as usize], self.time);
+                let p = m.triangle(&self.world.triangles[a.triangle as usize], time);
                 let e = (p[1] - p[0]).cross(p[2] - p[0]);
                 AreaLight { p, normal: e.normalize(), area: 0.5 * e.length(), ..*a }
             }
@@ -110,10 +116,54 @@ impl LightCtx<'_> {
     }
 }
 
+/// The variants of `Light`, for the lanes' dispatch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Area,
+    Point,
+    Spot,
+    Distant,
+    Sun,
+    Constant,
+    Image,
+}
+
 impl Light {
     /// At infinity: found by rays that escape (`le`).
     pub fn is_infinite(&self) -> bool {
-        matches!(self, Light::Sun { .. } | Light::Constant { .. } | Light::Image(_))
+        match self.kind() {
+            Kind::Sun | Kind::Constant | Kind::Image => true,
+            Kind::Area | Kind::Point | Kind::Spot | Kind::Distant => false,
+        }
+    }
+
+    #[inline(always)]
+    fn kind(&self) -> Kind {
+        match self {
+            Light::Area(_) => Kind::Area,
+            Light::Point { .. } => Kind::Point,
+            Light::Spot { .. } => Kind::Spot,
+            Light::Distant { .. } => Kind::Distant,
+            Light::Sun { .. } => Kind::Sun,
+            Light::Constant { .. } => Kind::Constant,
+            Light::Image(_) => Kind::Image,
+        }
+    }
+
+    /// An emissive triangle (which the light sampler weighs by area in `area` mode).
+    pub fn is_area(&self) -> bool {
+        match self.kind() {
+            Kind::Area => true,
+            Kind::Point | Kind::Spot | Kind::Distant | Kind::Sun | Kind::Constant | Kind::Image => false,
+        }
+    }
+
+    /// The constant environment, which the light sampler never picks.
+    pub fn is_constant(&self) -> bool {
+        match self.kind() {
+            Kind::Constant => true,
+            Kind::Area | Kind::Point | Kind::Spot | Kind::Distant | Kind::Sun | Kind::Image => false,
+        }
     }
 
     /// Emitted power, up to the same constant for every kind (the mean of the channels), for
@@ -137,158 +187,323 @@ impl Light {
         }
     }
 
-    /// Samples light arriving at `p` with the 2D number `u`; `None` if it carries none.
+    /// The solid-angle density with which sampling from a point gives the direction that
+    /// reaches this emissive triangle at distance `dist` with cosine `cos_l` between its
+    /// normal and the direction (0 for the other kinds: a BSDF-sampled ray that hits a
+    /// surface found no other light), at `time`.
     #[inline]
-    pub fn sample_li(&self, ctx: &LightCtx, p: Vec3, u: (f32, f32)) -> Option<LightSample> {
+    pub fn pdf_hit(&self, ctx: &LightCtx, dist: f32, cos_l: f32, time: f32) -> f32 {
         match self {
-            Light::Area(a) => {
-                let a = &ctx.area_at(a);
-                let (q, bary) = a.sample_point(u);
-                let to = q - p;
-                let dist2 = to.length_squared();
-                let dist = dist2.sqrt();
-                if dist <= 0.0 {
-                    return None;
-                }
-                let wi = to / dist;
-                let cos_l = -wi.dot(a.normal);
-                if !(cos_l > 0.0 || (a.two_sided && cos_l < 0.0)) {
-                    return None;
-                }
-                let li = area_radiance(ctx, a, bary);
-                let pdf = dist2 / (cos_l.abs() * a.area);
-                pdf.is_finite().then_some(LightSample { wi, dist, li, pdf, delta: false })
-            }
-            Light::Point { position, intensity } => {
-                let to = *position - p;
-                let d2 = to.length_squared();
-                let dist = d2.sqrt();
-                (dist > 0.0).then(|| LightSample { wi: to / dist, dist, li: *intensity / d2, pdf: 1.0, delta: true })
-            }
-            Light::Spot { position, direction, intensity, cos_inner, cos_outer } => {
-                let to = *position - p;
-                let d2 = to.length_squared();
-                let dist = d2.sqrt();
-                if dist <= 0.0 {
-                    return None;
-                }
-                let wi = to / dist;
-                let fall = spot_falloff(-wi.dot(*direction), *cos_inner, *cos_outer);
-                (fall > 0.0).then(|| LightSample { wi, dist, li: *intensity * (fall / d2), pdf: 1.0, delta: true })
-            }
-            Light::Distant { direction, irradiance } => {
-                Some(LightSample { wi: *direction, dist: f32::INFINITY, li: *irradiance, pdf: 1.0, delta: true })
-            }
-            Light::Sun { direction, radiance, cos_max, t, b } => {
-                // Uniform in the cone.
-                let cos = 1.0 - u.0 * (1.0 - cos_max);
-                let sin = (1.0 - cos * cos).max(0.0).sqrt();
-                let (sp, cp) = crate::math::trig::sin_cos_turns(u.1);
-                let wi = (*t * (sin * cp) + *b * (sin * sp) + *direction * cos).normalize();
-                let pdf = 1.0 / (2.0 * PI * (1.0 - cos_max));
-                Some(LightSample { wi, dist: f32::INFINITY, li: *radiance, pdf, delta: false })
-            }
-            Light::Constant { radiance } => {
-                let wi = uniform_sphere(u);
-                Some(LightSample { wi, dist: f32::INFINITY, li: *radiance, pdf: 1.0 / (4.0 * PI), delta: false })
-            }
-            Light::Image(e) => {
-                let (wi, pdf, li) = e.sample(u)?;
-                Some(LightSample { wi, dist: f32::INFINITY, li, pdf, delta: false })
-            }
+            Light::Area(a) => dist * dist / (cos_l.abs() * ctx.area_at(a, time).area),
+            Light::Point { .. }
+            | Light::Spot { .. }
+            | Light::Distant { .. }
+            | Light::Sun { .. }
+            | Light::Constant { .. }
+            | Light::Image(_) => 0.0,
         }
     }
+}
 
-    /// The solid-angle density with which `sample_li` from `p` gives the direction `wi` that
-    /// reaches this light (an area light at distance `dist` with cosine `cos_l` between its
-    /// normal and -wi; ignored by the others).
-    #[inline]
-    pub fn pdf_li(&self, ctx: &LightCtx, wi: Vec3, dist: f32, cos_l: f32) -> f32 {
-        match self {
-            Light::Area(a) => dist * dist / (cos_l.abs() * ctx.area_at(a).area),
-            Light::Point { .. } | Light::Spot { .. } | Light::Distant { .. } => 0.0,
-            Light::Sun { direction, cos_max, .. } => {
-                if wi.dot(*direction) >= *cos_max {
-                    1.0 / (2.0 * PI * (1.0 - cos_max))
-                } else {
-                    0.0
+impl Lights {
+    /// Lane j's light, `ks[j]`, at its time: a reference to `all`, or to the lane's entry of
+    /// `moved` where the light moves during the shutter.
+    #[inline(always)]
+    fn lanes_of_lights<'a>(
+        &'a self,
+        ks: &[u32; MAX],
+        live: u32,
+        time: &[f32; MAX],
+        moved: &'a mut [Option<Light>; MAX],
+    ) -> [Option<&'a Light>; MAX] {
+        let mut out = [None; MAX];
+        if !self.moving.is_empty() {
+            for j in lanes_of(live) {
+                if let Cow::Owned(l) = self.at(ks[j] as usize, time[j]) {
+                    moved[j] = Some(l);
                 }
             }
-            Light::Constant { .. } => 1.0 / (4.0 * PI),
-            Light::Image(e) => e.pdf(wi),
         }
+        for j in lanes_of(live) {
+            out[j] = Some(moved[j].as_ref().unwrap_or(&self.all[ks[j] as usize]));
+        }
+        out
     }
 
-    /// Radiance a ray escaping along `dir` receives from a light at infinity.
-    #[inline]
-    pub fn le(&self, dir: Vec3) -> Vec3 {
-        match self {
-            Light::Sun { direction, radiance, cos_max, .. } => {
-                if dir.dot(*direction) >= *cos_max {
-                    *radiance
-                } else {
-                    Vec3::ZERO
+    /// Samples, in each lane of `live`, light `ks[j]` arriving at `p` with the 2D number `u`,
+    /// at the lane's `time`: each kind of light among the lanes once, its parameters gathered
+    /// from the lanes that have it.
+    #[inline(always)]
+    pub fn sample<F: Real>(
+        &self,
+        ctx: &LightCtx,
+        ks: &[u32; MAX],
+        p: V3<F>,
+        u: (F, F),
+        live: u32,
+        time: &[f32; MAX],
+    ) -> LightSamples<F> {
+        let mut moved = [const { None }; MAX];
+        let lights = self.lanes_of_lights(ks, live, time, &mut moved);
+        let light = |j: usize| lights[j];
+        let mut s = LightSamples {
+            wi: V3::zero(),
+            dist: F::zero(),
+            li: V3::zero(),
+            pdf: F::zero(),
+            delta: F::M::splat(false),
+            valid: F::M::splat(false),
+        };
+        let mut rest = live;
+        while rest != 0 {
+            let kind = light(rest.trailing_zeros() as usize).map_or(Kind::Area, Light::kind);
+            let bits = lanes_of(rest).filter(|&j| light(j).map(Light::kind) == Some(kind)).fold(0, |m, j| m | 1 << j);
+            rest &= !bits;
+            let k = match kind {
+                Kind::Area => sample_area(ctx, &|j| light(j), p, u, bits, time),
+                Kind::Point | Kind::Spot => sample_point_spot(&|j| light(j), p, bits),
+                Kind::Distant => {
+                    let d = |j: usize| match light(j) {
+                        Some(Light::Distant { direction, irradiance }) => (*direction, *irradiance),
+                        _ => (Vec3::Z, Vec3::ZERO),
+                    };
+                    LightSamples {
+                        wi: V3::from_fn(|j| d(j).0),
+                        dist: F::splat(f32::INFINITY),
+                        li: V3::from_fn(|j| d(j).1),
+                        pdf: F::one(),
+                        delta: F::M::splat(true),
+                        valid: F::M::splat(true),
+                    }
                 }
-            }
-            Light::Constant { radiance } => *radiance,
-            Light::Image(e) => e.le(dir),
-            Light::Area(_) | Light::Point { .. } | Light::Spot { .. } | Light::Distant { .. } => Vec3::ZERO,
+                Kind::Sun => sample_sun(&|j| light(j), u),
+                Kind::Constant => {
+                    let radiance = V3::from_fn(|j| match light(j) {
+                        Some(Light::Constant { radiance }) => *radiance,
+                        _ => Vec3::ZERO,
+                    });
+                    LightSamples {
+                        wi: uniform_sphere(u),
+                        dist: F::splat(f32::INFINITY),
+                        li: radiance,
+                        pdf: F::splat(1.0 / (4.0 * PI)),
+                        delta: F::M::splat(false),
+                        valid: F::M::splat(true),
+                    }
+                }
+                Kind::Image => sample_image(&|j| light(j), u, bits),
+            };
+            let m = F::M::from_bits(bits);
+            s = LightSamples {
+                wi: V3::select(m, k.wi, s.wi),
+                dist: F::select(m, k.dist, s.dist),
+                li: V3::select(m, k.li, s.li),
+                pdf: F::select(m, k.pdf, s.pdf),
+                delta: (m & k.delta) | (!m & s.delta),
+                valid: (m & k.valid) | (!m & s.valid),
+            };
         }
+        s
     }
 
-    /// `(le(dir), pdf_li(dir))` for a light at infinity, which an environment map computes
-    /// from one (u, v) (an atan2 and an acos fewer).
-    #[inline]
-    pub fn le_pdf(&self, ctx: &LightCtx, dir: Vec3) -> (Vec3, f32) {
-        match self {
-            Light::Image(e) => e.le_pdf(dir),
-            _ => (self.le(dir), self.pdf_li(ctx, dir, 0.0, 1.0)),
+    /// What the light at infinity `k` sends along `dir` in the lanes `live`, and, in the
+    /// lanes `with_pdf`, the density with which `sample` gives that direction (0 elsewhere:
+    /// an environment map's density is a lookup that misses the cache).
+    #[inline(always)]
+    pub fn le_pdf<F: Real>(&self, k: u32, dir: V3<F>, live: u32, with_pdf: u32, time: &[f32; MAX]) -> (V3<F>, F) {
+        let ks = [k; MAX];
+        let mut moved = [const { None }; MAX];
+        let lights = self.lanes_of_lights(&ks, live, time, &mut moved);
+        let light = |j: usize| lights[j];
+        let Some(first) = light(live.trailing_zeros() as usize) else { return (V3::zero(), F::zero()) };
+        match first.kind() {
+            Kind::Sun => {
+                let d = |j: usize| match light(j) {
+                    Some(Light::Sun { direction, radiance, cos_max, .. }) => (*direction, *radiance, *cos_max),
+                    _ => (Vec3::Z, Vec3::ZERO, 1.0),
+                };
+                let direction = V3::from_fn(|j| d(j).0);
+                let cos_max = F::from_fn(|j| d(j).2);
+                let inside = dir.dot(direction).ge(cos_max);
+                let pdf = F::one() / (F::splat(2.0 * PI) * (F::one() - cos_max));
+                (V3::select(inside, V3::from_fn(|j| d(j).1), V3::zero()), F::select(inside, pdf, F::zero()))
+            }
+            Kind::Constant => {
+                let radiance = V3::from_fn(|j| match light(j) {
+                    Some(Light::Constant { radiance }) => *radiance,
+                    _ => Vec3::ZERO,
+                });
+                (radiance, F::splat(1.0 / (4.0 * PI)))
+            }
+            Kind::Image => {
+                let (d, mut le, mut pdf) = (dir.lanes(), [Vec3::ZERO; MAX], [0f32; MAX]);
+                for j in lanes_of(live) {
+                    if let Some(Light::Image(e)) = light(j) {
+                        (le[j], pdf[j]) = if with_pdf >> j & 1 != 0 { e.le_pdf(d[j]) } else { (e.le(d[j]), 0.0) };
+                    }
+                }
+                (V3::from_lanes(&le), F::from_array(&pdf))
+            }
+            Kind::Area | Kind::Point | Kind::Spot | Kind::Distant => (V3::zero(), F::zero()),
         }
+    }
+}
+
+/// Emissive triangles' samples in the lanes `bits`: uniform in area, with the radiance at the
+/// point, textured or not.
+#[inline(always)]
+fn sample_area<'a, F: Real>(
+    ctx: &LightCtx,
+    light: &dyn Fn(usize) -> Option<&'a Light>,
+    p: V3<F>,
+    (u1, u2): (F, F),
+    bits: u32,
+    time: &[f32; MAX],
+) -> LightSamples<F> {
+    let mut tri = [[Vec3::ZERO; MAX]; 4];
+    let (mut area, mut two_sided) = ([0f32; MAX], 0u32);
+    for j in lanes_of(bits) {
+        if let Some(Light::Area(a)) = light(j) {
+            let m = ctx.area_at(a, time[j]);
+            (tri[0][j], tri[1][j], tri[2][j], tri[3][j], area[j]) = (m.p[0], m.p[1], m.p[2], m.normal, m.area);
+            two_sided |= (a.two_sided as u32) << j;
+        }
+    }
+    let c = F::splat;
+    // pbrt-v4's SampleUniformTriangle (area-preserving).
+    let first_lt = u1.lt(u2);
+    let (h1, h2) = (u1 / c(2.0), u2 / c(2.0));
+    let b0 = F::select(first_lt, h1, u1 - h2);
+    let b1 = F::select(first_lt, u2 - h1, h2);
+    let b2 = c(1.0) - b0 - b1;
+    let q = V3::from_lanes(&tri[0]) * b0 + V3::from_lanes(&tri[1]) * b1 + V3::from_lanes(&tri[2]) * b2;
+    let to = q - p;
+    let dist2 = to.length_squared();
+    let dist = dist2.sqrt();
+    let wi = to / dist;
+    let cos_l = -wi.dot(V3::from_lanes(&tri[3]));
+    let pdf = dist2 / (cos_l.abs() * F::from_array(&area));
+    let facing = cos_l.gt(c(0.0)) | (F::M::from_bits(two_sided) & cos_l.lt(c(0.0)));
+    let valid = !dist.le(c(0.0)) & facing & pdf.is_finite();
+    // The radiance at the point (a texture's, a lane at a time).
+    let (b0a, b1a, b2a) = (b0.to_array(), b1.to_array(), b2.to_array());
+    let mut li = [Vec3::ZERO; MAX];
+    for j in lanes_of(bits) {
+        if let Some(Light::Area(a)) = light(j) {
+            li[j] = a.radiance.unwrap_or_else(|| area_radiance(ctx, a, [b0a[j], b1a[j], b2a[j]]));
+        }
+    }
+    let li = V3::from_lanes(&li);
+    LightSamples { wi, dist, li, pdf, delta: F::M::splat(false), valid }
+}
+
+/// Point and spot lights' samples in the lanes `bits` (a point light is a spot without a
+/// falloff).
+#[inline(always)]
+fn sample_point_spot<'a, F: Real>(light: &dyn Fn(usize) -> Option<&'a Light>, p: V3<F>, bits: u32) -> LightSamples<F> {
+    let (mut pos, mut intensity, mut axis) = ([Vec3::ZERO; MAX], [Vec3::ZERO; MAX], [Vec3::ZERO; MAX]);
+    let (mut cos_inner, mut cos_outer, mut spot) = ([0f32; MAX], [0f32; MAX], 0u32);
+    for j in lanes_of(bits) {
+        match light(j) {
+            Some(Light::Point { position, intensity: i }) => (pos[j], intensity[j]) = (*position, *i),
+            Some(Light::Spot { position, direction, intensity: i, cos_inner: ci, cos_outer: co }) => {
+                (pos[j], intensity[j], axis[j], cos_inner[j], cos_outer[j]) = (*position, *i, *direction, *ci, *co);
+                spot |= 1 << j;
+            }
+            _ => {}
+        }
+    }
+    let to = V3::from_lanes(&pos) - p;
+    let d2 = to.length_squared();
+    let dist = d2.sqrt();
+    let wi = to / dist;
+    let intensity = V3::from_lanes(&intensity);
+    let point_li = intensity / d2;
+    let mut valid = dist.gt(F::zero());
+    let mut li = point_li;
+    if spot != 0 {
+        let fall = spot_falloff(-wi.dot(V3::from_lanes(&axis)), F::from_array(&cos_inner), F::from_array(&cos_outer));
+        let is_spot = F::M::from_bits(spot);
+        li = V3::select(is_spot, intensity * (fall / d2), point_li);
+        valid = valid & !(is_spot & !fall.gt(F::zero()));
+    }
+    LightSamples { wi, dist, li, pdf: F::one(), delta: F::M::splat(true), valid }
+}
+
+/// Sun discs' samples: uniform in the cone.
+#[inline(always)]
+fn sample_sun<'a, F: Real>(light: &dyn Fn(usize) -> Option<&'a Light>, (u1, u2): (F, F)) -> LightSamples<F> {
+    let d = |j: usize| match light(j) {
+        Some(Light::Sun { direction, radiance, cos_max, t, b }) => (*direction, *radiance, *cos_max, *t, *b),
+        _ => (Vec3::Z, Vec3::ZERO, 0.0, Vec3::X, Vec3::Y),
+    };
+    let (direction, cos_max) = (V3::from_fn(|j| d(j).0), F::from_fn(|j| d(j).2));
+    let (t, b) = (V3::from_fn(|j| d(j).3), V3::from_fn(|j| d(j).4));
+    let one = F::one();
+    let cos = one - u1 * (one - cos_max);
+    let sin = (one - cos * cos).max(F::zero()).sqrt();
+    let (sp, cp) = crate::math::trig::sin_cos_turns(u2);
+    let wi = (t * (sin * cp) + b * (sin * sp) + direction * cos).normalize();
+    LightSamples {
+        wi,
+        dist: F::splat(f32::INFINITY),
+        li: V3::from_fn(|j| d(j).1),
+        pdf: one / (F::splat(2.0 * PI) * (one - cos_max)),
+        delta: F::M::splat(false),
+        valid: F::M::splat(true),
+    }
+}
+
+/// Environment maps' samples, a lane at a time (their tables' loads decide the cost).
+#[inline(always)]
+fn sample_image<'a, F: Real>(
+    light: &dyn Fn(usize) -> Option<&'a Light>,
+    (u1, u2): (F, F),
+    bits: u32,
+) -> LightSamples<F> {
+    let (a, b) = (u1.to_array(), u2.to_array());
+    let (mut wi, mut pdf, mut li, mut valid) = ([Vec3::Z; MAX], [0f32; MAX], [Vec3::ZERO; MAX], 0u32);
+    for j in lanes_of(bits) {
+        if let Some(Light::Image(e)) = light(j)
+            && let Some((w, p, l)) = e.sample((a[j], b[j]))
+        {
+            (wi[j], pdf[j], li[j]) = (w, p, l);
+            valid |= 1 << j;
+        }
+    }
+    LightSamples {
+        wi: V3::from_lanes(&wi),
+        dist: F::splat(f32::INFINITY),
+        li: V3::from_lanes(&li),
+        pdf: F::from_array(&pdf),
+        delta: F::M::splat(false),
+        valid: F::M::from_bits(valid),
     }
 }
 
 /// KHR_lights_punctual's smooth spot falloff (squared), by the cosine to the spot's axis.
-#[inline]
-pub fn spot_falloff(cos: f32, cos_inner: f32, cos_outer: f32) -> f32 {
-    let scale = 1.0 / (cos_inner - cos_outer).max(1e-3);
-    let x = ((cos - cos_outer) * scale).clamp(0.0, 1.0);
+#[inline(always)]
+pub fn spot_falloff<F: Real>(cos: F, cos_inner: F, cos_outer: F) -> F {
+    let scale = F::one() / (cos_inner - cos_outer).max(F::splat(1e-3));
+    let x = ((cos - cos_outer) * scale).clamp(F::zero(), F::one());
     x * x
 }
 
 /// Uniform on the unit sphere.
-#[inline]
-pub fn uniform_sphere((u1, u2): (f32, f32)) -> Vec3 {
-    let z = 1.0 - 2.0 * u1;
-    let r = (1.0 - z * z).max(0.0).sqrt();
+#[inline(always)]
+pub fn uniform_sphere<F: Real>((u1, u2): (F, F)) -> V3<F> {
+    let z = F::one() - F::splat(2.0) * u1;
+    let r = (F::one() - z * z).max(F::zero()).sqrt();
     let (s, c) = crate::math::trig::sin_cos_turns(u2);
-    Vec3::new(r * c, r * s, z)
+    V3::new(r * c, r * s, z)
 }
 
-impl AreaLight {
-    /// A uniform point on the triangle (pbrt-v4's SampleUniformTriangle, area-preserving),
-    /// with its barycentrics (b0, b1, b2) for the vertices.
-    #[inline]
-    pub fn sample_point(&self, (u1, u2): (f32, f32)) -> (Vec3, [f32; 3]) {
-        let (b0, b1) = if u1 < u2 {
-            let b0 = u1 / 2.0;
-            (b0, u2 - b0)
-        } else {
-            let b1 = u2 / 2.0;
-            (u1 - b1, b1)
-        };
-        let b2 = 1.0 - b0 - b1;
-        let t = &self.p;
-        (b0 * t[0] + b1 * t[1] + b2 * t[2], [b0, b1, b2])
-    }
-}
-
-/// The emitted radiance at barycentrics `bary` of an area light's triangle.
+/// The emitted radiance at barycentrics `bary` of an area light's textured triangle.
 #[inline]
 fn area_radiance(ctx: &LightCtx, a: &AreaLight, bary: [f32; 3]) -> Vec3 {
     let tri = &ctx.world.triangles[a.triangle as usize];
-    let m = &ctx.materials[tri.material as usize];
     let (uv0, uv1) = super::interaction::interpolate_uvs(ctx.world, tri, bary);
-    m.emission_at(uv0, uv1)
+    ctx.materials[tri.material as usize].emission_at(uv0, uv1)
 }
 
 /// The light a placed light kind makes.
@@ -309,8 +524,14 @@ fn placed(kind: LightKind) -> Light {
             } else {
                 // E = L π sin² θmax on a surface facing the disc.
                 let s = half.sin();
-                let (t, b) = super::bsdf::basis(direction);
-                Light::Sun { direction, radiance: irradiance / (PI * s * s), cos_max: half.cos(), t, b }
+                let (t, b) = super::bsdf::basis(V3::<f32>::from(direction));
+                Light::Sun {
+                    direction,
+                    radiance: irradiance / (PI * s * s),
+                    cos_max: half.cos(),
+                    t: t.into(),
+                    b: b.into(),
+                }
             }
         }
     }
@@ -361,14 +582,12 @@ fn lerp_kind(a: LightKind, b: LightKind, f: f32) -> LightKind {
 impl Lights {
     /// Light `k` at `time` in the shutter: itself unless it moves.
     #[inline]
-    pub fn at(&self, k: usize, time: f32) -> std::borrow::Cow<'_, Light> {
-        match self.moving.get(k) {
-            Some(Some(steps)) => {
-                let (s, f) = crate::eval::world::Motion::segment(steps.len(), time);
-                std::borrow::Cow::Owned(placed(lerp_kind(steps[s], steps[s + 1], f)))
-            }
-            _ => std::borrow::Cow::Borrowed(&self.all[k]),
+    pub fn at(&self, k: usize, time: f32) -> Cow<'_, Light> {
+        if let Some(Some(steps)) = self.moving.get(k) {
+            let (s, f) = crate::eval::world::Motion::segment(steps.len(), time);
+            return Cow::Owned(placed(lerp_kind(steps[s], steps[s + 1], f)));
         }
+        Cow::Borrowed(&self.all[k])
     }
 
     pub fn new(world: &World, materials: &[Material]) -> Lights {
@@ -389,6 +608,7 @@ impl Lights {
                 area: 0.5 * e.length(),
                 two_sided: m.emits_both_sides(),
                 mean_radiance: mean,
+                radiance: (!m.has_emission_texture()).then_some(mean),
             }));
         }
         let first_placed = all.len();
@@ -420,11 +640,6 @@ impl Lights {
             }
         }
         Lights { all, area_of, infinite, radius: radius.max(1e-3), moving }
-    }
-
-    /// Some light moves during the shutter.
-    pub fn moves(&self) -> bool {
-        self.moving.iter().any(Option::is_some)
     }
 
     /// The light on world triangle `tri`, if it emits.

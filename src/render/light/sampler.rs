@@ -41,13 +41,10 @@ pub struct LightSampler {
 impl LightSampler {
     /// `radius` bounds the scene (for the power of lights at infinity).
     pub fn new(lights: &[Light], mode: LightSampling, strategy: LightStrategy, radius: f32) -> LightSampler {
-        let mut weight: Vec<f64> = lights
-            .iter()
-            .map(|l| if matches!(l, Light::Constant { .. }) { 0.0 } else { l.power(radius).max(0.0) })
-            .collect();
+        let mut weight: Vec<f64> =
+            lights.iter().map(|l| if l.is_constant() { 0.0 } else { l.power(radius).max(0.0) }).collect();
         if mode == LightSampling::Area {
-            let is_area = |l: &Light| matches!(l, Light::Area(_));
-            let area_power: f64 = lights.iter().zip(&weight).filter(|(l, _)| is_area(l)).map(|(_, w)| w).sum();
+            let area_power: f64 = lights.iter().zip(&weight).filter(|(l, _)| l.is_area()).map(|(_, w)| w).sum();
             let area_sum: f64 =
                 lights.iter().filter_map(|l| if let Light::Area(a) = l { Some(a.area as f64) } else { None }).sum();
             for (l, w) in lights.iter().zip(weight.iter_mut()) {
@@ -57,9 +54,8 @@ impl LightSampler {
             }
         }
         // The lights sampled at every vertex leave the pick: all but the emissive triangles.
-        let singles: Vec<u32> = (0..lights.len() as u32)
-            .filter(|&k| weight[k as usize] > 0.0 && !matches!(lights[k as usize], Light::Area(_)))
-            .collect();
+        let singles: Vec<u32> =
+            (0..lights.len() as u32).filter(|&k| weight[k as usize] > 0.0 && !lights[k as usize].is_area()).collect();
         let all = match strategy {
             LightStrategy::One => false,
             LightStrategy::All => true,
@@ -172,6 +168,7 @@ mod tests {
             area,
             two_sided: false,
             mean_radiance: Vec3::ONE,
+            radiance: Some(Vec3::ONE),
         })
     }
 

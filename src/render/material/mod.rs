@@ -9,7 +9,7 @@
 
 use glam::{Vec2, Vec3};
 
-use super::bsdf::{Bsdf, Conductor, Dielectric, Diffuse, Frame, Pbr, ThinDielectric, pbr::f0_of_ior};
+use super::bsdf::{Bsdf, Conductor, Dielectric, Diffuse, Pbr, ThinDielectric, pbr::f0_of_ior};
 use super::interaction::SurfaceInteraction;
 use super::texture;
 use crate::model::{self, Alpha, MaterialKind, NormalMap, TextureRef};
@@ -18,9 +18,19 @@ use crate::model::{self, Alpha, MaterialKind, NormalMap, TextureRef};
 pub enum Kind {
     Diffuse { albedo: Vec3, texture: Option<TextureRef> },
     Pbr(model::material::Pbr),
-    Conductor(Conductor),
+    Conductor(Conductor<f32>),
     Dielectric { int_ior: f32, ext_ior: f32, alpha: f32 },
     ThinDielectric { ior: f32 },
+}
+
+impl Kind {
+    /// An interface between two media, seen from both sides whatever `two_sided` says.
+    fn is_interface(&self) -> bool {
+        match self {
+            Kind::Dielectric { .. } | Kind::ThinDielectric { .. } => true,
+            Kind::Diffuse { .. } | Kind::Pbr(_) | Kind::Conductor(_) => false,
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -42,7 +52,9 @@ impl Material {
         let kind = match &m.kind {
             MaterialKind::Diffuse { albedo, texture } => Kind::Diffuse { albedo: *albedo, texture: texture.clone() },
             MaterialKind::Pbr(p) => Kind::Pbr(p.clone()),
-            MaterialKind::Conductor { eta, k, alpha } => Kind::Conductor(Conductor { eta: *eta, k: *k, alpha: *alpha }),
+            MaterialKind::Conductor { eta, k, alpha } => {
+                Kind::Conductor(Conductor { eta: (*eta).into(), k: (*k).into(), alpha: *alpha })
+            }
             MaterialKind::Dielectric { int_ior, ext_ior, alpha } => {
                 Kind::Dielectric { int_ior: *int_ior, ext_ior: *ext_ior, alpha: *alpha }
             }
@@ -73,13 +85,50 @@ impl Material {
         }
     }
 
-    /// Radiance the surface emits back along a ray that hit it.
+    /// The emission varies over the surface (a texture scales it).
     #[inline]
-    pub fn emitted(&self, si: &SurfaceInteraction) -> Vec3 {
-        if self.emission == Vec3::ZERO || !(si.cos_out > 0.0 || self.emission_two_sided) {
+    pub fn has_emission_texture(&self) -> bool {
+        self.emission_texture.is_some() && self.emission != Vec3::ZERO
+    }
+
+    /// It emits light somewhere.
+    #[inline]
+    pub fn emits(&self) -> bool {
+        self.emission != Vec3::ZERO
+    }
+
+    /// Radiance the surface emits back along a ray that hit it with cosine `cos_out` (> 0:
+    /// on its front side) at texture coordinates (uv0, uv1).
+    #[inline]
+    pub fn emitted(&self, cos_out: f32, uv0: Vec2, uv1: Vec2) -> Vec3 {
+        if self.emission == Vec3::ZERO || !(cos_out > 0.0 || self.emission_two_sided) {
             return Vec3::ZERO;
         }
-        self.emission_at(si.uv0, si.uv1)
+        self.emission_at(uv0, uv1)
+    }
+
+    /// It reads texture coordinates (or tangents) at a hit: a texture, a normal map, textured
+    /// emission or alpha.
+    pub fn reads_uvs(&self) -> bool {
+        let textured = match &self.kind {
+            Kind::Diffuse { texture, .. } => texture.is_some(),
+            Kind::Pbr(p) => p.base_texture.is_some() || p.metallic_roughness_texture.is_some(),
+            Kind::Conductor(_) | Kind::Dielectric { .. } | Kind::ThinDielectric { .. } => false,
+        };
+        textured || self.normal_map.is_some() || self.emission_texture.is_some() || !self.is_opaque()
+    }
+
+    /// It perturbs the shading normal (`shading_normal`).
+    #[inline]
+    pub fn has_normal_map(&self) -> bool {
+        self.normal_map.is_some()
+    }
+
+    /// It scatters light arriving from behind its shading normal: two-sided, or an interface
+    /// between two media (seen from both sides whatever `two_sided` says).
+    #[inline]
+    pub fn scatters_behind(&self) -> bool {
+        self.two_sided || self.kind.is_interface()
     }
 
     /// The mean emitted radiance (the texture's mean times the emission), for light powers.
@@ -89,17 +138,6 @@ impl Material {
 
     pub fn emits_both_sides(&self) -> bool {
         self.emission_two_sided
-    }
-
-    /// (albedo, emission, two-sided, emits on both sides) of an opaque untextured Lambertian
-    /// material without a normal map: the materials `integrator/lanes` renders.
-    pub fn lane_parts(&self) -> Option<(Vec3, Vec3, bool, bool)> {
-        match (&self.kind, &self.emission_texture, &self.normal_map, self.alpha) {
-            (Kind::Diffuse { albedo, texture: None }, None, None, Alpha::Opaque) => {
-                Some((*albedo, self.emission, self.two_sided, self.emission_two_sided))
-            }
-            _ => None,
-        }
     }
 
     /// Whether the surface is everywhere fully opaque (no alpha test needed).
@@ -115,7 +153,10 @@ impl Material {
         let a = match &self.kind {
             Kind::Pbr(p) => p.base_alpha * p.base_texture.as_ref().map_or(1.0, |t| texture::sample(t, uv0, uv1).w),
             Kind::Diffuse { texture: Some(t), .. } => texture::sample(t, uv0, uv1).w,
-            _ => 1.0,
+            Kind::Diffuse { texture: None, .. }
+            | Kind::Conductor(_)
+            | Kind::Dielectric { .. }
+            | Kind::ThinDielectric { .. } => 1.0,
         };
         match self.alpha {
             Alpha::Opaque => 1.0,
@@ -132,7 +173,7 @@ impl Material {
 
     /// The shading normal at `si` after the normal map (front-facing, unit).
     #[inline]
-    fn shading_normal(&self, si: &SurfaceInteraction) -> Vec3 {
+    pub fn shading_normal(&self, si: &SurfaceInteraction) -> Vec3 {
         let (Some(nm), Some(t4), true) = (&self.normal_map, si.tangent, si.has_uv) else { return si.ns };
         let n = si.ns;
         let t = (t4.truncate() - n * n.dot(t4.truncate())).normalize_or_zero();
@@ -148,38 +189,31 @@ impl Material {
         if m == Vec3::ZERO { n } else { m }
     }
 
-    /// The BSDF and its frame at `si` for light leaving towards `wo`, or `None` where the
-    /// surface scatters nothing (the back of a one-sided surface, a black material). `uc` is
-    /// the sample's lobe number: a stochastic choice between layers (glTF transmission)
-    /// consumes part of it and rescales the rest for the BSDF.
-    // Inlined into the path loop: called, it returned its result through the stack, and the
-    // caller's wide load of it stalled on the callee's narrow stores (store forwarding).
-    #[inline(always)]
-    pub fn bsdf(&self, si: &SurfaceInteraction, wo: Vec3, uc: &mut f32) -> Option<(Bsdf, Frame)> {
-        let ns = self.shading_normal(si);
-        let cos_s = wo.dot(ns);
-        let front = if cos_s != 0.0 { cos_s > 0.0 } else { si.cos_out > 0.0 };
-        let frame = Frame::new(if front { ns } else { -ns }, if wo.dot(si.ng) >= 0.0 { si.ng } else { -si.ng });
-        let is_interface = matches!(self.kind, Kind::Dielectric { .. } | Kind::ThinDielectric { .. });
-        if !front && !self.two_sided && !is_interface {
+    /// The BSDF at a hit with texture coordinates (uv0, uv1) (if `has_uv`) for light
+    /// leaving on the `front` of the shading normal (`shading_normal`, turned by the caller),
+    /// or `None` where the surface scatters nothing (the back of a one-sided surface, a black
+    /// material). `uc` is the sample's lobe number: a stochastic choice between layers (glTF
+    /// transmission) consumes part of it and rescales the rest for the BSDF.
+    #[inline]
+    pub fn bsdf(&self, uv0: Vec2, uv1: Vec2, has_uv: bool, front: bool, uc: &mut f32) -> Option<Bsdf> {
+        if !front && !self.scatters_behind() {
             return None;
         }
-        let (uv0, uv1) = (si.uv0, si.uv1);
         let bsdf = match &self.kind {
             Kind::Diffuse { albedo, texture } => {
                 let albedo = match texture {
-                    Some(t) if si.has_uv => *albedo * texture::sample(t, uv0, uv1).truncate(),
+                    Some(t) if has_uv => *albedo * texture::sample(t, uv0, uv1).truncate(),
                     _ => *albedo,
                 };
                 if albedo.max_element() <= 0.0 {
                     return None;
                 }
-                Bsdf::Diffuse(Diffuse { albedo })
+                Bsdf::Diffuse(Diffuse { albedo: albedo.into() })
             }
             Kind::Pbr(p) => {
                 let mut base = p.base_color;
                 let (mut metallic, mut roughness) = (p.metallic, p.roughness);
-                if si.has_uv {
+                if has_uv {
                     if let Some(t) = &p.base_texture {
                         base *= texture::sample(t, uv0, uv1).truncate();
                     }
@@ -196,7 +230,7 @@ impl Material {
                 let p_thin = p.transmission * (1.0 - metallic);
                 if p_thin > 0.0 && *uc < p_thin {
                     *uc /= p_thin;
-                    Bsdf::ThinDielectric(ThinDielectric { eta: p.ior, tint: base })
+                    Bsdf::ThinDielectric(ThinDielectric { eta: p.ior, tint: base.into() })
                 } else {
                     // Given the opaque layer, the metal's share grows to m / (1 - p_thin).
                     let mut metallic = metallic;
@@ -205,7 +239,7 @@ impl Material {
                         metallic = (metallic / (1.0 - p_thin)).min(1.0);
                     }
                     Bsdf::Pbr(Pbr {
-                        base_color: base,
+                        base_color: base.into(),
                         metallic,
                         roughness,
                         f0: f0_of_ior(p.ior),
@@ -218,8 +252,8 @@ impl Material {
                 let eta = if front { int_ior / ext_ior } else { ext_ior / int_ior };
                 Bsdf::Dielectric(Dielectric { eta, alpha: *alpha })
             }
-            Kind::ThinDielectric { ior } => Bsdf::ThinDielectric(ThinDielectric { eta: *ior, tint: Vec3::ONE }),
+            Kind::ThinDielectric { ior } => Bsdf::ThinDielectric(ThinDielectric { eta: *ior, tint: Vec3::ONE.into() }),
         };
-        Some((bsdf, frame))
+        Some(bsdf)
     }
 }

@@ -200,6 +200,16 @@ impl StreamPosition {
     pub fn ahead(&self) -> Option<[(f32, f32); 3]> {
         (self.ahead_dim == self.dim).then_some(self.ahead)
     }
+
+    /// The place after `next_vertex` took the numbers `ahead` gives.
+    pub fn skip_ahead(self) -> StreamPosition {
+        StreamPosition { dim: self.dim + 3, ahead_dim: u32::MAX, ..self }
+    }
+
+    /// The place after `n` dimensions drawn elsewhere (`Sampler::vertex_x8`), nothing ahead.
+    pub fn advanced(self, n: u32) -> StreamPosition {
+        StreamPosition { dim: self.dim + n, ..self }
+    }
 }
 
 /// What the padded Sobol sampler computes once per pixel and dimension rather than once per

@@ -575,3 +575,4 @@ into_model!(LightSamplingSpec => crate::model::LightSampling { Area, Power });
 into_model!(LightStrategySpec => crate::model::LightStrategy { Auto, One, All });
 into_model!(AdaptiveMetricSpec => crate::model::AdaptiveMetric { Relative, Absolute });
 into_model!(SamplerSpec => crate::model::SamplerKind { Independent, Sobol, ZSobol, Pmj02 });
+into_model!(SimdSpec => crate::model::SimdChoice { Auto, Avx2, Portable });

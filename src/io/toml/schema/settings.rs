@@ -174,6 +174,28 @@ pub struct RenderSpec {
     /// What the error estimate is relative to.
     #[serde(default)]
     pub adaptive_metric: AdaptiveMetricSpec,
+    /// The SIMD instructions bake may use.
+    #[serde(default)]
+    pub simd: SimdSpec,
+    /// Paths the path loop traces together: 1 or 8 (absent: 8 where the CPU can).
+    #[serde(default)]
+    pub lanes: Option<i64>,
+    /// Coherent camera rays traced as 8-ray packets.
+    #[serde(default = "default_packets")]
+    pub packets: bool,
+}
+
+/// `[render] simd`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum SimdSpec {
+    /// The CPU's best.
+    #[default]
+    Auto,
+    /// At most AVX2 with FMA.
+    Avx2,
+    /// The baseline x86-64 instructions only.
+    Portable,
 }
 
 /// `[render] light_strategy`.
@@ -229,8 +251,15 @@ impl Default for RenderSpec {
             adaptive_threshold: 0.0,
             adaptive_min_spp: 0,
             adaptive_metric: AdaptiveMetricSpec::Relative,
+            simd: SimdSpec::Auto,
+            lanes: None,
+            packets: default_packets(),
         }
     }
+}
+
+fn default_packets() -> bool {
+    true
 }
 
 fn default_spp() -> i64 {
