@@ -10,7 +10,7 @@ use glam::{Vec2, Vec3, Vec4};
 use super::accel::Hit;
 use crate::eval::world::Motion;
 use crate::eval::{ATTR_NORMALS, ATTR_TANGENTS, ATTR_UV0, ATTR_UV1, World, WorldTriangle};
-use crate::simd::lanes::{MAX, Mask, Real, V3, lanes_of};
+use crate::simd::lanes::{MAX, Mask, Real, Soa3, V3, lanes_of};
 
 /// The unit geometric normal of a triangle's front side ((v1 − v0) × (v2 − v0)).
 #[inline]
@@ -56,11 +56,29 @@ impl SurfaceInteraction {
     /// triangle: a normalisation per hit, its square root and division, was the costliest
     /// line of a Cornell-box vertex).
     pub fn new(world: &World, normals: &[Vec3], motion: Option<&Motion>, hit: &Hit, dir: Vec3, time: f32) -> Self {
-        let mut hits = [None; MAX];
-        hits[0] = Some(*hit);
+        let mut hits = Hits::default();
+        hits.set(0, hit);
         let mut times = [0.0; MAX];
         times[0] = time;
         Interactions::<f32>::new(world, normals, motion, &hits, dir.into(), 1, &times, None).lane(0)
+    }
+}
+
+/// The hits of a set of lanes, a field per array (copied a field at a time from a
+/// traversal's result: a wide copy of a `Hit` the traversal just wrote stalls on its narrow
+/// stores).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Hits {
+    pub t: [f32; MAX],
+    pub triangle: [u32; MAX],
+    pub u: [f32; MAX],
+    pub v: [f32; MAX],
+}
+
+impl Hits {
+    #[inline(always)]
+    pub fn set(&mut self, j: usize, h: &Hit) {
+        (self.t[j], self.triangle[j], self.u[j], self.v[j]) = (h.t, h.triangle, h.u, h.v);
     }
 }
 
@@ -93,16 +111,15 @@ impl<F: Real> Interactions<F> {
         world: &World,
         normals: &[Vec3],
         motion: Option<&Motion>,
-        hits: &[Option<Hit>; MAX],
+        hits: &Hits,
         dir: V3<F>,
         live: u32,
         time: &[f32; MAX],
         reads_uvs: Option<&[bool]>,
     ) -> Self {
-        let mut p3 = [[Vec3::ZERO; MAX]; 3];
-        let mut n3 = [[Vec3::ZERO; MAX]; 3];
-        let (mut ng, mut has_vn) = ([Vec3::ZERO; MAX], 0u32);
-        let (mut bu, mut bv) = ([0f32; MAX], [0f32; MAX]);
+        let mut p3 = [Soa3::ZERO; 3];
+        let mut n3 = [Soa3::ZERO; 3];
+        let (mut ng, mut has_vn) = (Soa3::ZERO, 0u32);
         let mut si = Interactions {
             p: V3::zero(),
             ng: V3::zero(),
@@ -116,11 +133,11 @@ impl<F: Real> Interactions<F> {
             triangle: [0; MAX],
         };
         for j in lanes_of(live) {
-            let Some(hit) = &hits[j] else { continue };
-            let tri = &world.triangles[hit.triangle as usize];
+            let (triangle, hu, hv) = (hits.triangle[j], hits.u[j], hits.v[j]);
+            let tri = &world.triangles[triangle as usize];
             // The triangle (and its vertex normals) where it is at the ray's time.
             let (p, n) = match motion {
-                None => (tri.p, normals[hit.triangle as usize]),
+                None => (tri.p, normals[triangle as usize]),
                 Some(m) => {
                     let p = m.triangle(tri, time[j]);
                     (p, (p[1] - p[0]).cross(p[2] - p[0]).normalize())
@@ -132,14 +149,18 @@ impl<F: Real> Interactions<F> {
                     _ => tri.v.map(|i| world.normals[i as usize]),
                 };
                 has_vn |= 1 << j;
-                (n3[0][j], n3[1][j], n3[2][j]) = (vn[0], vn[1], vn[2]);
+                for k in 0..3 {
+                    n3[k].set(j, vn[k]);
+                }
             }
-            (p3[0][j], p3[1][j], p3[2][j], ng[j]) = (p[0], p[1], p[2], n);
-            (bu[j], bv[j]) = (hit.u, hit.v);
-            (si.material[j], si.triangle[j]) = (tri.material, hit.triangle);
+            for k in 0..3 {
+                p3[k].set(j, p[k]);
+            }
+            ng.set(j, n);
+            (si.material[j], si.triangle[j]) = (tri.material, triangle);
             si.has_uv[j] = tri.attrs & ATTR_UV0 != 0;
             if reads_uvs.is_none_or(|r| r[tri.material as usize]) {
-                let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
+                let w = [1.0 - hu - hv, hu, hv];
                 (si.uv0[j], si.uv1[j]) = interpolate_uvs(world, tri, w);
                 si.tangent[j] = (tri.attrs & ATTR_TANGENTS != 0).then(|| lerp3(&world.tangents, tri.v, w));
             }
@@ -148,10 +169,10 @@ impl<F: Real> Interactions<F> {
         // to the vertices (a point on the plane y = 0 has y = 0 exactly), which is what the
         // origin offset assumes. o + t dir can land a few ULPs of |o| + t below the surface,
         // past the offset, and the next ray then hits the surface it leaves.
-        let (u, v) = (F::from_array(&bu), F::from_array(&bv));
+        let (u, v) = (F::from_array(&hits.u), F::from_array(&hits.v));
         let w0 = F::one() - u - v;
-        let g = V3::from_lanes(&ng);
-        si.p = V3::from_lanes(&p3[0]) * w0 + V3::from_lanes(&p3[1]) * u + V3::from_lanes(&p3[2]) * v;
+        let g = ng.load();
+        si.p = p3[0].load() * w0 + p3[1].load() * u + p3[2].load() * v;
         si.ng = g;
         si.cos_out = -dir.dot(g);
         // Vertex normals as the file gives them (outwards on closed meshes), not turned
@@ -159,8 +180,7 @@ impl<F: Real> Interactions<F> {
         si.ns = if has_vn == 0 {
             g
         } else {
-            let n = (V3::from_lanes(&n3[0]) * w0 + V3::from_lanes(&n3[1]) * u + V3::from_lanes(&n3[2]) * v)
-                .normalize_or_zero();
+            let n = (n3[0].load() * w0 + n3[1].load() * u + n3[2].load() * v).normalize_or_zero();
             V3::select(F::M::from_bits(has_vn) & !n.is_zero(), n, g)
         };
         si

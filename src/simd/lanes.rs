@@ -195,6 +195,41 @@ macro_rules! choose {
 }
 pub(crate) use choose;
 
+/// Vectors in lane arrays, an array per component: what a lane-at-a-time gather writes (a
+/// lane's three components) and a lane-at-a-time scatter reads, loaded into (or stored from)
+/// `V3` lanes with one load (store) per component.
+#[derive(Debug, Clone, Copy)]
+pub struct Soa3 {
+    pub x: [f32; MAX],
+    pub y: [f32; MAX],
+    pub z: [f32; MAX],
+}
+
+impl Soa3 {
+    pub const ZERO: Soa3 = Soa3 { x: [0.0; MAX], y: [0.0; MAX], z: [0.0; MAX] };
+
+    /// Every lane `v`.
+    #[inline(always)]
+    pub fn splat(v: Vec3) -> Soa3 {
+        Soa3 { x: [v.x; MAX], y: [v.y; MAX], z: [v.z; MAX] }
+    }
+
+    #[inline(always)]
+    pub fn set(&mut self, j: usize, v: Vec3) {
+        (self.x[j], self.y[j], self.z[j]) = (v.x, v.y, v.z);
+    }
+
+    #[inline(always)]
+    pub fn get(&self, j: usize) -> Vec3 {
+        Vec3::new(self.x[j], self.y[j], self.z[j])
+    }
+
+    #[inline(always)]
+    pub fn load<F: Real>(&self) -> V3<F> {
+        V3 { x: F::from_array(&self.x), y: F::from_array(&self.y), z: F::from_array(&self.z) }
+    }
+}
+
 /// Three lanes of vectors, a lane type per component (`V3<f32>` is a `glam::Vec3` whose
 /// operations are glam's, operation for operation).
 #[derive(Debug, Clone, Copy, Default)]
@@ -240,8 +275,14 @@ impl<F: Real> V3<F> {
     /// The lanes as vectors (past W: zero).
     #[inline(always)]
     pub fn lanes(self) -> [Vec3; MAX] {
-        let (x, y, z) = (self.x.to_array(), self.y.to_array(), self.z.to_array());
-        std::array::from_fn(|j| Vec3::new(x[j], y[j], z[j]))
+        let s = self.soa();
+        std::array::from_fn(|j| s.get(j))
+    }
+
+    /// The lanes in lane arrays (past W: zero).
+    #[inline(always)]
+    pub fn soa(self) -> Soa3 {
+        Soa3 { x: self.x.to_array(), y: self.y.to_array(), z: self.z.to_array() }
     }
 
     /// Lane j.

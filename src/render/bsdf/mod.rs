@@ -29,7 +29,7 @@ pub use dielectric::{Dielectric, ThinDielectric};
 pub use diffuse::Diffuse;
 pub use pbr::Pbr;
 
-use crate::simd::lanes::{MAX, Mask, Real, Select, V3, lanes_of};
+use crate::simd::lanes::{MAX, Mask, Real, Select, Soa3, V3, lanes_of};
 
 /// What kind of scattering a BSDF does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -139,6 +139,11 @@ enum Kind {
     ThinDielectric,
 }
 
+impl Kind {
+    /// Every kind, in the order of their discriminants (`Bsdfs::kinds` indexes them).
+    const ALL: [Kind; 5] = [Kind::Diffuse, Kind::Pbr, Kind::Conductor, Kind::Dielectric, Kind::ThinDielectric];
+}
+
 impl Bsdf {
     /// A lane with no BSDF (its results are never used).
     pub const NONE: Bsdf = Bsdf::Diffuse(Diffuse { albedo: V3 { x: 0.0, y: 0.0, z: 0.0 } });
@@ -183,101 +188,147 @@ pub struct Bsdfs {
     pub lanes: [Bsdf; MAX],
     /// The lanes whose BSDF is a delta one (no light sampling there).
     pub delta: u32,
+    /// Per kind (`Kind::ALL`'s order), the lanes that have it.
+    of_kind: [u32; Kind::ALL.len()],
 }
 
 impl Bsdfs {
     /// No lane has a BSDF yet.
     #[inline(always)]
     pub fn empty() -> Bsdfs {
-        Bsdfs { lanes: [Bsdf::NONE; MAX], delta: 0 }
+        Bsdfs { lanes: [Bsdf::NONE; MAX], delta: 0, of_kind: [0; Kind::ALL.len()] }
     }
 
     /// Lane j's BSDF is `b`.
     #[inline(always)]
     pub fn set(&mut self, j: usize, b: Bsdf) {
         self.delta |= (b.flags().delta as u32) << j;
+        self.of_kind[b.kind() as usize] |= 1 << j;
         self.lanes[j] = b;
     }
 
-    /// Each kind of BSDF among the lanes `live`, with the lanes that have it. (An iterator,
-    /// not a callback: a closure would be compiled without the caller's AVX2.)
+    /// The lanes' BSDFs in lanes of `F`: each kind present gathered once, for the vertex's
+    /// evaluations and its sample.
     #[inline(always)]
-    fn kinds(&self, live: u32) -> impl Iterator<Item = (Kind, u32)> + '_ {
-        let mut rest = live;
-        std::iter::from_fn(move || {
-            if rest == 0 {
-                return None;
+    pub fn load<F: Real>(&self) -> BsdfLanes<F> {
+        // (`if`, not `bool::then`: a closure is compiled without the caller's AVX2.)
+        let k = |kind: Kind| self.of_kind[kind as usize];
+        BsdfLanes {
+            diffuse: if k(Kind::Diffuse) != 0 { Some(self.diffuse(k(Kind::Diffuse))) } else { None },
+            pbr: if k(Kind::Pbr) != 0 { Some(self.pbr(k(Kind::Pbr))) } else { None },
+            conductor: if k(Kind::Conductor) != 0 { Some(self.conductor(k(Kind::Conductor))) } else { None },
+            dielectric: if k(Kind::Dielectric) != 0 { Some(self.dielectric(k(Kind::Dielectric))) } else { None },
+            thin: if k(Kind::ThinDielectric) != 0 { Some(self.thin(k(Kind::ThinDielectric))) } else { None },
+            of_kind: self.of_kind,
+        }
+    }
+
+    #[inline(always)]
+    fn diffuse<F: Real>(&self, bits: u32) -> Diffuse<F> {
+        let mut albedo = Soa3::ZERO;
+        for j in lanes_of(bits) {
+            if let Bsdf::Diffuse(d) = &self.lanes[j] {
+                albedo.set(j, d.albedo.into());
             }
-            let kind = self.lanes[rest.trailing_zeros() as usize].kind();
-            let bits = lanes_of(rest).filter(|&j| self.lanes[j].kind() == kind).fold(0, |m, j| m | 1 << j);
-            rest &= !bits;
-            Some((kind, bits))
-        })
+        }
+        Diffuse { albedo: albedo.load() }
     }
 
     #[inline(always)]
-    fn diffuse<F: Real>(&self) -> Diffuse<F> {
-        let d = |j: usize| if let Bsdf::Diffuse(d) = &self.lanes[j] { Some(d) } else { None };
-        Diffuse { albedo: V3::from_fn(|j| d(j).map_or(Vec3::ZERO, |d| d.albedo.into())) }
-    }
-
-    #[inline(always)]
-    fn pbr<F: Real>(&self) -> Pbr<F> {
-        let p = |j: usize| if let Bsdf::Pbr(p) = &self.lanes[j] { Some(p) } else { None };
-        let ms = (0..F::W).filter(|&j| p(j).is_some_and(|p| p.multiscatter)).fold(0, |m, j| m | 1 << j);
+    fn pbr<F: Real>(&self, bits: u32) -> Pbr<F> {
+        let (mut base, mut metallic, mut roughness, mut f0, mut ms) =
+            (Soa3::ZERO, [0.0; MAX], [0.0; MAX], [0.0; MAX], 0);
+        for j in lanes_of(bits) {
+            if let Bsdf::Pbr(p) = &self.lanes[j] {
+                base.set(j, p.base_color.into());
+                (metallic[j], roughness[j], f0[j]) = (p.metallic, p.roughness, p.f0);
+                ms |= (p.multiscatter as u32) << j;
+            }
+        }
         Pbr {
-            base_color: V3::from_fn(|j| p(j).map_or(Vec3::ZERO, |p| p.base_color.into())),
-            metallic: F::from_fn(|j| p(j).map_or(0.0, |p| p.metallic)),
-            roughness: F::from_fn(|j| p(j).map_or(0.0, |p| p.roughness)),
-            f0: F::from_fn(|j| p(j).map_or(0.0, |p| p.f0)),
+            base_color: base.load(),
+            metallic: F::from_array(&metallic),
+            roughness: F::from_array(&roughness),
+            f0: F::from_array(&f0),
             multiscatter: F::M::from_bits(ms),
         }
     }
 
     #[inline(always)]
-    fn conductor<F: Real>(&self) -> Conductor<F> {
-        let c = |j: usize| if let Bsdf::Conductor(c) = &self.lanes[j] { Some(c) } else { None };
-        Conductor {
-            eta: V3::from_fn(|j| c(j).map_or(Vec3::ZERO, |c| c.eta.into())),
-            k: V3::from_fn(|j| c(j).map_or(Vec3::ZERO, |c| c.k.into())),
-            alpha: F::from_fn(|j| c(j).map_or(0.0, |c| c.alpha)),
+    fn conductor<F: Real>(&self, bits: u32) -> Conductor<F> {
+        let (mut eta, mut k, mut alpha) = (Soa3::ZERO, Soa3::ZERO, [0.0; MAX]);
+        for j in lanes_of(bits) {
+            if let Bsdf::Conductor(c) = &self.lanes[j] {
+                eta.set(j, c.eta.into());
+                k.set(j, c.k.into());
+                alpha[j] = c.alpha;
+            }
         }
+        Conductor { eta: eta.load(), k: k.load(), alpha: F::from_array(&alpha) }
     }
 
     #[inline(always)]
-    fn dielectric<F: Real>(&self) -> Dielectric<F> {
-        let d = |j: usize| if let Bsdf::Dielectric(d) = &self.lanes[j] { Some(d) } else { None };
-        Dielectric {
-            eta: F::from_fn(|j| d(j).map_or(1.0, |d| d.eta)),
-            alpha: F::from_fn(|j| d(j).map_or(0.0, |d| d.alpha)),
+    fn dielectric<F: Real>(&self, bits: u32) -> Dielectric<F> {
+        let (mut eta, mut alpha) = ([1.0; MAX], [0.0; MAX]);
+        for j in lanes_of(bits) {
+            if let Bsdf::Dielectric(d) = &self.lanes[j] {
+                (eta[j], alpha[j]) = (d.eta, d.alpha);
+            }
         }
+        Dielectric { eta: F::from_array(&eta), alpha: F::from_array(&alpha) }
     }
 
     #[inline(always)]
-    fn thin<F: Real>(&self) -> ThinDielectric<F> {
-        let t = |j: usize| if let Bsdf::ThinDielectric(t) = &self.lanes[j] { Some(t) } else { None };
-        ThinDielectric {
-            eta: F::from_fn(|j| t(j).map_or(1.0, |t| t.eta)),
-            tint: V3::from_fn(|j| t(j).map_or(Vec3::ZERO, |t| t.tint.into())),
+    fn thin<F: Real>(&self, bits: u32) -> ThinDielectric<F> {
+        let (mut eta, mut tint) = ([1.0; MAX], Soa3::ZERO);
+        for j in lanes_of(bits) {
+            if let Bsdf::ThinDielectric(t) = &self.lanes[j] {
+                eta[j] = t.eta;
+                tint.set(j, t.tint.into());
+            }
         }
+        ThinDielectric { eta: F::from_array(&eta), tint: tint.load() }
     }
+}
 
+/// The BSDFs of a set of lanes in lanes of `F` (`Bsdfs::load`): each kind present, its
+/// parameters in the lanes that have it.
+pub struct BsdfLanes<F: Real> {
+    diffuse: Option<Diffuse<F>>,
+    pbr: Option<Pbr<F>>,
+    conductor: Option<Conductor<F>>,
+    dielectric: Option<Dielectric<F>>,
+    thin: Option<ThinDielectric<F>>,
+    of_kind: [u32; Kind::ALL.len()],
+}
+
+impl<F: Real> BsdfLanes<F> {
     /// f(wo, wi) without the cosine, and the density of sampling wi, at once (what next-event
     /// estimation with MIS needs), for `lo` = wo in the frame and world `wi`; zero in the
     /// lanes outside `live`.
     #[inline(always)]
-    pub fn eval<F: Real>(&self, frame: &Frame<F>, lo: V3<F>, wi: V3<F>, live: F::M) -> (V3<F>, F) {
+    pub fn eval(&self, frame: &Frame<F>, lo: V3<F>, wi: V3<F>, live: F::M) -> (V3<F>, F) {
         let li = frame.local(wi);
         let reflection = (li.z * lo.z).gt(F::zero());
         let live = live & frame.geometric_side_ok(wi, reflection);
         let (mut f, mut pdf) = (V3::zero(), F::zero());
-        for (kind, bits) in self.kinds(live.bits()) {
-            let (kf, kp) = match kind {
-                Kind::Diffuse => self.diffuse::<F>().eval(lo, li),
-                Kind::Pbr => self.pbr::<F>().eval(lo, li),
-                Kind::Conductor => self.conductor::<F>().eval(lo, li),
-                Kind::Dielectric => self.dielectric::<F>().eval(lo, li),
-                Kind::ThinDielectric => (V3::zero(), F::zero()),
+        let live = live.bits();
+        // (A loop over the kinds, not a callback or an iterator of pairs: a closure would be
+        // compiled without the caller's AVX2, and the iterator stayed in memory.)
+        for (i, &kind) in Kind::ALL.iter().enumerate() {
+            let bits = self.of_kind[i] & live;
+            if bits == 0 {
+                continue;
+            }
+            // (`match`, not `Option::map`: a closure is compiled without the caller's AVX2.)
+            let (kf, kp) = match (kind, &self.diffuse, &self.pbr, &self.conductor, &self.dielectric) {
+                (Kind::Diffuse, Some(b), ..) => b.eval(lo, li),
+                (Kind::Pbr, _, Some(b), ..) => b.eval(lo, li),
+                (Kind::Conductor, _, _, Some(b), _) => b.eval(lo, li),
+                (Kind::Dielectric, .., Some(b)) => b.eval(lo, li),
+                (Kind::Diffuse | Kind::Pbr | Kind::Conductor | Kind::Dielectric | Kind::ThinDielectric, ..) => {
+                    (V3::zero(), F::zero())
+                }
             };
             let m = F::M::from_bits(bits);
             (f, pdf) = (V3::select(m, kf, f), F::select(m, kp, pdf));
@@ -289,7 +340,7 @@ impl Bsdfs {
     /// and the 2D number `u`; `valid` is false where the sample carries no light, and in the
     /// lanes outside `live`.
     #[inline(always)]
-    pub fn sample<F: Real>(&self, frame: &Frame<F>, lo: V3<F>, uc: F, u: (F, F), live: F::M) -> Sample<F> {
+    pub fn sample(&self, frame: &Frame<F>, lo: V3<F>, uc: F, u: (F, F), live: F::M) -> Sample<F> {
         let mut s = Sample {
             wi: V3::zero(),
             weight: V3::zero(),
@@ -298,13 +349,19 @@ impl Bsdfs {
             eta: F::one(),
             valid: F::M::splat(false),
         };
-        for (kind, bits) in self.kinds(live.bits()) {
-            let k = match kind {
-                Kind::Diffuse => self.diffuse::<F>().sample(lo, u),
-                Kind::Pbr => self.pbr::<F>().sample(lo, uc, u),
-                Kind::Conductor => self.conductor::<F>().sample(lo, u),
-                Kind::Dielectric => self.dielectric::<F>().sample(lo, uc, u),
-                Kind::ThinDielectric => self.thin::<F>().sample(lo, uc),
+        let bits_live = live.bits();
+        for (i, &kind) in Kind::ALL.iter().enumerate() {
+            let bits = self.of_kind[i] & bits_live;
+            if bits == 0 {
+                continue;
+            }
+            let k = match (kind, &self.diffuse, &self.pbr, &self.conductor, &self.dielectric, &self.thin) {
+                (Kind::Diffuse, Some(b), ..) => b.sample(lo, u),
+                (Kind::Pbr, _, Some(b), ..) => b.sample(lo, uc, u),
+                (Kind::Conductor, _, _, Some(b), ..) => b.sample(lo, u),
+                (Kind::Dielectric, _, _, _, Some(b), _) => b.sample(lo, uc, u),
+                (Kind::ThinDielectric, .., Some(b)) => b.sample(lo, uc),
+                (Kind::Diffuse | Kind::Pbr | Kind::Conductor | Kind::Dielectric | Kind::ThinDielectric, ..) => continue,
             };
             s = Sample::select(F::M::from_bits(bits), k, s);
         }
@@ -335,19 +392,19 @@ impl Bsdf {
 
     /// f(wo, wi), without the cosine (world directions).
     pub fn f(&self, frame: &Frame<f32>, wo: Vec3, wi: Vec3) -> Vec3 {
-        self.one().eval(frame, frame.local(wo.into()), wi.into(), true).0.into()
+        self.one().load().eval(frame, frame.local(wo.into()), wi.into(), true).0.into()
     }
 
     /// The solid-angle density with which `sample_f` returns wi.
     pub fn pdf(&self, frame: &Frame<f32>, wo: Vec3, wi: Vec3) -> f32 {
-        self.one().eval(frame, frame.local(wo.into()), wi.into(), true).1
+        self.one().load().eval(frame, frame.local(wo.into()), wi.into(), true).1
     }
 
     /// Samples wi for `wo` with the 1D number `uc` (choosing a lobe) and the 2D number `u`;
     /// `None` when the sample carries no light.
     pub fn sample_f(&self, frame: &Frame<f32>, wo: Vec3, uc: f32, u: (f32, f32)) -> Option<BsdfSample> {
         let lo = frame.local(wo.into());
-        let s = self.one().sample(frame, lo, uc, u, true);
+        let s = self.one().load().sample(frame, lo, uc, u, true);
         let reflection = frame.local(s.wi).z * lo.z > 0.0;
         s.valid.then(|| BsdfSample {
             wi: s.wi.into(),

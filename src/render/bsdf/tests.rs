@@ -70,7 +70,7 @@ fn sample8(bsdfs: &[Bsdf; 8], wo: Vec3, uc: [f32; 8], u: [(f32, f32); 8]) -> Opt
             let fr = Frame::<F8>::new(V3::splat(Vec3::Z), V3::splat(Vec3::Z));
             let lo = fr.local(V3::splat(wo));
             let (u0, u1) = (F8::from_fn(|j| u[j].0), F8::from_fn(|j| u[j].1));
-            let s = b.sample(&fr, lo, F8::from_array(&uc), (u0, u1), Mask::splat(true));
+            let s = b.load::<F8>().sample(&fr, lo, F8::from_array(&uc), (u0, u1), Mask::splat(true));
             let (wi, weight, pdf) = (s.wi.lanes(), s.weight.lanes(), s.pdf.to_array());
             std::array::from_fn(|j| {
                 let reflection = wi[j].z * wo.z > 0.0;

@@ -32,12 +32,12 @@ use glam::Vec3;
 
 use super::super::Renderer;
 use super::super::accel::{Hit, offset_ray_origin};
-use super::super::bsdf::{Bsdfs, Frame};
-use super::super::interaction::{Interactions, interpolate_uvs};
+use super::super::bsdf::{BsdfLanes, Bsdfs, Frame};
+use super::super::interaction::{Hits, Interactions, interpolate_uvs};
 use super::super::light::LightCtx;
 use super::super::sampler::{FrameSampler, Sampler, StreamPosition};
 use super::{FirstHit, PathResult};
-use crate::simd::lanes::{self, MAX, Mask, Real, V3, lanes_of, power_heuristic};
+use crate::simd::lanes::{self, MAX, Mask, Real, Soa3, V3, lanes_of, power_heuristic};
 
 /// Surfaces a ray may pass through before it is given up (a stack of leaves).
 const MAX_ALPHA_CROSSINGS: u32 = 64;
@@ -122,21 +122,69 @@ impl<'a> Streams<'a> {
                 for at in &mut self.at {
                     *at = at.skip_ahead();
                 }
-                return v.map(|a| F::from_array(&a));
+                return lanes6(&v);
             }
             let dim = self.at[0].dim();
             if let Some(x8) = self.smp.vertex_x8(self.first, dim) {
                 for at in &mut self.at {
                     *at = at.advanced(3);
                 }
-                return x8.map(|a| F::from_array(&a));
+                return lanes6(&x8);
             }
         }
         for j in lanes_of(live) {
             let [(a, b), (c, d), (e, f)] = self.lane(j);
             (v[0][j], v[1][j], v[2][j], v[3][j], v[4][j], v[5][j]) = (a, b, c, d, e, f);
         }
-        v.map(|a| F::from_array(&a))
+        lanes6(&v)
+    }
+}
+
+/// Six lane arrays as lanes (no `array::map`: its closure would be compiled without the
+/// caller's AVX2).
+#[inline(always)]
+fn lanes6<F: Real>(v: &[[f32; MAX]; 6]) -> [F; 6] {
+    [
+        F::from_array(&v[0]),
+        F::from_array(&v[1]),
+        F::from_array(&v[2]),
+        F::from_array(&v[3]),
+        F::from_array(&v[4]),
+        F::from_array(&v[5]),
+    ]
+}
+
+/// A light sample per lane to take at a vertex: lane j samples light `ks[j]`, picked with
+/// probability `pmf`, with numbers `u`, where `live`.
+struct Nee<F: Real> {
+    ks: [u32; MAX],
+    pmf: F,
+    u: (F, F),
+    live: u32,
+}
+
+/// The stages of the path loop compiled as functions of their own at each width (the loop
+/// inlines everything else): the whole of a vertex in one function spilled its registers
+/// across the stack. At width 8 they are compiled with AVX2, which the lane type's
+/// operations need to inline.
+trait Stages: Real {
+    /// `Renderer::direct`.
+    fn direct(r: &Renderer, ctx: &LightCtx, at: &Vertex<Self>, nee: &Nee<Self>, time: &[f32; MAX]) -> V3<Self>;
+}
+
+impl Stages for f32 {
+    #[inline(always)]
+    fn direct(r: &Renderer, ctx: &LightCtx, at: &Vertex<f32>, nee: &Nee<f32>, time: &[f32; MAX]) -> V3<f32> {
+        r.direct(ctx, at, nee, time)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Stages for crate::simd::x8::F8 {
+    #[inline(always)]
+    fn direct(r: &Renderer, ctx: &LightCtx, at: &Vertex<Self>, nee: &Nee<Self>, time: &[f32; MAX]) -> V3<Self> {
+        // SAFETY: F8 values exist only below an `Avx2` proof (`li_avx2`).
+        unsafe { r.direct_avx2(ctx, at, nee, time) }
     }
 }
 
@@ -146,7 +194,7 @@ struct Vertex<'b, F: Real> {
     frame: Frame<F>,
     /// wo in the frame.
     lo: V3<F>,
-    bsdfs: &'b Bsdfs,
+    bsdfs: &'b BsdfLanes<F>,
     throughput: V3<F>,
 }
 
@@ -195,9 +243,24 @@ impl Renderer {
         self.li_lanes::<crate::simd::x8::F8>(rays, streams)
     }
 
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline(never)]
+    unsafe fn direct_avx2(
+        &self,
+        ctx: &LightCtx,
+        at: &Vertex<crate::simd::x8::F8>,
+        nee: &Nee<crate::simd::x8::F8>,
+        time: &[f32; MAX],
+    ) -> V3<crate::simd::x8::F8> {
+        self.direct(ctx, at, nee, time)
+    }
+
     /// The path loop, for the lanes 0..rays.n of width `F`.
     #[inline(always)]
-    fn li_lanes<F: Real>(&self, rays: &CameraRays, streams: &mut Streams) -> [PathResult; MAX] {
+    fn li_lanes<F: Stages>(&self, rays: &CameraRays, streams: &mut Streams) -> [PathResult; MAX] {
         let max_depth = self.settings.max_depth.unwrap_or(u32::MAX);
         let rr_depth = self.settings.rr_depth;
         let motion = self.moving();
@@ -221,19 +284,38 @@ impl Renderer {
             // This vertex's numbers are drawn before the rays are traced: they do not depend
             // on the hits, so the processor computes them while the traversals run.
             let [ulx, uly, mut uc, rr, ubx, uby] = streams.vertex::<F>(depth, live);
-            let mut hits = [None; MAX];
+            let mut hits = Hits::default();
             let mut dist = [0f32; MAX];
-            let (o, d) = (origin.lanes(), dir.lanes());
+            let mut found = 0u32;
+            let (o, d) = (origin.soa(), dir.soa());
             for j in lanes_of(live) {
-                let found = match &rays.hits {
-                    Some(h) if depth == 0 => h[j].map(|h| (h, h.t)),
-                    _ => self.trace(o[j], d[j], &mut |salt| streams.hash_1d(j, salt), time[j]),
-                };
-                if let Some((h, t)) = found {
-                    (hits[j], dist[j]) = (Some(h), t);
+                match &rays.hits {
+                    Some(h) if depth == 0 => {
+                        if let Some(h) = &h[j] {
+                            hits.set(j, h);
+                            dist[j] = h.t;
+                            found |= 1 << j;
+                        }
+                    }
+                    // Without alpha a ray stops at its first hit.
+                    _ if !self.has_alpha => {
+                        if let Some(h) = self.accel.intersect_at(o.get(j), d.get(j), f32::INFINITY, time[j]) {
+                            hits.set(j, &h);
+                            dist[j] = h.t;
+                            found |= 1 << j;
+                        }
+                    }
+                    _ => {
+                        if let Some((h, t)) =
+                            self.trace(o.get(j), d.get(j), &mut |salt| streams.hash_1d(j, salt), time[j])
+                        {
+                            hits.set(j, &h);
+                            dist[j] = t;
+                            found |= 1 << j;
+                        }
+                    }
                 }
             }
-            let found = lanes_of(live).filter(|&j| hits[j].is_some()).fold(0, |m, j| m | 1 << j);
             if live & !found != 0 {
                 self.escaped(&mut l, throughput, dir, prev_delta, prev_pdf, live & !found, time);
             }
@@ -256,7 +338,7 @@ impl Renderer {
             );
 
             // What the surfaces emit back along the rays (few lanes: each alone).
-            let (mut le, mut pdf_light, mut emits) = ([Vec3::ZERO; MAX], [0f32; MAX], 0u32);
+            let (mut le, mut pdf_light, mut emits) = (Soa3::ZERO, [0f32; MAX], 0u32);
             if lanes_of(live).any(|j| self.materials[si.material[j] as usize].emits()) {
                 let cos_out = si.cos_out.to_array();
                 for j in lanes_of(live) {
@@ -264,7 +346,8 @@ impl Renderer {
                     if e == Vec3::ZERO {
                         continue;
                     }
-                    (le[j], emits) = (e, emits | 1 << j);
+                    le.set(j, e);
+                    emits |= 1 << j;
                     if let Some(k) = self.lights.area_light_of(si.triangle[j]) {
                         pdf_light[j] = self.light_sampler.pmf(k as usize)
                             * self.lights.all[k as usize].pdf_hit(&ctx, dist[j], cos_out[j], time[j]);
@@ -273,7 +356,7 @@ impl Renderer {
             }
             if emits != 0 {
                 let w = F::select(prev_delta, one, power_heuristic(prev_pdf, F::from_array(&pdf_light)));
-                let add = l + throughput * V3::from_lanes(&le) * w;
+                let add = l + throughput * le.load() * w;
                 l = V3::select(F::M::from_bits(emits), add, l);
             }
             if depth + 1 >= max_depth {
@@ -287,14 +370,15 @@ impl Renderer {
             let wo = -dir;
             let mut ns = si.ns;
             if lanes_of(live).any(|j| self.materials[si.material[j] as usize].has_normal_map()) {
-                let (mut mapped, mut bits) = ([Vec3::ZERO; MAX], 0u32);
+                let (mut mapped, mut bits) = (Soa3::ZERO, 0u32);
                 for j in lanes_of(live) {
                     let mat = &self.materials[si.material[j] as usize];
                     if mat.has_normal_map() {
-                        (mapped[j], bits) = (mat.shading_normal(&si.lane(j)), bits | 1 << j);
+                        mapped.set(j, mat.shading_normal(&si.lane(j)));
+                        bits |= 1 << j;
                     }
                 }
-                ns = V3::select(F::M::from_bits(bits), V3::from_lanes(&mapped), ns);
+                ns = V3::select(F::M::from_bits(bits), mapped.load(), ns);
             }
             let cos_s = wo.dot(ns);
             let front = (cos_s.ne(zero) & cos_s.gt(zero)) | (cos_s.eq(zero) & si.cos_out.gt(zero));
@@ -319,13 +403,14 @@ impl Renderer {
             uc = F::from_array(&uc_a);
             let frame = Frame::new(ns, ng);
             if depth == 0 {
-                let n = ns.lanes();
+                let n = ns.soa();
                 for j in lanes_of(live) {
-                    first[j] = Some(FirstHit { albedo: bsdfs.lanes[j].albedo(), normal: n[j] });
+                    first[j] = Some(FirstHit { albedo: bsdfs.lanes[j].albedo(), normal: n.get(j) });
                 }
             }
             let lo = frame.local(wo);
-            let at = Vertex { p: si.p, frame, lo, bsdfs: &bsdfs, throughput };
+            let lanes = bsdfs.load::<F>();
+            let at = Vertex { p: si.p, frame, lo, bsdfs: &lanes, throughput };
 
             // Next-event estimation, where the BSDF is not a delta: the lights every vertex
             // samples (each with the same numbers: their estimates need not be independent),
@@ -333,7 +418,7 @@ impl Renderer {
             let nee = live & !bsdfs.delta;
             if nee != 0 {
                 for &k in self.light_sampler.every() {
-                    l = l + self.direct(&ctx, &at, &[k; MAX], one, (ulx, uly), nee, time);
+                    l = l + F::direct(self, &ctx, &at, &Nee { ks: [k; MAX], pmf: one, u: (ulx, uly), live: nee }, time);
                 }
                 if !self.light_sampler.is_empty() {
                     let (mut ks, mut pmf, mut u0) = ([0u32; MAX], [0f32; MAX], [0f32; MAX]);
@@ -342,12 +427,13 @@ impl Renderer {
                         let (k, p, u) = self.light_sampler.pick(ux[j]);
                         (ks[j], pmf[j], u0[j]) = (k as u32, p, u);
                     }
-                    l = l + self.direct(&ctx, &at, &ks, F::from_array(&pmf), (F::from_array(&u0), uly), nee, time);
+                    let nee = Nee { ks, pmf: F::from_array(&pmf), u: (F::from_array(&u0), uly), live: nee };
+                    l = l + F::direct(self, &ctx, &at, &nee, time);
                 }
             }
 
             // The bounce and Russian roulette.
-            let bs = bsdfs.sample(&frame, lo, uc, (ubx, uby), F::M::from_bits(live));
+            let bs = lanes.sample(&frame, lo, uc, (ubx, uby), F::M::from_bits(live));
             let mut go = bs.valid;
             prev_pdf = bs.pdf;
             prev_delta = bs.delta;
@@ -369,8 +455,8 @@ impl Renderer {
             origin = lanes::offset_ray_origin(si.p, V3::select(up, frame.ng, -frame.ng));
             dir = bs.wi;
         }
-        let radiance = l.lanes();
-        std::array::from_fn(|j| PathResult { radiance: radiance[j], first: first[j], hit: hit_any >> j & 1 != 0 })
+        let radiance = l.soa();
+        std::array::from_fn(|j| PathResult { radiance: radiance.get(j), first: first[j], hit: hit_any >> j & 1 != 0 })
     }
 
     /// Adds to `l`, in the lanes `escaped`, what their rays along `dir` with `throughput`
@@ -403,18 +489,10 @@ impl Renderer {
     /// probability `pmf` with numbers `u` at the vertices `at`: the radiance each scatters
     /// towards its `wo`, times the path's throughput (zero where the light is hidden or the
     /// lane is not live).
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn direct<F: Real>(
-        &self,
-        ctx: &LightCtx,
-        at: &Vertex<F>,
-        ks: &[u32; MAX],
-        pmf: F,
-        u: (F, F),
-        live: u32,
-        time: &[f32; MAX],
-    ) -> V3<F> {
+    fn direct<F: Real>(&self, ctx: &LightCtx, at: &Vertex<F>, nee: &Nee<F>, time: &[f32; MAX]) -> V3<F> {
+        let Nee { ks, pmf, u, live } = nee;
+        let (ks, pmf, u, live) = (ks, *pmf, *u, *live);
         let zero = F::zero();
         let ls = self.lights.sample::<F>(ctx, ks, at.p, u, live, time);
         let (f, bsdf_pdf) = at.bsdfs.eval(&at.frame, at.lo, ls.wi, F::M::from_bits(live) & ls.valid);
@@ -426,10 +504,16 @@ impl Renderer {
         // Shadow rays leave from the side they go to (transmission: the other side).
         let ng = at.frame.ng;
         let from = lanes::offset_ray_origin(at.p, V3::select(ls.wi.dot(ng).ge(zero), ng, -ng));
-        let (o, d, t) = (from.lanes(), ls.wi.lanes(), tmax.to_array());
+        let (o, d, t) = (from.soa(), ls.wi.soa(), tmax.to_array());
         let mut tr = [0f32; MAX];
         for j in lanes_of(ok.bits()) {
-            tr[j] = self.transmittance(o[j], d[j], t[j], time[j]);
+            tr[j] = if self.has_alpha {
+                self.transmittance(o.get(j), d.get(j), t[j], time[j])
+            } else if self.accel.occluded_at(o.get(j), d.get(j), t[j], time[j]) {
+                0.0
+            } else {
+                1.0
+            };
         }
         let tr = F::from_array(&tr);
         let pdf_l = pmf * ls.pdf;

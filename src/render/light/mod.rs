@@ -22,7 +22,7 @@ use super::material::Material;
 use crate::eval::World;
 use crate::eval::world::Motion;
 use crate::model::LightKind;
-use crate::simd::lanes::{MAX, Mask, Real, V3, lanes_of};
+use crate::simd::lanes::{MAX, Mask, Real, Soa3, V3, lanes_of};
 
 /// An emissive triangle.
 #[derive(Debug, Clone, Copy)]
@@ -128,6 +128,11 @@ enum Kind {
     Image,
 }
 
+impl Kind {
+    /// Every kind, in the order of their discriminants.
+    const ALL: [Kind; 7] = [Kind::Area, Kind::Point, Kind::Spot, Kind::Distant, Kind::Sun, Kind::Constant, Kind::Image];
+}
+
 impl Light {
     /// At infinity: found by rays that escape (`le`).
     pub fn is_infinite(&self) -> bool {
@@ -207,7 +212,8 @@ impl Light {
 
 impl Lights {
     /// Lane j's light, `ks[j]`, at its time: a reference to `all`, or to the lane's entry of
-    /// `moved` where the light moves during the shutter.
+    /// `moved` where the light moves during the shutter; and per kind (`Kind::ALL`'s order)
+    /// the lanes whose light is of it.
     #[inline(always)]
     fn lanes_of_lights<'a>(
         &'a self,
@@ -215,8 +221,8 @@ impl Lights {
         live: u32,
         time: &[f32; MAX],
         moved: &'a mut [Option<Light>; MAX],
-    ) -> [Option<&'a Light>; MAX] {
-        let mut out = [None; MAX];
+    ) -> ([Option<&'a Light>; MAX], [u32; Kind::ALL.len()]) {
+        let (mut out, mut of_kind) = ([None; MAX], [0u32; Kind::ALL.len()]);
         if !self.moving.is_empty() {
             for j in lanes_of(live) {
                 if let Cow::Owned(l) = self.at(ks[j] as usize, time[j]) {
@@ -225,9 +231,11 @@ impl Lights {
             }
         }
         for j in lanes_of(live) {
-            out[j] = Some(moved[j].as_ref().unwrap_or(&self.all[ks[j] as usize]));
+            let l = moved[j].as_ref().unwrap_or(&self.all[ks[j] as usize]);
+            of_kind[l.kind() as usize] |= 1 << j;
+            out[j] = Some(l);
         }
-        out
+        (out, of_kind)
     }
 
     /// Samples, in each lane of `live`, light `ks[j]` arriving at `p` with the 2D number `u`,
@@ -244,7 +252,7 @@ impl Lights {
         time: &[f32; MAX],
     ) -> LightSamples<F> {
         let mut moved = [const { None }; MAX];
-        let lights = self.lanes_of_lights(ks, live, time, &mut moved);
+        let (lights, of_kind) = self.lanes_of_lights(ks, live, time, &mut moved);
         let light = |j: usize| lights[j];
         let mut s = LightSamples {
             wi: V3::zero(),
@@ -254,11 +262,11 @@ impl Lights {
             delta: F::M::splat(false),
             valid: F::M::splat(false),
         };
-        let mut rest = live;
-        while rest != 0 {
-            let kind = light(rest.trailing_zeros() as usize).map_or(Kind::Area, Light::kind);
-            let bits = lanes_of(rest).filter(|&j| light(j).map(Light::kind) == Some(kind)).fold(0, |m, j| m | 1 << j);
-            rest &= !bits;
+        for (i, &kind) in Kind::ALL.iter().enumerate() {
+            let bits = of_kind[i];
+            if bits == 0 {
+                continue;
+            }
             let k = match kind {
                 Kind::Area => sample_area(ctx, &|j| light(j), p, u, bits, time),
                 Kind::Point | Kind::Spot => sample_point_spot(&|j| light(j), p, bits),
@@ -313,7 +321,7 @@ impl Lights {
     pub fn le_pdf<F: Real>(&self, k: u32, dir: V3<F>, live: u32, with_pdf: u32, time: &[f32; MAX]) -> (V3<F>, F) {
         let ks = [k; MAX];
         let mut moved = [const { None }; MAX];
-        let lights = self.lanes_of_lights(&ks, live, time, &mut moved);
+        let (lights, _) = self.lanes_of_lights(&ks, live, time, &mut moved);
         let light = |j: usize| lights[j];
         let Some(first) = light(live.trailing_zeros() as usize) else { return (V3::zero(), F::zero()) };
         match first.kind() {
@@ -336,13 +344,15 @@ impl Lights {
                 (radiance, F::splat(1.0 / (4.0 * PI)))
             }
             Kind::Image => {
-                let (d, mut le, mut pdf) = (dir.lanes(), [Vec3::ZERO; MAX], [0f32; MAX]);
+                let (d, mut le, mut pdf) = (dir.soa(), Soa3::ZERO, [0f32; MAX]);
                 for j in lanes_of(live) {
                     if let Some(Light::Image(e)) = light(j) {
-                        (le[j], pdf[j]) = if with_pdf >> j & 1 != 0 { e.le_pdf(d[j]) } else { (e.le(d[j]), 0.0) };
+                        let (l, p) = if with_pdf >> j & 1 != 0 { e.le_pdf(d.get(j)) } else { (e.le(d.get(j)), 0.0) };
+                        le.set(j, l);
+                        pdf[j] = p;
                     }
                 }
-                (V3::from_lanes(&le), F::from_array(&pdf))
+                (le.load(), F::from_array(&pdf))
             }
             Kind::Area | Kind::Point | Kind::Spot | Kind::Distant => (V3::zero(), F::zero()),
         }
@@ -360,12 +370,23 @@ fn sample_area<'a, F: Real>(
     bits: u32,
     time: &[f32; MAX],
 ) -> LightSamples<F> {
-    let mut tri = [[Vec3::ZERO; MAX]; 4];
+    let mut tri = [Soa3::ZERO; 4];
     let (mut area, mut two_sided) = ([0f32; MAX], 0u32);
     for j in lanes_of(bits) {
         if let Some(Light::Area(a)) = light(j) {
-            let m = ctx.area_at(a, time[j]);
-            (tri[0][j], tri[1][j], tri[2][j], tri[3][j], area[j]) = (m.p[0], m.p[1], m.p[2], m.normal, m.area);
+            let moved;
+            let m = match ctx.motion {
+                None => a,
+                Some(_) => {
+                    moved = ctx.area_at(a, time[j]);
+                    &moved
+                }
+            };
+            for (t, p) in tri.iter_mut().zip(m.p) {
+                t.set(j, p);
+            }
+            tri[3].set(j, m.normal);
+            area[j] = m.area;
             two_sided |= (a.two_sided as u32) << j;
         }
     }
@@ -376,24 +397,24 @@ fn sample_area<'a, F: Real>(
     let b0 = F::select(first_lt, h1, u1 - h2);
     let b1 = F::select(first_lt, u2 - h1, h2);
     let b2 = c(1.0) - b0 - b1;
-    let q = V3::from_lanes(&tri[0]) * b0 + V3::from_lanes(&tri[1]) * b1 + V3::from_lanes(&tri[2]) * b2;
+    let q = tri[0].load() * b0 + tri[1].load() * b1 + tri[2].load() * b2;
     let to = q - p;
     let dist2 = to.length_squared();
     let dist = dist2.sqrt();
     let wi = to / dist;
-    let cos_l = -wi.dot(V3::from_lanes(&tri[3]));
+    let cos_l = -wi.dot(tri[3].load());
     let pdf = dist2 / (cos_l.abs() * F::from_array(&area));
     let facing = cos_l.gt(c(0.0)) | (F::M::from_bits(two_sided) & cos_l.lt(c(0.0)));
     let valid = !dist.le(c(0.0)) & facing & pdf.is_finite();
     // The radiance at the point (a texture's, a lane at a time).
     let (b0a, b1a, b2a) = (b0.to_array(), b1.to_array(), b2.to_array());
-    let mut li = [Vec3::ZERO; MAX];
+    let mut li = Soa3::ZERO;
     for j in lanes_of(bits) {
         if let Some(Light::Area(a)) = light(j) {
-            li[j] = a.radiance.unwrap_or_else(|| area_radiance(ctx, a, [b0a[j], b1a[j], b2a[j]]));
+            li.set(j, a.radiance.unwrap_or_else(|| area_radiance(ctx, a, [b0a[j], b1a[j], b2a[j]])));
         }
     }
-    let li = V3::from_lanes(&li);
+    let li = li.load();
     LightSamples { wi, dist, li, pdf, delta: F::M::splat(false), valid }
 }
 
@@ -401,28 +422,34 @@ fn sample_area<'a, F: Real>(
 /// falloff).
 #[inline(always)]
 fn sample_point_spot<'a, F: Real>(light: &dyn Fn(usize) -> Option<&'a Light>, p: V3<F>, bits: u32) -> LightSamples<F> {
-    let (mut pos, mut intensity, mut axis) = ([Vec3::ZERO; MAX], [Vec3::ZERO; MAX], [Vec3::ZERO; MAX]);
+    let (mut pos, mut intensity, mut axis) = (Soa3::ZERO, Soa3::ZERO, Soa3::ZERO);
     let (mut cos_inner, mut cos_outer, mut spot) = ([0f32; MAX], [0f32; MAX], 0u32);
     for j in lanes_of(bits) {
         match light(j) {
-            Some(Light::Point { position, intensity: i }) => (pos[j], intensity[j]) = (*position, *i),
+            Some(Light::Point { position, intensity: i }) => {
+                pos.set(j, *position);
+                intensity.set(j, *i);
+            }
             Some(Light::Spot { position, direction, intensity: i, cos_inner: ci, cos_outer: co }) => {
-                (pos[j], intensity[j], axis[j], cos_inner[j], cos_outer[j]) = (*position, *i, *direction, *ci, *co);
+                pos.set(j, *position);
+                intensity.set(j, *i);
+                axis.set(j, *direction);
+                (cos_inner[j], cos_outer[j]) = (*ci, *co);
                 spot |= 1 << j;
             }
             _ => {}
         }
     }
-    let to = V3::from_lanes(&pos) - p;
+    let to = pos.load() - p;
     let d2 = to.length_squared();
     let dist = d2.sqrt();
     let wi = to / dist;
-    let intensity = V3::from_lanes(&intensity);
+    let intensity = intensity.load();
     let point_li = intensity / d2;
     let mut valid = dist.gt(F::zero());
     let mut li = point_li;
     if spot != 0 {
-        let fall = spot_falloff(-wi.dot(V3::from_lanes(&axis)), F::from_array(&cos_inner), F::from_array(&cos_outer));
+        let fall = spot_falloff(-wi.dot(axis.load()), F::from_array(&cos_inner), F::from_array(&cos_outer));
         let is_spot = F::M::from_bits(spot);
         li = V3::select(is_spot, intensity * (fall / d2), point_li);
         valid = valid & !(is_spot & !fall.gt(F::zero()));
@@ -462,19 +489,21 @@ fn sample_image<'a, F: Real>(
     bits: u32,
 ) -> LightSamples<F> {
     let (a, b) = (u1.to_array(), u2.to_array());
-    let (mut wi, mut pdf, mut li, mut valid) = ([Vec3::Z; MAX], [0f32; MAX], [Vec3::ZERO; MAX], 0u32);
+    let (mut wi, mut pdf, mut li, mut valid) = (Soa3::splat(Vec3::Z), [0f32; MAX], Soa3::ZERO, 0u32);
     for j in lanes_of(bits) {
         if let Some(Light::Image(e)) = light(j)
             && let Some((w, p, l)) = e.sample((a[j], b[j]))
         {
-            (wi[j], pdf[j], li[j]) = (w, p, l);
+            wi.set(j, w);
+            li.set(j, l);
+            pdf[j] = p;
             valid |= 1 << j;
         }
     }
     LightSamples {
-        wi: V3::from_lanes(&wi),
+        wi: wi.load(),
         dist: F::splat(f32::INFINITY),
-        li: V3::from_lanes(&li),
+        li: li.load(),
         pdf: F::from_array(&pdf),
         delta: F::M::splat(false),
         valid: F::M::from_bits(valid),

@@ -44,6 +44,9 @@ pub struct Material {
     normal_map: Option<NormalMap>,
     alpha: Alpha,
     two_sided: bool,
+    /// What `bsdf` returns, where that is the same at every hit seen on a side it scatters
+    /// (no texture, no choice of layer, no side-dependent index), made once.
+    fixed: Option<Option<Bsdf>>,
 }
 
 impl Material {
@@ -64,7 +67,7 @@ impl Material {
             Some(t) if m.emission != Vec3::ZERO => m.emission * texture::mean(&t.texture).truncate(),
             _ => m.emission,
         };
-        Material {
+        let mut mat = Material {
             kind,
             mean_emission,
             emission: m.emission,
@@ -73,7 +76,18 @@ impl Material {
             normal_map: m.normal_map.clone(),
             alpha: m.alpha,
             two_sided: m.two_sided,
+            fixed: None,
+        };
+        let fixed = match &mat.kind {
+            Kind::Diffuse { texture: None, .. } | Kind::Conductor(_) => true,
+            Kind::Pbr(p) => p.base_texture.is_none() && p.metallic_roughness_texture.is_none() && p.transmission <= 0.0,
+            // A dielectric's index depends on the side; a texture on the point.
+            Kind::Diffuse { texture: Some(_), .. } | Kind::Dielectric { .. } | Kind::ThinDielectric { .. } => false,
+        };
+        if fixed {
+            mat.fixed = Some(mat.bsdf(Vec2::ZERO, Vec2::ZERO, false, true, &mut 0.5));
         }
+        mat
     }
 
     /// Emitted radiance at texture coordinates (uv0, uv1), towards the emitting side(s).
@@ -194,10 +208,15 @@ impl Material {
     /// or `None` where the surface scatters nothing (the back of a one-sided surface, a black
     /// material). `uc` is the sample's lobe number: a stochastic choice between layers (glTF
     /// transmission) consumes part of it and rescales the rest for the BSDF.
-    #[inline]
+    // Inlined into the path loop: called, it returned its result through the stack, and the
+    // caller's wide load of it stalled on the callee's narrow stores (store forwarding).
+    #[inline(always)]
     pub fn bsdf(&self, uv0: Vec2, uv1: Vec2, has_uv: bool, front: bool, uc: &mut f32) -> Option<Bsdf> {
         if !front && !self.scatters_behind() {
             return None;
+        }
+        if let Some(b) = self.fixed {
+            return b;
         }
         let bsdf = match &self.kind {
             Kind::Diffuse { albedo, texture } => {
