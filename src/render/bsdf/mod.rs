@@ -29,7 +29,7 @@ pub use dielectric::{Dielectric, ThinDielectric};
 pub use diffuse::Diffuse;
 pub use pbr::Pbr;
 
-use crate::simd::lanes::{MAX, Mask, Real, Select, Soa3, V3, lanes_of};
+use crate::simd::lanes::{MAX, Mask, Real, Select, Soa3, V3};
 
 /// What kind of scattering a BSDF does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -145,9 +145,6 @@ impl Kind {
 }
 
 impl Bsdf {
-    /// A lane with no BSDF (its results are never used).
-    pub const NONE: Bsdf = Bsdf::Diffuse(Diffuse { albedo: V3 { x: 0.0, y: 0.0, z: 0.0 } });
-
     pub fn flags(&self) -> BsdfFlags {
         match self {
             Bsdf::Diffuse(_) => BsdfFlags::DIFFUSE_REFLECTION,
@@ -181,113 +178,112 @@ impl Bsdf {
 }
 
 /// The BSDFs of a set of lanes, one per lane, evaluated and sampled together: each kind
-/// present among the lanes once, its parameters gathered from the lanes that have it, its
-/// result selected into theirs (Mitsuba 3's masked dispatch over a BSDF array). At width 1 that
-/// is the lane's own BSDF, computed as written.
+/// present among the lanes once, its parameters in the lanes that have it, its result
+/// selected into theirs (Mitsuba 3's masked dispatch over a BSDF array). At width 1 that is
+/// the lane's own BSDF, computed as written. A lane's BSDF is scattered into its kind's lane
+/// arrays when it is set, a field at a time, and loaded into lanes once (`load`).
 pub struct Bsdfs {
-    pub lanes: [Bsdf; MAX],
     /// The lanes whose BSDF is a delta one (no light sampling there).
     pub delta: u32,
     /// Per kind (`Kind::ALL`'s order), the lanes that have it.
     of_kind: [u32; Kind::ALL.len()],
+    /// Diffuse albedo; glTF base colour, metallic, roughness, f0, multiple scattering;
+    /// conductor η and k, alpha; dielectric η and alpha; thin dielectric η and tint.
+    albedo: Soa3,
+    base: Soa3,
+    pbr: [[f32; MAX]; 3],
+    multiscatter: u32,
+    cond: [Soa3; 2],
+    cond_alpha: [f32; MAX],
+    diel: [[f32; MAX]; 2],
+    thin_eta: [f32; MAX],
+    tint: Soa3,
 }
 
 impl Bsdfs {
     /// No lane has a BSDF yet.
     #[inline(always)]
     pub fn empty() -> Bsdfs {
-        Bsdfs { lanes: [Bsdf::NONE; MAX], delta: 0, of_kind: [0; Kind::ALL.len()] }
+        Bsdfs {
+            delta: 0,
+            of_kind: [0; Kind::ALL.len()],
+            albedo: Soa3::ZERO,
+            base: Soa3::ZERO,
+            pbr: [[0.0; MAX]; 3],
+            multiscatter: 0,
+            cond: [Soa3::ZERO; 2],
+            cond_alpha: [0.0; MAX],
+            diel: [[1.0; MAX], [0.0; MAX]],
+            thin_eta: [1.0; MAX],
+            tint: Soa3::ZERO,
+        }
     }
 
     /// Lane j's BSDF is `b`.
     #[inline(always)]
-    pub fn set(&mut self, j: usize, b: Bsdf) {
+    pub fn set(&mut self, j: usize, b: &Bsdf) {
         self.delta |= (b.flags().delta as u32) << j;
         self.of_kind[b.kind() as usize] |= 1 << j;
-        self.lanes[j] = b;
+        match b {
+            Bsdf::Diffuse(d) => self.albedo.set(j, d.albedo.into()),
+            Bsdf::Pbr(p) => {
+                self.base.set(j, p.base_color.into());
+                (self.pbr[0][j], self.pbr[1][j], self.pbr[2][j]) = (p.metallic, p.roughness, p.f0);
+                self.multiscatter |= (p.multiscatter as u32) << j;
+            }
+            Bsdf::Conductor(c) => {
+                self.cond[0].set(j, c.eta.into());
+                self.cond[1].set(j, c.k.into());
+                self.cond_alpha[j] = c.alpha;
+            }
+            Bsdf::Dielectric(d) => (self.diel[0][j], self.diel[1][j]) = (d.eta, d.alpha),
+            Bsdf::ThinDielectric(t) => {
+                self.thin_eta[j] = t.eta;
+                self.tint.set(j, t.tint.into());
+            }
+        }
     }
 
-    /// The lanes' BSDFs in lanes of `F`: each kind present gathered once, for the vertex's
-    /// evaluations and its sample.
+    /// The lanes' BSDFs in lanes of `F`: each kind present, for the vertex's evaluations and
+    /// its sample.
     #[inline(always)]
     pub fn load<F: Real>(&self) -> BsdfLanes<F> {
         // (`if`, not `bool::then`: a closure is compiled without the caller's AVX2.)
-        let k = |kind: Kind| self.of_kind[kind as usize];
+        let has = |kind: Kind| self.of_kind[kind as usize] != 0;
         BsdfLanes {
-            diffuse: if k(Kind::Diffuse) != 0 { Some(self.diffuse(k(Kind::Diffuse))) } else { None },
-            pbr: if k(Kind::Pbr) != 0 { Some(self.pbr(k(Kind::Pbr))) } else { None },
-            conductor: if k(Kind::Conductor) != 0 { Some(self.conductor(k(Kind::Conductor))) } else { None },
-            dielectric: if k(Kind::Dielectric) != 0 { Some(self.dielectric(k(Kind::Dielectric))) } else { None },
-            thin: if k(Kind::ThinDielectric) != 0 { Some(self.thin(k(Kind::ThinDielectric))) } else { None },
+            diffuse: if has(Kind::Diffuse) { Some(Diffuse { albedo: self.albedo.load() }) } else { None },
+            pbr: if has(Kind::Pbr) {
+                Some(Pbr {
+                    base_color: self.base.load(),
+                    metallic: F::from_array(&self.pbr[0]),
+                    roughness: F::from_array(&self.pbr[1]),
+                    f0: F::from_array(&self.pbr[2]),
+                    multiscatter: F::M::from_bits(self.multiscatter),
+                })
+            } else {
+                None
+            },
+            conductor: if has(Kind::Conductor) {
+                Some(Conductor {
+                    eta: self.cond[0].load(),
+                    k: self.cond[1].load(),
+                    alpha: F::from_array(&self.cond_alpha),
+                })
+            } else {
+                None
+            },
+            dielectric: if has(Kind::Dielectric) {
+                Some(Dielectric { eta: F::from_array(&self.diel[0]), alpha: F::from_array(&self.diel[1]) })
+            } else {
+                None
+            },
+            thin: if has(Kind::ThinDielectric) {
+                Some(ThinDielectric { eta: F::from_array(&self.thin_eta), tint: self.tint.load() })
+            } else {
+                None
+            },
             of_kind: self.of_kind,
         }
-    }
-
-    #[inline(always)]
-    fn diffuse<F: Real>(&self, bits: u32) -> Diffuse<F> {
-        let mut albedo = Soa3::ZERO;
-        for j in lanes_of(bits) {
-            if let Bsdf::Diffuse(d) = &self.lanes[j] {
-                albedo.set(j, d.albedo.into());
-            }
-        }
-        Diffuse { albedo: albedo.load() }
-    }
-
-    #[inline(always)]
-    fn pbr<F: Real>(&self, bits: u32) -> Pbr<F> {
-        let (mut base, mut metallic, mut roughness, mut f0, mut ms) =
-            (Soa3::ZERO, [0.0; MAX], [0.0; MAX], [0.0; MAX], 0);
-        for j in lanes_of(bits) {
-            if let Bsdf::Pbr(p) = &self.lanes[j] {
-                base.set(j, p.base_color.into());
-                (metallic[j], roughness[j], f0[j]) = (p.metallic, p.roughness, p.f0);
-                ms |= (p.multiscatter as u32) << j;
-            }
-        }
-        Pbr {
-            base_color: base.load(),
-            metallic: F::from_array(&metallic),
-            roughness: F::from_array(&roughness),
-            f0: F::from_array(&f0),
-            multiscatter: F::M::from_bits(ms),
-        }
-    }
-
-    #[inline(always)]
-    fn conductor<F: Real>(&self, bits: u32) -> Conductor<F> {
-        let (mut eta, mut k, mut alpha) = (Soa3::ZERO, Soa3::ZERO, [0.0; MAX]);
-        for j in lanes_of(bits) {
-            if let Bsdf::Conductor(c) = &self.lanes[j] {
-                eta.set(j, c.eta.into());
-                k.set(j, c.k.into());
-                alpha[j] = c.alpha;
-            }
-        }
-        Conductor { eta: eta.load(), k: k.load(), alpha: F::from_array(&alpha) }
-    }
-
-    #[inline(always)]
-    fn dielectric<F: Real>(&self, bits: u32) -> Dielectric<F> {
-        let (mut eta, mut alpha) = ([1.0; MAX], [0.0; MAX]);
-        for j in lanes_of(bits) {
-            if let Bsdf::Dielectric(d) = &self.lanes[j] {
-                (eta[j], alpha[j]) = (d.eta, d.alpha);
-            }
-        }
-        Dielectric { eta: F::from_array(&eta), alpha: F::from_array(&alpha) }
-    }
-
-    #[inline(always)]
-    fn thin<F: Real>(&self, bits: u32) -> ThinDielectric<F> {
-        let (mut eta, mut tint) = ([1.0; MAX], Soa3::ZERO);
-        for j in lanes_of(bits) {
-            if let Bsdf::ThinDielectric(t) = &self.lanes[j] {
-                eta[j] = t.eta;
-                tint.set(j, t.tint.into());
-            }
-        }
-        ThinDielectric { eta: F::from_array(&eta), tint: tint.load() }
     }
 }
 
@@ -386,7 +382,7 @@ pub struct BsdfSample {
 impl Bsdf {
     fn one(self) -> Bsdfs {
         let mut b = Bsdfs::empty();
-        b.set(0, self);
+        b.set(0, &self);
         b
     }
 

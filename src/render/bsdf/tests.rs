@@ -65,7 +65,7 @@ fn sample8(bsdfs: &[Bsdf; 8], wo: Vec3, uc: [f32; 8], u: [(f32, f32); 8]) -> Opt
         fn go(bsdfs: &[Bsdf; 8], wo: Vec3, uc: [f32; 8], u: [(f32, f32); 8]) -> [Option<BsdfSample>; 8] {
             let mut b = Bsdfs::empty();
             for (j, x) in bsdfs.iter().enumerate() {
-                b.set(j, *x);
+                b.set(j, x);
             }
             let fr = Frame::<F8>::new(V3::splat(Vec3::Z), V3::splat(Vec3::Z));
             let lo = fr.local(V3::splat(wo));
@@ -374,5 +374,13 @@ fn multiscatter_restores_the_rough_metals_energy() {
             e[0],
             e[1]
         );
+    }
+}
+
+#[test]
+fn the_kinds_are_listed_in_the_order_of_their_discriminants() {
+    // `Bsdfs` keeps a lane mask per kind at index `kind as usize`.
+    for (i, k) in Kind::ALL.iter().enumerate() {
+        assert_eq!(*k as usize, i, "{k:?}");
     }
 }

@@ -386,13 +386,17 @@ impl Renderer {
             let ng = V3::select(wo.dot(si.ng).ge(zero), si.ng, -si.ng);
             let mut uc_a = uc.to_array();
             let mut bsdfs = Bsdfs::empty();
+            let mut albedo = Soa3::ZERO;
             let mut scatters = 0u32;
             let front_bits = front.bits();
             for j in lanes_of(live) {
                 let mat = &self.materials[si.material[j] as usize];
                 let front = front_bits >> j & 1 != 0;
                 if let Some(b) = mat.bsdf(si.uv0[j], si.uv1[j], si.has_uv[j], front, &mut uc_a[j]) {
-                    bsdfs.set(j, b);
+                    bsdfs.set(j, &b);
+                    if depth == 0 {
+                        albedo.set(j, b.albedo());
+                    }
                     scatters |= 1 << j;
                 }
             }
@@ -405,7 +409,7 @@ impl Renderer {
             if depth == 0 {
                 let n = ns.soa();
                 for j in lanes_of(live) {
-                    first[j] = Some(FirstHit { albedo: bsdfs.lanes[j].albedo(), normal: n.get(j) });
+                    first[j] = Some(FirstHit { albedo: albedo.get(j), normal: n.get(j) });
                 }
             }
             let lo = frame.local(wo);

@@ -680,3 +680,16 @@ impl Lights {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_kinds_are_listed_in_the_order_of_their_discriminants() {
+        // `Lights::sample` keeps a lane mask per kind at index `kind as usize`.
+        for (i, k) in Kind::ALL.iter().enumerate() {
+            assert_eq!(*k as usize, i, "{k:?}");
+        }
+    }
+}
