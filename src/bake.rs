@@ -102,78 +102,232 @@ fn write_id_map(scene: &Scene) -> Result<PathBuf, BakeError> {
     Ok(path)
 }
 
+/// The frames of `opts` still to render (`--skip-existing` leaves out those on disk).
+fn pending_frames(scene: &Scene, opts: &BakeOptions) -> Vec<i64> {
+    opts.frames
+        .iter()
+        .copied()
+        .filter(|&f| !(opts.skip_existing && frame_files(scene, f).iter().all(|(_, p)| p.is_file())))
+        .collect()
+}
+
+/// The progress bars: frames done, and the current frame's samples.
+struct Progress {
+    all: ProgressBar,
+    one: ProgressBar,
+    samples_per_frame: u64,
+    _multi: MultiProgress,
+}
+
+impl Progress {
+    fn new(quiet: bool, frames: usize, samples_per_frame: u64) -> Progress {
+        let multi = MultiProgress::with_draw_target(if quiet {
+            ProgressDrawTarget::hidden()
+        } else {
+            ProgressDrawTarget::stderr()
+        });
+        let all = multi.add(ProgressBar::new(frames as u64));
+        all.set_style(
+            ProgressStyle::with_template("{prefix:>6} [{bar:30}] {pos}/{len} frames  {elapsed} elapsed, ETA {eta}")
+                .expect("a valid template")
+                .progress_chars("=> "),
+        );
+        all.set_prefix("bake");
+        let one = multi.add(ProgressBar::new(samples_per_frame));
+        one.set_style(
+            ProgressStyle::with_template("{prefix:>6} [{bar:30}] {percent:>3}%  {msg}")
+                .expect("a valid template")
+                .progress_chars("=> "),
+        );
+        Progress { all, one, samples_per_frame, _multi: multi }
+    }
+
+    /// Renders frame `f` with `render(on_tile)`, the bar following its tiles.
+    fn frame<T>(&self, f: i64, render: impl FnOnce(&(dyn Fn(u64) + Sync)) -> T) -> T {
+        self.one.set_prefix(format!("f{f}"));
+        self.one.reset();
+        let done = AtomicU64::new(0);
+        let frame_start = Instant::now();
+        let on_tile = |n: u64| {
+            let d = done.fetch_add(n, Ordering::Relaxed) + n;
+            self.one.set_position(d);
+            let secs = frame_start.elapsed().as_secs_f64().max(1e-9);
+            self.one.set_message(format!("{:.2} Msamples/s", d as f64 / secs / 1e6));
+        };
+        let out = render(&on_tile);
+        // Adaptive sampling takes fewer samples than the bar's length: the frame is done.
+        self.one.set_position(self.samples_per_frame);
+        out
+    }
+
+    fn finish(&self) {
+        self.one.finish_and_clear();
+        self.all.finish_and_clear();
+    }
+}
+
+/// A frame's renderer, evaluated and built (or refitted) from the last frame's where it can
+/// be: a static scene builds one world and one BVH for every frame; one where only the
+/// camera or materials move keeps its BVH and gets a new world per frame; one whose
+/// geometry moves gets the frame-0 tree refitted per frame (see `accel::refit`).
+struct Worlds<'a> {
+    scene: &'a Scene,
+    settings: render::Settings,
+    renderer: Option<Renderer>,
+    trees: FrameTrees,
+}
+
+impl<'a> Worlds<'a> {
+    fn new(scene: &'a Scene) -> Worlds<'a> {
+        Worlds {
+            scene,
+            settings: render::Settings::new(&scene.render, &scene.output),
+            renderer: None,
+            trees: FrameTrees::new(),
+        }
+    }
+
+    /// The renderer of frame `f`, and the meshes written for `--export-geometry` (from the
+    /// same evaluation).
+    fn at(&mut self, f: i64, export_geometry: Option<&str>) -> Result<(&Renderer, usize), BakeError> {
+        let scene = self.scene;
+        let new_world = !(scene.animation.is_static() && self.renderer.is_some());
+        let mut meshes = 0;
+        if new_world || export_geometry.is_some() {
+            let pose = crate::eval::pose(scene, scene.frame_time(f));
+            let deformed = deform_all(scene, &pose);
+            if let Some(pattern) = export_geometry {
+                meshes = output::geometry::write_sample(&scene.objects, &deformed, pattern, f)?.len();
+            }
+            if new_world {
+                let mut world = World::from_pose(scene, &pose, &deformed);
+                world.motion = shutter_motion(scene, f);
+                let r = self.build(world).with_layers(&scene.output.aovs);
+                // The motion AOV needs the vertices and camera of the neighbouring frames.
+                let wants_flow = scene.output.aovs.contains(&crate::model::Aov::Motion);
+                let neighbour = |g: i64| vertices_and_camera(scene, g);
+                self.renderer = Some(if wants_flow { r.with_flow(neighbour(f - 1), neighbour(f + 1)) } else { r });
+            }
+        }
+        Ok((self.renderer.as_ref().expect("built above"), meshes))
+    }
+
+    /// A renderer for `world`, with the last frame's tree kept or refitted where it can be.
+    fn build(&mut self, world: World) -> Renderer {
+        let (scene, settings) = (self.scene, self.settings);
+        match (self.renderer.take(), scene.animation.geometry_is_static()) {
+            (None, true) => Renderer::new(world, settings),
+            (Some(r), true) => Renderer::with_accel(world, settings, r.into_accel()),
+            // Triangles moving during the shutter: a motion tree of this frame.
+            (_, false) if world.geometry_moves() => {
+                let bvh = Renderer::build_accel(&world);
+                Renderer::with_accel(world, settings, bvh)
+            }
+            (previous, false) => {
+                let tris = world.triangle_positions();
+                let previous = previous.map(Renderer::into_accel);
+                let bvh = self.trees.tree_for(&tris, previous, || World::at_frame(scene, 0).triangle_positions());
+                Renderer::with_accel(world, settings, bvh)
+            }
+        }
+    }
+}
+
+/// Frame `f`'s post passes, corner list and files to encode.
+fn post_and_encode(
+    scene: &Scene,
+    f: i64,
+    frame: crate::render::film::Frame,
+    display: DisplaySettings,
+) -> Result<Vec<(PathBuf, Encode)>, BakeError> {
+    let out = pipeline::process(&scene.post, &frame.image, frame.albedo.as_ref(), frame.normal.as_ref(), display)?;
+    if let Some(pat) = &scene.output.corners {
+        let json =
+            serde_json::json!({"frame": f, "count": out.findings.corners.len(), "corners": out.findings.corners});
+        let path = output::pattern::expand(pat, f)?;
+        let text = serde_json::to_string_pretty(&json).expect("JSON of numbers");
+        output::write_atomic(std::path::Path::new(&path), text.as_bytes())?;
+    }
+    // What runs in parallel (the PNG's display values) runs here, in rayon's pool; the
+    // writer thread only compresses and writes.
+    let exr = Arc::new((out.film, frame.layers));
+    let mut job = Vec::new();
+    for (fmt, path) in frame_files(scene, f) {
+        let encode = match fmt {
+            ImageFormat::Png => Encode::Png(match &out.display {
+                Some(d) => output::png_image_u8(d)?,
+                None => output::png_image(&exr.0, scene.output.png_depth, display)?,
+            }),
+            ImageFormat::Exr => Encode::Exr(exr.clone(), scene.output.exr_precision),
+        };
+        job.push((path, encode));
+    }
+    Ok(job)
+}
+
+/// The writer thread's end of the frame loop: frame f's files are compressed and written
+/// there while frame f + 1 renders (PNG compression is serial, and a write waits now and
+/// then for the file system's journal). One frame is in flight at a time (the loop takes a
+/// frame's result before it hands over the next), so a failed write stops the bake one frame
+/// later, and the frames on disk are still a prefix of those rendered.
+struct Writer {
+    jobs: std::sync::mpsc::Sender<Vec<(PathBuf, Encode)>>,
+    written: std::sync::mpsc::Receiver<Result<Vec<PathBuf>, OutputError>>,
+    in_flight: bool,
+}
+
+impl Writer {
+    fn start<'s>(scope: &'s std::thread::Scope<'s, '_>) -> Writer {
+        let (jobs, todo) = std::sync::mpsc::channel::<Vec<(PathBuf, Encode)>>();
+        let (done, written) = std::sync::mpsc::channel();
+        scope.spawn(move || {
+            for job in todo {
+                if done.send(write_frame(job)).is_err() {
+                    break;
+                }
+            }
+        });
+        Writer { jobs, written, in_flight: false }
+    }
+
+    /// The files of the frame in flight, once written.
+    fn take_written(&mut self) -> Result<Option<Vec<PathBuf>>, BakeError> {
+        if !std::mem::take(&mut self.in_flight) {
+            return Ok(None);
+        }
+        Ok(Some(self.written.recv().expect("the writer answers every frame it is given")?))
+    }
+
+    fn hand_over(&mut self, job: Vec<(PathBuf, Encode)>) {
+        self.jobs.send(job).expect("the writer runs until the loop ends");
+        self.in_flight = true;
+    }
+}
+
+/// The frame loop: per frame, evaluate the scene and build or refit the renderer
+/// (`Worlds::at`), render, run the post passes and encode (`post_and_encode`), and hand the
+/// files to the writer thread.
 pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> {
     let start = Instant::now();
     let mut summary = BakeSummary::default();
     if opts.frames.len() > 1 && !output::pattern::has_frame(&scene.output.pattern) {
         return Err(BakeError::NoFramePlaceholder { pattern: scene.output.pattern.clone(), frames: opts.frames.len() });
     }
-    let todo: Vec<i64> = opts
-        .frames
-        .iter()
-        .copied()
-        .filter(|&f| !(opts.skip_existing && frame_files(scene, f).iter().all(|(_, p)| p.is_file())))
-        .collect();
+    let todo = pending_frames(scene, opts);
     summary.skipped = opts.frames.len() - todo.len();
     if scene.output.aovs.iter().any(|a| matches!(a, crate::model::Aov::ObjectId | crate::model::Aov::MaterialId)) {
         summary.written.push(write_id_map(scene)?);
     }
-
-    let settings = render::Settings::new(&scene.render, &scene.output);
-    let samples_per_frame = render::samples_per_frame(&settings);
-    let multi = MultiProgress::with_draw_target(if opts.quiet {
-        ProgressDrawTarget::hidden()
-    } else {
-        ProgressDrawTarget::stderr()
-    });
-    let all = multi.add(ProgressBar::new(todo.len() as u64));
-    all.set_style(
-        ProgressStyle::with_template("{prefix:>6} [{bar:30}] {pos}/{len} frames  {elapsed} elapsed, ETA {eta}")
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
-    all.set_prefix("bake");
-    let one = multi.add(ProgressBar::new(samples_per_frame));
-    one.set_style(
-        ProgressStyle::with_template("{prefix:>6} [{bar:30}] {percent:>3}%  {msg}")
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
-
+    let mut worlds = Worlds::new(scene);
+    let progress = Progress::new(opts.quiet, todo.len(), render::samples_per_frame(&worlds.settings));
     let display = DisplaySettings { tonemap: scene.render.tonemap, exposure: scene.render.exposure };
     let needs_guides = scene.post.iter().any(|p| p.needs_guides());
-    // A static scene builds one world and one BVH for every frame; one where only the camera
-    // or materials move keeps its BVH and gets a new world per frame; one whose geometry
-    // moves gets the frame-0 tree refitted per frame (see `accel::refit`).
-    let is_static = scene.animation.is_static();
-    let geometry_static = scene.animation.geometry_is_static();
-    // The motion AOV needs the vertices and camera of the neighbouring frames.
-    let wants_flow = scene.output.aovs.contains(&crate::model::Aov::Motion);
-    let neighbour = |g: i64| vertices_and_camera(scene, g);
-    let mut renderer: Option<Renderer> = None;
-    let mut trees = FrameTrees::new();
-    // Frame f's files are compressed and written on a writer thread while frame f + 1
-    // renders: a flythrough frame's PNG compression and write with its two `fsync`s were
-    // 2.5-3 ms of its ~300, on one core while the other idled, and a write now and then
-    // waits 80 ms for the file system's journal. One frame is in flight at a time (the loop
-    // takes a frame's result before it hands over the next), so a failed write stops the bake
-    // one frame later, and the frames on disk are still a prefix of those rendered.
     std::thread::scope(|scope| -> Result<(), BakeError> {
-        let (to_writer, jobs) = std::sync::mpsc::channel::<Vec<(PathBuf, Encode)>>();
-        let (written_tx, written) = std::sync::mpsc::channel::<Result<Vec<PathBuf>, OutputError>>();
-        scope.spawn(move || {
-            for job in jobs {
-                if written_tx.send(write_frame(job)).is_err() {
-                    break;
-                }
-            }
-        });
-        let mut in_flight = false;
-        let take_written = |summary: &mut BakeSummary, in_flight: &mut bool| -> Result<(), BakeError> {
-            if std::mem::take(in_flight) {
-                let paths = written.recv().expect("the writer answers every frame it is given")?;
+        let mut writer = Writer::start(scope);
+        let take_written = |summary: &mut BakeSummary, writer: &mut Writer| -> Result<(), BakeError> {
+            if let Some(paths) = writer.take_written()? {
                 summary.written.extend(paths);
-                all.inc(1);
+                progress.all.inc(1);
             }
             Ok(())
         };
@@ -182,87 +336,23 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> 
                 summary.cancelled = true;
                 break;
             }
-            let new_world = !(is_static && renderer.is_some());
-            if new_world || opts.export_geometry.is_some() {
-                let pose = crate::eval::pose(scene, scene.frame_time(f));
-                let deformed = deform_all(scene, &pose);
-                if let Some(pattern) = &opts.export_geometry {
-                    summary.meshes_written +=
-                        output::geometry::write_sample(&scene.objects, &deformed, pattern, f)?.len();
-                }
-                if new_world {
-                    let mut world = World::from_pose(scene, &pose, &deformed);
-                    world.motion = shutter_motion(scene, f);
-                    let r = match (renderer.take(), geometry_static) {
-                        (None, true) => Renderer::new(world, settings),
-                        (Some(r), true) => Renderer::with_accel(world, settings, r.into_accel()),
-                        // Triangles moving during the shutter: a motion tree of this frame.
-                        (_, false) if world.geometry_moves() => {
-                            let bvh = Renderer::build_accel(&world);
-                            Renderer::with_accel(world, settings, bvh)
-                        }
-                        (previous, false) => {
-                            let tris = world.triangle_positions();
-                            let previous = previous.map(Renderer::into_accel);
-                            let bvh =
-                                trees.tree_for(&tris, previous, || World::at_frame(scene, 0).triangle_positions());
-                            Renderer::with_accel(world, settings, bvh)
-                        }
-                    }
-                    .with_layers(&scene.output.aovs);
-                    renderer = Some(if wants_flow { r.with_flow(neighbour(f - 1), neighbour(f + 1)) } else { r });
-                }
-            }
-            let r = renderer.as_ref().expect("built above");
-            one.set_prefix(format!("f{f}"));
-            one.reset();
-            let done = AtomicU64::new(0);
-            let frame_start = Instant::now();
-            let on_tile = |n: u64| {
-                let d = done.fetch_add(n, Ordering::Relaxed) + n;
-                one.set_position(d);
-                let secs = frame_start.elapsed().as_secs_f64().max(1e-9);
-                one.set_message(format!("{:.2} Msamples/s", d as f64 / secs / 1e6));
-            };
-            let Some(frame) = r.render_frame(f, needs_guides, &on_tile, &opts.cancel) else {
+            let (r, meshes) = worlds.at(f, opts.export_geometry.as_deref())?;
+            summary.meshes_written += meshes;
+            let frame = progress.frame(f, |on_tile| r.render_frame(f, needs_guides, on_tile, &opts.cancel));
+            let Some(frame) = frame else {
                 summary.cancelled = true;
                 break;
             };
-            // Adaptive sampling takes fewer samples than the bar's length: the frame is done.
-            one.set_position(samples_per_frame);
-            let out =
-                pipeline::process(&scene.post, &frame.image, frame.albedo.as_ref(), frame.normal.as_ref(), display)?;
-            if let Some(pat) = &scene.output.corners {
-                let json = serde_json::json!({"frame": f, "count": out.findings.corners.len(), "corners": out.findings.corners});
-                let path = output::pattern::expand(pat, f)?;
-                let text = serde_json::to_string_pretty(&json).expect("JSON of numbers");
-                output::write_atomic(std::path::Path::new(&path), text.as_bytes())?;
-            }
             summary.samples += frame.stats.samples;
             summary.invalid_samples += frame.stats.invalid_samples;
-            // What runs in parallel (the PNG's display values) runs here, in rayon's pool;
-            // the writer thread only compresses and writes.
-            let exr = Arc::new((out.film, frame.layers));
-            let mut job = Vec::new();
-            for (fmt, path) in frame_files(scene, f) {
-                let encode = match fmt {
-                    ImageFormat::Png => Encode::Png(match &out.display {
-                        Some(d) => output::png_image_u8(d)?,
-                        None => output::png_image(&exr.0, scene.output.png_depth, display)?,
-                    }),
-                    ImageFormat::Exr => Encode::Exr(exr.clone(), scene.output.exr_precision),
-                };
-                job.push((path, encode));
-            }
-            take_written(&mut summary, &mut in_flight)?;
-            to_writer.send(job).expect("the writer runs until the loop ends");
-            in_flight = true;
+            let job = post_and_encode(scene, f, frame, display)?;
+            take_written(&mut summary, &mut writer)?;
+            writer.hand_over(job);
             summary.rendered += 1;
         }
-        take_written(&mut summary, &mut in_flight)
+        take_written(&mut summary, &mut writer)
     })?;
-    one.finish_and_clear();
-    all.finish_and_clear();
+    progress.finish();
     summary.elapsed = start.elapsed();
     Ok(summary)
 }
