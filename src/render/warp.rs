@@ -4,7 +4,7 @@
 
 use std::f32::consts::PI;
 
-use crate::math::trig::sin_cos_small;
+use crate::math::trig::{sin_cos_small, sin_cos_turns};
 use crate::simd::lanes::Real;
 
 /// A uniform point on the unit disk (Shirley and Chiu's concentric map: its angle is within
@@ -29,9 +29,10 @@ pub fn concentric_disk<F: Real>((u1, u2): (F, F)) -> (F, F) {
 pub fn regular_polygon((u1, u2): (f32, f32), n: u32, rotation: f32) -> (f32, f32) {
     let k = ((u1 * n as f32) as u32).min(n - 1);
     let u1 = (u1 * n as f32 - k as f32).clamp(0.0, 1.0);
-    let step = 2.0 * PI / n as f32;
-    let (s0, c0) = (rotation + step * k as f32).sin_cos();
-    let (s1, c1) = (rotation + step * (k + 1) as f32).sin_cos();
+    // The triangle's two outer vertices, their angles in turns.
+    let turn = rotation * (0.5 / PI);
+    let (s0, c0) = sin_cos_turns(turn + k as f32 / n as f32);
+    let (s1, c1) = sin_cos_turns(turn + (k + 1) as f32 / n as f32);
     // Uniform in the triangle (centre, v_k, v_k+1): radial coordinate sqrt(u1).
     let r = u1.sqrt();
     let (w0, w1) = (r * (1.0 - u2), r * u2);

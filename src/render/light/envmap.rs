@@ -19,7 +19,9 @@ use std::sync::Arc;
 use glam::{Mat3, Vec3};
 
 use crate::math::floor_i64;
+use crate::math::trig::{acos_over_pi, atan2_turns};
 use crate::model::EnvMap;
+use crate::simd::lanes::{MAX, Real, Soa3, V3, lanes_of};
 
 /// A piecewise-constant 1D distribution on [0, 1).
 #[derive(Debug, Clone)]
@@ -181,24 +183,41 @@ impl ImageEnv {
         self.mean
     }
 
-    /// The map's (u, v) of a world direction.
-    #[inline]
-    fn uv(&self, dir: Vec3) -> (f32, f32) {
-        let l = self.to_world.transpose() * dir;
-        let mut u = l.x.atan2(-l.z) * (0.5 / PI);
+    /// The map's (u, v) of world directions, in lanes (polynomial atan2 and acos).
+    #[inline(always)]
+    fn uv<F: Real>(&self, dir: V3<F>) -> (F, F) {
+        // Map space: the transposed rotation's rows are the matrix's columns.
+        let m = &self.to_world;
+        let col = |c: Vec3| V3::<F>::splat(c);
+        let (cx, cy, cz) = (col(m.x_axis), col(m.y_axis), col(m.z_axis));
+        let l = V3::new(dir.dot(cx), dir.dot(cy), dir.dot(cz));
+        let u = atan2_turns(l.x, -l.z);
         // u is in [-1/2, 1/2]: the floor is -1 or 0.
-        if u < 0.0 {
-            u += 1.0;
-        }
-        let v = l.y.clamp(-1.0, 1.0).acos() * (1.0 / PI);
+        let u = F::select(u.lt(F::zero()), u + F::one(), u);
+        let v = acos_over_pi(l.y.clamp(F::splat(-1.0), F::one()));
         (u, v)
     }
 
-    /// Radiance arriving from world direction `dir` (unit).
-    #[inline]
-    pub fn le(&self, dir: Vec3) -> Vec3 {
+    /// What `le` (and, in the lanes `with_pdf`, `pdf`) give for the directions `dir` in the
+    /// lanes `live`: (u, v) in lanes, the texels and densities a lane at a time.
+    #[inline(always)]
+    pub fn le_pdf_lanes<F: Real>(&self, dir: V3<F>, live: u32, with_pdf: u32) -> (V3<F>, F) {
         let (u, v) = self.uv(dir);
-        self.lookup(u, v) * self.scale
+        let (ua, va) = (u.to_array(), v.to_array());
+        let (mut le, mut pdf) = (Soa3::ZERO, [0f32; MAX]);
+        for j in lanes_of(live) {
+            le.set(j, self.lookup(ua[j], va[j]) * self.scale);
+            if with_pdf >> j & 1 != 0 {
+                pdf[j] = self.pdf_uv(ua[j], va[j]);
+            }
+        }
+        (le.load(), F::from_array(&pdf))
+    }
+
+    /// Radiance arriving from world direction `dir` (unit).
+    #[cfg(test)]
+    pub fn le(&self, dir: Vec3) -> Vec3 {
+        self.le_pdf(dir).0
     }
 
     /// Bilinear lookup: columns centred and wrapping, rows on the corners, clamped.
@@ -236,7 +255,8 @@ impl ImageEnv {
             uu -= 1.0;
         }
         let vv = (j as f32 + dv) / (h - 1) as f32;
-        let (st, ct) = (PI * vv).sin_cos();
+        // sin and cos of θ = π v.
+        let (st, ct) = crate::math::trig::sin_cos_turns(0.5 * vv);
         if st <= 0.0 || pdf_uv <= 0.0 {
             return None;
         }
@@ -249,21 +269,20 @@ impl ImageEnv {
     /// The solid-angle density with which `sample` gives `dir`.
     #[cfg(test)]
     pub fn pdf(&self, dir: Vec3) -> f32 {
-        let (u, v) = self.uv(dir);
-        self.pdf_uv(u, v)
+        self.le_pdf(dir).1
     }
 
     /// `(le(dir), pdf(dir))`, with one (u, v) for both.
-    #[inline]
+    #[cfg(test)]
     pub fn le_pdf(&self, dir: Vec3) -> (Vec3, f32) {
-        let (u, v) = self.uv(dir);
-        (self.lookup(u, v) * self.scale, self.pdf_uv(u, v))
+        let (le, pdf) = self.le_pdf_lanes::<f32>(dir.into(), 1, 1);
+        (le.into(), pdf)
     }
 
     #[inline]
     fn pdf_uv(&self, u: f32, v: f32) -> f32 {
         let (w, h) = (self.map.width as usize, self.map.height as usize);
-        let st = (PI * v).sin();
+        let st = crate::math::trig::sin_cos_turns(0.5 * v).0;
         if st <= 0.0 {
             return 0.0;
         }
@@ -348,7 +367,7 @@ mod tests {
         for k in 0..20_000u64 {
             let Some((d, pdf, _)) = env.sample((unit(hash(&[k, 11])), unit(hash(&[k, 12])))) else { continue };
             assert!(pdf > 0.0);
-            let (u, v) = env.uv(d);
+            let (u, v) = env.uv::<f32>(d.into());
             let (i, j) = (((u * w as f32 - 0.5).rem_euclid(w as f32)) as usize, (v * (h - 1) as f32) as usize);
             // The cells beside the spot at (5, 3): columns 4..=5, rows 2..=3.
             assert!((4..=5).contains(&i) && (2..=3).contains(&j), "sample {k} in cell ({i}, {j})");
@@ -365,7 +384,7 @@ mod tests {
         for k in 0..1000u64 {
             let (d, pdf, le) = env.sample((unit(hash(&[k, 13])), unit(hash(&[k, 14])))).unwrap();
             assert!(pdf > 0.0 && (le - Vec3::splat(0.5)).length() < 1e-6);
-            rows[((env.uv(d).1 * 4.0) as usize).min(3)] += 1;
+            rows[((env.uv::<f32>(d.into()).1 * 4.0) as usize).min(3)] += 1;
         }
         assert!(rows.iter().all(|&n| n > 100), "{rows:?}");
     }
@@ -454,7 +473,7 @@ mod tests {
         let mut observed = vec![0f64; bu * bv];
         for k in 0..n {
             let Some((d, _, _)) = env.sample((unit(hash(&[k, 5])), unit(hash(&[k, 6])))) else { continue };
-            let (u, v) = env.uv(d);
+            let (u, v) = env.uv::<f32>(d.into());
             observed[bin_of(u, v)] += 1.0;
         }
         let mut expected = vec![0f64; bu * bv];

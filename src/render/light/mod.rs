@@ -343,17 +343,11 @@ impl Lights {
                 });
                 (radiance, F::splat(1.0 / (4.0 * PI)))
             }
-            Kind::Image => {
-                let (d, mut le, mut pdf) = (dir.soa(), Soa3::ZERO, [0f32; MAX]);
-                for j in lanes_of(live) {
-                    if let Some(Light::Image(e)) = light(j) {
-                        let (l, p) = if with_pdf >> j & 1 != 0 { e.le_pdf(d.get(j)) } else { (e.le(d.get(j)), 0.0) };
-                        le.set(j, l);
-                        pdf[j] = p;
-                    }
-                }
-                (le.load(), F::from_array(&pdf))
-            }
+            Kind::Image => match first {
+                // (A map does not move: every lane's is this one.)
+                Light::Image(e) => e.le_pdf_lanes(dir, live, with_pdf),
+                _ => (V3::zero(), F::zero()),
+            },
             Kind::Area | Kind::Point | Kind::Spot | Kind::Distant => (V3::zero(), F::zero()),
         }
     }
