@@ -368,6 +368,14 @@ impl Renderer {
             // the shading normal, by the geometric one where that is tangent), then each
             // lane's BSDF; a lane whose surface scatters nothing ends.
             let wo = -dir;
+            // Every lane's texture loads started before any lane waits on its own.
+            if live.count_ones() > 1 {
+                for j in lanes_of(live) {
+                    if si.has_uv[j] && self.reads_uvs[si.material[j] as usize] {
+                        self.materials[si.material[j] as usize].prefetch(si.uv0[j], si.uv1[j]);
+                    }
+                }
+            }
             let mut ns = si.ns;
             if lanes_of(live).any(|j| self.materials[si.material[j] as usize].has_normal_map()) {
                 let (mut mapped, mut bits) = (Soa3::ZERO, 0u32);

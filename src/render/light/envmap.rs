@@ -93,6 +93,20 @@ impl Distribution1d {
     pub(crate) fn pmf(&self, i: usize) -> f32 {
         self.cells[i][1]
     }
+
+    /// Starts the loads `sample(u)` begins with: its guide entry.
+    #[inline]
+    fn prefetch_guide(&self, u: f32) {
+        let n = self.guide.len();
+        prefetch(&self.guide[((u * n as f32) as usize).min(n - 1)]);
+    }
+
+    /// Starts the loads of the cells `sample(u)` searches from (its guide entry loaded).
+    #[inline]
+    fn prefetch_cells(&self, u: f32) {
+        let n = self.guide.len();
+        prefetch(&self.cells[self.guide[((u * n as f32) as usize).min(n - 1)] as usize]);
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -205,6 +219,12 @@ impl ImageEnv {
         let (u, v) = self.uv(dir);
         let (ua, va) = (u.to_array(), v.to_array());
         let (mut le, mut pdf) = (Soa3::ZERO, [0f32; MAX]);
+        // Every lane's loads started before any lane waits on its own: they miss the cache.
+        if live.count_ones() > 1 {
+            for j in lanes_of(live) {
+                self.prefetch_lookup(ua[j], va[j], with_pdf >> j & 1 != 0);
+            }
+        }
         for j in lanes_of(live) {
             le.set(j, self.lookup(ua[j], va[j]) * self.scale);
             if with_pdf >> j & 1 != 0 {
@@ -220,9 +240,11 @@ impl ImageEnv {
         self.le_pdf(dir).0
     }
 
-    /// Bilinear lookup: columns centred and wrapping, rows on the corners, clamped.
+    /// Where the bilinear lookup at (u, v) reads: columns i0 and i1 (centred, wrapping) and
+    /// their weight of i1, row j0 (and j0 + 1) and its weight of j0 + 1 (rows on the corners,
+    /// clamped).
     #[inline]
-    fn lookup(&self, u: f32, v: f32) -> Vec3 {
+    fn texel_place(&self, u: f32, v: f32) -> (usize, usize, f32, usize, f32) {
         let (w, h) = (self.map.width as usize, self.map.height as usize);
         let fu = u * w as f32 - 0.5;
         let fl = floor_i64(fu);
@@ -231,7 +253,30 @@ impl ImageEnv {
         let i1 = if i0 + 1 == w { 0 } else { i0 + 1 };
         let fv = (v * (h - 1) as f32).clamp(0.0, (h - 1) as f32);
         let j0 = (fv as usize).min(h - 2);
-        let tv = fv - j0 as f32;
+        (i0, i1, tu, j0, fv - j0 as f32)
+    }
+
+    /// Starts the loads of the lookup at (u, v) (its two rows) and, with `pdf`, of the
+    /// density's cell.
+    #[inline]
+    fn prefetch_lookup(&self, u: f32, v: f32, pdf: bool) {
+        let w = self.map.width as usize;
+        let (i0, _, _, j0, _) = self.texel_place(u, v);
+        prefetch(&self.map.texels[3 * (j0 * w + i0)]);
+        prefetch(&self.map.texels[3 * ((j0 + 1) * w + i0)]);
+        if pdf {
+            let h = self.map.height as usize;
+            let i = wrap_column(floor_i64(u * w as f32 - 0.5), w);
+            let j = ((v * (h - 1) as f32) as usize).min(h - 2);
+            prefetch(&self.conditional[j].cells[i]);
+        }
+    }
+
+    /// Bilinear lookup: columns centred and wrapping, rows on the corners, clamped.
+    #[inline]
+    fn lookup(&self, u: f32, v: f32) -> Vec3 {
+        let w = self.map.width as usize;
+        let (i0, i1, tu, j0, tv) = self.texel_place(u, v);
         let t = |i: usize, j: usize| {
             let k = 3 * (j * w + i);
             Vec3::new(self.map.texels[k], self.map.texels[k + 1], self.map.texels[k + 2])
@@ -239,6 +284,30 @@ impl ImageEnv {
         let top = t(i0, j0) * (1.0 - tu) + t(i1, j0) * tu;
         let bottom = t(i0, j0 + 1) * (1.0 - tu) + t(i1, j0 + 1) * tu;
         top * (1.0 - tv) + bottom * tv
+    }
+
+    /// Starts, for a set of lanes' numbers `u`, the loads their `sample` makes, a level at a
+    /// time (the conditional row's guide, then its cells, then the texels): each level's
+    /// loads for all the lanes before any waits for its own. The same numbers come out.
+    pub fn prefetch_samples(&self, u: &[(f32, f32)]) {
+        if u.len() < 2 {
+            return;
+        }
+        let mut rows = [0usize; MAX];
+        for (k, &(u0, u1)) in u.iter().enumerate() {
+            rows[k] = self.marginal.sample(u0).0;
+            self.conditional[rows[k]].prefetch_guide(u1);
+        }
+        for (k, &(_, u1)) in u.iter().enumerate() {
+            self.conditional[rows[k]].prefetch_cells(u1);
+        }
+        let (w, h) = (self.map.width as usize, self.map.height as usize);
+        for (k, &(u0, u1)) in u.iter().enumerate() {
+            let (j, dv, _) = self.marginal.sample(u0);
+            let (i, du, _) = self.conditional[rows[k]].sample(u1);
+            let uu = (i as f32 + 0.5 + du) / w as f32;
+            self.prefetch_lookup(if uu >= 1.0 { uu - 1.0 } else { uu }, (j as f32 + dv) / (h - 1) as f32, false);
+        }
     }
 
     /// A direction towards the map, its solid-angle density and the radiance from it, for the
@@ -293,6 +362,19 @@ impl ImageEnv {
         let pdf_uv = self.marginal.pmf(j) * self.conditional[j].pmf(i) * (w * (h - 1)) as f32;
         pdf_uv / (2.0 * PI * PI * st)
     }
+}
+
+/// Starts loading the cache line that holds `x` (a hint: nothing changes but timing).
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing and cannot fault (SSE, in every x86-64); `x` is a
+    // valid reference anyway.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((x as *const T).cast());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
 }
 
 /// Column `i` of a map `w` wide, wrapped: `i.rem_euclid(w)` without the division (two of

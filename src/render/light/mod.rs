@@ -484,6 +484,15 @@ fn sample_image<'a, F: Real>(
 ) -> LightSamples<F> {
     let (a, b) = (u1.to_array(), u2.to_array());
     let (mut wi, mut pdf, mut li, mut valid) = (Soa3::splat(Vec3::Z), [0f32; MAX], Soa3::ZERO, 0u32);
+    // (A map does not move: every lane's is the first one's.)
+    if let Some(Light::Image(e)) = light(bits.trailing_zeros() as usize) {
+        let mut u = [(0.0, 0.0); MAX];
+        let n = lanes_of(bits).fold(0, |n, j| {
+            u[n] = (a[j], b[j]);
+            n + 1
+        });
+        e.prefetch_samples(&u[..n]);
+    }
     for j in lanes_of(bits) {
         if let Some(Light::Image(e)) = light(j)
             && let Some((w, p, l)) = e.sample((a[j], b[j]))

@@ -132,6 +132,20 @@ impl Material {
         textured || self.normal_map.is_some() || self.emission_texture.is_some() || !self.is_opaque()
     }
 
+    /// Starts the loads of the textures `bsdf` and `shading_normal` read at (uv0, uv1), for a
+    /// set of lanes whose materials are made one after another.
+    #[inline]
+    pub fn prefetch(&self, uv0: Vec2, uv1: Vec2) {
+        let textures = match &self.kind {
+            Kind::Diffuse { texture, .. } => [texture.as_ref(), None],
+            Kind::Pbr(p) => [p.base_texture.as_ref(), p.metallic_roughness_texture.as_ref()],
+            Kind::Conductor(_) | Kind::Dielectric { .. } | Kind::ThinDielectric { .. } => [None, None],
+        };
+        for t in textures.into_iter().flatten().chain(self.normal_map.as_ref().map(|n| &n.texture)) {
+            texture::prefetch(t, uv0, uv1);
+        }
+    }
+
     /// It perturbs the shading normal (`shading_normal`).
     #[inline]
     pub fn has_normal_map(&self) -> bool {

@@ -136,6 +136,52 @@ pub fn sample_texture(t: &Texture, uv: Vec2) -> Vec4 {
     top * (1.0 - fy) + bottom * fy
 }
 
+/// Starts the loads `sample(r, uv0, uv1)` makes (its two rows of texels): a hint, for lanes
+/// that look up textures one after another.
+#[inline]
+pub fn prefetch(r: &TextureRef, uv0: Vec2, uv1: Vec2) {
+    let t = &r.texture;
+    // A texture that fits in a core's L2 stays there: the hint would only cost.
+    let bytes = match &t.texels {
+        Texels::U8(d) => d.len(),
+        Texels::U16(d) => 2 * d.len(),
+        Texels::F32(d) => 4 * d.len(),
+    };
+    if bytes < 1 << 19 {
+        return;
+    }
+    let uv = r.transform.apply(if r.tex_coord == 1 { uv1 } else { uv0 });
+    if t.width == 0 || t.height == 0 || !uv.is_finite() {
+        return;
+    }
+    const FAR: f32 = 1.0e15;
+    let x = (uv.x * t.width as f32 - 0.5).clamp(-FAR, FAR);
+    let y = (uv.y * t.height as f32 - 0.5).clamp(-FAR, FAR);
+    let (w, h) = (t.width, t.height);
+    let c = wrap(floor_i64(x), w, t.wrap[0]);
+    for r in [wrap(floor_i64(y), h, t.wrap[1]), wrap(floor_i64(y) + 1, h, t.wrap[1])] {
+        let k = (r * w as usize + c) * t.channels as usize;
+        match &t.texels {
+            Texels::U8(d) => hint(&d[k]),
+            Texels::U16(d) => hint(&d[k]),
+            Texels::F32(d) => hint(&d[k]),
+        }
+    }
+}
+
+/// Starts loading the cache line that holds `x` (nothing changes but timing).
+#[inline(always)]
+fn hint<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing and cannot fault (SSE, in every x86-64); `x` is a
+    // valid reference anyway.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((x as *const T).cast());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
 /// A material's texture at a point with texture coordinates `uv0` and `uv1`.
 #[inline]
 pub fn sample(r: &TextureRef, uv0: Vec2, uv1: Vec2) -> Vec4 {
