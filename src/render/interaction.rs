@@ -99,12 +99,21 @@ pub struct Interactions<F: Real> {
     pub tangent: [Option<Vec4>; MAX],
     pub material: [u32; MAX],
     pub triangle: [u32; MAX],
+    /// The lanes whose material emits, has a normal map, reads textures at this hit.
+    pub emits: u32,
+    pub mapped: u32,
+    pub textured: u32,
 }
+
+/// Per material, what the lanes need to know of it at a hit (`Interactions::new`'s flags).
+pub const READS_UVS: u8 = 1;
+pub const EMITS: u8 = 2;
+pub const NORMAL_MAP: u8 = 4;
 
 impl<F: Real> Interactions<F> {
     /// The interactions of the hits of the lanes `live` (the others' values are filler) on
     /// rays with directions `dir` at times `time`; texture coordinates and tangents only
-    /// where `reads_uvs` says the hit's material reads them (`None`: everywhere).
+    /// where the hit's material's `flags` say it reads them (`None`: everywhere).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn new(
@@ -115,7 +124,7 @@ impl<F: Real> Interactions<F> {
         dir: V3<F>,
         live: u32,
         time: &[f32; MAX],
-        reads_uvs: Option<&[bool]>,
+        flags: Option<&[u8]>,
     ) -> Self {
         let mut p3 = [Soa3::ZERO; 3];
         let mut n3 = [Soa3::ZERO; 3];
@@ -131,6 +140,9 @@ impl<F: Real> Interactions<F> {
             tangent: [None; MAX],
             material: [0; MAX],
             triangle: [0; MAX],
+            emits: 0,
+            mapped: 0,
+            textured: 0,
         };
         for j in lanes_of(live) {
             let (triangle, hu, hv) = (hits.triangle[j], hits.u[j], hits.v[j]);
@@ -159,7 +171,11 @@ impl<F: Real> Interactions<F> {
             ng.set(j, n);
             (si.material[j], si.triangle[j]) = (tri.material, triangle);
             si.has_uv[j] = tri.attrs & ATTR_UV0 != 0;
-            if reads_uvs.is_none_or(|r| r[tri.material as usize]) {
+            let f = flags.map_or(READS_UVS, |f| f[tri.material as usize]);
+            si.emits |= ((f & EMITS != 0) as u32) << j;
+            si.mapped |= ((f & NORMAL_MAP != 0) as u32) << j;
+            if f & READS_UVS != 0 {
+                si.textured |= (si.has_uv[j] as u32) << j;
                 let w = [1.0 - hu - hv, hu, hv];
                 (si.uv0[j], si.uv1[j]) = interpolate_uvs(world, tri, w);
                 si.tangent[j] = (tri.attrs & ATTR_TANGENTS != 0).then(|| lerp3(&world.tangents, tri.v, w));

@@ -93,8 +93,8 @@ pub struct Renderer {
     pub(crate) world: World,
     pub(crate) accel: Bvh,
     materials: Vec<Material>,
-    /// Per material: it reads texture coordinates at a hit (`Material::reads_uvs`).
-    reads_uvs: Vec<bool>,
+    /// Per material, `interaction::READS_UVS`, `EMITS` and `NORMAL_MAP` as they hold for it.
+    material_flags: Vec<u8>,
     /// Unit geometric normal per world triangle.
     normals: Vec<glam::Vec3>,
     lights: Lights,
@@ -168,7 +168,13 @@ impl Renderer {
         let light_sampler =
             LightSampler::new(&lights.all, settings.light_sampling, settings.light_strategy, lights.radius);
         let has_alpha = materials.iter().any(|m| !m.is_opaque());
-        let reads_uvs = materials.iter().map(Material::reads_uvs).collect();
+        let material_flags = materials
+            .iter()
+            .map(|m| {
+                use interaction::{EMITS, NORMAL_MAP, READS_UVS};
+                (m.reads_uvs() as u8 * READS_UVS) | (m.emits() as u8 * EMITS) | (m.has_normal_map() as u8 * NORMAL_MAP)
+            })
+            .collect();
         let normals = world.triangles.iter().map(interaction::geometric_normal).collect();
         let shutter = world.motion.as_ref().map(|m| Box::new(Shutter::new(m, settings.width, settings.height)));
         let geometry_moves = world.geometry_moves() && accel.moves();
@@ -182,7 +188,7 @@ impl Renderer {
             world,
             accel,
             materials,
-            reads_uvs,
+            material_flags,
             normals,
             lights,
             light_sampler,

@@ -334,12 +334,12 @@ impl Renderer {
                 dir,
                 live,
                 time,
-                Some(&self.reads_uvs),
+                Some(&self.material_flags),
             );
 
             // What the surfaces emit back along the rays (few lanes: each alone).
             let (mut le, mut pdf_light, mut emits) = (Soa3::ZERO, [0f32; MAX], 0u32);
-            if lanes_of(live).any(|j| self.materials[si.material[j] as usize].emits()) {
+            if si.emits & live != 0 {
                 let cos_out = si.cos_out.to_array();
                 for j in lanes_of(live) {
                     let e = self.materials[si.material[j] as usize].emitted(cos_out[j], si.uv0[j], si.uv1[j]);
@@ -369,24 +369,18 @@ impl Renderer {
             // lane's BSDF; a lane whose surface scatters nothing ends.
             let wo = -dir;
             // Every lane's texture loads started before any lane waits on its own.
-            if live.count_ones() > 1 {
-                for j in lanes_of(live) {
-                    if si.has_uv[j] && self.reads_uvs[si.material[j] as usize] {
-                        self.materials[si.material[j] as usize].prefetch(si.uv0[j], si.uv1[j]);
-                    }
+            if (si.textured & live).count_ones() > 1 {
+                for j in lanes_of(si.textured & live) {
+                    self.materials[si.material[j] as usize].prefetch(si.uv0[j], si.uv1[j]);
                 }
             }
             let mut ns = si.ns;
-            if lanes_of(live).any(|j| self.materials[si.material[j] as usize].has_normal_map()) {
-                let (mut mapped, mut bits) = (Soa3::ZERO, 0u32);
-                for j in lanes_of(live) {
-                    let mat = &self.materials[si.material[j] as usize];
-                    if mat.has_normal_map() {
-                        mapped.set(j, mat.shading_normal(&si.lane(j)));
-                        bits |= 1 << j;
-                    }
+            if si.mapped & live != 0 {
+                let mut mapped = Soa3::ZERO;
+                for j in lanes_of(si.mapped & live) {
+                    mapped.set(j, self.materials[si.material[j] as usize].shading_normal(&si.lane(j)));
                 }
-                ns = V3::select(F::M::from_bits(bits), mapped.load(), ns);
+                ns = V3::select(F::M::from_bits(si.mapped & live), mapped.load(), ns);
             }
             let cos_s = wo.dot(ns);
             let front = (cos_s.ne(zero) & cos_s.gt(zero)) | (cos_s.eq(zero) & si.cos_out.gt(zero));

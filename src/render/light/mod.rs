@@ -254,6 +254,7 @@ impl Lights {
         let mut moved = [const { None }; MAX];
         let (lights, of_kind) = self.lanes_of_lights(ks, live, time, &mut moved);
         let light = |j: usize| lights[j];
+        let one_kind = of_kind.iter().filter(|&&b| b != 0).count() == 1;
         let mut s = LightSamples {
             wi: V3::zero(),
             dist: F::zero(),
@@ -268,8 +269,8 @@ impl Lights {
                 continue;
             }
             let k = match kind {
-                Kind::Area => sample_area(ctx, &|j| light(j), p, u, bits, time),
-                Kind::Point | Kind::Spot => sample_point_spot(&|j| light(j), p, bits),
+                Kind::Area => sample_area(ctx, &lights, p, u, bits, time),
+                Kind::Point | Kind::Spot => sample_point_spot(&lights, p, bits),
                 Kind::Distant => {
                     let d = |j: usize| match light(j) {
                         Some(Light::Distant { direction, irradiance }) => (*direction, *irradiance),
@@ -284,7 +285,7 @@ impl Lights {
                         valid: F::M::splat(true),
                     }
                 }
-                Kind::Sun => sample_sun(&|j| light(j), u),
+                Kind::Sun => sample_sun(&lights, u),
                 Kind::Constant => {
                     let radiance = V3::from_fn(|j| match light(j) {
                         Some(Light::Constant { radiance }) => *radiance,
@@ -299,8 +300,11 @@ impl Lights {
                         valid: F::M::splat(true),
                     }
                 }
-                Kind::Image => sample_image(&|j| light(j), u, bits),
+                Kind::Image => sample_image(&lights, u, bits),
             };
+            if one_kind {
+                return k;
+            }
             let m = F::M::from_bits(bits);
             s = LightSamples {
                 wi: V3::select(m, k.wi, s.wi),
@@ -356,18 +360,19 @@ impl Lights {
 /// Emissive triangles' samples in the lanes `bits`: uniform in area, with the radiance at the
 /// point, textured or not.
 #[inline(always)]
-fn sample_area<'a, F: Real>(
+fn sample_area<F: Real>(
     ctx: &LightCtx,
-    light: &dyn Fn(usize) -> Option<&'a Light>,
+    lights: &[Option<&Light>; MAX],
     p: V3<F>,
     (u1, u2): (F, F),
     bits: u32,
     time: &[f32; MAX],
 ) -> LightSamples<F> {
     let mut tri = [Soa3::ZERO; 4];
-    let (mut area, mut two_sided) = ([0f32; MAX], 0u32);
+    let (mut area, mut two_sided, mut textured) = ([0f32; MAX], 0u32, 0u32);
+    let mut li = Soa3::ZERO;
     for j in lanes_of(bits) {
-        if let Some(Light::Area(a)) = light(j) {
+        if let Some(Light::Area(a)) = lights[j] {
             let moved;
             let m = match ctx.motion {
                 None => a,
@@ -382,6 +387,10 @@ fn sample_area<'a, F: Real>(
             tri[3].set(j, m.normal);
             area[j] = m.area;
             two_sided |= (a.two_sided as u32) << j;
+            match a.radiance {
+                Some(r) => li.set(j, r),
+                None => textured |= 1 << j,
+            }
         }
     }
     let c = F::splat;
@@ -400,12 +409,13 @@ fn sample_area<'a, F: Real>(
     let pdf = dist2 / (cos_l.abs() * F::from_array(&area));
     let facing = cos_l.gt(c(0.0)) | (F::M::from_bits(two_sided) & cos_l.lt(c(0.0)));
     let valid = !dist.le(c(0.0)) & facing & pdf.is_finite();
-    // The radiance at the point (a texture's, a lane at a time).
-    let (b0a, b1a, b2a) = (b0.to_array(), b1.to_array(), b2.to_array());
-    let mut li = Soa3::ZERO;
-    for j in lanes_of(bits) {
-        if let Some(Light::Area(a)) = light(j) {
-            li.set(j, a.radiance.unwrap_or_else(|| area_radiance(ctx, a, [b0a[j], b1a[j], b2a[j]])));
+    // A texture's radiance at the point, a lane at a time.
+    if textured != 0 {
+        let (b0a, b1a, b2a) = (b0.to_array(), b1.to_array(), b2.to_array());
+        for j in lanes_of(textured) {
+            if let Some(Light::Area(a)) = lights[j] {
+                li.set(j, area_radiance(ctx, a, [b0a[j], b1a[j], b2a[j]]));
+            }
         }
     }
     let li = li.load();
@@ -415,7 +425,8 @@ fn sample_area<'a, F: Real>(
 /// Point and spot lights' samples in the lanes `bits` (a point light is a spot without a
 /// falloff).
 #[inline(always)]
-fn sample_point_spot<'a, F: Real>(light: &dyn Fn(usize) -> Option<&'a Light>, p: V3<F>, bits: u32) -> LightSamples<F> {
+fn sample_point_spot<F: Real>(lights: &[Option<&Light>; MAX], p: V3<F>, bits: u32) -> LightSamples<F> {
+    let light = |j: usize| lights[j];
     let (mut pos, mut intensity, mut axis) = (Soa3::ZERO, Soa3::ZERO, Soa3::ZERO);
     let (mut cos_inner, mut cos_outer, mut spot) = ([0f32; MAX], [0f32; MAX], 0u32);
     for j in lanes_of(bits) {
@@ -453,7 +464,8 @@ fn sample_point_spot<'a, F: Real>(light: &dyn Fn(usize) -> Option<&'a Light>, p:
 
 /// Sun discs' samples: uniform in the cone.
 #[inline(always)]
-fn sample_sun<'a, F: Real>(light: &dyn Fn(usize) -> Option<&'a Light>, (u1, u2): (F, F)) -> LightSamples<F> {
+fn sample_sun<F: Real>(lights: &[Option<&Light>; MAX], (u1, u2): (F, F)) -> LightSamples<F> {
+    let light = |j: usize| lights[j];
     let d = |j: usize| match light(j) {
         Some(Light::Sun { direction, radiance, cos_max, t, b }) => (*direction, *radiance, *cos_max, *t, *b),
         _ => (Vec3::Z, Vec3::ZERO, 0.0, Vec3::X, Vec3::Y),
@@ -477,11 +489,8 @@ fn sample_sun<'a, F: Real>(light: &dyn Fn(usize) -> Option<&'a Light>, (u1, u2):
 
 /// Environment maps' samples, a lane at a time (their tables' loads decide the cost).
 #[inline(always)]
-fn sample_image<'a, F: Real>(
-    light: &dyn Fn(usize) -> Option<&'a Light>,
-    (u1, u2): (F, F),
-    bits: u32,
-) -> LightSamples<F> {
+fn sample_image<F: Real>(lights: &[Option<&Light>; MAX], (u1, u2): (F, F), bits: u32) -> LightSamples<F> {
+    let light = |j: usize| lights[j];
     let (a, b) = (u1.to_array(), u2.to_array());
     let (mut wi, mut pdf, mut li, mut valid) = (Soa3::splat(Vec3::Z), [0f32; MAX], Soa3::ZERO, 0u32);
     // (A map does not move: every lane's is the first one's.)
