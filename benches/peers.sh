@@ -8,6 +8,13 @@
 #   bash benches/peers.sh kits      # the same for the material kits lights-texture and cornell-glass-metal
 #   bash benches/peers.sh envmap    # the same for spheres-envmap: masked RMSE, RMS over four seeds
 #   bash benches/peers.sh align     # ICP + kd-tree vs Open3D 0.20 and SciPy cKDTree (bunny and 1M points)
+#   bash benches/peers.sh speed     # samples/s at 64 spp, 2 threads, against Mitsuba 3 llvm_ad_rgb independent on
+#                                   # the Cornell box and every material kit: ROUNDS (default 5) paired rounds;
+#                                   # writes benches/results/speed-<date>.md
+#
+# Dr.Jit compiles Mitsuba's kernels on first use and caches them (~/.drjit): every Mitsuba
+# configuration is run once unmeasured (`warm`) before it is timed, so its times are its
+# steady state, as for every frame after a user's first.
 #
 # Needs the project's shared peer scripts beside the repo (../shared/peers; set SHARED=...) with
 # their environments set up: sh ../shared/peers/setup.sh render
@@ -24,6 +31,11 @@ if [ -z "${BAKE_BIN:-}" ]; then
 fi
 bake=${BAKE_BIN:-target/pgo/bake}
 echo "== bake binary: $bake"
+
+# One unmeasured Mitsuba run of a configuration (its kernels compiled and cached).
+warm() {
+    (cd "$out" && $run render mitsuba_cbox.py --variant llvm_ad_rgb --threads 2 "$@" > /dev/null 2>&1) || true
+}
 
 case "${1:-all}" in
 rays | all)
@@ -54,6 +66,9 @@ cbox | all)
     echo "== cbox: load $(cut -d' ' -f1-3 /proc/loadavg)"
     ref=$PWD/tests/data/reference.exr
     : > "$out/mitsuba-cbox.jsonl"
+    for s in independent multijitter ldsampler orthogonal; do
+        warm --sampler $s --spp 16 --ref "$ref"
+    done
     for s in independent multijitter ldsampler; do
         for spp in 16 64 128; do
             (cd "$out" && $run render mitsuba_cbox.py --variant llvm_ad_rgb --threads 2 --sampler $s --spp $spp \
@@ -186,6 +201,9 @@ kits | all)
         ref=$PWD/tests/data/materials/$kit/reference.exr
         : > "$out/mitsuba-$kit.jsonl"
         for s in independent multijitter ldsampler orthogonal; do
+            warm --scene "$SHARED/bench/materials/$kit" --sampler $s --spp 16
+        done
+        for s in independent multijitter ldsampler orthogonal; do
             spps="64 128"; [ $s = orthogonal ] && spps="49 121"
             for spp in $spps; do
                 (cd "$out" && $run render mitsuba_cbox.py --scene "$SHARED/bench/materials/$kit" --variant llvm_ad_rgb \
@@ -252,6 +270,9 @@ envmap | all)
     kit=spheres-envmap
     ref=$PWD/tests/data/materials/$kit/reference.exr
     : > "$out/mitsuba-$kit.jsonl"
+    for s in independent multijitter ldsampler orthogonal; do
+        warm --scene "$SHARED/bench/materials/$kit" --sampler $s --spp 16
+    done
     for seed in 1 2 3 4; do
         for s in independent multijitter ldsampler orthogonal; do
             spps="64 128"; [ $s = orthogonal ] && spps="49 121"
@@ -316,6 +337,56 @@ for t, ms in sorted(means.items()):
     bias = [sum(m[1][c] for m in ms) / len(ms) / ref_mean[c] - 1 for c in range(3)]
     print(f"bake adaptive {t}: mean {spp:.1f} spp; channel means against the reference's: "
           + ", ".join(f"{100 * b:+.2f}%" for b in bias) + " (mean over the seeds)")
+PY
+    ;;&
+speed | all)
+    # Samples/s, bake's default sampler against Mitsuba's independent one (Mitsuba's fastest
+    # per sample), 64 spp at each scene's resolution, 2 threads, render time only; per round
+    # Mitsuba then bake, the order of the kits fixed; the median of the per-round ratios.
+    rounds=${ROUNDS:-5}
+    echo "== speed: load $(cut -d' ' -f1-3 /proc/loadavg)"
+    : > "$out/speed.jsonl"
+    for kit in cornell-box spheres-envmap cornell-glass-metal lights-texture thinlens; do
+        if [ $kit = cornell-box ]; then
+            scene="$SHARED/bench/cornell-box"; toml=scenes/cornell-box/cornell-box.toml
+        else
+            scene="$SHARED/bench/materials/$kit"; toml=scenes/materials/$kit/$kit.toml
+        fi
+        warm --scene "$scene" --sampler independent --spp 64
+        for r in $(seq "$rounds"); do
+            (cd "$out" && $run render mitsuba_cbox.py --scene "$scene" --variant llvm_ad_rgb --threads 2 \
+                --sampler independent --spp 64 2>/dev/null | tail -1 \
+                | sed "s/^[^{]*{/{\"who\": \"mitsuba\", \"kit\": \"$kit\", /" >> speed.jsonl)
+            $bake bench render $toml --threads 2 --spp 64 --json \
+                | python3 -c "import json,sys; r=json.load(sys.stdin); r=dict(r['runs'][0], who='bake', kit='$kit', lanes=r['lanes']); print(json.dumps(r))" \
+                >> "$out/speed.jsonl"
+        done
+    done
+    echo "== load after: $(cut -d' ' -f1-3 /proc/loadavg)"
+    mkdir -p benches/results
+    python3 - "$out" "$bake" "$(git rev-parse --short HEAD)" <<'PY'
+import datetime, json, statistics, sys
+d, bake, rev = sys.argv[1:4]
+rows = [json.loads(l[l.index("{"):]) for l in open(f"{d}/speed.jsonl") if "{" in l]
+kits = list(dict.fromkeys(r["kit"] for r in rows))
+day = datetime.date.today().isoformat()
+lines = [f"# Samples/s against Mitsuba 3 ({day})", "",
+         f"`bash benches/peers.sh speed` at {rev} ({bake}): 64 spp, 2 threads, render time only; bake's",
+         "default sampler against Mitsuba 3.9.1 `llvm_ad_rgb` with its `independent` sampler, each Mitsuba",
+         "configuration run once unmeasured first; per round Mitsuba then bake; M = million samples/s.", "",
+         "| scene | rounds | bake M (best) | Mitsuba M (best) | bake / Mitsuba, median of rounds (range) | lanes |",
+         "|---|---:|---:|---:|---|---:|"]
+for kit in kits:
+    m = [r for r in rows if r["kit"] == kit and r["who"] == "mitsuba"]
+    b = [r for r in rows if r["kit"] == kit and r["who"] == "bake"]
+    ms = [r["width"] * r["height"] * r["spp"] / r["render_s"] for r in m]
+    bs = [r["samples_per_s"] for r in b]
+    ratios = [y / x for x, y in zip(ms, bs)]
+    lines.append(f"| {kit} | {len(ratios)} | {max(bs)/1e6:.2f} | {max(ms)/1e6:.2f} | "
+                 f"**{statistics.median(ratios):.3f}** ({min(ratios):.3f}-{max(ratios):.3f}) | {b[0]['lanes']} |")
+text = "\n".join(lines) + "\n"
+print(text)
+open(f"benches/results/speed-{day}.md", "w").write(text)
 PY
     ;;&
 align | all)

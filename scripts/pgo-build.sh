@@ -3,7 +3,8 @@
 # build renders a training set, llvm-profdata merges the counts, and the release build is
 # compiled again with them, so LLVM lays out and inlines the path tracer's hot code by how it
 # actually runs. Same results to the bit as `cargo build --release` (.ci/run checks it); 1.07-1.14x
-# faster renders (docs/build.md). The training set leaves out the scenes bake is measured on.
+# faster renders (docs/build.md). The training set leaves out the scenes bake is measured on
+# (the Cornell box, the four material kits, the flythrough and the showreel).
 #
 #   bash scripts/pgo-build.sh            # then run target/pgo/bake
 #
@@ -52,7 +53,10 @@ quiet "$b" bench render scripts/pgo/train.toml --spp 128 --adaptive 0.02 --adapt
 quiet "$b" bench render scripts/pgo/train.toml --spp 16 --adaptive 0.05 --adaptive-min-spp 4
 quiet "$b" scenes/bunny/bunny.toml --spp 8 -o "$t/bunny_{frame:04}.png"
 quiet "$b" scenes/showcase/water-bottle.toml --frames 0..2 --spp 8 --resolution 180x240 -o "$t/bottle_{frame:04}.png"
-quiet "$b" scenes/materials/thinlens/thinlens.toml --spp 8 --resolution 128x128 -o "$t/thinlens_{frame:04}.exr"
+# The training scene through a thin lens (depth of field), its paths made absolute.
+sed -e "s|\"\.\./\.\./|\"$PWD/|g" -e 's/^vfov = 40$/vfov = 40\naperture_radius = 0.06\nfocus_distance = 5.2/' \
+    scripts/pgo/train.toml > "$t/train-lens.toml"
+quiet "$b" "$t/train-lens.toml" --spp 8 --resolution 128x96 -o "$t/lens_{frame:04}.exr"
 for s in dataset/dataset morph/morph skinning/dqs-vs-lbs ik-arm/ik-arm cesium-man/cesium-man; do
     quiet "$b" "scenes/$s.toml" --frames 0..3 --spp 8 -o "$t/$(basename "$s")_{frame:04}.png"
 done

@@ -299,3 +299,17 @@ fn golden_flythrough_frames() {
         check_golden(&format!("flythrough-{f}-128x72-16spp"), &dir.path().join(format!("g_{f}.png")));
     }
 }
+
+#[test]
+fn golden_showreel_frames() {
+    // The README's main job: glTF PBR textures and normal maps, a skinned character, glass and
+    // metal under the HDRI, through a thin lens with motion blur.
+    let dir = tempfile::tempdir().unwrap();
+    let scene = repo().join("scenes/showreel/showreel.toml");
+    let args = [scene.to_str().unwrap(), "--spp", "16", "--resolution", "128x72", "--frames", "0,24"];
+    let o = bake(dir.path(), &[&args[..], &["-o", "g_{frame}.png", "-q"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [0, 24] {
+        check_golden(&format!("showreel-{f}-128x72-16spp"), &dir.path().join(format!("g_{f}.png")));
+    }
+}

@@ -412,7 +412,8 @@ fn lens(ctx: &Ctx, c: &CameraSpec) -> Result<crate::anim::camera::LensRig, Scene
         (None, _, _) if radius > 0.0 && !c.tracks.iter().any(|t| t.property == "focus_distance") => {
             return Err(ctx.err(
                 &p("aperture_radius"),
-                "a thin lens needs `focus_distance` (there is no static `look_at` to focus on)",
+                "a thin lens needs `focus_distance` (or a `focus_distance` track) unless the camera has a static \
+                 `position` and `look_at`, whose distance is the default",
             ));
         }
         _ => 1.0,
