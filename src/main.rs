@@ -35,11 +35,9 @@ fn die_quietly_on_a_closed_pipe() {
 
 /// glibc serves each allocation above 128 KB-32 MB (its adaptive threshold) with a fresh
 /// mmap and unmaps it on free, so every frame's film, padded planes and filter outputs
-/// were page-faulted in again (4 KB at a time) on each use: `bake bench post` took 174k
-/// page faults, 48k with this. Serving them from the heap, and not trimming it, keeps the
-/// memory for the next frame; measured 2048² grey float bilateral, paired runs: 1 thread
-/// 58-66 -> 40-56 ms, 2 threads 40-47 -> 23-37 ms. The cost is a resident size that stays
-/// at its peak, which suits a batch renderer.
+/// were page-faulted in again (4 KB at a time) on each use. Serving them from the heap, and
+/// not trimming it, keeps the memory for the next frame. The cost is a resident size that
+/// stays at its peak, which suits a batch renderer.
 fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt only sets allocator parameters; called before any other thread starts.

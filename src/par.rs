@@ -1,7 +1,7 @@
 //! Filling a large buffer in parallel without zeroing it first.
 //!
-//! `vec![0; n]` of an image-sized buffer is a serial memset, measured at a fifth of the
-//! Gaussian filter's time on 2048² (and freed memory is reused, so the zeroing is not free):
+//! `vec![0; n]` of an image-sized buffer is a serial memset, a pass over memory the filter
+//! is about to write anyway (and freed memory is reused, so the zeroing is not free):
 //! the filters instead write every element once, from rayon tasks, into uninitialised
 //! capacity. This is the one place that pattern's `set_len` is argued.
 

@@ -92,8 +92,8 @@ pub fn png_image(img: &Image, depth: u32, display: DisplaySettings) -> Result<im
 }
 
 /// The film's channel values through `f`, in order, computed in parallel: the tone map and the
-/// sRGB curve (a `powf`) per value were most of a flythrough frame's 3-5 ms PNG encoding, on one
-/// thread while the other core idled.
+/// sRGB curve (a `powf`) per value are most of a PNG's encoding, which would run on one thread
+/// while the other cores idle.
 fn display_values<T: Send>(img: &Image, f: impl Fn(f32) -> T + Sync) -> Vec<T> {
     use rayon::prelude::*;
     img.pixels.par_chunks(4096).flat_map_iter(|c| c.iter().flat_map(|p| p.to_array()).map(&f)).collect()

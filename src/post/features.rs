@@ -23,9 +23,8 @@ pub fn harris(src: &ImageF32, block: usize, k: f32, from_u8: bool) -> Vec<f32> {
     // the response): for every cov row the band needs, the Sobel of three source rows padded
     // by one pixel (REFLECT_101), Ix², IxIy, Iy² padded by r for the box sum, the box sum
     // along the row; then per output row the box sum down the column and R. Same sums in
-    // the same order as the direct window loops, so the same floats. Measured 2048², 1
-    // thread: 67-80 ms with whole-image planes (a third of it page faults and memset),
-    // 19 ms in bands.
+    // the same order as the direct window loops, so the same floats (and no image-sized
+    // planes, whose page faults and memset cost more than the filter).
     const BAND: usize = HARRIS_BAND;
     let r = block / 2;
     let (pw, cw) = (w + 2, w + 2 * r);
@@ -316,9 +315,7 @@ pub fn canny(src: &ImageU8, low: f64, high: f64) -> ImageU8 {
     // 0 = not an edge, 1 = candidate, 2 = strong (3 = reached by the hysteresis below), on a
     // map padded by a zero border so the flood needs no bounds tests. Bands of rows run in
     // parallel, each with its own Sobel and magnitude rows (magnitude zero outside the
-    // image, as in OpenCV). Same integer arithmetic as OpenCV: bit-exact. Measured 2048²,
-    // 1 thread: 81 ms with whole-image gradient arrays and a flood with bounds tests, 22-28
-    // ms in bands with the padded map.
+    // image, as in OpenCV). Same integer arithmetic as OpenCV: bit-exact.
     // For an integer magnitude, m > t is m > floor(t) (OpenCV floors the thresholds too).
     let (low_i, high_i) =
         (low.floor().clamp(-1.0, i32::MAX as f64) as i32, high.floor().clamp(-1.0, i32::MAX as f64) as i32);

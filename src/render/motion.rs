@@ -12,8 +12,8 @@ use crate::eval::world::Motion;
 use crate::model;
 
 /// One segment of a moving camera, prepared so that its pose at a fraction f costs one
-/// polynomial sin/cos and a few multiply-adds (a slerp with `acos` and two `sin`s and a new
-/// camera per sample made a CesiumMan bake at shutter 0.5 cost 1.7x the still one): the
+/// polynomial sin/cos and a few multiply-adds (not a slerp with `acos` and two `sin`s and a
+/// new camera per sample): the
 /// slerp from q0 to q1 is q0 · R(u, f φ), a turn about the fixed axis u of q0⁻¹ q1, so each
 /// basis vector e of the camera is R0 (c + a cos fφ + b sin fφ) with c = u (u·e),
 /// a = e − c, b = u × e (Rodrigues) — those three vectors, times R0, kept per basis vector.

@@ -60,7 +60,7 @@ pub fn lbs(
     out_pos: &mut [Vec3],
     out_nrm: Option<&mut [Vec3]>,
 ) {
-    // Fixed influence counts compile to unrolled loops (measured: 44-63 → see bench skin).
+    // Fixed influence counts compile to unrolled loops (`bake bench skin` compares).
     match infl.per_vertex {
         4 => lbs_k::<4>(mats, infl, pos, nrm, out_pos, out_nrm),
         8 => lbs_k::<8>(mats, infl, pos, nrm, out_pos, out_nrm),

@@ -34,8 +34,8 @@ pub fn joint_bilateral(
     let (w, h, c) = (src.width, src.height, src.channels);
     let gc = guide.channels;
     // Planar, padded copies: the loops below then run over contiguous rows per window
-    // offset, which the compiler vectorises (8 pixels per AVX2 instruction). Measured at
-    // 2048² grey on 2 threads: 816 ms for the earlier pixel-major loop with a table exp.
+    // offset, which the compiler vectorises (8 pixels per AVX2 instruction), where a
+    // pixel-major loop with a table exp could not be.
     let planes =
         |img: &ImageF32, n: usize| -> Vec<Vec<f32>> { (0..n).map(|k| pad_plane(&img.data, w, h, n, k, r)).collect() };
     // The plain bilateral is its own guide: pad its planes once.
@@ -149,10 +149,9 @@ impl JointRows<'_> {
 /// 256-pixel segment and window offset one pass computes the distance, the weight and all
 /// four sums, where the general loop above makes ten passes over row-long buffers per offset.
 /// The arithmetic per pixel is the general loop's, in its order, so the bits are the same.
-/// Measured 2048² RGB, 2 threads, paired runs: 175-279 -> 136-167 ms. Its row and segment
-/// scaffolding repeats `bilateral_u8_planar`'s: one shared driver taking the per-offset loop
-/// as a closure measured ~10% slower on the 8-bit RGB filter. With AVX-512, rows go to
-/// `rgb_f32_row_avx512` instead (the same bits, about twice as fast).
+/// Its row and segment scaffolding repeats `bilateral_u8_planar`'s: one shared driver taking
+/// the per-offset loop as a closure did not inline it (a closure is compiled on its own).
+/// With AVX-512, rows go to `rgb_f32_row_avx512` instead (the same bits).
 fn bilateral_rgb_f32(ps: &[Vec<f32>], w: usize, h: usize, r: usize, win: &[(isize, isize, f32)], cc: f32) -> Vec<f32> {
     let pw = w + 2 * r;
     let level = crate::simd::level();
@@ -226,9 +225,7 @@ fn rgb_f32_row(ps: &[Vec<f32>], w: usize, r: usize, win: &[(isize, isize, f32)],
 /// Row y of `bilateral_rgb_f32` with AVX-512: 16 pixels at a time with their four sums in
 /// registers over the whole window (the last block overlaps the one before it), instead of
 /// a pass over four sum arrays per offset. Each lane does the portable loop's operations in
-/// its order, `exp_neg` included, so the bits are the same. Measured 2048² astronaut,
-/// paired runs, min of 7: 1 thread 254-349 -> 157-234 ms, 2 threads 180-191 -> 93-105 ms.
-/// Needs w >= 16.
+/// its order, `exp_neg` included, so the bits are the same. Needs w >= 16.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn rgb_f32_row_avx512(ps: &[Vec<f32>], w: usize, r: usize, taps: &[(isize, f32)], cc: f32, y: usize, row: &mut [f32]) {
@@ -285,12 +282,10 @@ fn rgb_f32_row_avx512(ps: &[Vec<f32>], w: usize, r: usize, taps: &[(isize, f32)]
 /// pixel on its own, so the output does not depend on the thread count; the AVX-512 and
 /// portable paths differ in the last bits.
 ///
-/// Measured 2048² grey (camera), paired runs, minimum of 7: 1 thread 61-80 -> 43-68 ms,
-/// 2 threads 31-46 -> 25-44 ms, against the earlier loop that used the weight's symmetry
-/// (each pair's weight computed once and added at both ends: half the weights, but four
-/// loads and four stores of row-long sums per pair, which made it memory-bound: AVX-512
-/// had gained it only 11%, and this exp nothing). The fraction by reduce instead of
-/// roundscale and a subtraction: 1 thread 38.9-39.9 -> 34.8-36.8 ms (3 best of 6 paired runs).
+/// Sums in registers rather than the weight's symmetry (each pair's weight computed once and
+/// added at both ends: half the weights, but four loads and four stores of row-long sums per
+/// pair, which made the loop memory-bound). The AVX-512 fraction is by reduce, one
+/// instruction where roundscale and a subtraction are two.
 fn bilateral_grey<const SAME: bool>(
     s: &[f32],
     g: &[f32],

@@ -26,8 +26,8 @@ pub fn bilateral_u8(src: &ImageU8, d: i32, sigma_color: f64, sigma_space: f64) -
 /// The 8-bit bilateral on padded planes, one fused pass per window offset over 256-pixel
 /// segments, vectorised: the weight ws · exp(-cc D²) as one `exp2_fine` (rel. error 2.5e-7)
 /// instead of OpenCV's table, whose lookups AVX2 code can only do one lane at a time.
-/// Measured 2048², 1 thread: grey 121 -> 103 ms, RGB 340 -> 207 ms; against OpenCV's output
-/// the RGB test image has 10 of 786,432 values off by 1 (64 with the table). With AVX-512
+/// Against OpenCV's output the RGB test image has 10 of 786,432 values off by 1 (64 with the
+/// table; `tests/post_opencv.rs`). With AVX-512
 /// (detected at run time) and rows at least 16 pixels wide, `bilateral_u8_wide` runs
 /// instead; its bytes and this loop's may differ by one level where a sum falls within
 /// rounding of a half (both are tested against the exact filter, and against OpenCV).
@@ -68,10 +68,9 @@ pub(super) fn bilateral_u8_planar_on(
 /// fused multiply-adds. 22 vector operations per 16 RGB weights, where the portable loop's
 /// operations (kept per lane until now, for identical bytes) took 37; against OpenCV the
 /// grey test image stays identical and the RGB one has 9 of 786,432 values 1 apart.
-/// OpenCV's table of colour weights, gathered, measured 2x slower here (a 16-lane gather
-/// costs about 30 cycles on this machine). 2048², 1 thread, best of 10, 3 paired runs:
-/// grey 61-96 -> 34-37 ms, RGB 119-122 -> 68-72 ms (the banded copy below; one image-sized
-/// f32 copy gave 97-103 with 2 MB pages and 110-120 without).
+/// OpenCV's table of colour weights, gathered, is slower than the arithmetic (a 16-lane
+/// gather costs more than the exp); the source is copied a band at a time, not as one
+/// image-sized f32 copy.
 #[cfg(target_arch = "x86_64")]
 pub(super) fn bilateral_u8_wide(src: &ImageU8, r: usize, win: &[(isize, isize, f32)], cc: f64) -> ImageU8 {
     // Output rows per task: each task pads its own band of rows (plus the 2r around it)

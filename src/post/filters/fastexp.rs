@@ -67,7 +67,7 @@ pub(super) const EXP2_FINE_UNIT_POLY: [f32; 6] =
     [0.001_893_754, 0.008_949_591, 0.055_860_337, 0.240_141_82, 0.693_154_5, 0.999_999_9];
 
 /// 2^t by `EXP2_POLY`. (Horner written out: a loop over the coefficients left the 8-bit
-/// bilateral's loop scalar, 35x slower.)
+/// bilateral's loop unvectorised.)
 #[inline(always)]
 pub(super) fn exp2_neg(t: f32) -> f32 {
     let (f, scale) = exp2_split(t);

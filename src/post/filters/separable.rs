@@ -12,8 +12,7 @@ use crate::simd::Level;
 /// `A` is the accumulator type. Bands of `SEP_BAND` output rows
 /// run in parallel; each filters its source rows horizontally into a ring of the last
 /// 2r + 1 rows and sums the ring vertically, so nothing image-sized is kept between the two
-/// passes (the earlier whole-image intermediate cost 2048² grey u8 21 ms on 2 threads, mostly
-/// page faults and memory traffic; 9 ms in bands, 5 with the symmetric tap pairs). Each output row is
+/// passes (a whole-image intermediate costs page faults and memory traffic). Each output row is
 /// the same arithmetic whatever the banding, so the output does not depend on the threads.
 pub(super) fn separable<T, A>(
     src: &[T],
@@ -146,8 +145,7 @@ const SEP_BLOCK: usize = 64;
 /// from `start(t)` on, handed to `emit(x, sums)` a block of B at a time with the block's
 /// sums in registers across all the taps (the last block overlaps the one before it; rows
 /// under B go one element at a time). The taps loop outside the lanes loop, over whole rows,
-/// read and wrote a row-long sum per tap from the L2 cache: 8-bit RGB 2048² measured
-/// bound by it at about 5 cycles per value.
+/// read and wrote a row-long sum per tap from the L2 cache and was bound by that traffic.
 #[inline(always)]
 fn symmetric_taps<A, const B: usize>(
     base: &[A],

@@ -5,7 +5,7 @@
 //! - `refit.rs`: when an animated frame refits the frame-0 tree and when it builds anew.
 //!
 //! Three layouts, compared with `bake bench rays --layout` (numbers in the README): our
-//! 8-wide BVH over obvhs's BVH2 (`bvh8`, the default: the fastest on every ray set measured),
+//! 8-wide BVH over obvhs's BVH2 (`bvh8`, the default: the fastest on the benchmark's ray sets),
 //! and obvhs's own compressed wide BVH (CWBVH) and binary BVH2 with obvhs's traversal. For
 //! those two, triangles are reordered once after the build so the leaf slot id the
 //! traversal reports indexes our arrays directly (obvhs reports slots, not input indices).
@@ -33,10 +33,9 @@ use bvh8::{Bvh8, MotionBvh8};
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum BuildQuality {
     VeryFast,
-    /// The default for every tree bake builds: in paired runs of `bake bench rays` it built as
-    /// fast as `very-fast` (bunny-1m 0.7-0.9 s) and traced 4-20% faster (fewer leaf packs
-    /// tested per ray: 1.69 against 1.80 on bunny-1m incoherent rays); `medium` and `slow` took
-    /// 1.2-3x as long to build for no gain beyond the noise.
+    /// The default for every tree bake builds: in paired runs of `bake bench rays` it builds
+    /// about as fast as `very-fast` and its rays test fewer leaf packs; `medium` and `slow`
+    /// build longer for no gain beyond the noise.
     #[default]
     Fast,
     Medium,

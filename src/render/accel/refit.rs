@@ -26,9 +26,8 @@ impl FrameTrees {
     /// whatever frames the bake covers, so a subset bake gets the same trees as a full one and
     /// frames stay bit-identical) refitted to this frame's triangles; a fresh tree where the
     /// triangle count differs or the refit has loosened the tree more than
-    /// `MAX_REFIT_LOOSENING` (large rigid motions). Measured with `bake bench skin` (CesiumMan
-    /// 320x240 16 spp, per frame): refit 0.17-0.19 ms vs CWBVH rebuild 1.7-2.0 ms, and refit +
-    /// render 3-8 % faster in total (with obvhs's BVH2; the 8-wide tree refits the same way).
+    /// `MAX_REFIT_LOOSENING` (large rigid motions): a refit is a pass over the nodes where a
+    /// build sorts the triangles (`bake bench skin` reports both).
     ///
     /// `previous` is the tree this returned for the previous frame, if the caller has it back.
     pub fn tree_for(

@@ -20,10 +20,9 @@ use super::Light;
 use crate::model::{LightSampling, LightStrategy};
 
 /// `LightStrategy::Auto` samples every light at every vertex up to this many lights besides
-/// the emissive triangles. Measured (docs/sampling.md, point lights around lights-texture's
-/// sphere, 32 spp): 1 / (variance x time) of `all` over `one` 5.7x with 2 lights, 6.3x with 4,
-/// 5.4x with 8, 2.8x with 16; but the time per sample grows with the count (2.5x at 8, 4.5x at
-/// 16), which a user who chose `spp` does not expect, so the line is drawn at 8.
+/// the emissive triangles. Sampling each pays in 1 / (variance x time) at every count
+/// measured (benches/results/2026-12-17-sampling-archive.md), but the time per sample grows
+/// with the count, which a user who chose `spp` does not expect, so the line is drawn at 8.
 pub const AUTO_ALL_LIGHTS: usize = 8;
 
 /// The largest f32 below 1.

@@ -4,9 +4,8 @@
 //! dimension of eight samples at once (`dimension_x8`, `pool_dimension_x8` with its indices
 //! gathered from the pool: a vertex of eight samples, the pixel's table of first numbers). Integer
 //! arithmetic only, so the result is bit-identical to the scalar path (a test checks), and
-//! frames do not depend on the CPU. The scalar path was 22% of a flythrough frame (`perf
-//! record`): each number costs a permutation, two scrambles and two bit reversals, which
-//! x86 has no instruction for.
+//! frames do not depend on the CPU. Each number costs a permutation, two scrambles and two
+//! bit reversals, which x86 has no instruction for: eight at a time in lanes.
 
 #![cfg(target_arch = "x86_64")]
 
@@ -51,9 +50,8 @@ pub unsafe fn dimension_x8(j: &[u32; 8], sx: u32, sy: u32, out: &mut [f32; 16]) 
 
 /// `dimension_x8` of the eight indices `place | A[B[i]]`, i = first..first + 8, of the pool
 /// shuffle at offsets (a, b) (`pool::element`): B's eight entries by one load, A's by a
-/// gather, where the scalar loads with their bounds checks were half of the pixel's table of
-/// first numbers (`Sampler::build_first`, `perf record`, Zen 3; Intel CPUs with the Downfall
-/// microcode gather more slowly, which this machine cannot measure).
+/// gather, in place of two dependent scalar loads with their bounds checks per index (Intel
+/// CPUs with the Downfall microcode gather more slowly; chosen on an AMD Zen 3).
 ///
 /// # Safety
 /// The CPU must have AVX2; `b + first + 8 <= pool.len()`, and every entry of B plus `a` is

@@ -18,8 +18,7 @@
 //!
 //! The Sobol hot path is branch-free: the second Sobol dimension's generator matrix (Pascal's
 //! triangle mod 2) is applied in five shift-and-xor steps, not a loop over index bits whose
-//! random branches the processor mispredicts (the loop made the sampler 37% of a Cornell-box
-//! sample; docs/sampling.md has the profile before and after). Burley's cheaper index shuffle
+//! random branches the processor mispredicts. Burley's cheaper index shuffle
 //! (a nested uniform scramble of the index bits, as Cycles does) was tried and dropped: on
 //! the deep glass paths of `scenes/materials/spheres-envmap` at 256 spp its masked RMSE over
 //! seeds 1-4 was 0.090, 0.065, 0.049, 0.105 where a true permutation (Kensler's, then)
@@ -216,19 +215,15 @@ impl StreamPosition {
 /// sample: the dimension's hash seeds, whose first also picks the dimension's shuffle of the
 /// pixel's sample indices from the process's pool (`pool.rs`). Built lazily, a dimension at a
 /// time as the first of the pixel's samples reaches it (a sample uses its dimensions in
-/// order, so the built ones are a prefix). Drawing Kensler's permutation per sample instead,
-/// with its cycle walk for an spp that is not a power of two, was 13% of a flythrough frame
-/// (`perf record`), and a Fisher-Yates shuffle per pixel and dimension 7%; the pool makes the
-/// shuffle two loads. (Above `TABLE_SPP` samples per pixel the shuffle stays Kensler's, per
-/// sample.)
+/// order, so the built ones are a prefix). The pool makes the shuffle two loads, where
+/// Kensler's permutation per sample walks a cycle (mispredicted for an spp that is not a
+/// power of two) and a Fisher-Yates shuffle per pixel and dimension hashes per entry. (Above
+/// `TABLE_SPP` samples per pixel the shuffle stays Kensler's, per sample.)
 ///
 /// With adaptive sampling the shuffle is per block (`FrameSampler::with_blocks`), and a
 /// pixel's samples come in rounds of consecutive samples, so each dimension keeps the block
 /// its last sample was in: the block's place and the pick of its indices' shuffle, redone
-/// when a sample reaches the next block. Kensler's permutation and the place's scramble per
-/// sample were 12% and the vertex batch they feed 11% of an adaptive Cornell-box render
-/// (`perf record`, threshold 0.02), where a render without adaptive sampling spends 2% and 4%
-/// there.
+/// when a sample reaches the next block, not per sample.
 #[derive(Debug, Default)]
 struct PixelTable {
     /// The table belongs to the sampler's pixel (cleared when it moves to another).
@@ -270,9 +265,8 @@ impl PixelTable {
 /// A Fisher-Yates shuffle of `a` from the top, driven by the hash `h`; each step's index by a
 /// multiply-high of 32 random bits (Lemire), two steps per 64-bit hash. The bias, below
 /// 2^-32 * n, is far under anything a render can show. The swaps go unchecked, two to a hash
-/// without a test between them: the same permutation 1.3-1.4x faster than with `swap` and a
-/// test per step (a micro-benchmark of 64- and 48-entry tables). It makes the permutation
-/// pools (`pool.rs`).
+/// without a test between them (the same permutation as with `swap` and a test per step). It
+/// makes the permutation pools (`pool.rs`).
 fn shuffle(a: &mut [u16], h: u64) {
     let mut state = h ^ 0x5851_F42D_4C95_7F2D;
     let mut k = a.len();

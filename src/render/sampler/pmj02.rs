@@ -11,7 +11,7 @@
 //! positions whose elementary intervals are all still empty, and uniformly within it. It
 //! has never run out of places (30 seeds to 2,048 points, tried once; the tests generate 4
 //! seeds to 1,024 and the table); if it did, the level would be drawn again. Points are 0.32 fixed-point numbers. No crate does this (the `pmj`
-//! crate is not in this registry); 4,096 points take about 20 ms in a release build.
+//! crate is not in this registry); the 4,096 points are made once per process.
 
 use std::sync::OnceLock;
 

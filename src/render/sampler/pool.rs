@@ -1,9 +1,8 @@
 //! The pool of random permutations that the padded samplers' index shuffles are made of.
 //!
 //! `sobol` and `pmj02` shuffle a pixel's sample indices anew for every pair of dimensions.
-//! Shuffling 0..spp for each (pixel, dimension) by Fisher-Yates was 7% of a flythrough render
-//! (`Sampler::build` in `perf record`; a 24-entry shuffle costs 50-60 ns, its twelve hashes
-//! and its swaps each about 40). Instead, one pool of `SIZE` random permutations of 0..n is
+//! Shuffling 0..spp for each (pixel, dimension) by Fisher-Yates costs a hash per two entries
+//! and the swaps, for every pixel. Instead, one pool of `SIZE` random permutations of 0..n is
 //! made per n (once per process: 12 KB at 24 spp, 128 KB at 256) and a (pixel, dimension)
 //! takes the composition of two of them, A after B, picked by its hash: 65,536 shuffles for
 //! each dimension, each a true permutation (so every pair of dimensions stays a (0,m,2)-net

@@ -19,7 +19,7 @@ impl Bvh8 {
             return None;
         }
         // obvhs's leaves are kept as they are: merging small subtrees into full packs
-        // measured no faster.
+        // gained nothing in `bake bench rays`.
         let is_leaf = |k: usize| n2[k].is_leaf();
         let (mut nodes, mut packs, mut max_depth) = (Vec::new(), Vec::new(), 1);
         // (BVH2 node whose subtree a new node covers, parent node and slot to point at it, depth)
@@ -101,8 +101,7 @@ impl Bvh8 {
     /// empty): for triangles that move along arcs between two refitted steps.
     pub fn refit_padded(&mut self, tris: &[[Vec3; 3]], pad: &[f32]) {
         // The packs and the leaves' boxes depend on the triangles alone, so they are redone
-        // in parallel; serially the refit was 4-9 ms of a 250 ms flythrough frame (70,747
-        // triangles) with a core idle. Then the inner children's boxes, bottom-up (a node's
+        // in parallel (serially a core would idle). Then the inner children's boxes, bottom-up (a node's
         // children come after it in the array), from the child nodes' own boxes.
         self.packs.par_chunks_mut(1024).for_each(|c| c.iter_mut().for_each(|p| *p = pack(tris, &p.id)));
         let packs = &*self.packs;

@@ -92,8 +92,8 @@ impl QNode {
 }
 
 /// Four triangles, structure of arrays: v0, -e1 = v0 - v1, e2 = v2 - v0. The normal
-/// ng = -e1 x e2 is recomputed per test: storing it made packs 30% larger, and on a large mesh
-/// the test waits on memory, not arithmetic.
+/// ng = -e1 x e2 is recomputed per test: storing it would make packs a third larger, and on a
+/// large mesh the test waits on memory, not arithmetic.
 #[derive(Clone, Copy)]
 #[repr(C, align(16))]
 pub(super) struct Tri4 {

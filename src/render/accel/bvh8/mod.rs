@@ -2,13 +2,13 @@
 //! Embree's BVH8 + Triangle4 layout. obvhs builds the tree (its BVH2, with its SAH leaf
 //! collapse); this module lays it out 8 wide and traverses it. Why not obvhs's traversal:
 //! its CWBVH is the GPU layout (8-bit child boxes decoded with scalar code, one triangle at
-//! a time) and measured 0.43-0.53x Embree single-thread on `bake bench rays`, this layout
-//! 0.8-1.0x (figures in the README).
+//! a time), slower on a CPU than this layout (`bake bench rays --layout`; figures in the
+//! README).
 //!
 //! Child boxes are f32 while the nodes fit in a core's L2 cache; above that they are
 //! quantised to 8 bits against the node's box (128-byte nodes instead of 224), because on
 //! a large mesh a ray's few node visits are cache misses and bytes, not arithmetic, set the
-//! rate (bunny-1m incoherent rays: +15-20%).
+//! rate.
 //!
 //! Nodes are stored depth first, so a child's index is always greater than its parent's
 //! (refit walks the array backwards). A pack holds 4 triangles intersected together with

@@ -5,8 +5,8 @@
 //! together and point nearly the same way meet nearly the same nodes, so a packet pays the
 //! traversal's node tests, sorting and branches once for eight rays, and its triangle tests
 //! fill eight lanes where a single ray's fill four. A packet whose directions differ in sign on
-//! some axis is traced ray by ray (its span would bound nothing; per-ray node tests in a
-//! packet measured half the single rays' rate on incoherent rays).
+//! some axis is traced ray by ray (its span would bound nothing, and per-ray node tests in a
+//! packet cost more than single rays on incoherent rays).
 //!
 //! Each ray's hit is, but for two rare cases, the one its single-ray traversal finds: every
 //! triangle test is its own Möller-Trumbore arithmetic, operation for operation, so a triangle
@@ -75,9 +75,9 @@ impl Packet8 {
 
     /// `new` in AVX2 registers, the same bits: the rays' components transposed by permutes
     /// and blends, the 24 reciprocals in three divisions, the bounds by horizontal min and
-    /// max. The scalar set-up was 3.6% of a flythrough render (`perf record`, plain build),
-    /// most of it moves through the stack; a packet with a NaN component takes `new` (whose
-    /// `min` and `max` skip NaNs where the instructions would not).
+    /// max, where the scalar set-up moves the components through the stack; a packet with a
+    /// NaN component takes `new` (whose `min` and `max` skip NaNs where the instructions
+    /// would not).
     ///
     /// # Safety
     /// The CPU must have AVX2.
@@ -254,8 +254,8 @@ impl Bvh8 {
     /// Each ray's closest hit with t in [0, tmax), as `intersect` finds it (see the module
     /// comment for the two rare exceptions).
     pub fn intersect8(&self, o: &[Vec3; 8], d: &[Vec3; 8], tmax: f32) -> [Option<RawHit>; 8] {
-        // (The scalar set-up compiled for AVX2 with the traversal, to vectorise its
-        // reciprocals, traced the packets of `bake bench rays` at 0.77x this rate.)
+        // (The set-up is its own AVX2 function: compiled into the traversal, the scalar
+        // set-up's reciprocals were vectorised worse.)
         let p = match self.isa {
             // SAFETY: the token proves the CPU has AVX2.
             #[cfg(target_arch = "x86_64")]

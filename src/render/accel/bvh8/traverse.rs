@@ -557,8 +557,8 @@ pub(super) fn prefetch_line(p: *const u8) {
     let _ = p;
 }
 
-/// Stack entry i. The traversal stacks are left uninitialised: zeroing 1 KB per ray was 3%
-/// of the incoherent-ray time on bunny-1m in a profile.
+/// Stack entry i. The traversal stacks are left uninitialised: zeroing 1 KB per ray would
+/// be a store per entry before every ray's first node.
 ///
 /// # Safety
 ///
