@@ -144,7 +144,7 @@ pub fn render_frame_at_every_width(
 /// same bits), on the portable SIMD paths under `BAKE_SIMD=portable` (as the binary would).
 pub fn render_scene(scene: &bake::model::Scene, frame: i64) -> Image {
     let settings = bake::render::Settings::new(&scene.render, &scene.output);
-    render_frame_at_every_width(&bake::eval::World::at_frame(scene, 0), settings, &[], frame).image
+    render_frame_at_every_width(&bake::eval::World::at_frame(scene, frame), settings, &[], frame).image
 }
 
 pub fn scene_from_str(text: &str) -> bake::model::Scene {

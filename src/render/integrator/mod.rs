@@ -5,6 +5,8 @@
 pub(crate) mod aov;
 mod path;
 pub(crate) mod pixels;
+#[cfg(test)]
+mod tests;
 
 use glam::Vec3;
 
