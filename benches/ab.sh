@@ -2,12 +2,13 @@
 # Whole-process A/B runs of two bake binaries, the way issue #15's criteria are measured (the
 # machine is shared and noisy: only ratios from alternating runs in one session mean anything).
 #
-#   bash benches/ab.sh flythrough BIN_A BIN_B [ROUNDS]   # the README's main job, 48 frames
+#   bash benches/ab.sh scene SCENE BIN_A BIN_B [ROUNDS]  # a scene's frames, e.g. the showreel
+#   bash benches/ab.sh flythrough BIN_A BIN_B [ROUNDS]   # scene scenes/flythrough/flythrough.toml
 #   bash benches/ab.sh tiny BIN [PAIRS]                   # 500 against 5,000 tiny frames
 #
-# flythrough: each round runs both binaries on scenes/flythrough/flythrough.toml (its 48
-# frames, all cores, PNG into a fresh folder), the first of the pair alternating, and prints
-# B's time over A's; the summary is the median ratio and its range (ROUNDS default 4).
+# scene: each round runs both binaries on the scene (its frames, all cores, PNG into a fresh
+# folder), the first of the pair alternating, and prints B's time over A's; the summary is
+# the median ratio and its range (ROUNDS default 4).
 # tiny: `--spp 1 --resolution 8x8` Cornell-box frames into a fresh folder, `sync; sleep 2`
 # before each run so one run's writes do not land in the next; per pair the time of 5,000
 # frames over that of 500 (PAIRS default 3; #15 asks for at most 12x).
@@ -32,10 +33,17 @@ summary() { # the median and range of the ratios on stdin
 }
 
 case "${1:-}" in
-flythrough)
+flythrough | scene)
+    if [ "$1" = flythrough ]; then
+        scene=$root/scenes/flythrough/flythrough.toml
+    else
+        scene=$(abs "$2")
+        shift
+    fi
     a=$(abs "$2")
     b=$(abs "$3")
     rounds=${4:-4}
+    echo "scene: $scene"
     echo "A: $a"
     echo "B: $b"
     echo "load $(cut -d' ' -f1-3 /proc/loadavg)"
@@ -47,7 +55,7 @@ flythrough)
         for k in "${order[@]}"; do
             bin=$a
             [ "$k" = B ] && bin=$b
-            t[$k]=$(seconds "$bin" "$root/scenes/flythrough/flythrough.toml")
+            t[$k]=$(seconds "$bin" "$scene")
         done
         ratios+=("$(ratio "${t[B]}" "${t[A]}")")
         printf "round %d: A %.2f s  B %.2f s  B/A %.3f\n" "$r" "${t[A]}" "${t[B]}" "${ratios[-1]}"
@@ -74,7 +82,7 @@ tiny)
     printf "%s\n" "${ratios[@]}" | summary | sed 's/^/5000\/500 time: /'
     ;;
 *)
-    sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'
+    sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'
     exit 2
     ;;
 esac
