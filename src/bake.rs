@@ -240,7 +240,10 @@ fn post_and_encode(
     frame: crate::render::film::Frame,
     display: DisplaySettings,
 ) -> Result<Vec<(PathBuf, Encode)>, BakeError> {
-    let out = pipeline::process(&scene.post, &frame.image, frame.albedo.as_ref(), frame.normal.as_ref(), display)?;
+    let (w, h) = (frame.image.width, frame.image.height);
+    let denoise = frame.denoise.as_ref().map(|l| pipeline::denoise_input(l, w, h)).transpose()?;
+    let aux = pipeline::Aux { albedo: frame.albedo.as_ref(), normal: frame.normal.as_ref(), denoise: denoise.as_ref() };
+    let out = pipeline::process(&scene.post, &frame.image, aux, display)?;
     if let Some(pat) = &scene.output.corners {
         let json =
             serde_json::json!({"frame": f, "count": out.findings.corners.len(), "corners": out.findings.corners});

@@ -200,6 +200,9 @@ pub struct PostArgs {
     /// Write the Harris corners per frame as JSON (pattern with {frame} for sequences).
     #[arg(long)]
     pub corners: Option<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
     #[arg(long, short = 'q')]
     pub quiet: bool,
 }

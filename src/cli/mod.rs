@@ -27,7 +27,10 @@ pub fn run(cli: Cli) -> Result<(), Error> {
         Some(Command::Check { scene, frames }) => check::run(&scene, frames.as_deref()),
         Some(Command::Bench(b)) => bench::run(b),
         Some(Command::Farm(f)) => farm::run(f, cli.simd),
-        Some(Command::Post(p)) => post::run(p),
+        Some(Command::Post(p)) => {
+            let threads = p.threads;
+            job::with_threads(threads, move || post::run(p))?
+        }
         Some(Command::Align(a)) => {
             let threads = a.threads;
             job::with_threads(threads, move || align::run(a))?

@@ -8,6 +8,67 @@ use super::error::{Error, usage};
 use crate::model::{ExrPrecision, ImageFormat, ToneMap};
 use crate::post::display::DisplaySettings;
 use crate::post::pipeline::{self, Stage};
+use crate::render::film::Image;
+
+/// The renderer's buffers an EXR carries, for the guided passes: `albedo.*` and `N.*` (or,
+/// better, the sample-averaged ones of `denoise.*`) and the denoiser's half buffers.
+struct Aux {
+    albedo: Option<Image>,
+    normal: Option<Image>,
+    denoise: Option<crate::post::denoise::Input>,
+}
+
+impl Aux {
+    fn from_exr(path: &std::path::Path, film: &Image) -> Result<Aux, Error> {
+        let (w, h, channels) = crate::output::read_exr_channels(path)?;
+        let get = |name: &str| channels.iter().find(|(c, _)| c == name).map(|(_, v)| v.as_slice());
+        let n = (w * h) as usize;
+        let image = |names: [&str; 3]| -> Option<Image> {
+            let [a, b, c] = names.map(|k| get(k).filter(|v| v.len() == n));
+            let (a, b, c) = (a?, b?, c?);
+            let mut img = Image::new(w, h);
+            for i in 0..n {
+                img.pixels[i] = glam::Vec3::new(a[i], b[i], c[i]);
+            }
+            Some(img)
+        };
+        let denoise = crate::post::denoise::Input::from_channels(w as usize, h as usize, get).ok();
+        // The denoiser's features are means over the samples, which is what a guide wants
+        // (the `N` layer is the normal at the pixel's centre).
+        let (albedo, normal) = match &denoise {
+            Some(d) => {
+                let mean = |k: usize| {
+                    let mut img = Image::new(w, h);
+                    for i in 0..n {
+                        let v = |half: usize| {
+                            glam::Vec3::new(
+                                d.features[half][k][i],
+                                d.features[half][k + 1][i],
+                                d.features[half][k + 2][i],
+                            )
+                        };
+                        img.pixels[i] = 0.5 * (v(0) + v(1));
+                    }
+                    img
+                };
+                let mut normal = mean(3);
+                for p in normal.pixels.iter_mut() {
+                    *p = p.normalize_or_zero();
+                }
+                (Some(mean(0)), Some(normal))
+            }
+            None => (image(["albedo.R", "albedo.G", "albedo.B"]), image(["N.X", "N.Y", "N.Z"])),
+        };
+        if (w, h) != (film.width, film.height) {
+            return Err(usage(format!("{}: its layers' size differs from its RGB's", path.display())));
+        }
+        Ok(Aux { albedo, normal, denoise })
+    }
+
+    fn borrow(&self) -> pipeline::Aux<'_> {
+        pipeline::Aux { albedo: self.albedo.as_ref(), normal: self.normal.as_ref(), denoise: self.denoise.as_ref() }
+    }
+}
 
 pub(super) fn run(a: PostArgs) -> Result<(), Error> {
     let mut passes = Vec::new();
@@ -57,7 +118,12 @@ pub(super) fn run(a: PostArgs) -> Result<(), Error> {
                 return Err(usage("display-stage passes (overlays, Harris, Canny) need a PNG output"));
             }
             let film = crate::output::read_exr(&input)?;
-            let out = pipeline::process(&passes, &film, None, None, disp).map_err(|e| usage(e.to_string()))?;
+            let aux = if passes.iter().any(|p| p.needs_guides()) { Some(Aux::from_exr(&input, &film)?) } else { None };
+            let out = match &aux {
+                Some(a) => pipeline::process(&passes, &film, a.borrow(), disp),
+                None => pipeline::process(&passes, &film, pipeline::Aux::default(), disp),
+            }
+            .map_err(|e| usage(e.to_string()))?;
             let bytes = match (out_fmt, &out.display) {
                 (ImageFormat::Exr, _) => crate::output::encode_exr(&out.film, ExrPrecision::F32)?,
                 (ImageFormat::Png, Some(d)) => crate::output::encode_png_u8(d)?,

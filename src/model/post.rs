@@ -26,11 +26,36 @@ pub enum Mark {
 
 #[derive(Debug, Clone, PartialEq)]
 pub enum Pass {
-    Gaussian { sigma: f64 },
-    Bilateral { d: i32, sigma_color: f64, sigma_space: f64 },
-    JointBilateral { d: i32, sigma_color: f64, sigma_space: f64, guide: Guide, sigma_value: Option<f64> },
-    Harris { block: usize, k: f32, threshold: f32, overlay: Option<(Mark, usize, [f32; 3])> },
-    Canny { low: f64, high: f64, overlay: Option<[f32; 3]> },
+    Gaussian {
+        sigma: f64,
+    },
+    Bilateral {
+        d: i32,
+        sigma_color: f64,
+        sigma_space: f64,
+    },
+    JointBilateral {
+        d: i32,
+        sigma_color: f64,
+        sigma_space: f64,
+        guide: Guide,
+        sigma_value: Option<f64>,
+    },
+    Harris {
+        block: usize,
+        k: f32,
+        threshold: f32,
+        overlay: Option<(Mark, usize, [f32; 3])>,
+    },
+    Canny {
+        low: f64,
+        high: f64,
+        overlay: Option<[f32; 3]>,
+    },
+    /// The regression denoiser (`post::denoise`) with a (2 radius + 1)² window.
+    Denoise {
+        radius: usize,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -40,8 +65,12 @@ pub struct PostPass {
 }
 
 impl PostPass {
-    /// Whether the pass needs the renderer's first-hit albedo and normal buffers.
+    /// Whether the pass needs the renderer's buffers: first-hit albedo and normal, and the
+    /// denoiser's half buffers.
     pub fn needs_guides(&self) -> bool {
-        matches!(self.pass, Pass::JointBilateral { .. })
+        match self.pass {
+            Pass::JointBilateral { .. } | Pass::Denoise { .. } => true,
+            Pass::Gaussian { .. } | Pass::Bilateral { .. } | Pass::Harris { .. } | Pass::Canny { .. } => false,
+        }
     }
 }

@@ -42,6 +42,9 @@ pub enum Aov {
     /// The samples the pixel took (`samples`): `spp`, or fewer where adaptive sampling
     /// stopped it (Cycles' "Sample Count" pass).
     Samples,
+    /// What the regression denoiser reads (`denoise.*`, docs/aovs.md): the radiance and the
+    /// features of the two halves of the pixel's samples, and the radiance's variance.
+    Denoise,
 }
 
 impl Aov {
@@ -50,7 +53,7 @@ impl Aov {
     pub fn is_geometric(self) -> bool {
         match self {
             Aov::Normal | Aov::Depth | Aov::Position | Aov::ObjectId | Aov::MaterialId | Aov::Motion => true,
-            Aov::Albedo | Aov::Alpha | Aov::Samples => false,
+            Aov::Albedo | Aov::Alpha | Aov::Samples | Aov::Denoise => false,
         }
     }
 }

@@ -216,6 +216,20 @@ pub fn read_exr(path: &Path) -> Result<Image, OutputError> {
     Ok(img.layer_data.channel_data.pixels)
 }
 
+/// Named channels of an image, each row-major (row 0 at the top).
+pub type Channels = Vec<(String, Vec<f32>)>;
+
+/// Reads every channel of an EXR's first layer, by name, as f32, and the layer's size.
+pub fn read_exr_channels(path: &Path) -> Result<(u32, u32, Channels), OutputError> {
+    let img = exr::prelude::read_first_flat_layer_from_file(path)
+        .map_err(|source| OutputError::ReadExr { path: path.to_path_buf(), source })?;
+    let layer = &img.layer_data;
+    let (w, h) = (layer.size.width() as u32, layer.size.height() as u32);
+    let channels =
+        layer.channel_data.list.iter().map(|c| (c.name.to_string(), c.sample_data.values_as_f32().collect())).collect();
+    Ok((w, h, channels))
+}
+
 /// Reads a PNG (8 or 16 bit) as display values in [0, 1] per channel (no decoding of sRGB).
 pub fn read_png(path: &Path) -> Result<Image, OutputError> {
     let dynimg = image::open(path).map_err(|source| OutputError::ReadPng { path: path.to_path_buf(), source })?;

@@ -13,6 +13,7 @@
 // Channel loops index several parallel arrays at once; iterators would obscure them.
 #![allow(clippy::needless_range_loop)]
 
+pub mod denoise;
 pub mod display;
 pub mod features;
 pub mod filters;

@@ -7,6 +7,7 @@
 //! always run on the display image: Harris on its grey (0..255 floats), Canny on its 8-bit
 //! grey, grey = OpenCV's 0.299 R + 0.587 G + 0.114 B in fixed point.
 
+use super::denoise::{self, Input};
 use super::display::{DisplaySettings, from_f32, to_display_u8, to_f32};
 use super::overlay::{draw_marks, paint_mask};
 use super::{ImageF32, ImageU8, features, filters};
@@ -15,8 +16,8 @@ use crate::render::film::Image;
 use crate::suggest::closest as closest_key;
 
 /// The passes by name.
-const PASSES: [&str; 7] =
-    ["gaussian", "bilateral", "joint-bilateral", "harris", "harris-overlay", "canny", "edges-overlay"];
+const PASSES: [&str; 8] =
+    ["gaussian", "bilateral", "joint-bilateral", "denoise", "harris", "harris-overlay", "canny", "edges-overlay"];
 
 /// A pass that cannot be built or run as given.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -31,9 +32,13 @@ pub enum PostError {
     #[error("--pass {spec}: expected key=value, found \"{item}\"")]
     Syntax { spec: String, item: String },
     #[error(
-        "joint-bilateral needs the renderer's albedo/normal buffers (it runs in a bake, or on an EXR with Albedo.* / N.* channels)"
+        "joint-bilateral needs the renderer's albedo/normal buffers (it runs in a bake, or on an EXR with albedo.* and N.* or denoise.* channels)"
     )]
     MissingGuides,
+    #[error(
+        "denoise needs the renderer's half buffers (it runs in a bake, or on an EXR rendered with [output] aovs = [\"denoise\"]): {0}"
+    )]
+    MissingDenoiseData(String),
 }
 
 /// Builds a pass from its name and (key, value) parameters.
@@ -46,6 +51,7 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, PostEr
         "joint-bilateral" => &["d", "sigma_color", "sigma_space", "guide", "sigma_value"],
         "harris" => &["block", "ksize", "k", "threshold"],
         "harris-overlay" => &["block", "ksize", "k", "threshold", "mark", "size", "color"],
+        "denoise" => &["radius"],
         "canny" => &["low", "high"],
         "edges-overlay" => &["low", "high", "color"],
         _ => {
@@ -139,6 +145,10 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, PostEr
                 Pass::JointBilateral { d, sigma_color, sigma_space, guide, sigma_value }
             }
         }
+        "denoise" => Pass::Denoise {
+            radius: num("radius", 3.0, &|x| x.fract() == 0.0 && (1.0..=20.0).contains(&x), "a whole radius 1..20")?
+                as usize,
+        },
         "harris" | "harris-overlay" => {
             num("ksize", 3.0, &|x| x == 3.0, "3 (the Sobel aperture supported)")?;
             let block = num(
@@ -174,7 +184,7 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, PostEr
     };
     let stage = match &pass {
         Pass::Harris { .. } | Pass::Canny { .. } => Stage::Display,
-        Pass::JointBilateral { .. } => Stage::Linear,
+        Pass::JointBilateral { .. } | Pass::Denoise { .. } => Stage::Linear,
         _ => stage,
     };
     Ok(PostPass { pass, stage })
@@ -199,10 +209,13 @@ pub struct Findings {
     pub edge_pixels: usize,
 }
 
-/// Auxiliary buffers a joint bilateral pass may use (3 channels each, film size).
+/// Auxiliary buffers the guided passes use (film size): albedo and normal (3 channels each)
+/// for the joint bilateral, the half buffers for the denoiser.
+#[derive(Default, Clone, Copy)]
 pub struct Guides<'a> {
     pub albedo: Option<&'a ImageF32>,
     pub normal: Option<&'a ImageF32>,
+    pub denoise: Option<&'a Input>,
 }
 
 /// Runs the linear-stage passes on film (f32, 1 or 3 channels).
@@ -231,7 +244,24 @@ pub fn apply_linear(passes: &[PostPass], img: &ImageF32, guides: &Guides) -> Res
                 };
                 filters::joint_bilateral(&img, &g, *d, *sigma_color, *sigma_space, *sigma_value)
             }
-            _ => unreachable!("analysis passes run on the display image"),
+            Pass::Denoise { radius } => {
+                let input = guides.denoise.ok_or_else(|| PostError::MissingDenoiseData("none given".into()))?;
+                if img.channels != 3 || (input.width, input.height) != (img.width, img.height) {
+                    return Err(PostError::MissingDenoiseData(format!(
+                        "its buffers are {}x{}, the image {}x{} with {} channels",
+                        input.width, input.height, img.width, img.height, img.channels
+                    )));
+                }
+                // The denoiser reads the halves, not the image: it goes first in a chain.
+                let settings = denoise::Settings { radius: *radius, ..Default::default() };
+                let [r, g, b] = denoise::denoise(input, &settings);
+                let mut out = ImageF32::new(img.width, img.height, 3);
+                for i in 0..img.width * img.height {
+                    out.data[i * 3..i * 3 + 3].copy_from_slice(&[r[i], g[i], b[i]]);
+                }
+                out
+            }
+            Pass::Harris { .. } | Pass::Canny { .. } => unreachable!("analysis passes run on the display image"),
         };
     }
     Ok(img)
@@ -245,20 +275,29 @@ pub struct Processed {
     pub findings: Findings,
 }
 
-/// Runs `passes` on a frame: the linear-stage ones on the film (guided by `albedo` and
-/// `normal` when given), then the display-stage ones on its tone-mapped 8-bit image.
-pub fn process(
-    passes: &[PostPass],
-    film: &Image,
-    albedo: Option<&Image>,
-    normal: Option<&Image>,
-    display: DisplaySettings,
-) -> Result<Processed, PostError> {
+/// The renderer's buffers of a frame, for the guided passes.
+#[derive(Default, Clone, Copy)]
+pub struct Aux<'a> {
+    pub albedo: Option<&'a Image>,
+    pub normal: Option<&'a Image>,
+    pub denoise: Option<&'a Input>,
+}
+
+/// The denoiser's input from a frame's `denoise` layer.
+pub fn denoise_input(layer: &crate::render::film::Layer, width: u32, height: u32) -> Result<Input, PostError> {
+    let get = |name: &str| layer.channels.iter().find(|(c, _)| *c == name).map(|(_, v)| v.as_slice());
+    Input::from_channels(width as usize, height as usize, get).map_err(|e| PostError::MissingDenoiseData(e.to_string()))
+}
+
+/// Runs `passes` on a frame: the linear-stage ones on the film (guided by `aux` where they
+/// need it), then the display-stage ones on its tone-mapped 8-bit image.
+pub fn process(passes: &[PostPass], film: &Image, aux: Aux, display: DisplaySettings) -> Result<Processed, PostError> {
     if passes.is_empty() {
         return Ok(Processed { film: film.clone(), display: None, findings: Findings::default() });
     }
-    let (a, n) = (albedo.map(to_f32), normal.map(to_f32));
-    let lin = apply_linear(passes, &to_f32(film), &Guides { albedo: a.as_ref(), normal: n.as_ref() })?;
+    let (a, n) = (aux.albedo.map(to_f32), aux.normal.map(to_f32));
+    let guides = Guides { albedo: a.as_ref(), normal: n.as_ref(), denoise: aux.denoise };
+    let lin = apply_linear(passes, &to_f32(film), &guides)?;
     let film = from_f32(&lin);
     let (display, findings) = if passes.iter().any(|p| p.stage == Stage::Display) {
         let (d, f) = apply_display(passes, &to_display_u8(&film, display));
@@ -302,7 +341,7 @@ pub fn apply_display(passes: &[PostPass], img: &ImageU8) -> (ImageU8, Findings) 
             Pass::Bilateral { d, sigma_color, sigma_space } => {
                 img = filters::bilateral_u8(&img, *d, *sigma_color, *sigma_space)
             }
-            Pass::JointBilateral { .. } => unreachable!("joint bilateral runs on the linear film"),
+            Pass::JointBilateral { .. } | Pass::Denoise { .. } => unreachable!("guided passes run on the linear film"),
             Pass::Harris { block, k, threshold, overlay } => {
                 let g = grey_u8(&img).to_f32();
                 let r = features::harris(&g, *block, *k, false);

@@ -285,7 +285,7 @@ impl Renderer {
             let mut p = PixelResult::default();
             samples(smp, x, y, pixel, 0..upto, &mut p);
             if let Some((a, _)) = adaptive {
-                p.converged = a.converged(p.sum.radiance_sum(), p.half, upto);
+                p.converged = a.converged(p.sum.radiance_sum(), p.half.radiance_sum(), upto);
             }
             if geometric {
                 p.centre = self.centre_hit(&px.cam, x, y, &px.fs.start(x, y, pixel, 0));
@@ -365,18 +365,23 @@ impl Renderer {
         };
         let mut layers: Vec<Layer> = self.layers.iter().map(|&a| Layer::new(a, n)).collect();
         let mut stats = FrameStats::default();
-        for (i, PixelResult { sum: p, centre, .. }) in pixels.into_iter().enumerate() {
+        let mut denoise = aovs.then(|| Layer::new(Aov::Denoise, n));
+        for (i, PixelResult { sum: p, half, centre, .. }) in pixels.into_iter().enumerate() {
             stats.invalid_samples += p.invalid;
             stats.samples += p.samples as u64;
             img.pixels[i] = p.radiance();
             if let (Some(a), Some(n)) = (albedo.as_mut(), normal.as_mut()) {
                 (a.pixels[i], n.pixels[i]) = p.guides();
             }
+            if let Some(d) = denoise.as_mut() {
+                d.set(i, &film::denoise_values(&p, &half));
+            }
             for l in layers.iter_mut() {
                 match (l.aov, centre) {
                     (Aov::Albedo, _) => l.set(i, &p.guides().0.to_array()),
                     (Aov::Alpha, _) => l.set(i, &[p.alpha()]),
                     (Aov::Samples, _) => l.set(i, &[p.samples as f32]),
+                    (Aov::Denoise, _) => l.set(i, &film::denoise_values(&p, &half)),
                     (Aov::Normal, Some(c)) => l.set(i, &c.normal.to_array()),
                     (Aov::Depth, Some(c)) => l.set(i, &[c.depth]),
                     (Aov::Position, Some(c)) => l.set(i, &c.position.to_array()),
@@ -390,7 +395,7 @@ impl Renderer {
                 }
             }
         }
-        Frame { image: img, albedo, normal, layers, stats }
+        Frame { image: img, albedo, normal, denoise, layers, stats }
     }
 
     /// Adaptive sampling's rounds (see `film::Adaptive`): each round, a pixel that has not
@@ -442,7 +447,7 @@ impl Renderer {
                     let end = (2 * n).min(s.spp);
                     // (`half` is the sum at n = end / 2 where the check below looks at it.)
                     samples(&mut smp, x, y, *i as u64, n..end, p);
-                    p.converged = end == 2 * n && a.converged(p.sum.radiance_sum(), p.half, end);
+                    p.converged = end == 2 * n && a.converged(p.sum.radiance_sum(), p.half.radiance_sum(), end);
                     taken += (end - n) as u64;
                 }
                 on_tile(taken);

@@ -39,7 +39,7 @@ pub(super) fn exp2_split_avx512<const N: usize>(
 
 /// exp(-x) for x ≥ 0 (0 for NaN and beyond 86.6).
 #[inline(always)]
-pub(super) fn exp_neg(x: f32) -> f32 {
+pub(crate) fn exp_neg(x: f32) -> f32 {
     exp2_neg(-x * std::f32::consts::LOG2_E)
 }
 

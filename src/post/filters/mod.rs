@@ -21,5 +21,6 @@ mod tests;
 
 pub use bilateral_f32::{bilateral_f32, joint_bilateral};
 pub use bilateral_u8::bilateral_u8;
+pub(super) use fastexp::exp_neg;
 pub use kernel::{gaussian_kernel, gaussian_kernel_fixed, gaussian_ksize};
 pub use separable::{gaussian_f32, gaussian_u8};

@@ -51,8 +51,14 @@ impl Filter {
 #[derive(Debug, Default, Clone, Copy)]
 pub struct PixelSum {
     radiance: Vec3,
+    /// Of the squared radiance, for the variance of the pixel's mean.
+    radiance_sq: Vec3,
     albedo: Vec3,
     normal: Vec3,
+    /// First-hit distances, over the `firsts` samples whose camera ray met a surface that
+    /// reflects.
+    depth: f32,
+    firsts: u32,
     /// Samples whose camera ray hit a surface.
     hits: u32,
     /// Samples taken (every pixel's `spp`, fewer where adaptive sampling stopped it).
@@ -67,11 +73,14 @@ impl PixelSum {
         if let Some(f) = r.first {
             self.albedo += f.albedo;
             self.normal += f.normal;
+            self.depth += f.depth;
+            self.firsts += 1;
         }
         self.hits += r.hit as u32;
         self.samples += 1;
         if r.radiance.is_finite() {
             self.radiance += r.radiance;
+            self.radiance_sq += r.radiance * r.radiance;
         } else {
             self.invalid += 1;
         }
@@ -100,6 +109,86 @@ impl PixelSum {
     pub fn guides(&self) -> (Vec3, Vec3) {
         (self.albedo / self.samples.max(1) as f32, self.normal.normalize_or_zero())
     }
+
+    /// The sums of the samples in `self` that are not in `earlier` (a snapshot of the same
+    /// pixel's sums taken before those samples).
+    pub fn since(&self, earlier: &PixelSum) -> PixelSum {
+        PixelSum {
+            radiance: self.radiance - earlier.radiance,
+            radiance_sq: self.radiance_sq - earlier.radiance_sq,
+            albedo: self.albedo - earlier.albedo,
+            normal: self.normal - earlier.normal,
+            depth: self.depth - earlier.depth,
+            firsts: self.firsts - earlier.firsts,
+            hits: self.hits - earlier.hits,
+            samples: self.samples - earlier.samples,
+            invalid: self.invalid - earlier.invalid,
+        }
+    }
+
+    /// The variance of the pixel's value (the mean of its samples): the samples' unbiased
+    /// variance over their count. For quasi-random samples this overstates the error of the
+    /// mean, which is what a denoiser's weights want to err on.
+    pub fn radiance_variance(&self) -> Vec3 {
+        let n = self.samples as f32;
+        if n < 2.0 {
+            return Vec3::ZERO;
+        }
+        let mean = self.radiance / n;
+        ((self.radiance_sq - mean * self.radiance) / (n - 1.0)).max(Vec3::ZERO) / n
+    }
+
+    /// The denoiser's features: mean albedo (misses count as 0), mean shading normal (not
+    /// renormalised: an edge pixel's is shorter) and mean first-hit distance (infinite where
+    /// no sample met a reflecting surface).
+    pub fn features(&self) -> (Vec3, Vec3, f32) {
+        let n = self.samples.max(1) as f32;
+        let depth = if self.firsts > 0 { self.depth / self.firsts as f32 } else { f32::INFINITY };
+        (self.albedo / n, self.normal / n, depth)
+    }
+}
+
+/// The denoiser's data of a frame (`[output] aovs = ["denoise"]`, docs/aovs.md): the two
+/// halves of each pixel's samples (the first and the second half in sample order) as
+/// separate images of the radiance and of the features, and the variance of the radiance.
+pub const DENOISE_CHANNELS: [&str; 23] = [
+    "denoise.A.R",
+    "denoise.A.G",
+    "denoise.A.B",
+    "denoise.B.R",
+    "denoise.B.G",
+    "denoise.B.B",
+    "denoise.variance.R",
+    "denoise.variance.G",
+    "denoise.variance.B",
+    "denoise.albedo.A.R",
+    "denoise.albedo.A.G",
+    "denoise.albedo.A.B",
+    "denoise.albedo.B.R",
+    "denoise.albedo.B.G",
+    "denoise.albedo.B.B",
+    "denoise.normal.A.X",
+    "denoise.normal.A.Y",
+    "denoise.normal.A.Z",
+    "denoise.normal.B.X",
+    "denoise.normal.B.Y",
+    "denoise.normal.B.Z",
+    "denoise.depth.A",
+    "denoise.depth.B",
+];
+
+/// A pixel's values of `DENOISE_CHANNELS`, from its sums over all its samples and over the
+/// first half of them.
+pub fn denoise_values(all: &PixelSum, first_half: &PixelSum) -> [f32; 23] {
+    let second = all.since(first_half);
+    let (a, b) = (first_half.radiance(), second.radiance());
+    let var = all.radiance_variance();
+    let (aa, na, da) = first_half.features();
+    let (ab, nb, db) = second.features();
+    [
+        a.x, a.y, a.z, b.x, b.y, b.z, var.x, var.y, var.z, aa.x, aa.y, aa.z, ab.x, ab.y, ab.z, na.x, na.y, na.z, nb.x,
+        nb.y, nb.z, da, db,
+    ]
 }
 
 /// A rendered frame: the image and, when asked for, the denoiser's guides and AOV layers.
@@ -107,6 +196,8 @@ pub struct Frame {
     pub image: Image,
     pub albedo: Option<Image>,
     pub normal: Option<Image>,
+    /// The regression denoiser's data (a layer of `DENOISE_CHANNELS`), with the guides.
+    pub denoise: Option<Layer>,
     /// The `[output] aovs` layers, in the order asked.
     pub layers: Vec<Layer>,
     pub stats: FrameStats,
@@ -132,6 +223,7 @@ impl Layer {
             Aov::Alpha => &["A"],
             Aov::Motion => &["motion.forward.X", "motion.forward.Y", "motion.backward.X", "motion.backward.Y"],
             Aov::Samples => &["samples"],
+            Aov::Denoise => &DENOISE_CHANNELS,
         };
         // Depth of the background: infinitely far (Blender writes 1e10).
         let empty = if aov == Aov::Depth { f32::INFINITY } else { 0.0 };

@@ -14,7 +14,8 @@ use glam::Vec3;
 #[derive(Debug, Clone, Copy)]
 pub struct PathResult {
     pub radiance: Vec3,
-    /// The first surface hit's albedo and shading normal, if the path hit one that reflects.
+    /// The first surface hit's albedo, shading normal and distance, if the path hit one that
+    /// reflects.
     pub first: Option<FirstHit>,
     /// The camera ray hit a surface (for the alpha AOV).
     pub hit: bool,
@@ -29,4 +30,6 @@ impl PathResult {
 pub struct FirstHit {
     pub albedo: Vec3,
     pub normal: Vec3,
+    /// Distance along the camera ray.
+    pub depth: f32,
 }

@@ -411,7 +411,7 @@ impl Renderer {
             if depth == 0 {
                 let n = ns.soa();
                 for j in lanes_of(live) {
-                    first[j] = Some(FirstHit { albedo: albedo.get(j), normal: n.get(j) });
+                    first[j] = Some(FirstHit { albedo: albedo.get(j), normal: n.get(j), depth: dist[j] });
                 }
             }
             let lo = frame.local(wo);

@@ -21,9 +21,9 @@ use crate::simd::lanes::MAX;
 #[derive(Default, Clone, Copy)]
 pub(crate) struct PixelResult {
     pub sum: PixelSum,
-    /// Adaptive sampling: the radiance sum over the first half of the samples, and whether
-    /// the last check found the pixel converged.
-    pub half: Vec3,
+    /// The sums over the first half of the samples (for adaptive sampling's check and the
+    /// denoiser's half buffers), and whether the last check found the pixel converged.
+    pub half: PixelSum,
     pub converged: bool,
     pub centre: Option<super::aov::CentreHit>,
 }
@@ -139,7 +139,7 @@ impl<'a> FramePixels<'a> {
             let results = self.r.li(&rays, &mut streams);
             for (j, r) in results.iter().enumerate().take(n as usize) {
                 if i + j as u32 == upto / 2 {
-                    p.half = p.sum.radiance_sum();
+                    p.half = p.sum;
                 }
                 p.sum.add(r);
             }

@@ -569,7 +569,7 @@ macro_rules! into_model {
 into_model!(FormatSpec => crate::model::ImageFormat { Png, Exr });
 into_model!(ExrPrecisionSpec => crate::model::ExrPrecision { F32, F16 });
 into_model!(ToneMapSpec => crate::model::ToneMap { Clamp, Aces });
-into_model!(AovSpec => crate::model::Aov { Albedo, Normal, Depth, Position, ObjectId, MaterialId, Alpha, Motion, Samples });
+into_model!(AovSpec => crate::model::Aov { Albedo, Normal, Depth, Position, ObjectId, MaterialId, Alpha, Motion, Samples, Denoise });
 into_model!(ShutterPositionSpec => crate::model::ShutterPosition { Center, Start, End });
 into_model!(LightSamplingSpec => crate::model::LightSampling { Area, Power });
 into_model!(LightStrategySpec => crate::model::LightStrategy { Auto, One, All });

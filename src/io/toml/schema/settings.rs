@@ -60,6 +60,7 @@ pub enum AovSpec {
     Alpha,
     Motion,
     Samples,
+    Denoise,
 }
 
 impl Default for OutputSpec {
