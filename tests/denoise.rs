@@ -33,14 +33,15 @@ fn relmse(x: &Image, r: &Image) -> f64 {
     s / (3 * x.pixels.len()) as f64
 }
 
-/// The Cornell box scene with the denoiser's data in its EXR, and `post` appended.
-fn scene(dir: &std::path::Path, post: &str) -> std::path::PathBuf {
+/// The Cornell box scene written into `dir` as `name`, with the EXR layers `aovs` (a TOML
+/// list) and `post` appended.
+fn scene(dir: &std::path::Path, name: &str, aovs: &str, post: &str) -> std::path::PathBuf {
     let src = repo().join("scenes/cornell-box");
     let text = std::fs::read_to_string(src.join("cornell-box.toml")).unwrap();
     let text = text
-        .replace("[output]", "[output]\naovs = [\"denoise\"]")
+        .replace("[output]", &format!("[output]\naovs = {aovs}"))
         .replace("file = \"", &format!("file = \"{}/", src.display()));
-    let path = dir.join(format!("cornell{}.toml", if post.is_empty() { "" } else { "-post" }));
+    let path = dir.join(name);
     std::fs::write(&path, format!("{text}\n{post}")).unwrap();
     path
 }
@@ -63,7 +64,7 @@ fn denoising_the_cornell_box_cuts_its_error_without_moving_its_mean() {
         let o = bake(dir.path(), &v);
         assert!(o.status.success(), "{}", stderr(&o));
     };
-    run(args(&scene(dir.path(), ""), &noisy, "2"));
+    run(args(&scene(dir.path(), "cornell.toml", r#"["denoise"]"#, ""), &noisy, "2"));
     // The stored frame denoised by `bake post`, on one thread and on two.
     let post = |out: &str, threads: &str| {
         let o = bake(dir.path(), &["post", "noisy.exr", "--pass", "denoise", "-o", out, "--threads", threads]);
@@ -74,7 +75,7 @@ fn denoising_the_cornell_box_cuts_its_error_without_moving_its_mean() {
     assert_eq!(one, two, "the thread count changed the denoised frame");
     // A bake whose [[post]] denoises gives the same frame.
     let baked = dir.path().join("baked.exr");
-    run(args(&scene(dir.path(), "[[post]]\npass = \"denoise\"\n"), &baked, "2"));
+    run(args(&scene(dir.path(), "cornell-post.toml", r#"["denoise"]"#, "[[post]]\npass = \"denoise\"\n"), &baked, "2"));
     assert_eq!(bake::output::read_exr(&baked).unwrap(), two, "bake's [[post]] and bake post differ");
 
     let reference = half_size(&bake::output::read_exr(&repo().join("tests/data/reference.exr")).unwrap());
@@ -102,12 +103,7 @@ fn denoising_an_exr_without_the_data_says_what_is_missing() {
 #[test]
 fn bake_post_guides_the_joint_bilateral_with_an_exrs_layers() {
     let dir = tempfile::tempdir().unwrap();
-    let src = repo().join("scenes/cornell-box");
-    let text = std::fs::read_to_string(src.join("cornell-box.toml")).unwrap();
-    let text = text
-        .replace("[output]", "[output]\naovs = [\"albedo\", \"normal\"]")
-        .replace("file = \"", &format!("file = \"{}/", src.display()));
-    std::fs::write(dir.path().join("guides.toml"), text).unwrap();
+    scene(dir.path(), "guides.toml", r#"["albedo", "normal"]"#, "");
     let o = bake(dir.path(), &["guides.toml", "--spp", "2", "--resolution", "32x32", "-o", "in.exr", "-q"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let o = bake(dir.path(), &["post", "in.exr", "--pass", "joint-bilateral", "-o", "out.exr"]);
