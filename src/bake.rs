@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::eval::World;
-use crate::eval::world::{deform_all, shutter_motion, vertices_and_camera};
+use crate::eval::world::{deform_all, deform_flat, instanced, neighbour, shutter_motion};
 use crate::model::{ImageFormat, Scene};
 use crate::output::{self, OutputError};
 use crate::post::display::DisplaySettings;
@@ -195,7 +195,11 @@ impl<'a> Worlds<'a> {
         let mut meshes = 0;
         if new_world || export_geometry.is_some() {
             let pose = crate::eval::pose(scene, scene.frame_time(f));
-            let deformed = deform_all(scene, &pose);
+            // Exported meshes need every object's vertices; a world only the flattened ones'.
+            let deformed = match export_geometry {
+                Some(_) => deform_all(scene, &pose),
+                None => deform_flat(scene, &pose, &instanced(scene)),
+            };
             if let Some(pattern) = export_geometry {
                 meshes = output::geometry::write_sample(&scene.objects, &deformed, pattern, f)?.len();
             }
@@ -205,7 +209,7 @@ impl<'a> Worlds<'a> {
                 let r = self.build(world).with_layers(&scene.output.aovs);
                 // The motion AOV needs the vertices and camera of the neighbouring frames.
                 let wants_flow = scene.output.aovs.contains(&crate::model::Aov::Motion);
-                let neighbour = |g: i64| vertices_and_camera(scene, g);
+                let neighbour = |g: i64| neighbour(scene, g);
                 self.renderer = Some(if wants_flow { r.with_flow(neighbour(f - 1), neighbour(f + 1)) } else { r });
             }
         }
@@ -219,14 +223,19 @@ impl<'a> Worlds<'a> {
             (None, true) => Renderer::new(world, settings),
             (Some(r), true) => Renderer::with_accel(world, settings, r.into_accel()),
             // Triangles moving during the shutter: a motion tree of this frame.
-            (_, false) if world.geometry_moves() => {
-                let bvh = Renderer::build_accel(&world);
+            (previous, false) if world.geometry_moves() => {
+                let mut bvh = Renderer::build_accel(&world);
+                bvh.restore_instances(previous.map(Renderer::into_accel).and_then(|mut b| b.take_instances()));
                 Renderer::with_accel(world, settings, bvh)
             }
             (previous, false) => {
                 let tris = world.triangle_positions();
-                let previous = previous.map(Renderer::into_accel);
-                let bvh = self.trees.tree_for(&tris, previous, || World::at_frame(scene, 0).triangle_positions());
+                let mut previous = previous.map(Renderer::into_accel);
+                // The instances' prototype trees stay (object space); only their top level is
+                // rebuilt for this frame's placements.
+                let instances = previous.as_mut().and_then(|b| b.take_instances());
+                let mut bvh = self.trees.tree_for(&tris, previous, || World::at_frame(scene, 0).triangle_positions());
+                bvh.restore_instances(instances);
                 Renderer::with_accel(world, settings, bvh)
             }
         }

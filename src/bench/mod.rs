@@ -6,12 +6,14 @@
 //! - `rays.rs`: the ray-traversal procedure of `docs/bench-rays.md` (bunny, bunny-1m;
 //!   primary and incoherent rays), identical to the Embree peer script so the numbers compare;
 //! - `render.rs`: samples/s and wall time of a scene, optionally RMSE against a reference;
+//! - `memory.rs`: what a scene's frame holds, part by part, and the peak resident set;
 //! - `post.rs`: the post filters and the denoiser; `anim.rs`: animation evaluation;
 //!   `skin.rs`: skinning and the per-frame split of a skinned scene; `align.rs`: kd-tree
 //!   and ICP.
 
 pub mod align;
 pub mod anim;
+pub mod memory;
 pub mod post;
 pub mod rays;
 pub mod render;

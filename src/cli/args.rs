@@ -48,6 +48,10 @@ pub struct EngineArgs {
     /// Coherent camera rays as 8-ray packets, on or off (overrides render.packets).
     #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(["on", "off"]))]
     pub packets: Option<String>,
+    /// Meshes placed several times stored once (a two-level tree): auto, always or never
+    /// (overrides render.instances).
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(["auto", "always", "never"]))]
+    pub instances: Option<String>,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -358,6 +362,15 @@ pub enum BenchCommand {
         /// Frames of the scene to time (0..N, as the Cycles peer script times: 25).
         #[arg(long, default_value_t = 25)]
         frames: usize,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Build a scene's frame 0 and report its memory by part (meshes, textures, world,
+    /// instances, trees, film), the peak resident set and the load and build times.
+    Memory {
+        scene: PathBuf,
+        #[command(flatten)]
+        engine: EngineArgs,
         #[arg(long)]
         json: bool,
     },

@@ -104,6 +104,19 @@ pub(super) fn run(b: BenchCommand) -> Result<(), Error> {
             print(&r, json);
             Ok(())
         }
+        BenchCommand::Memory { scene, engine, json } => {
+            let baseline = bench::memory::rss().0;
+            let t0 = std::time::Instant::now();
+            let mut s = load(&scene)?;
+            let load_s = t0.elapsed().as_secs_f64();
+            apply_overrides(
+                &mut s,
+                &RenderOverrides { spp: None, resolution: None, seed: None, threads: None, engine },
+            )?;
+            let r = bench::memory::run(&s, &scene.display().to_string(), baseline, load_s);
+            print(&r, json);
+            Ok(())
+        }
         BenchCommand::Render {
             scene,
             spp,

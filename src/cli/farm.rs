@@ -69,6 +69,9 @@ pub(super) fn run(f: FarmCommand, simd: Option<SimdArg>) -> Result<(), Error> {
             if let Some(v) = &o.engine.packets {
                 a.extend(["--packets".into(), v.clone()]);
             }
+            if let Some(v) = &o.engine.instances {
+                a.extend(["--instances".into(), v.clone()]);
+            }
             if let Some(out) = &job.job.output {
                 a.extend(["--output".into(), abs(Path::new(out)).display().to_string()]);
             }

@@ -74,6 +74,14 @@ pub(super) fn apply_overrides(scene: &mut Scene, o: &RenderOverrides) -> Result<
     if let Some(v) = &e.packets {
         scene.render.packets = v == "on";
     }
+    if let Some(v) = &e.instances {
+        use crate::model::InstanceMode;
+        scene.render.instances = match v.as_str() {
+            "always" => InstanceMode::Always,
+            "never" => InstanceMode::Never,
+            _ => InstanceMode::Auto,
+        };
+    }
     engine(scene)
 }
 

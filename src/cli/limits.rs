@@ -13,7 +13,7 @@ pub enum LimitError {
     Pixels { width: u32, height: u32, pixels: u64 },
     #[error("render.spp {0} is over the limit of {MAX_SPP} samples per pixel; pass --no-limits to allow it")]
     Spp(u32),
-    #[error("the scene has {0} triangles, over the limit of {MAX_TRIANGLES}; pass --no-limits to allow it")]
+    #[error("the scene stores {0} triangles, over the limit of {MAX_TRIANGLES}; pass --no-limits to allow it")]
     Triangles(usize),
 }
 
@@ -30,7 +30,7 @@ pub fn check(s: &Scene) -> Result<(), LimitError> {
     if s.render.spp > MAX_SPP {
         return Err(LimitError::Spp(s.render.spp));
     }
-    let tris = s.triangle_count();
+    let tris = s.stored_triangle_count();
     if tris > MAX_TRIANGLES {
         return Err(LimitError::Triangles(tris));
     }

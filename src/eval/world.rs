@@ -1,14 +1,22 @@
-//! World geometry: the scene in one pose, flattened into world-space triangles.
+//! World geometry: the scene in one pose, as world-space triangles and instances.
 //!
 //! This is the hand-off between evaluation and the renderer: plain triangles with a material
 //! index and per-vertex attributes (shading normals, texture coordinates, tangents) in
 //! shared arrays, the camera, materials, lights and environment of that moment; nothing
 //! that refers back to the scene file.
+//!
+//! A mesh placed by several objects (the same loaded mesh, `Arc`-shared by the loader) that
+//! stays rigid is not copied: it is one `Prototype` in object space with a `Placement` per
+//! object (`instanced`). Everything else (skinned, morphed, single-use, emissive, or moving
+//! during an open shutter) is flattened into `World::triangles`.
 
-use glam::{DMat4, Mat3, Vec2, Vec3, Vec4};
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use glam::{DMat4, Mat3, Mat4, Vec2, Vec3, Vec4};
 
 use crate::anim::Pose;
-use crate::model::{Camera, Environment, Light, LightKind, Material, Scene};
+use crate::model::{Camera, Environment, InstanceMode, Light, LightKind, Material, Object, Scene, TriMesh};
 use crate::rig::Deformed;
 
 #[derive(Debug, Clone, Copy)]
@@ -53,7 +61,81 @@ pub struct World {
     pub lights: Vec<WorldLight>,
     /// What moves while the shutter is open (`None`: nothing, or shutter 0).
     pub motion: Option<Motion>,
+    /// Shared meshes placed by several objects, in object space.
+    pub instancing: Instancing,
 }
+
+/// Meshes stored once and placed many times.
+#[derive(Debug, Clone, Default)]
+pub struct Instancing {
+    pub prototypes: Vec<Prototype>,
+    pub placements: Vec<Placement>,
+}
+
+/// A mesh in its own object space, as its placements share it.
+#[derive(Debug, Clone)]
+pub struct Prototype {
+    pub mesh: Arc<TriMesh>,
+    /// Its non-degenerate triangles, wound as placed (reversed for flipped objects).
+    pub triangles: Vec<[u32; 3]>,
+    pub uv0: Option<Arc<Vec<Vec2>>>,
+    pub uv1: Option<Arc<Vec<Vec2>>>,
+    /// Object-space tangents (w the handedness).
+    pub tangents: Option<Arc<Vec<Vec4>>>,
+    /// Which attributes it has (`ATTR_*`).
+    pub attrs: u8,
+    /// Its objects reverse their winding: vertex normals turn with the faces.
+    pub flip: bool,
+    /// Object-space bounds of its vertices.
+    pub bounds: (Vec3, Vec3),
+}
+
+/// One placement of a prototype: one object of the scene.
+#[derive(Debug, Clone, Copy)]
+pub struct Placement {
+    pub prototype: u32,
+    /// Object to world, as the flattened path would apply it (node world × object).
+    pub to_world: Mat4,
+    pub to_object: Mat4,
+    /// Inverse transpose of the linear part (for normals).
+    pub normal_matrix: Mat3,
+    pub material: u32,
+    /// The scene's object index (the object ID AOV is this + 1).
+    pub object: u32,
+}
+
+impl Placement {
+    fn new(prototype: u32, to_world: Mat4, material: u32, object: u32) -> Placement {
+        Placement {
+            prototype,
+            to_world,
+            to_object: to_world.inverse(),
+            normal_matrix: Mat3::from_mat4(to_world).inverse().transpose(),
+            material,
+            object,
+        }
+    }
+
+    /// World-space bounds of the prototype's box under this placement.
+    pub fn world_bounds(&self, p: &Prototype) -> (Vec3, Vec3) {
+        let (lo, hi) = p.bounds;
+        let (mut a, mut b) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for k in 0..8 {
+            let c = Vec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            );
+            let w = self.to_world.transform_point3(c);
+            (a, b) = (a.min(w), b.max(w));
+        }
+        (a, b)
+    }
+}
+
+/// Which triangle a hit is on: `instance` is `FLAT` for `World::triangles[triangle]`, else a
+/// placement index with `triangle` indexing its prototype's triangles.
+pub const FLAT: u32 = u32::MAX;
 
 /// The motion across a frame's shutter, at `steps + 1` instants spread evenly from its
 /// opening to its closing; between two instants everything moves linearly (Embree's
@@ -208,6 +290,258 @@ impl Motion {
     }
 }
 
+/// Under `InstanceMode::Auto`, the most triangles that flattening small shared meshes may add
+/// to the world: below it a flat tree traces faster than a two-level one (rays enter no
+/// placements; camera rays go as packets), above it the copies' memory is what instancing
+/// saves. About a third of a gigabyte of flattened triangles.
+pub const FLATTEN_BUDGET: usize = 1 << 20;
+
+/// Per object, whether it is placed as an instance of a shared prototype rather than
+/// flattened. It can be when its mesh (the same `Arc`) is placed by another such object too,
+/// it neither skins nor morphs, its material does not emit (emitters are area lights, sampled
+/// per world triangle) and, with the shutter open, it does not move (motion blur interpolates
+/// flattened vertices). Under `Auto` the meshes whose copies hold the fewest triangles are
+/// flattened while the total stays within `FLATTEN_BUDGET`. A property of the scene, not of
+/// a frame, so every frame indexes its vertices alike (the motion AOV compares frames).
+pub fn instanced(scene: &Scene) -> Vec<bool> {
+    let mode = scene.render.instances;
+    if mode == InstanceMode::Never {
+        return vec![false; scene.objects.len()];
+    }
+    let nodes = &scene.animation.nodes;
+    let mut moving = vec![false; nodes.len()];
+    for (i, n) in nodes.iter().enumerate() {
+        moving[i] = !n.is_static() || !scene.ik.is_empty() || n.parent.is_some_and(|p| moving[p]);
+    }
+    let shutter_open = scene.render.shutter > 0.0;
+    let emits = |m: u32| {
+        let m = m as usize;
+        let mat = &scene.materials[m];
+        mat.emission.max_element() > 0.0
+            || mat.emission_texture.is_some()
+            || scene.animation.materials.get(m).is_some_and(|t| t.emission.is_some() || t.emission_strength.is_some())
+    };
+    let can: Vec<bool> = scene
+        .objects
+        .iter()
+        .map(|o| o.deform.is_none() && !emits(o.material) && !(shutter_open && o.node.is_some_and(|n| moving[n])))
+        .collect();
+    // Per mesh: its placements that can be instances.
+    let mut uses: HashMap<*const TriMesh, usize> = HashMap::new();
+    for (o, _) in scene.objects.iter().zip(&can).filter(|(_, c)| **c) {
+        *uses.entry(Arc::as_ptr(&o.mesh)).or_default() += 1;
+    }
+    let mut flat_meshes = std::collections::HashSet::new();
+    if mode == InstanceMode::Auto {
+        // (flattened triangles, first object placing it): the order is the scene's, not the
+        // allocator's, so every run flattens the same meshes.
+        let mut first: HashMap<*const TriMesh, usize> = HashMap::new();
+        for (i, o) in scene.objects.iter().enumerate() {
+            first.entry(Arc::as_ptr(&o.mesh)).or_insert(i);
+        }
+        let mut sizes: Vec<(usize, usize, *const TriMesh)> = uses
+            .iter()
+            .filter(|(_, n)| **n > 1)
+            .map(|(&p, &n)| (n * scene.objects[first[&p]].mesh.indices.len(), first[&p], p))
+            .collect();
+        sizes.sort_unstable_by_key(|&(n, i, _)| (n, i));
+        let mut added = 0;
+        for (n, _, p) in sizes {
+            if added + n > FLATTEN_BUDGET {
+                break;
+            }
+            added += n;
+            flat_meshes.insert(p);
+        }
+    }
+    scene
+        .objects
+        .iter()
+        .zip(&can)
+        .map(|(o, &c)| {
+            let p = Arc::as_ptr(&o.mesh);
+            c && uses[&p] > 1 && !flat_meshes.contains(&p)
+        })
+        .collect()
+}
+
+/// An object's world matrix at a pose (what `rig::deform` applies to a rigid object).
+fn object_matrix(o: &Object, pose: &Pose) -> Mat4 {
+    match o.node {
+        Some(n) => (pose.node_world[n] * o.object_to_world.as_dmat4()).as_mat4(),
+        None => o.object_to_world,
+    }
+}
+
+impl Instancing {
+    /// The instanced objects' prototypes and placements at `pose`.
+    fn at(scene: &Scene, pose: &Pose, instanced: &[bool]) -> Instancing {
+        type Key = (*const TriMesh, usize, usize, usize, bool);
+        fn ptr<T>(a: &Option<Arc<T>>) -> usize {
+            a.as_ref().map_or(0, |a| Arc::as_ptr(a) as usize)
+        }
+        let mut by_key: HashMap<Key, u32> = HashMap::new();
+        let mut out = Instancing::default();
+        for (oi, o) in scene.objects.iter().enumerate().filter(|(i, _)| instanced[*i]) {
+            let key = (Arc::as_ptr(&o.mesh), ptr(&o.uvs), ptr(&o.uvs1), ptr(&o.tangents), o.flip_normals);
+            let proto = *by_key.entry(key).or_insert_with(|| {
+                out.prototypes.push(Prototype::new(o));
+                out.prototypes.len() as u32 - 1
+            });
+            let m = object_matrix(o, pose);
+            // A flattening placement holds no area (its triangles would all be dropped).
+            if !(m.determinant().abs() > 0.0 && m.is_finite()) {
+                continue;
+            }
+            out.placements.push(Placement::new(proto, m, o.material, oi as u32));
+        }
+        out
+    }
+
+    /// Per object, its object-to-world matrix at `pose` if it is `instanced` (the motion
+    /// AOV's neighbours; the identity for the others).
+    pub fn matrices(scene: &Scene, pose: &Pose, instanced: &[bool]) -> Vec<Mat4> {
+        scene
+            .objects
+            .iter()
+            .zip(instanced)
+            .map(|(o, &i)| if i { object_matrix(o, pose) } else { Mat4::IDENTITY })
+            .collect()
+    }
+}
+
+impl Prototype {
+    fn new(o: &Object) -> Prototype {
+        let mesh = o.mesh.clone();
+        let triangles = mesh
+            .indices
+            .iter()
+            .map(|&[a, b, c]| if o.flip_normals { [a, c, b] } else { [a, b, c] })
+            .filter(|idx| {
+                let p = idx.map(|i| mesh.positions[i as usize]);
+                let ng = (p[1] - p[0]).cross(p[2] - p[0]);
+                ng.length_squared() > 0.0 && ng.is_finite()
+            })
+            .collect();
+        let bounds = mesh
+            .positions
+            .iter()
+            .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(a, b), &p| (a.min(p), b.max(p)));
+        let attrs = (mesh.normals.is_some() as u8 * ATTR_NORMALS)
+            | (o.uvs.is_some() as u8 * ATTR_UV0)
+            | (o.uvs1.is_some() as u8 * ATTR_UV1)
+            | (o.tangents.is_some() as u8 * ATTR_TANGENTS);
+        Prototype {
+            mesh,
+            triangles,
+            uv0: o.uvs.clone(),
+            uv1: o.uvs1.clone(),
+            tangents: o.tangents.clone(),
+            attrs,
+            flip: o.flip_normals,
+            bounds,
+        }
+    }
+
+    /// Its triangles' object-space vertices (what its tree is built over).
+    pub fn triangle_positions(&self) -> Vec<[Vec3; 3]> {
+        self.triangles.iter().map(|t| t.map(|i| self.mesh.positions[i as usize])).collect()
+    }
+}
+
+/// Interpolates a per-vertex attribute with barycentrics (w0, w1, w2).
+#[inline]
+fn lerp3<T>(a: &[T], v: [u32; 3], w: [f32; 3]) -> T
+where
+    T: Copy + std::ops::Mul<f32, Output = T> + std::ops::Add<Output = T>,
+{
+    a[v[0] as usize] * w[0] + a[v[1] as usize] * w[1] + a[v[2] as usize] * w[2]
+}
+
+impl World {
+    /// The triangle of a hit in world space: `instance` `FLAT` or a placement (then `v`
+    /// indexes its prototype's vertices).
+    #[inline]
+    pub fn triangle(&self, instance: u32, triangle: u32) -> WorldTriangle {
+        if instance == FLAT {
+            return self.triangles[triangle as usize];
+        }
+        let pl = &self.instancing.placements[instance as usize];
+        let proto = &self.instancing.prototypes[pl.prototype as usize];
+        let v = proto.triangles[triangle as usize];
+        WorldTriangle {
+            p: v.map(|i| pl.to_world.transform_point3(proto.mesh.positions[i as usize])),
+            v,
+            material: pl.material,
+            object: pl.object,
+            attrs: proto.attrs,
+        }
+    }
+
+    /// The world-space vertex normals of `tri` (which has `ATTR_NORMALS`) of `instance`, as
+    /// the flattened path stores them: transformed, normalised, turned with flipped faces.
+    #[inline]
+    pub fn vertex_normals(&self, instance: u32, tri: &WorldTriangle) -> [Vec3; 3] {
+        if instance == FLAT {
+            return tri.v.map(|i| self.normals[i as usize]);
+        }
+        let pl = &self.instancing.placements[instance as usize];
+        let proto = &self.instancing.prototypes[pl.prototype as usize];
+        let ns = proto.mesh.normals.as_deref().unwrap_or(&[]);
+        let sign = if proto.flip { -1.0 } else { 1.0 };
+        tri.v.map(|i| (pl.normal_matrix * ns[i as usize]).normalize_or_zero() * sign)
+    }
+
+    /// The texture coordinates (sets 0 and 1) at barycentrics `w` of `tri` of `instance`
+    /// (zero where the object has none).
+    #[inline]
+    pub fn uvs(&self, instance: u32, tri: &WorldTriangle, w: [f32; 3]) -> (Vec2, Vec2) {
+        let (a, b): (&[Vec2], &[Vec2]) = if instance == FLAT {
+            (&self.uv0, &self.uv1)
+        } else {
+            let proto = self.prototype_of(instance);
+            (proto.uv0.as_deref().map_or(&[], |v| v), proto.uv1.as_deref().map_or(&[], |v| v))
+        };
+        let uv0 = if tri.attrs & ATTR_UV0 != 0 { lerp3(a, tri.v, w) } else { Vec2::ZERO };
+        let uv1 = if tri.attrs & ATTR_UV1 != 0 { lerp3(b, tri.v, w) } else { Vec2::ZERO };
+        (uv0, uv1)
+    }
+
+    /// The interpolated world-space tangent at barycentrics `w` of `tri` (which has
+    /// `ATTR_TANGENTS`) of `instance`.
+    #[inline]
+    pub fn tangent(&self, instance: u32, tri: &WorldTriangle, w: [f32; 3]) -> Vec4 {
+        if instance == FLAT {
+            return lerp3(&self.tangents, tri.v, w);
+        }
+        let pl = &self.instancing.placements[instance as usize];
+        let ts = self.prototype_of(instance).tangents.as_deref().map_or(&[][..], |v| v);
+        let m = Mat3::from_mat4(pl.to_world);
+        let t = tri.v.map(|i| (m * ts[i as usize].truncate()).normalize_or_zero().extend(ts[i as usize].w));
+        t[0] * w[0] + t[1] * w[1] + t[2] * w[2]
+    }
+
+    #[inline]
+    fn prototype_of(&self, instance: u32) -> &Prototype {
+        &self.instancing.prototypes[self.instancing.placements[instance as usize].prototype as usize]
+    }
+
+    /// Bounds of all geometry, flattened and instanced.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for t in &self.triangles {
+            for p in t.p {
+                (lo, hi) = (lo.min(p), hi.max(p));
+            }
+        }
+        for pl in &self.instancing.placements {
+            let (a, b) = pl.world_bounds(&self.instancing.prototypes[pl.prototype as usize]);
+            (lo, hi) = (lo.min(a), hi.max(b));
+        }
+        (lo, hi)
+    }
+}
+
 impl World {
     /// The vertices of every triangle, in order (what a BVH is built over).
     pub fn triangle_positions(&self) -> Vec<[Vec3; 3]> {
@@ -217,7 +551,7 @@ impl World {
     /// The world at a frame, with its motion over the shutter (`[render] shutter`).
     pub fn at_frame(scene: &Scene, frame: i64) -> World {
         let pose = super::pose(scene, scene.frame_time(frame));
-        let mut w = World::from_pose(scene, &pose, &deform_all(scene, &pose));
+        let mut w = World::from_pose(scene, &pose, &deform_flat(scene, &pose, &instanced(scene)));
         w.motion = shutter_motion(scene, frame);
         w
     }
@@ -228,11 +562,14 @@ impl World {
     }
 
     /// Flattens the scene's objects, deformed for `pose` (`deformed[i]` is object i, as
-    /// [`deform_all`] gives). Degenerate (zero-area) triangles are dropped: they can be
-    /// neither hit nor sampled.
+    /// [`deform_flat`] or [`deform_all`] gives), and places the instanced ones
+    /// ([`instanced`]; their `deformed` entries are not read). Degenerate (zero-area)
+    /// triangles are dropped: they can be neither hit nor sampled.
     pub fn from_pose(scene: &Scene, pose: &Pose, deformed: &[Deformed]) -> World {
-        let total: usize = deformed.iter().map(|d| d.positions.len()).sum();
-        let any = |f: &dyn Fn(usize) -> bool| (0..scene.objects.len()).any(f);
+        let instanced = instanced(scene);
+        let flat = |i: usize| !instanced[i];
+        let total: usize = deformed.iter().enumerate().filter(|(i, _)| flat(*i)).map(|(_, d)| d.positions.len()).sum();
+        let any = |f: &dyn Fn(usize) -> bool| (0..scene.objects.len()).filter(|&i| flat(i)).any(f);
         let has_normals = any(&|i| deformed[i].normals.is_some());
         let has_uv0 = any(&|i| scene.objects[i].uvs.is_some());
         let has_uv1 = any(&|i| scene.objects[i].uvs1.is_some());
@@ -245,6 +582,9 @@ impl World {
         let mut triangles = Vec::new();
         let mut base = 0u32;
         for (oi, (obj, d)) in scene.objects.iter().zip(deformed).enumerate() {
+            if instanced[oi] {
+                continue;
+            }
             let n = d.positions.len();
             // A flipped object's normals turn with its faces.
             let sign = if obj.flip_normals { -1.0 } else { 1.0 };
@@ -321,6 +661,7 @@ impl World {
             environment: scene.environment.clone(),
             lights,
             motion: None,
+            instancing: Instancing::at(scene, pose, &instanced),
         }
     }
 }
@@ -338,14 +679,15 @@ pub fn camera_of(pose: &Pose) -> Camera {
     }
 }
 
-/// Every vertex position of the deformed objects, in the order of the world's attribute
-/// arrays; and their normals (turned with flipped objects; zeros for objects without), if
-/// any object has normals.
-pub fn flatten_vertices(scene: &Scene, deformed: &[Deformed]) -> (Vec<Vec3>, Vec<Vec3>) {
-    let positions = deformed.iter().flat_map(|d| d.positions.iter().copied()).collect();
+/// Every vertex position of the deformed flattened objects (not `instanced`), in the order
+/// of the world's attribute arrays; and their normals (turned with flipped objects; zeros for
+/// objects without), if any of them has normals.
+pub fn flatten_vertices(scene: &Scene, deformed: &[Deformed], instanced: &[bool]) -> (Vec<Vec3>, Vec<Vec3>) {
+    let flat = || deformed.iter().zip(instanced).filter(|(_, i)| !**i).map(|(d, _)| d);
+    let positions = flat().flat_map(|d| d.positions.iter().copied()).collect();
     let mut normals = Vec::new();
-    if deformed.iter().any(|d| d.normals.is_some()) {
-        for (obj, d) in scene.objects.iter().zip(deformed) {
+    if flat().any(|d| d.normals.is_some()) {
+        for ((obj, d), _) in scene.objects.iter().zip(deformed).zip(instanced).filter(|(_, i)| !**i) {
             let sign = if obj.flip_normals { -1.0 } else { 1.0 };
             match &d.normals {
                 Some(ns) => normals.extend(ns.iter().map(|&v| v * sign)),
@@ -356,12 +698,23 @@ pub fn flatten_vertices(scene: &Scene, deformed: &[Deformed]) -> (Vec<Vec3>, Vec
     (positions, normals)
 }
 
-/// Every vertex position and the camera of the scene at frame `frame` (the neighbours a
-/// motion AOV needs).
-pub fn vertices_and_camera(scene: &Scene, frame: i64) -> (Vec<Vec3>, Camera) {
+/// Where the geometry and the camera are at a frame: what the motion AOV needs of the
+/// neighbouring frames.
+#[derive(Debug, Clone)]
+pub struct Neighbour {
+    /// Every flattened vertex, indexed as `WorldTriangle::v`.
+    pub positions: Vec<Vec3>,
+    /// The instanced objects' object-to-world matrices, indexed by object (`Placement::object`).
+    pub placements: Vec<Mat4>,
+    pub camera: Camera,
+}
+
+/// The scene at frame `frame`, for the motion AOV of its neighbour.
+pub fn neighbour(scene: &Scene, frame: i64) -> Neighbour {
     let pose = super::pose(scene, scene.frame_time(frame));
-    let (positions, _) = flatten_vertices(scene, &deform_all(scene, &pose));
-    (positions, camera_of(&pose))
+    let instanced = instanced(scene);
+    let (positions, _) = flatten_vertices(scene, &deform_flat(scene, &pose, &instanced), &instanced);
+    Neighbour { positions, placements: Instancing::matrices(scene, &pose, &instanced), camera: camera_of(&pose) }
 }
 
 /// An object's world matrix and morph weights at a step, if it is not skinned.
@@ -385,9 +738,10 @@ pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
     let mut rigid_steps: Vec<Vec<RigidAt>> = Vec::new();
     let poses: Vec<Pose> =
         (0..=steps).map(|s| super::pose(scene, open + (close - open) * s as f64 / steps as f64)).collect();
+    let instanced = instanced(scene);
     for pose in &poses {
         if geometry {
-            let (p, n) = flatten_vertices(scene, &deform_all(scene, pose));
+            let (p, n) = flatten_vertices(scene, &deform_flat(scene, pose, &instanced), &instanced);
             positions.push(p);
             normals.push(n);
             rigid_steps.push(
@@ -420,6 +774,10 @@ pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
     } else {
         let mut base = 0usize;
         for (oi, o) in scene.objects.iter().enumerate() {
+            if instanced[oi] {
+                rigid.push(None);
+                continue;
+            }
             let n = o.mesh.positions.len();
             let steps_of: Option<Vec<(DMat4, &[f64])>> = rigid_steps.iter().map(|r| r[oi]).collect();
             let arcs = steps_of.and_then(|ms| {
@@ -503,6 +861,16 @@ fn place_light(l: &Light, pose: &Pose) -> WorldLight {
 /// Every object's world-space vertices in `pose`, in the scene's object order.
 pub fn deform_all(scene: &Scene, pose: &Pose) -> Vec<Deformed> {
     scene.objects.iter().map(|o| crate::rig::deform(o, pose)).collect()
+}
+
+/// As `deform_all`, but nothing (no vertices) for the `instanced` objects: what a world needs.
+pub fn deform_flat(scene: &Scene, pose: &Pose, instanced: &[bool]) -> Vec<Deformed> {
+    scene
+        .objects
+        .iter()
+        .zip(instanced)
+        .map(|(o, &i)| if i { Deformed::default() } else { crate::rig::deform(o, pose) })
+        .collect()
 }
 
 /// Transforms tangents (xyz, w the handedness) by the linear part `m`.

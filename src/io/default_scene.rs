@@ -122,6 +122,7 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
             simd: Default::default(),
             lanes: Default::default(),
             packets: true,
+            instances: crate::model::InstanceMode::Auto,
         },
         environment: Environment::constant(Vec3::new(0.35, 0.4, 0.5)),
         lights: vec![Light {

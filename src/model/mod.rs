@@ -31,7 +31,7 @@ pub use material::{
 };
 pub use object::{AlignRequest, Object, TriMesh};
 pub use settings::{
-    AdaptiveMetric, Aov, ExrPrecision, ImageFormat, Lanes, LightSampling, LightStrategy, OutputSettings,
+    AdaptiveMetric, Aov, ExrPrecision, ImageFormat, InstanceMode, Lanes, LightSampling, LightStrategy, OutputSettings,
     RenderSettings, SamplerKind, ShutterPosition, SimdChoice, ToneMap,
 };
 
@@ -76,5 +76,12 @@ impl Scene {
     /// Triangles over all objects.
     pub fn triangle_count(&self) -> usize {
         self.objects.iter().map(|o| o.mesh.indices.len()).sum()
+    }
+
+    /// Triangles with each mesh counted once, however many objects place it (what memory
+    /// holds when the placements are instances).
+    pub fn stored_triangle_count(&self) -> usize {
+        let mut seen = std::collections::HashSet::new();
+        self.objects.iter().filter(|o| seen.insert(std::sync::Arc::as_ptr(&o.mesh))).map(|o| o.mesh.indices.len()).sum()
     }
 }

@@ -82,6 +82,19 @@ pub enum Lanes {
     Eight,
 }
 
+/// Which meshes placed by several objects are stored once and traced through a two-level tree
+/// (`[render] instances`, `--instances`; `eval::world::instanced`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum InstanceMode {
+    /// Instances, but for the smallest copies, flattened while the triangles flattening adds
+    /// stay within a budget (there a flat tree traces faster).
+    #[default]
+    Auto,
+    Always,
+    /// Every object flattened.
+    Never,
+}
+
 /// Where the shutter interval lies relative to the frame's time (Blender's meaning).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ShutterPosition {
@@ -130,6 +143,8 @@ pub struct RenderSettings {
     /// Coherent camera rays traced as 8-ray packets (the same hits but for exact ties and
     /// hits within the triangle test's edge tolerance).
     pub packets: bool,
+    /// Which shared meshes are stored once and placed (`eval::world::instanced`).
+    pub instances: InstanceMode,
 }
 
 impl RenderSettings {

@@ -8,8 +8,9 @@
 use glam::{Vec2, Vec3, Vec4};
 
 use super::accel::Hit;
+use crate::eval::world::FLAT;
 use crate::eval::world::Motion;
-use crate::eval::{ATTR_NORMALS, ATTR_TANGENTS, ATTR_UV0, ATTR_UV1, World, WorldTriangle};
+use crate::eval::{ATTR_NORMALS, ATTR_TANGENTS, ATTR_UV0, World, WorldTriangle};
 use crate::simd::lanes::{MAX, Mask, Real, Soa3, V3, lanes_of};
 
 /// The unit geometric normal of a triangle's front side ((v1 − v0) × (v2 − v0)).
@@ -30,24 +31,6 @@ pub struct SurfaceInteraction {
     pub has_uv: bool,
     /// Interpolated tangent (xyz) and bitangent sign (w), if the object has tangents.
     pub tangent: Option<Vec4>,
-}
-
-/// Interpolates a per-vertex attribute with barycentrics (w0, w1, w2).
-#[inline]
-fn lerp3<T>(a: &[T], v: [u32; 3], w: [f32; 3]) -> T
-where
-    T: Copy + std::ops::Mul<f32, Output = T> + std::ops::Add<Output = T>,
-{
-    a[v[0] as usize] * w[0] + a[v[1] as usize] * w[1] + a[v[2] as usize] * w[2]
-}
-
-/// The texture coordinates (sets 0 and 1) at barycentrics `w` of a triangle (zero where the
-/// object has none).
-#[inline]
-pub fn interpolate_uvs(world: &World, tri: &WorldTriangle, w: [f32; 3]) -> (Vec2, Vec2) {
-    let uv0 = if tri.attrs & ATTR_UV0 != 0 { lerp3(&world.uv0, tri.v, w) } else { Vec2::ZERO };
-    let uv1 = if tri.attrs & ATTR_UV1 != 0 { lerp3(&world.uv1, tri.v, w) } else { Vec2::ZERO };
-    (uv0, uv1)
 }
 
 impl SurfaceInteraction {
@@ -73,12 +56,14 @@ pub struct Hits {
     pub triangle: [u32; MAX],
     pub u: [f32; MAX],
     pub v: [f32; MAX],
+    /// `Hit::instance`.
+    pub instance: [u32; MAX],
 }
 
 impl Hits {
     #[inline(always)]
     pub fn set(&mut self, j: usize, h: &Hit) {
-        (self.t[j], self.triangle[j], self.u[j], self.v[j]) = (h.t, h.triangle, h.u, h.v);
+        (self.t[j], self.triangle[j], self.u[j], self.v[j], self.instance[j]) = (h.t, h.triangle, h.u, h.v, h.instance);
     }
 }
 
@@ -99,6 +84,8 @@ pub struct Interactions<F: Real> {
     pub tangent: [Option<Vec4>; MAX],
     pub material: [u32; MAX],
     pub triangle: [u32; MAX],
+    /// `Hit::instance`.
+    pub instance: [u32; MAX],
     /// The lanes whose material emits, has a normal map, reads textures at this hit.
     pub emits: u32,
     pub mapped: u32,
@@ -140,15 +127,18 @@ impl<F: Real> Interactions<F> {
             tangent: [None; MAX],
             material: [0; MAX],
             triangle: [0; MAX],
+            instance: [FLAT; MAX],
             emits: 0,
             mapped: 0,
             textured: 0,
         };
         for j in lanes_of(live) {
-            let (triangle, hu, hv) = (hits.triangle[j], hits.u[j], hits.v[j]);
-            let tri = &world.triangles[triangle as usize];
-            // The triangle (and its vertex normals) where it is at the ray's time.
+            let (triangle, hu, hv, instance) = (hits.triangle[j], hits.u[j], hits.v[j], hits.instance[j]);
+            let tri = &world.triangle(instance, triangle);
+            // The triangle (and its vertex normals) where it is at the ray's time (placed
+            // instances do not move during the shutter).
             let (p, n) = match motion {
+                _ if instance != FLAT => (tri.p, geometric_normal(tri)),
                 None => (tri.p, normals[triangle as usize]),
                 Some(m) => {
                     let p = m.triangle(tri, time[j]);
@@ -157,8 +147,10 @@ impl<F: Real> Interactions<F> {
             };
             if tri.attrs & ATTR_NORMALS != 0 {
                 let vn = match motion {
-                    Some(m) if !m.normals.is_empty() => m.vertex_normals(tri.object, tri.v, time[j]),
-                    _ => tri.v.map(|i| world.normals[i as usize]),
+                    Some(m) if !m.normals.is_empty() && instance == FLAT => {
+                        m.vertex_normals(tri.object, tri.v, time[j])
+                    }
+                    _ => world.vertex_normals(instance, tri),
                 };
                 has_vn |= 1 << j;
                 for k in 0..3 {
@@ -169,7 +161,7 @@ impl<F: Real> Interactions<F> {
                 p3[k].set(j, p[k]);
             }
             ng.set(j, n);
-            (si.material[j], si.triangle[j]) = (tri.material, triangle);
+            (si.material[j], si.triangle[j], si.instance[j]) = (tri.material, triangle, instance);
             si.has_uv[j] = tri.attrs & ATTR_UV0 != 0;
             let f = flags.map_or(READS_UVS, |f| f[tri.material as usize]);
             si.emits |= ((f & EMITS != 0) as u32) << j;
@@ -177,8 +169,8 @@ impl<F: Real> Interactions<F> {
             if f & READS_UVS != 0 {
                 si.textured |= (si.has_uv[j] as u32) << j;
                 let w = [1.0 - hu - hv, hu, hv];
-                (si.uv0[j], si.uv1[j]) = interpolate_uvs(world, tri, w);
-                si.tangent[j] = (tri.attrs & ATTR_TANGENTS != 0).then(|| lerp3(&world.tangents, tri.v, w));
+                (si.uv0[j], si.uv1[j]) = world.uvs(instance, tri, w);
+                si.tangent[j] = (tri.attrs & ATTR_TANGENTS != 0).then(|| world.tangent(instance, tri, w));
             }
         }
         // The hit point from the barycentrics, not origin + t dir: its error is then relative

@@ -33,11 +33,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use crate::eval::World;
+use crate::eval::world::Neighbour;
 use crate::model::{Aov, Lanes, LightSampling, LightStrategy, SamplerKind, SimdChoice};
 use accel::Bvh;
 use camera::Camera;
 use film::{Filter, Frame, FrameStats, Image, Layer};
-use integrator::aov::Flow;
+use integrator::aov::{Flow, Then};
 use integrator::pixels::{FramePixels, PixelResult};
 use light::Lights;
 use light::sampler::LightSampler;
@@ -162,7 +163,8 @@ impl Renderer {
 
     /// With a BVH the caller built (or refitted) over `world.triangles`, in their order (a
     /// motion tree, from `build_accel`, if they move).
-    pub(crate) fn with_accel(world: World, settings: Settings, accel: Bvh) -> Renderer {
+    pub(crate) fn with_accel(world: World, settings: Settings, mut accel: Bvh) -> Renderer {
+        accel.set_instances(&world.instancing);
         let materials: Vec<Material> = world.materials.iter().map(Material::from_model).collect();
         let lights = Lights::new(&world, &materials);
         let light_sampler =
@@ -220,19 +222,22 @@ impl Renderer {
         self
     }
 
-    /// Gives the motion AOV the previous and the next frame: their vertex positions (indexed
-    /// as `WorldTriangle::v`) and cameras.
-    pub fn with_flow(
-        mut self,
-        previous: (Vec<glam::Vec3>, crate::model::Camera),
-        next: (Vec<glam::Vec3>, crate::model::Camera),
-    ) -> Renderer {
+    /// Gives the motion AOV the previous and the next frame: where their vertices, placements
+    /// and cameras are.
+    pub fn with_flow(mut self, previous: Neighbour, next: Neighbour) -> Renderer {
         let (w, h) = (self.settings.width, self.settings.height);
-        self.flow = Some(Box::new(Flow {
-            previous: (previous.0, Camera::new(&previous.1, w, h)),
-            next: (next.0, Camera::new(&next.1, w, h)),
-        }));
+        let then = |n: Neighbour| Then {
+            positions: n.positions,
+            placements: n.placements,
+            camera: Camera::new(&n.camera, w, h),
+        };
+        self.flow = Some(Box::new(Flow { previous: then(previous), next: then(next) }));
         self
+    }
+
+    /// Bytes a frame holds per pixel while it renders (its sums and the linear image).
+    pub fn pixel_bytes() -> usize {
+        size_of::<PixelResult>() + 3 * size_of::<f32>()
     }
 
     /// The path loop's width: 8 (AVX2 lanes) or 1.

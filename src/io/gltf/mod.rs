@@ -20,12 +20,13 @@ pub(crate) mod nodes;
 mod primitives;
 mod skins;
 
+use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Arc;
 
 use crate::anim::{Extrapolation, Node, RotationMode};
 use crate::model::rig::{Deformer, SkinningMethod};
-use crate::model::{Light, LightKind, Material, Object};
+use crate::model::{Light, LightKind, Material, Object, TriMesh};
 
 pub(crate) use nodes::sanitize;
 
@@ -116,6 +117,7 @@ const SUPPORTED_REQUIRED: &[&str] = &[
     "KHR_materials_transmission",
     "KHR_texture_transform",
     "KHR_lights_punctual",
+    "EXT_mesh_gpu_instancing",
 ];
 
 /// Imports `path` as an instance. `node_base` / `material_base` are the scene's current
@@ -139,6 +141,108 @@ pub fn import(
 pub fn import_slice(bytes: &[u8], opts: &InstanceOptions) -> Result<Imported, GltfError> {
     let (doc, buffers, images) = gltf::import_slice(bytes)?;
     build(&doc, &buffers, &images, opts, 0, 0)
+}
+
+/// A primitive as its objects share it.
+struct SharedPrimitive {
+    mesh: Arc<TriMesh>,
+    material: u32,
+    uvs: Option<Arc<Vec<glam::Vec2>>>,
+    uvs1: Option<Arc<Vec<glam::Vec2>>>,
+    tangents: Option<Arc<Vec<glam::Vec4>>>,
+}
+
+impl SharedPrimitive {
+    /// Placement `j` of `count` on scene node `node`, at `m` in the node's space.
+    fn object(&self, label: &str, j: usize, count: usize, m: glam::Mat4, node: usize) -> Object {
+        let name = if count > 1 { format!("{label}.{j}") } else { label.to_string() };
+        Object {
+            name: sanitize(&name),
+            mesh: self.mesh.clone(),
+            material: self.material,
+            node: Some(node),
+            object_to_world: m,
+            flip_normals: false,
+            uvs: self.uvs.clone(),
+            uvs1: self.uvs1.clone(),
+            tangents: self.tangents.clone(),
+            deform: None,
+            align: None,
+        }
+    }
+}
+
+/// The node's placements of its mesh in its own space: EXT_mesh_gpu_instancing's
+/// TRANSLATION, ROTATION and SCALE (each optional; the `gltf` crate does not parse the
+/// extension, so its JSON is read here), or the identity once without it.
+fn gpu_instances<'a, 's, F>(n: &gltf::Node<'a>, doc: &'a gltf::Document, get: &F) -> Result<Vec<glam::Mat4>, GltfError>
+where
+    F: Clone + Fn(gltf::Buffer<'a>) -> Option<&'s [u8]>,
+{
+    let Some(ext) = n.extension_value("EXT_mesh_gpu_instancing") else { return Ok(vec![glam::Mat4::IDENTITY]) };
+    let what = format!("node {} EXT_mesh_gpu_instancing", n.index());
+    let attrs =
+        ext.get("attributes").and_then(|a| a.as_object()).ok_or_else(|| bad(format!("{what}: no attributes")))?;
+    let read = |name: &str, dims: gltf::accessor::Dimensions| -> Result<Option<Vec<Vec<f32>>>, GltfError> {
+        let Some(v) = attrs.get(name) else { return Ok(None) };
+        let idx = v.as_u64().ok_or_else(|| bad(format!("{what}: {name} is not an accessor index")))? as usize;
+        let acc = doc
+            .accessors()
+            .nth(idx)
+            .ok_or_else(|| bad(format!("{what}: {name} names accessor {idx}, which does not exist")))?;
+        if acc.dimensions() != dims {
+            return Err(bad(format!("{what}: {name} must be a {dims:?}, found {:?}", acc.dimensions())));
+        }
+        if acc.count() == 0 {
+            return Ok(Some(Vec::new()));
+        }
+        let oob = || bad(format!("{what}: accessor of {name} is out of bounds"));
+        use gltf::accessor::DataType;
+        let rows: Vec<Vec<f32>> = match (acc.data_type(), dims) {
+            (DataType::F32, gltf::accessor::Dimensions::Vec3) => {
+                gltf::accessor::Iter::<[f32; 3]>::new(acc, get.clone()).ok_or_else(oob)?.map(|a| a.to_vec()).collect()
+            }
+            (DataType::F32, _) => {
+                gltf::accessor::Iter::<[f32; 4]>::new(acc, get.clone()).ok_or_else(oob)?.map(|a| a.to_vec()).collect()
+            }
+            // Normalised integer quaternions, as the extension allows for ROTATION.
+            (DataType::I16, gltf::accessor::Dimensions::Vec4) if acc.normalized() => {
+                gltf::accessor::Iter::<[i16; 4]>::new(acc, get.clone())
+                    .ok_or_else(oob)?
+                    .map(|a| a.iter().map(|&x| (x as f32 / 32767.0).max(-1.0)).collect())
+                    .collect()
+            }
+            (DataType::I8, gltf::accessor::Dimensions::Vec4) if acc.normalized() => {
+                gltf::accessor::Iter::<[i8; 4]>::new(acc, get.clone())
+                    .ok_or_else(oob)?
+                    .map(|a| a.iter().map(|&x| (x as f32 / 127.0).max(-1.0)).collect())
+                    .collect()
+            }
+            (t, _) => return Err(bad(format!("{what}: {name} of component type {t:?} is not supported"))),
+        };
+        if rows.iter().flatten().any(|x| !x.is_finite()) {
+            return Err(bad(format!("{what}: {name} has a non-finite value")));
+        }
+        Ok(Some(rows))
+    };
+    use gltf::accessor::Dimensions::{Vec3, Vec4};
+    let (t, r, s) = (read("TRANSLATION", Vec3)?, read("ROTATION", Vec4)?, read("SCALE", Vec3)?);
+    let counts: Vec<usize> = [&t, &r, &s].iter().filter_map(|a| a.as_ref().map(Vec::len)).collect();
+    let Some(&count) = counts.first() else { return Err(bad(format!("{what}: no TRANSLATION, ROTATION or SCALE"))) };
+    if counts.iter().any(|&c| c != count) {
+        return Err(bad(format!("{what}: its attributes have different counts {counts:?}")));
+    }
+    Ok((0..count)
+        .map(|i| {
+            let tr = t.as_ref().map_or(glam::Vec3::ZERO, |t| glam::Vec3::from_slice(&t[i]));
+            let rot = r.as_ref().map_or(glam::Quat::IDENTITY, |r| {
+                let q = glam::Quat::from_slice(&r[i]);
+                if q.length_squared() > 0.0 { q.normalize() } else { glam::Quat::IDENTITY }
+            });
+            let sc = s.as_ref().map_or(glam::Vec3::ONE, |s| glam::Vec3::from_slice(&s[i]));
+            glam::Mat4::from_scale_rotation_translation(sc, rot, tr)
+        })
+        .collect())
 }
 
 fn build(
@@ -199,13 +303,16 @@ fn build(
         out.lights.push(Light { kind, node: Some(tree.scene_index(node_base, n.index())) });
     }
 
-    // Meshes on the nodes of the default scene.
+    // Meshes on the nodes of the default scene. A rigid primitive is read once, however many
+    // nodes (or EXT_mesh_gpu_instancing placements) use its mesh: its objects share it.
     let mut materials = materials::Table::new(opts, material_base);
     let mut weight_fixes = (0usize, 0usize); // (rows renormalised, rows with zero sum)
+    let mut shared: HashMap<(usize, usize), SharedPrimitive> = HashMap::new();
     for n in doc.nodes().filter(|n| tree.in_scene[n.index()]) {
         let g = n.index();
         let Some(mesh) = n.mesh() else { continue };
         let skin = n.skin();
+        let placements = gpu_instances(&n, doc, &get)?;
         let prims: Vec<gltf::Primitive> = mesh.primitives().collect();
         let names = primitives::target_names(&mesh);
         if !names.is_empty() {
@@ -213,6 +320,18 @@ fn build(
         }
         for (k, prim) in prims.iter().enumerate() {
             let what = format!("mesh {} primitive {k}", mesh.index());
+            let rigid = skin.is_none() && prim.morph_targets().next().is_none();
+            if let Some(sp) = shared.get(&(mesh.index(), k)).filter(|_| rigid) {
+                let label = if prims.len() > 1 {
+                    format!("{}.{}.{k}", opts.name, tree.labels[g])
+                } else {
+                    format!("{}.{}", opts.name, tree.labels[g])
+                };
+                for (j, m) in placements.iter().enumerate() {
+                    out.objects.push(sp.object(&label, j, placements.len(), *m, tree.scene_index(node_base, g)));
+                }
+                continue;
+            }
             let Some(data) = primitives::read(prim, &get, &what, &mut out.warnings)? else { continue };
             let material = materials.get(prim.material(), images, &mut out)?;
             let skin_data = match (&skin, data.influences) {
@@ -251,19 +370,21 @@ fn build(
                 (None, Some(uv)) if needs_tangents => super::tangents::generate(&data.mesh, uv),
                 _ => None,
             };
-            out.objects.push(Object {
-                name: sanitize(&label),
+            let sp = SharedPrimitive {
                 mesh: Arc::new(data.mesh),
                 material,
-                node: Some(tree.scene_index(node_base, g)),
-                object_to_world: glam::Mat4::IDENTITY,
-                flip_normals: false,
                 uvs: data.uvs.map(Arc::new),
                 uvs1: data.uvs1.map(Arc::new),
                 tangents: tangents.map(Arc::new),
-                deform,
-                align: None,
-            });
+            };
+            for (j, m) in placements.iter().enumerate() {
+                let mut o = sp.object(&label, j, placements.len(), *m, tree.scene_index(node_base, g));
+                o.deform = deform.clone();
+                out.objects.push(o);
+            }
+            if rigid {
+                shared.insert((mesh.index(), k), sp);
+            }
         }
     }
     if weight_fixes.0 > 0 {

@@ -99,6 +99,7 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
     let node_ref = |at: &[doc::Seg], name: &str| animation::node_ref(ctx, at, name, &node_by_name);
     let mut objects = objects::meshes(ctx, dir, &f.meshes, &f.materials, &by_name, &node_ref)?;
     rigging::rigs(ctx, &f.rig, &nodes, &node_by_name, &mut objects)?;
+    objects::instances(ctx, &f.instances, &f.meshes, &f.materials, &mut objects, &by_name, &node_ref)?;
     objects.extend(gltf_objects);
     let ik = rigging::ik_chains(ctx, &f.ik, &nodes, &node_by_name)?;
     let (environment, mut lights) = environment::environment(ctx, dir, &f.environment)?;

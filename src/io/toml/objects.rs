@@ -244,26 +244,35 @@ pub(super) fn meshes(
                         }
                         let (mesh, u) =
                             obj::load_obj_uv(&full, m.smooth).map_err(|e| ctx.err(&p("file"), e.to_string()))?;
-                        let mesh = Arc::new(mesh);
+                        let mesh = Arc::new(smoothed(mesh, m.smooth));
                         uvs = u.map(Arc::new);
                         cache.insert(key, (mesh.clone(), uvs.clone()));
                         mesh
                     }
                 }
             }
-            (None, Some(Shape::Sphere)) => {
-                if m.subdivisions > 7 {
+            (None, Some(shape)) => {
+                if shape == Shape::Sphere && m.subdivisions > 7 {
                     return Err(ctx.err(&p("subdivisions"), format!("expected 0..=7, found {}", m.subdivisions)));
                 }
-                Arc::new(shapes::icosphere(m.subdivisions))
+                // One mesh per shape, so that meshes of the same shape are instances of it.
+                let key = (PathBuf::from(format!("<{shape:?} {}>", m.subdivisions)), m.smooth);
+                match cache.get(&key) {
+                    Some((mesh, _)) => mesh.clone(),
+                    None => {
+                        let mesh = Arc::new(smoothed(
+                            match shape {
+                                Shape::Sphere => shapes::icosphere(m.subdivisions),
+                                Shape::Plane => shapes::plane(),
+                                Shape::Cube => shapes::cube(),
+                            },
+                            m.smooth,
+                        ));
+                        cache.insert(key, (mesh.clone(), None));
+                        mesh
+                    }
+                }
             }
-            (None, Some(Shape::Plane)) => Arc::new(shapes::plane()),
-            (None, Some(Shape::Cube)) => Arc::new(shapes::cube()),
-        };
-        let mesh = if !m.smooth && mesh.normals.is_some() {
-            Arc::new(TriMesh { normals: None, ..(*mesh).clone() })
-        } else {
-            mesh
         };
         let object_to_world = transform_matrix(ctx, &[K("mesh"), I(i), K("transform")], &m.transform)?;
         let align = match (&m.align_to, &m.align) {
@@ -316,6 +325,11 @@ pub(super) fn meshes(
     Ok(objects)
 }
 
+/// The mesh without its vertex normals unless `smooth` (then it shades flat).
+fn smoothed(mesh: TriMesh, smooth: bool) -> TriMesh {
+    if smooth { mesh } else { TriMesh { normals: None, ..mesh } }
+}
+
 /// Reads the scan of an `align_to` and its ICP options.
 fn align_request(
     ctx: &Ctx,
@@ -350,4 +364,144 @@ fn align_request(
         origin: ctx.origin(&p("align_to")),
         scan: scan.to_string(),
     })
+}
+
+/// The most placements one `[[instance]]` table may make (each is an object of ~200 bytes).
+const MAX_PLACEMENTS: i64 = 50_000_000;
+
+/// The `[[instance]]` placements, appended to `objects` (whose first `meshes.len()` are the
+/// `[[mesh]]`es, in order): each a copy of its mesh's object sharing the mesh's arrays, at
+/// node world × placement × the mesh's transform. Then the `visible = false` meshes leave.
+pub(super) fn instances(
+    ctx: &Ctx,
+    specs: &[InstanceSpec],
+    meshes: &[MeshSpec],
+    material_specs: &[MaterialSpec],
+    objects: &mut Vec<Object>,
+    material_by_name: &HashMap<String, u32>,
+    node_ref: NodeRef,
+) -> Result<(), SceneError> {
+    let names: Vec<&str> = objects[..meshes.len()].iter().map(|o| o.name.as_str()).collect();
+    let mut placed = Vec::new();
+    for (i, s) in specs.iter().enumerate() {
+        let p = |k| [K("instance"), I(i), K(k)];
+        let Some(m) = names.iter().position(|n| *n == s.of) else {
+            let hint =
+                crate::suggest::closest(&s.of, &names).map(|s| format!("; did you mean \"{s}\"?")).unwrap_or_default();
+            return Err(ctx.err(
+                &p("of"),
+                format!("no [[mesh]] is named \"{}\"{hint} (an instance places a [[mesh]] by its name)", s.of),
+            ));
+        };
+        let template = &objects[m];
+        if template.align.is_some() {
+            return Err(ctx.err(&p("of"), format!("mesh \"{}\" is registered by align_to: place it once", s.of)));
+        }
+        let material = match &s.material {
+            None => template.material,
+            Some(name) => match material_by_name.get(name) {
+                Some(&id) => id,
+                None => {
+                    let known: Vec<&str> = material_by_name.keys().map(String::as_str).collect();
+                    let hint = crate::suggest::closest(name, &known)
+                        .map(|s| format!("; did you mean \"{s}\"?"))
+                        .unwrap_or_default();
+                    return Err(ctx.err(&p("material"), format!("unknown material \"{name}\"{hint}")));
+                }
+            },
+        };
+        // A normal-mapped material needs tangents, from the mesh's texture coordinates: made
+        // once for all of this table's placements.
+        let mut tangents = template.tangents.clone();
+        if tangents.is_none() && material_specs[material as usize].normal_map.is_some() {
+            let Some(uv) = &template.uvs else {
+                return Err(ctx.err(
+                    &p("material"),
+                    format!(
+                        "material \"{}\" has a normal map, but mesh \"{}\" has no texture coordinates (vt in the OBJ)",
+                        material_specs[material as usize].name, s.of
+                    ),
+                ));
+            };
+            tangents = crate::io::tangents::generate(&template.mesh, uv).map(Arc::new);
+        }
+        let node = match &s.node {
+            Some(n) => Some(node_ref(&p("node"), n)?),
+            None => template.node,
+        };
+        let mut transforms = Vec::new();
+        if let Some(t) = &s.transform {
+            transforms.push(transform_matrix(ctx, &p("transform"), t)?);
+        }
+        for (k, t) in s.transforms.iter().flatten().enumerate() {
+            transforms.push(transform_matrix(ctx, &[K("instance"), I(i), K("transforms"), I(k)], t)?);
+        }
+        if let Some(sc) = &s.scatter {
+            transforms.extend(scatter(ctx, &p("scatter"), sc)?);
+        }
+        if transforms.is_empty() {
+            return Err(ctx.err(&[K("instance"), I(i)], "expected `transform`, `transforms` or `scatter`"));
+        }
+        for (k, t) in transforms.iter().enumerate() {
+            if t.determinant().abs() < 1e-12 {
+                return Err(ctx.err(&p("transform"), format!("placement {k} is singular (a scale of zero?)")));
+            }
+            let world = *t * template.object_to_world.as_dmat4();
+            placed.push(Object {
+                name: format!("{}#{k}", s.of),
+                material,
+                node,
+                object_to_world: world.as_mat4(),
+                tangents: tangents.clone(),
+                ..template.clone()
+            });
+        }
+    }
+    objects.extend(placed);
+    let mut k = 0;
+    objects.retain(|_| {
+        k += 1;
+        k > meshes.len() || meshes[k - 1].visible
+    });
+    Ok(())
+}
+
+/// `count` placements: origins uniform in [min, max], a turn (about +Y, or uniform over all
+/// rotations) and a uniform scale, each from SplitMix64 streams of the seed, so a scene
+/// scatters alike everywhere.
+fn scatter(ctx: &Ctx, at: &[Seg], s: &ScatterSpec) -> Result<Vec<glam::DMat4>, SceneError> {
+    use glam::{DMat4, DQuat, DVec3};
+    if !(1..=MAX_PLACEMENTS).contains(&s.count) {
+        return Err(ctx.err(at, format!("expected a count in 1..={MAX_PLACEMENTS}, found {}", s.count)));
+    }
+    ctx.finite(at, &s.min)?;
+    ctx.finite(at, &s.max)?;
+    let [lo, hi] = s.scale.unwrap_or([1.0, 1.0]);
+    if !(lo > 0.0 && hi >= lo && hi.is_finite()) {
+        return Err(ctx.err(at, format!("expected scale = [a, b] with 0 < a <= b, found [{lo}, {hi}]")));
+    }
+    let (min, max) = (DVec3::from(s.min), DVec3::from(s.max));
+    let unit = |k: u64, d: u64| {
+        let x =
+            crate::render::sampler::mix64(s.seed ^ crate::render::sampler::mix64(k.wrapping_mul(8).wrapping_add(d)));
+        (x >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    };
+    Ok((0..s.count as u64)
+        .map(|k| {
+            let t = min + (max - min) * DVec3::new(unit(k, 0), unit(k, 1), unit(k, 2));
+            let r = match s.rotate {
+                ScatterRotation::None => DQuat::IDENTITY,
+                ScatterRotation::Y => DQuat::from_rotation_y(unit(k, 3) * std::f64::consts::TAU),
+                // Shoemake's uniform random rotation from three uniforms.
+                ScatterRotation::Any => {
+                    let (u1, u2, u3) =
+                        (unit(k, 3), unit(k, 4) * std::f64::consts::TAU, unit(k, 5) * std::f64::consts::TAU);
+                    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+                    DQuat::from_xyzw(a * u2.sin(), a * u2.cos(), b * u3.sin(), b * u3.cos())
+                }
+            };
+            let sc = lo + (hi - lo) * unit(k, 6);
+            DMat4::from_scale_rotation_translation(DVec3::splat(sc), r, t)
+        })
+        .collect())
 }

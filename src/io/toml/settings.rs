@@ -179,5 +179,6 @@ pub(super) fn render(ctx: &Ctx, r: &RenderSpec) -> Result<RenderSettings, SceneE
         simd: r.simd.into(),
         lanes,
         packets: r.packets,
+        instances: r.instances.into(),
     })
 }

@@ -24,7 +24,11 @@ use obvhs::triangle::Triangle;
 
 mod bvh8;
 mod huge_pages;
+mod instances;
 pub mod refit;
+
+pub use crate::eval::world::FLAT;
+pub use instances::Instances;
 
 pub use bvh8::{Arcing, LINEAR};
 use bvh8::{Bvh8, MotionBvh8};
@@ -101,6 +105,8 @@ pub struct Bvh {
     original_index: Vec<u32>,
     /// Input triangle count.
     count: usize,
+    /// The instanced geometry, traced after the triangles (`set_instances`).
+    instances: Option<std::sync::Arc<Instances>>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -111,6 +117,9 @@ pub struct Hit {
     /// Barycentrics: p = (1 - u - v) p0 + u p1 + v p2.
     pub u: f32,
     pub v: f32,
+    /// `FLAT`: `triangle` indexes the input triangles; else the placement hit, and
+    /// `triangle` indexes its prototype's triangles (`World::triangle`).
+    pub instance: u32,
 }
 
 impl Bvh {
@@ -122,7 +131,13 @@ impl Bvh {
         let input: Vec<Triangle> =
             triangles.iter().map(|t| Triangle { v0: t[0].into(), v1: t[1].into(), v2: t[2].into() }).collect();
         if input.is_empty() {
-            return Bvh { tree: Tree::Wide(CwBvh::default()), tris: Vec::new(), original_index: Vec::new(), count: 0 };
+            return Bvh {
+                tree: Tree::Wide(CwBvh::default()),
+                tris: Vec::new(),
+                original_index: Vec::new(),
+                count: 0,
+                instances: None,
+            };
         }
         let (tree, original_index) = match layout {
             Layout::Bvh8 => {
@@ -135,6 +150,7 @@ impl Bvh {
                             tris: Vec::new(),
                             original_index: Vec::new(),
                             count: input.len(),
+                            instances: None,
                         };
                     }
                     None => return Self::build_with(triangles, params, Layout::Cwbvh),
@@ -152,7 +168,7 @@ impl Bvh {
             }
         };
         let tris = original_index.iter().map(|&i| RtTriangle::from(&input[i as usize])).collect();
-        Bvh { tree, tris, original_index, count: input.len() }
+        Bvh { tree, tris, original_index, count: input.len(), instances: None }
     }
 
     /// A tree over triangles that move: `steps[s][i]` is triangle i at motion step s, the
@@ -166,7 +182,13 @@ impl Bvh {
             return Self::build(middle, BuildQuality::default().params());
         }
         match MotionBvh8::new(steps, arcing) {
-            Some(t) => Bvh { tree: Tree::Motion(t), tris: Vec::new(), original_index: Vec::new(), count: middle.len() },
+            Some(t) => Bvh {
+                tree: Tree::Motion(t),
+                tris: Vec::new(),
+                original_index: Vec::new(),
+                count: middle.len(),
+                instances: None,
+            },
             None => {
                 eprintln!(
                     "warning: too many triangles for the motion-blur tree; this frame is rendered without motion blur"
@@ -228,39 +250,114 @@ impl Bvh {
         self.count
     }
 
+    /// Traces `instancing`'s placements after the triangles from now on, keeping what the
+    /// instances traced before can give (`Instances::build`).
+    pub fn set_instances(&mut self, instancing: &crate::eval::world::Instancing) {
+        self.instances = Instances::build(instancing, self.instances.take());
+    }
+
+    /// The instances' structure, moved out (to carry it over to another frame's tree).
+    pub fn take_instances(&mut self) -> Option<std::sync::Arc<Instances>> {
+        self.instances.take()
+    }
+
+    /// Gives back what `take_instances` took (`set_instances` then keeps what it can).
+    pub fn restore_instances(&mut self, instances: Option<std::sync::Arc<Instances>>) {
+        self.instances = instances;
+    }
+
+    /// Bytes held by the trees (nodes, leaves, the instances' trees and top level).
+    pub fn bytes(&self) -> usize {
+        let own = match &self.tree {
+            Tree::Eight(t) => t.bytes(),
+            Tree::Motion(t) => t.bytes(),
+            Tree::Wide(b) => {
+                b.nodes.len() * std::mem::size_of::<obvhs::cwbvh::node::CwBvhNode>() + b.primitive_indices.len() * 4
+            }
+            Tree::Binary(b) => {
+                b.nodes.len() * std::mem::size_of::<obvhs::bvh2::node::Bvh2Node>() + b.primitive_indices.len() * 4
+            }
+        };
+        own + self.tris.len() * std::mem::size_of::<RtTriangle>()
+            + self.original_index.len() * 4
+            + self.instances.as_ref().map_or(0, |i| i.bytes())
+    }
+
     /// Closest hit with t in [0, tmax) on a ray at `time` in the shutter (0 = open, 1 =
     /// closed; ignored by still trees).
     #[inline]
     pub fn intersect_at(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32) -> Option<Hit> {
-        match &self.tree {
-            Tree::Motion(t) => {
-                t.intersect(origin, dir, tmax, time).map(|(t, triangle, u, v)| Hit { t, triangle, u, v })
-            }
-            _ => self.intersect(origin, dir, tmax),
+        let flat = self.flat_intersect_at(origin, dir, tmax, time);
+        match &self.instances {
+            None => flat,
+            Some(i) => i.intersect(origin, dir, flat.map_or(tmax, |h| h.t)).or(flat),
         }
     }
 
     /// Whether anything lies on the segment origin + t dir, t in [0, tmax], at `time`.
     #[inline]
     pub fn occluded_at(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32) -> bool {
-        match &self.tree {
-            Tree::Motion(t) => t.occluded(origin, dir, tmax, time),
-            _ => self.occluded(origin, dir, tmax),
-        }
+        self.flat_occluded_at(origin, dir, tmax, time)
+            || self.instances.as_ref().is_some_and(|i| i.occluded(origin, dir, tmax))
     }
 
     /// Closest hit with t in [0, tmax) (a motion tree: at the shutter's opening).
     #[inline]
     pub fn intersect(&self, origin: Vec3, dir: Vec3, tmax: f32) -> Option<Hit> {
+        self.intersect_at(origin, dir, tmax, 0.0)
+    }
+
+    /// Whether anything lies on the segment origin + t dir, t in [0, tmax].
+    #[inline]
+    pub fn occluded(&self, origin: Vec3, dir: Vec3, tmax: f32) -> bool {
+        self.occluded_at(origin, dir, tmax, 0.0)
+    }
+
+    #[inline]
+    fn flat_intersect_at(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32) -> Option<Hit> {
+        match &self.tree {
+            Tree::Motion(t) => t.intersect(origin, dir, tmax, time).map(|(t, triangle, u, v)| Hit {
+                t,
+                triangle,
+                u,
+                v,
+                instance: FLAT,
+            }),
+            _ => self.flat_intersect(origin, dir, tmax),
+        }
+    }
+
+    #[inline]
+    fn flat_occluded_at(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32) -> bool {
+        match &self.tree {
+            Tree::Motion(t) => t.occluded(origin, dir, tmax, time),
+            _ => self.flat_occluded(origin, dir, tmax),
+        }
+    }
+
+    #[inline]
+    fn flat_intersect(&self, origin: Vec3, dir: Vec3, tmax: f32) -> Option<Hit> {
         let ray = || Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
         let tris = &self.tris;
         let mut hit = RayHit::none();
         let found = match &self.tree {
             Tree::Eight(t) => {
-                return t.intersect(origin, dir, tmax).map(|(t, triangle, u, v)| Hit { t, triangle, u, v });
+                return t.intersect(origin, dir, tmax).map(|(t, triangle, u, v)| Hit {
+                    t,
+                    triangle,
+                    u,
+                    v,
+                    instance: FLAT,
+                });
             }
             Tree::Motion(t) => {
-                return t.intersect(origin, dir, tmax, 0.0).map(|(t, triangle, u, v)| Hit { t, triangle, u, v });
+                return t.intersect(origin, dir, tmax, 0.0).map(|(t, triangle, u, v)| Hit {
+                    t,
+                    triangle,
+                    u,
+                    v,
+                    instance: FLAT,
+                });
             }
             _ if tris.is_empty() => return None,
             Tree::Wide(b) => b.ray_traverse(ray(), &mut hit, |r, id| tris[id].intersect(r)),
@@ -269,14 +366,14 @@ impl Bvh {
         found.then(|| {
             let slot = hit.primitive_id as usize;
             let bary = tris[slot].compute_barycentric(&ray());
-            Hit { t: hit.t, triangle: self.original_index[slot], u: bary.x, v: bary.y }
+            Hit { t: hit.t, triangle: self.original_index[slot], u: bary.x, v: bary.y, instance: FLAT }
         })
     }
 
     /// Whether `intersect8` traces its rays together (an 8-wide tree); otherwise it takes
     /// them one at a time.
     pub fn traces_packets(&self) -> bool {
-        matches!(self.tree, Tree::Eight(_))
+        matches!(self.tree, Tree::Eight(_)) && self.instances.is_none()
     }
 
     /// The closest hits (t in [0, tmax)) of eight rays that start and point nearly alike, such
@@ -287,14 +384,15 @@ impl Bvh {
     #[inline]
     pub fn intersect8(&self, o: &[Vec3; 8], d: &[Vec3; 8], tmax: f32) -> [Option<Hit>; 8] {
         match &self.tree {
-            Tree::Eight(t) => t.intersect8(o, d, tmax).map(|h| h.map(|(t, triangle, u, v)| Hit { t, triangle, u, v })),
+            Tree::Eight(t) if self.instances.is_none() => {
+                t.intersect8(o, d, tmax).map(|h| h.map(|(t, triangle, u, v)| Hit { t, triangle, u, v, instance: FLAT }))
+            }
             _ => std::array::from_fn(|r| self.intersect(o[r], d[r], tmax)),
         }
     }
 
-    /// Whether anything lies on the segment origin + t dir, t in [0, tmax].
     #[inline]
-    pub fn occluded(&self, origin: Vec3, dir: Vec3, tmax: f32) -> bool {
+    fn flat_occluded(&self, origin: Vec3, dir: Vec3, tmax: f32) -> bool {
         let ray = || Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
         let tris = &self.tris;
         match &self.tree {

@@ -33,10 +33,11 @@ use glam::Vec3;
 use super::super::Renderer;
 use super::super::accel::{Hit, offset_ray_origin};
 use super::super::bsdf::{BsdfLanes, Bsdfs, Frame};
-use super::super::interaction::{Hits, Interactions, interpolate_uvs};
+use super::super::interaction::{Hits, Interactions, geometric_normal};
 use super::super::light::LightCtx;
 use super::super::sampler::{FrameSampler, Sampler, StreamPosition};
 use super::{FirstHit, PathResult};
+use crate::eval::world::FLAT;
 use crate::simd::lanes::{self, MAX, Mask, Real, Soa3, V3, lanes_of, power_heuristic};
 
 /// Surfaces a ray may pass through before it is given up (a stack of leaves).
@@ -348,7 +349,8 @@ impl Renderer {
                     }
                     le.set(j, e);
                     emits |= 1 << j;
-                    if let Some(k) = self.lights.area_light_of(si.triangle[j]) {
+                    // Emitters are never instanced (`eval::world::instanced`).
+                    if let Some(k) = self.lights.area_light_of(si.triangle[j]).filter(|_| si.instance[j] == FLAT) {
                         pdf_light[j] = self.light_sampler.pmf(k as usize)
                             * self.lights.all[k as usize].pdf_hit(&ctx, dist[j], cos_out[j], time[j]);
                     }
@@ -532,11 +534,12 @@ impl Renderer {
     /// ray that goes on through it.
     #[inline]
     fn crossing(&self, hit: &Hit, dir: Vec3, time: f32) -> (f32, Vec3) {
-        let tri = &self.world.triangles[hit.triangle as usize];
+        let tri = &self.world.triangle(hit.instance, hit.triangle);
         let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
-        let (uv0, uv1) = interpolate_uvs(&self.world, tri, w);
+        let (uv0, uv1) = self.world.uvs(hit.instance, tri, w);
         let c = self.materials[tri.material as usize].coverage(uv0, uv1);
         let (p3, ng) = match self.moving() {
+            _ if hit.instance != FLAT => (tri.p, geometric_normal(tri)),
             None => (tri.p, self.normals[hit.triangle as usize]),
             Some(m) => {
                 let p = m.triangle(tri, time);
@@ -563,8 +566,7 @@ impl Renderer {
             if !self.has_alpha {
                 return Some((hit, hit.t));
             }
-            let tri = &self.world.triangles[hit.triangle as usize];
-            let mat = &self.materials[tri.material as usize];
+            let mat = &self.materials[self.world.triangle(hit.instance, hit.triangle).material as usize];
             if mat.is_opaque() {
                 return Some((hit, travelled + hit.t));
             }
@@ -588,8 +590,7 @@ impl Renderer {
         let mut tr = 1.0f32;
         for _ in 0..MAX_ALPHA_CROSSINGS {
             let Some(hit) = self.accel.intersect_at(origin, dir, tmax, time) else { return tr };
-            let tri = &self.world.triangles[hit.triangle as usize];
-            let mat = &self.materials[tri.material as usize];
+            let mat = &self.materials[self.world.triangle(hit.instance, hit.triangle).material as usize];
             if mat.is_opaque() {
                 return 0.0;
             }

@@ -543,7 +543,7 @@ pub fn uniform_sphere<F: Real>((u1, u2): (F, F)) -> V3<F> {
 #[inline]
 fn area_radiance(ctx: &LightCtx, a: &AreaLight, bary: [f32; 3]) -> Vec3 {
     let tri = &ctx.world.triangles[a.triangle as usize];
-    let (uv0, uv1) = super::interaction::interpolate_uvs(ctx.world, tri, bary);
+    let (uv0, uv1) = ctx.world.uvs(crate::eval::world::FLAT, tri, bary);
     ctx.materials[tri.material as usize].emission_at(uv0, uv1)
 }
 
@@ -663,12 +663,7 @@ impl Lights {
             None => {}
         }
         let infinite = all.iter().enumerate().filter(|(_, l)| l.is_infinite()).map(|(i, _)| i as u32).collect();
-        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-        for t in &world.triangles {
-            for p in t.p {
-                (lo, hi) = (lo.min(p), hi.max(p));
-            }
-        }
+        let (lo, hi) = world.bounds();
         let radius = if lo.is_finite() { 0.5 * (hi - lo).length() } else { 1.0 };
         let mut moving = Vec::new();
         if let Some(m) = world.motion.as_ref().filter(|m| !m.lights.is_empty()) {

@@ -22,6 +22,9 @@ pub struct SceneFile {
     pub materials: Vec<MaterialSpec>,
     #[serde(default, rename = "mesh")]
     pub meshes: Vec<MeshSpec>,
+    /// More placements of `[[mesh]]`es, stored once (instances).
+    #[serde(default, rename = "instance")]
+    pub instances: Vec<InstanceSpec>,
     #[serde(default, rename = "node")]
     pub nodes: Vec<NodeSpec>,
     /// glTF 2.0 instances (`.glb` / `.gltf`): nodes, skinned and morphing meshes, clips.
@@ -314,6 +317,53 @@ pub struct MeshSpec {
     pub align_to: Option<String>,
     /// ICP settings for `align_to`.
     pub align: Option<AlignSpec>,
+    /// Rendered where it is; `false`: only where `[[instance]]`s place it (a template).
+    #[serde(default = "yes")]
+    pub visible: bool,
+}
+
+/// `[[instance]]`: more placements of a `[[mesh]]`, its geometry stored once.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InstanceSpec {
+    /// The `[[mesh]]` placed (by name).
+    pub of: String,
+    /// Instead of the mesh's material.
+    pub material: Option<String>,
+    /// The node the placements ride on: world = node world × placement × mesh transform.
+    pub node: Option<String>,
+    /// One placement (applied after the mesh's own transform).
+    pub transform: Option<TransformSpec>,
+    /// Several placements.
+    pub transforms: Option<Vec<TransformSpec>>,
+    /// Many placements, scattered at random (deterministically, by seed).
+    pub scatter: Option<ScatterSpec>,
+}
+
+/// `scatter = { ... }` of an instance: `count` placements in a box, turned and scaled.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScatterSpec {
+    pub count: i64,
+    #[serde(default)]
+    pub seed: u64,
+    /// The box the origins are spread over, uniformly.
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+    /// Uniform scale drawn from [a, b] (default 1).
+    pub scale: Option<[f64; 2]>,
+    /// `"y"` (default): a turn about +Y; `"any"`: a uniformly random rotation; `"none"`.
+    #[serde(default)]
+    pub rotate: ScatterRotation,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ScatterRotation {
+    #[default]
+    Y,
+    Any,
+    None,
 }
 
 /// `align = { ... }` of a mesh: ICP options (as `bake align`).
@@ -552,8 +602,21 @@ fn default_ik_damping() -> f64 {
 }
 
 /// Keys of each table, for suggestions where serde has no list (the top level).
-pub const TOP_LEVEL_KEYS: &[&str] =
-    &["output", "render", "camera", "material", "mesh", "node", "gltf", "rig", "ik", "environment", "light", "post"];
+pub const TOP_LEVEL_KEYS: &[&str] = &[
+    "output",
+    "render",
+    "camera",
+    "material",
+    "mesh",
+    "instance",
+    "node",
+    "gltf",
+    "rig",
+    "ik",
+    "environment",
+    "light",
+    "post",
+];
 
 macro_rules! into_model {
     ($spec:ident => $model:path { $($v:ident),* }) => {
@@ -576,3 +639,4 @@ into_model!(LightStrategySpec => crate::model::LightStrategy { Auto, One, All })
 into_model!(AdaptiveMetricSpec => crate::model::AdaptiveMetric { Relative, Absolute });
 into_model!(SamplerSpec => crate::model::SamplerKind { Independent, Sobol, ZSobol, Pmj02 });
 into_model!(SimdSpec => crate::model::SimdChoice { Auto, Avx2, Portable });
+into_model!(InstanceModeSpec => crate::model::InstanceMode { Auto, Always, Never });

@@ -184,6 +184,19 @@ pub struct RenderSpec {
     /// Coherent camera rays traced as 8-ray packets.
     #[serde(default = "default_packets")]
     pub packets: bool,
+    /// Shared meshes stored once and placed (a two-level tree), or flattened.
+    #[serde(default)]
+    pub instances: InstanceModeSpec,
+}
+
+/// `[render] instances`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum InstanceModeSpec {
+    #[default]
+    Auto,
+    Always,
+    Never,
 }
 
 /// `[render] simd`.
@@ -255,6 +268,7 @@ impl Default for RenderSpec {
             simd: SimdSpec::Auto,
             lanes: None,
             packets: default_packets(),
+            instances: InstanceModeSpec::Auto,
         }
     }
 }

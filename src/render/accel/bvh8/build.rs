@@ -154,6 +154,11 @@ impl Bvh8 {
         self.extent = bounds.fold(0.0f32, |a, b| a.max(b.abs())) * 1.01;
     }
 
+    /// Bytes of its nodes (float and quantised) and triangle packs.
+    pub fn bytes(&self) -> usize {
+        std::mem::size_of_val(&*self.nodes) + std::mem::size_of_val(&*self.qnodes) + std::mem::size_of_val(&*self.packs)
+    }
+
     /// Sum of the child boxes' half areas: the SAH traversal term up to a constant.
     pub fn node_area(&self) -> f64 {
         let mut sum = 0.0f64;

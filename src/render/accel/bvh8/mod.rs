@@ -66,6 +66,13 @@ pub struct Arcing<'a> {
 }
 
 impl MotionBvh8 {
+    /// Bytes of its per-step trees and arcs.
+    pub fn bytes(&self) -> usize {
+        self.steps.iter().map(Bvh8::bytes).sum::<usize>()
+            + self.arcs.iter().map(|a| std::mem::size_of_val(&a[..])).sum::<usize>()
+            + std::mem::size_of_val(&self.lanes[..])
+    }
+
     /// `steps[s][i]`: triangle i at motion step s (two steps or more, of equal length).
     /// `None` where `Bvh8::from_bvh2` is (more packs than the child encoding holds).
     pub fn new(steps: &[Vec<[glam::Vec3; 3]>], arcing: Option<Arcing>) -> Option<MotionBvh8> {
