@@ -2,8 +2,9 @@
 # Instances against flattened copies, in one run:
 #  1. N copies of the shipped bunny side by side (a 12 x 12 grid for N = 144), as the scale
 #     issue measured them: whole process (`/usr/bin/time -v`: wall, peak RSS) rendering
-#     640x360 at 4 spp on 2 threads, with `--instances always` and `--instances never`, and
-#     `bake bench memory`'s parts; the two images' difference (`bake diff`);
+#     640x360 at 4 spp on 2 threads, with `--instances always` and `--instances never`,
+#     `bake bench memory`'s parts, `bake bench render`'s samples/s at 16 spp, and the two
+#     images' difference (`bake diff`);
 #  2. scenes/instances/bunny-field.toml (160,002 bunnies) at 1920x1080, 16 spp: load and
 #     build, peak RSS, Msamples/s; beside it the same unique meshes flattened (the field's
 #     bunny placed once, its ground), rendered alike.
@@ -75,8 +76,8 @@ json() { python3 -c "import json, sys; d = json.load(sys.stdin); print(' '.join(
     echo
     echo "## Copies of the bunny (640x360, 4 spp)"
     echo
-    echo "| copies | triangles placed | mode | whole process (s) | peak RSS (GB) | trees (MB) | world + instances (MB) | diff vs never |"
-    echo "|---:|---:|---|---:|---:|---:|---:|---|"
+    echo "| copies | triangles placed | mode | whole process (s) | peak RSS (GB) | trees (MB) | world + instances (MB) | Msamples/s at 16 spp | diff vs never |"
+    echo "|---:|---:|---|---:|---:|---:|---:|---:|---|"
 } > "$table"
 for n in 1 16 144; do
     grid "$n" > "$out/grid-$n.toml"
@@ -84,10 +85,11 @@ for n in 1 16 144; do
         read -r wall rss < <(timed "$bin" "$out/grid-$n.toml" --instances "$mode" --threads "$threads" -o "$out/grid-$n-$mode.exr" -q)
         read -r tris trees world inst < <("$bin" bench memory "$out/grid-$n.toml" --instances "$mode" --json |
             json triangles tree_bytes world_bytes instance_bytes)
-        echo "| $n | $tris | $mode | $wall | $rss | $(mb "$trees") | $(mb "$world + $inst") | |" >> "$table"
+        msps=$("$bin" bench render "$out/grid-$n.toml" --instances "$mode" --spp 16 --threads "$threads" --json | json samples_per_s)
+        echo "| $n | $tris | $mode | $wall | $rss | $(mb "$trees") | $(mb "$world + $inst") | $(python3 -c "print('%.3f' % ($msps / 1e6))") | |" >> "$table"
     done
     d=$("$bin" diff "$out/grid-$n-always.exr" "$out/grid-$n-never.exr" 2>&1 | tail -1)
-    echo "| | | always vs never | | | | | $d |" >> "$table"
+    echo "| | | always vs never | | | | | | $d |" >> "$table"
 done
 
 field=scenes/instances/bunny-field.toml
