@@ -377,3 +377,29 @@ fn an_animated_instanced_frame_is_the_same_bits_alone_as_in_a_full_bake_on_any_t
     assert!(read("full_0002.exr") == read("alone_0002.exr"), "frame 2 alone differs from frame 2 of the full bake");
     assert!(read("full_0001.exr") != read("full_0002.exr"), "the instances move between frames");
 }
+
+#[test]
+fn motion_blurred_instances_blur_as_flattened_copies_do() {
+    // The shutter open over the whole frame: the two placements on the moving node turn and
+    // slide while it is open. Their blur (the placement's matrix interpolated at each ray's
+    // time) must be the flattened copies' (their vertices along the same arcs), which
+    // tests/motion.rs checks against the mean of instants.
+    let text = |mode: &str| {
+        scene(mode, SPINNING).replace("[render]\n", "[render]\nshutter = 1.0\nmotion_steps = 2\n").replace(
+            "keys = [{ time = 0, value = { euler = [0, 0, 0] } }, { time = 1, value = { euler = [0, 90, 0] } }]",
+            "keys = [{ time = 0, value = { euler = [0, 0, 0] } }, { time = 1, value = { euler = [0, 720, 0] } }]",
+        )
+    };
+    let (on, w) = render(&text("always"), &[], 12);
+    let (off, _) = render(&text("never"), &[], 12);
+    let m = w.motion.as_ref().expect("the shutter is open on moving instances");
+    assert_eq!(m.placements.iter().filter(|p| p.is_some()).count(), 2);
+    assert!(m.positions.is_empty(), "nothing flattened moves");
+    let (still, _) = render(&text("always").replace("shutter = 1.0", "shutter = 0.0"), &[], 12);
+    let d = bake::compare::diff(&on.image, &off.image, 0.016).unwrap();
+    let blur = bake::compare::diff(&on.image, &still.image, 0.016).unwrap();
+    eprintln!("blurred instances vs blurred flattened copies: {d:?}; vs no blur: {blur:?}");
+    assert!(blur.failing_fraction > 0.01, "the blur shows: {blur:?}");
+    // Both are 8-spp estimates of the same blur with the same sample numbers.
+    assert!(d.failing_fraction <= 0.01 && d.mean_abs <= 1e-3, "{d:?}");
+}

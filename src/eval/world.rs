@@ -163,6 +163,74 @@ pub struct Motion {
     pub curve: Vec<f32>,
     /// Per step, the lights (as `World::lights`); empty when none moves.
     pub lights: Vec<Vec<WorldLight>>,
+    /// Per object, the motion of its placement if it is instanced and moves (empty when
+    /// none does).
+    pub placements: Vec<Option<PlacementMotion>>,
+}
+
+/// An instance's motion across the shutter: its object-to-world matrix at each step and, per
+/// segment, the rigid turn between them (as `Arcs` for a flattened object: translation
+/// lerped, rotation slerped) or `None` where the matrix cannot turn rigidly into the next
+/// (a changing scale, a shear): there it moves linearly, as a deforming vertex does.
+#[derive(Debug, Clone)]
+pub struct PlacementMotion {
+    pub steps: Vec<Mat4>,
+    pub arcs: Vec<Option<ArcSegment>>,
+}
+
+impl PlacementMotion {
+    /// The segments between `steps` (two or more; decomposed in f64, as the flattened
+    /// objects' are).
+    fn new(steps: &[DMat4]) -> PlacementMotion {
+        let arcs = steps
+            .windows(2)
+            .map(|w| {
+                let g = ArcSegment::new(&w[0], &w[1])?;
+                // The turn must carry this step's matrix onto the next one's (no shear).
+                let end = g.matrix(1.0) * w[0].as_mat4();
+                let scale = w[0].as_mat4().abs().to_cols_array().into_iter().fold(1.0f32, f32::max);
+                end.abs_diff_eq(w[1].as_mat4(), 1e-4 * scale).then_some(g)
+            })
+            .collect();
+        PlacementMotion { steps: steps.iter().map(DMat4::as_mat4).collect(), arcs }
+    }
+
+    /// The object-to-world matrix at `time` in [0, 1] over the shutter.
+    #[inline]
+    pub fn at(&self, time: f32) -> Mat4 {
+        let (k, f) = Motion::segment(self.steps.len(), time);
+        match &self.arcs[k] {
+            Some(g) => g.matrix(f) * self.steps[k],
+            None => self.steps[k] * (1.0 - f) + self.steps[k + 1] * f,
+        }
+    }
+
+    /// Bounds of `lo`..`hi` (object space) under the motion: the union over the steps, grown
+    /// by the farthest a turning corner strays from the straight line between two steps.
+    pub fn bounds(&self, lo: Vec3, hi: Vec3) -> (Vec3, Vec3) {
+        let corners: Vec<Vec3> = (0..8)
+            .map(|k| {
+                Vec3::new(
+                    if k & 1 == 0 { lo.x } else { hi.x },
+                    if k & 2 == 0 { lo.y } else { hi.y },
+                    if k & 4 == 0 { lo.z } else { hi.z },
+                )
+            })
+            .collect();
+        let (mut a, mut b) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        let mut pad = 0.0f32;
+        for (k, m) in self.steps.iter().enumerate() {
+            for &c in &corners {
+                let w = m.transform_point3(c);
+                (a, b) = (a.min(w), b.max(w));
+                if let Some(Some(g)) = self.arcs.get(k) {
+                    let r = (w - g.t0).length();
+                    pad = pad.max(r * (1.0 - (g.turns * std::f32::consts::PI).cos()) * 1.001 + r * 1e-6);
+                }
+            }
+        }
+        (a - Vec3::splat(pad), b + Vec3::splat(pad))
+    }
 }
 
 /// A rigidly moving object's motion between consecutive steps, as pbrt's animated
@@ -226,6 +294,13 @@ impl ArcSegment {
     #[inline]
     pub fn point(&self, p: Vec3, f: f32, sc: (f32, f32)) -> Vec3 {
         self.t0.lerp(self.t1, f) + self.turn(p - self.t0, sc)
+    }
+
+    /// `point` as a matrix acting on step k's world points: T(f) + R(f φ) (p − T_k).
+    pub fn matrix(&self, f: f32) -> Mat4 {
+        let sc = self.sin_cos(f);
+        let r = Mat3::from_cols(self.turn(Vec3::X, sc), self.turn(Vec3::Y, sc), self.turn(Vec3::Z, sc));
+        Mat4::from_mat3_translation(r, self.t0.lerp(self.t1, f) - r * self.t0)
     }
 }
 
@@ -298,9 +373,9 @@ pub const FLATTEN_BUDGET: usize = 1 << 20;
 
 /// Per object, whether it is placed as an instance of a shared prototype rather than
 /// flattened. It can be when its mesh (the same `Arc`) is placed by another such object too,
-/// it neither skins nor morphs, its material does not emit (emitters are area lights, sampled
-/// per world triangle) and, with the shutter open, it does not move (motion blur interpolates
-/// flattened vertices). Under `Auto` the meshes whose copies hold the fewest triangles are
+/// it neither skins nor morphs and its material does not emit (emitters are area lights,
+/// sampled per world triangle); a moving one moves by its matrix (`PlacementMotion`). Under
+/// `Auto` the meshes whose copies hold the fewest triangles are
 /// flattened while the total stays within `FLATTEN_BUDGET`. A property of the scene, not of
 /// a frame, so every frame indexes its vertices alike (the motion AOV compares frames).
 pub fn instanced(scene: &Scene) -> Vec<bool> {
@@ -308,12 +383,6 @@ pub fn instanced(scene: &Scene) -> Vec<bool> {
     if mode == InstanceMode::Never {
         return vec![false; scene.objects.len()];
     }
-    let nodes = &scene.animation.nodes;
-    let mut moving = vec![false; nodes.len()];
-    for (i, n) in nodes.iter().enumerate() {
-        moving[i] = !n.is_static() || !scene.ik.is_empty() || n.parent.is_some_and(|p| moving[p]);
-    }
-    let shutter_open = scene.render.shutter > 0.0;
     let emits = |m: u32| {
         let m = m as usize;
         let mat = &scene.materials[m];
@@ -321,11 +390,7 @@ pub fn instanced(scene: &Scene) -> Vec<bool> {
             || mat.emission_texture.is_some()
             || scene.animation.materials.get(m).is_some_and(|t| t.emission.is_some() || t.emission_strength.is_some())
     };
-    let can: Vec<bool> = scene
-        .objects
-        .iter()
-        .map(|o| o.deform.is_none() && !emits(o.material) && !(shutter_open && o.node.is_some_and(|n| moving[n])))
-        .collect();
+    let can: Vec<bool> = scene.objects.iter().map(|o| o.deform.is_none() && !emits(o.material)).collect();
     // Per mesh: its placements that can be instances.
     let mut uses: HashMap<*const TriMesh, usize> = HashMap::new();
     for (o, _) in scene.objects.iter().zip(&can).filter(|(_, c)| **c) {
@@ -370,6 +435,14 @@ fn object_matrix(o: &Object, pose: &Pose) -> Mat4 {
     match o.node {
         Some(n) => (pose.node_world[n] * o.object_to_world.as_dmat4()).as_mat4(),
         None => o.object_to_world,
+    }
+}
+
+/// `object_matrix` before its rounding to f32.
+fn object_matrix_f64(o: &Object, pose: &Pose) -> DMat4 {
+    match o.node {
+        Some(n) => pose.node_world[n] * o.object_to_world.as_dmat4(),
+        None => o.object_to_world.as_dmat4(),
     }
 }
 
@@ -459,18 +532,20 @@ where
 }
 
 impl World {
-    /// The triangle of a hit in world space: `instance` `FLAT` or a placement (then `v`
-    /// indexes its prototype's vertices).
+    /// The triangle of a hit in world space: `instance` `FLAT` (as the frame gives it; the
+    /// caller moves it to the ray's time) or a placement (where it is at `time` in the
+    /// shutter; `v` then indexes its prototype's vertices).
     #[inline]
-    pub fn triangle(&self, instance: u32, triangle: u32) -> WorldTriangle {
+    pub fn triangle(&self, instance: u32, triangle: u32, time: f32) -> WorldTriangle {
         if instance == FLAT {
             return self.triangles[triangle as usize];
         }
         let pl = &self.instancing.placements[instance as usize];
         let proto = &self.instancing.prototypes[pl.prototype as usize];
         let v = proto.triangles[triangle as usize];
+        let m = self.moving_placement(pl, time).unwrap_or(pl.to_world);
         WorldTriangle {
-            p: v.map(|i| pl.to_world.transform_point3(proto.mesh.positions[i as usize])),
+            p: v.map(|i| m.transform_point3(proto.mesh.positions[i as usize])),
             v,
             material: pl.material,
             object: pl.object,
@@ -478,10 +553,28 @@ impl World {
         }
     }
 
-    /// The world-space vertex normals of `tri` (which has `ATTR_NORMALS`) of `instance`, as
-    /// the flattened path stores them: transformed, normalised, turned with flipped faces.
+    /// The material of a hit's triangle.
     #[inline]
-    pub fn vertex_normals(&self, instance: u32, tri: &WorldTriangle) -> [Vec3; 3] {
+    pub fn material_of(&self, instance: u32, triangle: u32) -> u32 {
+        if instance == FLAT {
+            self.triangles[triangle as usize].material
+        } else {
+            self.instancing.placements[instance as usize].material
+        }
+    }
+
+    /// A placement's object-to-world matrix at `time` if it moves during the shutter.
+    #[inline]
+    fn moving_placement(&self, pl: &Placement, time: f32) -> Option<Mat4> {
+        let m = self.motion.as_ref()?.placements.get(pl.object as usize)?.as_ref()?;
+        Some(m.at(time))
+    }
+
+    /// The world-space vertex normals of `tri` (which has `ATTR_NORMALS`) of `instance` (at
+    /// `time`), as the flattened path stores them: transformed, normalised, turned with
+    /// flipped faces.
+    #[inline]
+    pub fn vertex_normals(&self, instance: u32, tri: &WorldTriangle, time: f32) -> [Vec3; 3] {
         if instance == FLAT {
             return tri.v.map(|i| self.normals[i as usize]);
         }
@@ -489,7 +582,11 @@ impl World {
         let proto = &self.instancing.prototypes[pl.prototype as usize];
         let ns = proto.mesh.normals.as_deref().unwrap_or(&[]);
         let sign = if proto.flip { -1.0 } else { 1.0 };
-        tri.v.map(|i| (pl.normal_matrix * ns[i as usize]).normalize_or_zero() * sign)
+        let nm = match self.moving_placement(pl, time) {
+            Some(m) => Mat3::from_mat4(m).inverse().transpose(),
+            None => pl.normal_matrix,
+        };
+        tri.v.map(|i| (nm * ns[i as usize]).normalize_or_zero() * sign)
     }
 
     /// The texture coordinates (sets 0 and 1) at barycentrics `w` of `tri` of `instance`
@@ -508,15 +605,15 @@ impl World {
     }
 
     /// The interpolated world-space tangent at barycentrics `w` of `tri` (which has
-    /// `ATTR_TANGENTS`) of `instance`.
+    /// `ATTR_TANGENTS`) of `instance` (at `time`).
     #[inline]
-    pub fn tangent(&self, instance: u32, tri: &WorldTriangle, w: [f32; 3]) -> Vec4 {
+    pub fn tangent(&self, instance: u32, tri: &WorldTriangle, w: [f32; 3], time: f32) -> Vec4 {
         if instance == FLAT {
             return lerp3(&self.tangents, tri.v, w);
         }
         let pl = &self.instancing.placements[instance as usize];
         let ts = self.prototype_of(instance).tangents.as_deref().map_or(&[][..], |v| v);
-        let m = Mat3::from_mat4(pl.to_world);
+        let m = Mat3::from_mat4(self.moving_placement(pl, time).unwrap_or(pl.to_world));
         let t = tri.v.map(|i| (m * ts[i as usize].truncate()).normalize_or_zero().extend(ts[i as usize].w));
         t[0] * w[0] + t[1] * w[1] + t[2] * w[2]
     }
@@ -822,7 +919,22 @@ pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
     if cameras.windows(2).all(|w| w[0] == w[1]) {
         cameras.clear();
     }
-    if positions.is_empty() && cameras.is_empty() && lights.is_empty() {
+    let mut placements = Vec::new();
+    if geometry {
+        placements = scene
+            .objects
+            .iter()
+            .zip(&instanced)
+            .map(|(o, &i)| {
+                let ms: Vec<DMat4> = poses.iter().map(|pose| object_matrix_f64(o, pose)).collect();
+                (i && ms.windows(2).any(|w| w[0].as_mat4() != w[1].as_mat4())).then(|| PlacementMotion::new(&ms))
+            })
+            .collect();
+        if placements.iter().all(Option::is_none) {
+            placements.clear();
+        }
+    }
+    if positions.is_empty() && cameras.is_empty() && lights.is_empty() && placements.is_empty() {
         return None;
     }
     Some(Motion {
@@ -833,6 +945,7 @@ pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
         rigid,
         curve: r.shutter_curve.clone(),
         lights,
+        placements,
     })
 }
 
@@ -876,4 +989,62 @@ pub fn deform_flat(scene: &Scene, pose: &Pose, instanced: &[bool]) -> Vec<Deform
 /// Transforms tangents (xyz, w the handedness) by the linear part `m`.
 pub fn transform_tangents(m: Mat3, t: &[Vec4]) -> Vec<Vec4> {
     t.iter().map(|t| (m * t.truncate()).normalize_or_zero().extend(t.w)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{DQuat, DVec3};
+
+    fn trs(s: f64, axis: DVec3, deg: f64, t: DVec3) -> DMat4 {
+        DMat4::from_scale_rotation_translation(
+            DVec3::splat(s),
+            DQuat::from_axis_angle(axis.normalize(), deg.to_radians()),
+            t,
+        )
+    }
+
+    #[test]
+    fn a_placement_turns_along_the_arcs_a_flattened_object_follows() {
+        // Two segments of a rigid motion: at any time the placement's matrix must carry an
+        // object-space point to where the flattened object's arc puts the same vertex.
+        let axis = DVec3::new(0.2, 1.0, -0.3);
+        let steps = vec![
+            trs(1.5, axis, 0.0, DVec3::new(1.0, 0.0, 0.0)),
+            trs(1.5, axis, 50.0, DVec3::new(1.5, 0.2, -0.4)),
+            trs(1.5, axis, 130.0, DVec3::new(2.5, 0.1, -0.2)),
+        ];
+        let m = PlacementMotion::new(&steps);
+        assert!(m.arcs.iter().all(Option::is_some), "a rigid motion turns");
+        let steps: Vec<Mat4> = steps.iter().map(DMat4::as_mat4).collect();
+        let q = Vec3::new(0.3, -0.7, 0.4);
+        for time in [0.0f32, 0.1, 0.37, 0.5, 0.81, 1.0] {
+            let (k, f) = Motion::segment(3, time);
+            let g = m.arcs[k].unwrap();
+            let want = g.point(steps[k].transform_point3(q), f, g.sin_cos(f));
+            let got = m.at(time).transform_point3(q);
+            assert!((got - want).length() < 1e-5, "t {time}: {got} vs {want}");
+        }
+        assert!(m.at(1.0).abs_diff_eq(steps[2], 1e-5));
+        // Its bounds hold the box's corners at every time.
+        let (lo, hi) = m.bounds(Vec3::splat(-1.0), Vec3::splat(1.0));
+        for k in 0..=200 {
+            for c in 0..8 {
+                let p = Vec3::new([-1.0, 1.0][c & 1], [-1.0, 1.0][(c >> 1) & 1], [-1.0, 1.0][c >> 2]);
+                let w = m.at(k as f32 / 200.0).transform_point3(p);
+                assert!(w.cmpge(lo - 1e-5).all() && w.cmple(hi + 1e-5).all(), "{w} outside {lo}..{hi}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_placement_whose_scale_changes_moves_linearly() {
+        let steps = vec![trs(1.0, DVec3::Y, 0.0, DVec3::ZERO), trs(2.0, DVec3::Y, 90.0, DVec3::X)];
+        let m = PlacementMotion::new(&steps);
+        assert!(m.arcs[0].is_none());
+        let steps: Vec<Mat4> = steps.iter().map(DMat4::as_mat4).collect();
+        let q = Vec3::new(0.5, 0.25, -1.0);
+        let want = steps[0].transform_point3(q).lerp(steps[1].transform_point3(q), 0.3);
+        assert!((m.at(0.3).transform_point3(q) - want).length() < 1e-5);
+    }
 }

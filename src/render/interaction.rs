@@ -134,9 +134,9 @@ impl<F: Real> Interactions<F> {
         };
         for j in lanes_of(live) {
             let (triangle, hu, hv, instance) = (hits.triangle[j], hits.u[j], hits.v[j], hits.instance[j]);
-            let tri = &world.triangle(instance, triangle);
-            // The triangle (and its vertex normals) where it is at the ray's time (placed
-            // instances do not move during the shutter).
+            let tri = &world.triangle(instance, triangle, time[j]);
+            // The triangle (and its vertex normals) where it is at the ray's time (a placed
+            // instance's triangle already is).
             let (p, n) = match motion {
                 _ if instance != FLAT => (tri.p, geometric_normal(tri)),
                 None => (tri.p, normals[triangle as usize]),
@@ -150,7 +150,7 @@ impl<F: Real> Interactions<F> {
                     Some(m) if !m.normals.is_empty() && instance == FLAT => {
                         m.vertex_normals(tri.object, tri.v, time[j])
                     }
-                    _ => world.vertex_normals(instance, tri),
+                    _ => world.vertex_normals(instance, tri, time[j]),
                 };
                 has_vn |= 1 << j;
                 for k in 0..3 {
@@ -170,7 +170,7 @@ impl<F: Real> Interactions<F> {
                 si.textured |= (si.has_uv[j] as u32) << j;
                 let w = [1.0 - hu - hv, hu, hv];
                 (si.uv0[j], si.uv1[j]) = world.uvs(instance, tri, w);
-                si.tangent[j] = (tri.attrs & ATTR_TANGENTS != 0).then(|| world.tangent(instance, tri, w));
+                si.tangent[j] = (tri.attrs & ATTR_TANGENTS != 0).then(|| world.tangent(instance, tri, w, time[j]));
             }
         }
         // The hit point from the barycentrics, not origin + t dir: its error is then relative

@@ -164,7 +164,7 @@ impl Renderer {
     /// With a BVH the caller built (or refitted) over `world.triangles`, in their order (a
     /// motion tree, from `build_accel`, if they move).
     pub(crate) fn with_accel(world: World, settings: Settings, mut accel: Bvh) -> Renderer {
-        accel.set_instances(&world.instancing);
+        accel.set_instances(&world.instancing, world.motion.as_ref());
         let materials: Vec<Material> = world.materials.iter().map(Material::from_model).collect();
         let lights = Lights::new(&world, &materials);
         let light_sampler =

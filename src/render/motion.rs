@@ -184,6 +184,7 @@ mod tests {
             rigid: Vec::new(),
             curve: Vec::new(),
             lights: Vec::new(),
+            placements: Vec::new(),
         };
         let s = Shutter::new(&motion, 32, 32);
         for (t, deg) in [(0.0f32, 0.0f32), (0.25, 22.5), (0.5, 45.0), (1.0, 90.0)] {

@@ -15,7 +15,7 @@ use obvhs::bvh2::builder::build_bvh2;
 use obvhs::ray::{Ray, RayHit};
 
 use super::{BuildQuality, Bvh, Hit};
-use crate::eval::world::Instancing;
+use crate::eval::world::{Instancing, Motion, PlacementMotion};
 
 pub struct Instances {
     /// Per prototype, its tree over its triangles in object space.
@@ -25,6 +25,8 @@ pub struct Instances {
     /// Per placement, its prototype and matrix (a world whose placements are the same keeps
     /// the whole structure).
     placed: Vec<(u32, Mat4)>,
+    /// No placement moves during the shutter.
+    still: bool,
     /// A binary tree over the placements' world boxes (obvhs's BVH2 and its traversal); leaf
     /// slots index `slots`. obvhs's compressed 8-wide tree (CWBVH) in its place traced the
     /// bunny field slower and built slower in paired runs (`benches/instances.sh`'s scene).
@@ -37,6 +39,23 @@ struct Slot {
     to_object: Mat4,
     prototype: u32,
     placement: u32,
+    /// How the placement moves during the shutter, if it does: a ray at time t enters it
+    /// through the inverse of its matrix then.
+    motion: Option<Box<PlacementMotion>>,
+}
+
+impl Slot {
+    /// A ray at `time` in the placement's object space.
+    #[inline]
+    fn enter(&self, origin: Vec3, dir: Vec3, time: f32) -> (Vec3, Vec3) {
+        match &self.motion {
+            None => (self.to_object.transform_point3(origin), self.to_object.transform_vector3(dir)),
+            Some(m) => {
+                let to_object = m.at(time).inverse();
+                (to_object.transform_point3(origin), to_object.transform_vector3(dir))
+            }
+        }
+    }
 }
 
 impl Instances {
@@ -44,15 +63,22 @@ impl Instances {
     /// when nothing is instanced. What `previous` (the last frame's) already holds is kept:
     /// all of it when the placements are the same, else its prototypes' trees (object space:
     /// the same for every frame) where the prototypes are.
-    pub fn build(instancing: &Instancing, previous: Option<Arc<Instances>>) -> Option<Arc<Instances>> {
+    /// `motion`: the frame's motion over the shutter (which placements move).
+    pub fn build(
+        instancing: &Instancing,
+        motion: Option<&Motion>,
+        previous: Option<Arc<Instances>>,
+    ) -> Option<Arc<Instances>> {
         if instancing.placements.is_empty() {
             return None;
         }
         let keys: Vec<(usize, usize, bool)> =
             instancing.prototypes.iter().map(|p| (Arc::as_ptr(&p.mesh) as usize, p.triangles.len(), p.flip)).collect();
         let placed: Vec<(u32, Mat4)> = instancing.placements.iter().map(|p| (p.prototype, p.to_world)).collect();
+        let moving = |object: u32| motion.and_then(|m| m.placements.get(object as usize)).and_then(Option::as_ref);
+        let still = instancing.placements.iter().all(|p| moving(p.object).is_none());
         let previous = previous.filter(|p| p.keys == keys);
-        if let Some(p) = previous.as_ref().filter(|p| p.placed == placed) {
+        if let Some(p) = previous.as_ref().filter(|p| still && p.still && p.placed == placed) {
             return Some(p.clone());
         }
         let params = BuildQuality::default().params();
@@ -66,7 +92,11 @@ impl Instances {
             .placements
             .iter()
             .map(|pl| {
-                let (lo, hi) = pl.world_bounds(&instancing.prototypes[pl.prototype as usize]);
+                let proto = &instancing.prototypes[pl.prototype as usize];
+                let (lo, hi) = match moving(pl.object) {
+                    Some(m) => m.bounds(proto.bounds.0, proto.bounds.1),
+                    None => pl.world_bounds(proto),
+                };
                 Aabb::new(lo.into(), hi.into())
             })
             .collect();
@@ -80,21 +110,26 @@ impl Instances {
             .iter()
             .map(|&i| {
                 let pl = &instancing.placements[i as usize];
-                Slot { to_object: pl.to_object, prototype: pl.prototype, placement: i }
+                Slot {
+                    to_object: pl.to_object,
+                    prototype: pl.prototype,
+                    placement: i,
+                    motion: moving(pl.object).map(|m| Box::new(m.clone())),
+                }
             })
             .collect();
-        Some(Arc::new(Instances { prototypes, keys, placed, top, slots }))
+        Some(Arc::new(Instances { prototypes, keys, placed, still, top, slots }))
     }
 
-    /// Closest hit with t in [0, tmax).
+    /// Closest hit with t in [0, tmax) on a ray at `time` in the shutter.
     #[inline]
-    pub fn intersect(&self, origin: Vec3, dir: Vec3, tmax: f32) -> Option<Hit> {
+    pub fn intersect(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
         let mut rh = RayHit::none();
         self.top.ray_traverse(ray, &mut rh, |r, slot| {
             let s = &self.slots[slot];
-            let (o, d) = (s.to_object.transform_point3(origin), s.to_object.transform_vector3(dir));
+            let (o, d) = s.enter(origin, dir, time);
             match self.prototypes[s.prototype as usize].intersect(o, d, r.tmax) {
                 Some(mut h) => {
                     h.instance = s.placement;
@@ -107,14 +142,14 @@ impl Instances {
         best
     }
 
-    /// Whether anything lies on the segment origin + t dir, t in [0, tmax].
+    /// Whether anything lies on the segment origin + t dir, t in [0, tmax], at `time`.
     #[inline]
-    pub fn occluded(&self, origin: Vec3, dir: Vec3, tmax: f32) -> bool {
+    pub fn occluded(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32) -> bool {
         // A placement that occludes reports t = 0, below any tmax: the traversal stops.
         let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
         !self.top.ray_traverse_miss(ray, |_, slot| {
             let s = &self.slots[slot];
-            let (o, d) = (s.to_object.transform_point3(origin), s.to_object.transform_vector3(dir));
+            let (o, d) = s.enter(origin, dir, time);
             if self.prototypes[s.prototype as usize].occluded(o, d, tmax) { 0.0 } else { f32::INFINITY }
         })
     }
@@ -201,7 +236,7 @@ mod tests {
                 object: k,
             });
         }
-        let inst = Instances::build(&Instancing { prototypes: protos, placements }, None).expect("placements");
+        let inst = Instances::build(&Instancing { prototypes: protos, placements }, None, None).expect("placements");
         let reference = Bvh::build(&flat, BuildQuality::default().params());
         let mut s = 3u64;
         let mut r = move || {
@@ -214,10 +249,10 @@ mod tests {
             let target = Vec3::new(r() * 14.0, r() * 12.0, r() * 2.0 - 0.5);
             let d = (target - o).normalize();
             let want = reference.intersect(o, d, f32::INFINITY);
-            let got = inst.intersect(o, d, f32::INFINITY);
+            let got = inst.intersect(o, d, f32::INFINITY, 0.0);
             assert_eq!(want.is_some(), got.is_some(), "ray {o} {d}");
             let (Some(w), Some(g)) = (want, got) else {
-                assert!(!inst.occluded(o, d, 1e30));
+                assert!(!inst.occluded(o, d, 1e30, 0.0));
                 continue;
             };
             hits += 1;
@@ -226,8 +261,8 @@ mod tests {
             if owner[w.triangle as usize] == (g.instance, g.triangle) {
                 agree += 1;
             }
-            assert!(inst.occluded(o, d, w.t * 1.001));
-            assert!(!inst.occluded(o, d, w.t * 0.999));
+            assert!(inst.occluded(o, d, w.t * 1.001, 0.0));
+            assert!(!inst.occluded(o, d, w.t * 0.999, 0.0));
             let p = o + d * g.t;
             let (pl, tri) = (g.instance, g.triangle);
             let mesh_tri = flat[owner.iter().position(|&x| x == (pl, tri)).expect("a placed triangle")];

@@ -252,8 +252,13 @@ impl Bvh {
 
     /// Traces `instancing`'s placements after the triangles from now on, keeping what the
     /// instances traced before can give (`Instances::build`).
-    pub fn set_instances(&mut self, instancing: &crate::eval::world::Instancing) {
-        self.instances = Instances::build(instancing, self.instances.take());
+    /// `motion`: the frame's motion over the shutter.
+    pub fn set_instances(
+        &mut self,
+        instancing: &crate::eval::world::Instancing,
+        motion: Option<&crate::eval::world::Motion>,
+    ) {
+        self.instances = Instances::build(instancing, motion, self.instances.take());
     }
 
     /// The instances' structure, moved out (to carry it over to another frame's tree).
@@ -290,7 +295,7 @@ impl Bvh {
         let flat = self.flat_intersect_at(origin, dir, tmax, time);
         match &self.instances {
             None => flat,
-            Some(i) => i.intersect(origin, dir, flat.map_or(tmax, |h| h.t)).or(flat),
+            Some(i) => i.intersect(origin, dir, flat.map_or(tmax, |h| h.t), time).or(flat),
         }
     }
 
@@ -298,7 +303,7 @@ impl Bvh {
     #[inline]
     pub fn occluded_at(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32) -> bool {
         self.flat_occluded_at(origin, dir, tmax, time)
-            || self.instances.as_ref().is_some_and(|i| i.occluded(origin, dir, tmax))
+            || self.instances.as_ref().is_some_and(|i| i.occluded(origin, dir, tmax, time))
     }
 
     /// Closest hit with t in [0, tmax) (a motion tree: at the shutter's opening).

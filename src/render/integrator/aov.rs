@@ -78,7 +78,7 @@ impl Renderer {
         let time = self.frame_time();
         let (o, d) = cam.generate_ray(x as f32 + 0.5, y as f32 + 0.5, (0.5, 0.5));
         let (hit, _) = self.trace(o, d, &mut |salt| sampler.hash_1d(salt), time)?;
-        let tri = self.world.triangle(hit.instance, hit.triangle);
+        let tri = self.world.triangle(hit.instance, hit.triangle, time);
         let si = SurfaceInteraction::new(&self.world, &self.normals, self.moving(), &hit, d, time);
         let n = if si.ns.dot(d) > 0.0 { -si.ns } else { si.ns };
         let motion = match &self.flow {

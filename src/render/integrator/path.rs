@@ -534,7 +534,7 @@ impl Renderer {
     /// ray that goes on through it.
     #[inline]
     fn crossing(&self, hit: &Hit, dir: Vec3, time: f32) -> (f32, Vec3) {
-        let tri = &self.world.triangle(hit.instance, hit.triangle);
+        let tri = &self.world.triangle(hit.instance, hit.triangle, time);
         let w = [1.0 - hit.u - hit.v, hit.u, hit.v];
         let (uv0, uv1) = self.world.uvs(hit.instance, tri, w);
         let c = self.materials[tri.material as usize].coverage(uv0, uv1);
@@ -566,7 +566,7 @@ impl Renderer {
             if !self.has_alpha {
                 return Some((hit, hit.t));
             }
-            let mat = &self.materials[self.world.triangle(hit.instance, hit.triangle).material as usize];
+            let mat = &self.materials[self.world.material_of(hit.instance, hit.triangle) as usize];
             if mat.is_opaque() {
                 return Some((hit, travelled + hit.t));
             }
@@ -590,7 +590,7 @@ impl Renderer {
         let mut tr = 1.0f32;
         for _ in 0..MAX_ALPHA_CROSSINGS {
             let Some(hit) = self.accel.intersect_at(origin, dir, tmax, time) else { return tr };
-            let mat = &self.materials[self.world.triangle(hit.instance, hit.triangle).material as usize];
+            let mat = &self.materials[self.world.material_of(hit.instance, hit.triangle) as usize];
             if mat.is_opaque() {
                 return 0.0;
             }
