@@ -195,18 +195,33 @@ impl<'a> Worlds<'a> {
         let mut meshes = 0;
         if new_world || export_geometry.is_some() {
             let pose = crate::eval::pose(scene, scene.frame_time(f));
-            // Exported meshes need every object's vertices; a world only the flattened ones'.
+            // Exported meshes need every object's vertices; a new world only the flattened
+            // ones'; a world whose geometry stays keeps its triangles (no per-frame copy).
+            let keeps_geometry = scene.animation.geometry_is_static() && self.renderer.is_some();
             let deformed = match export_geometry {
                 Some(_) => deform_all(scene, &pose),
+                None if keeps_geometry => Vec::new(),
                 None => deform_flat(scene, &pose, &instanced(scene)),
             };
             if let Some(pattern) = export_geometry {
                 meshes = output::geometry::write_sample(&scene.objects, &deformed, pattern, f)?.len();
             }
             if new_world {
-                let mut world = World::from_pose(scene, &pose, &deformed);
-                world.motion = shutter_motion(scene, f);
-                let r = self.build(world).with_layers(&scene.output.aovs);
+                let kept = if keeps_geometry { self.renderer.take() } else { None };
+                let r = match kept {
+                    Some(previous) => {
+                        let (mut world, accel) = previous.into_parts();
+                        world.repose(scene, &pose);
+                        world.motion = shutter_motion(scene, f);
+                        Renderer::with_accel(world, self.settings, accel)
+                    }
+                    None => {
+                        let mut world = World::from_pose(scene, &pose, &deformed);
+                        world.motion = shutter_motion(scene, f);
+                        self.build(world)
+                    }
+                }
+                .with_layers(&scene.output.aovs);
                 // The motion AOV needs the vertices and camera of the neighbouring frames.
                 let wants_flow = scene.output.aovs.contains(&crate::model::Aov::Motion);
                 let neighbour = |g: i64| neighbour(scene, g);

@@ -81,6 +81,28 @@ fn unwritable_output_is_a_render_error() {
 }
 
 #[test]
+fn a_moving_camera_over_still_geometry_renders_a_frame_alone_as_in_the_full_run() {
+    // The bunny scene with a zooming camera: its geometry stays, so each frame after the
+    // first keeps the last frame's triangles and trees and takes the camera, materials and
+    // lights of its own pose.
+    let dir = tempfile::tempdir().unwrap();
+    let text = fs::read_to_string(repo().join("scenes/bunny/bunny.toml")).unwrap().replace(
+        "[environment]",
+        "[[camera.track]]\nproperty = \"vfov\"\nkeys = [{ time = 0, value = 38 }, { time = 1, value = 20 }]\n\n[environment]",
+    );
+    let scene = dir.path().join("zoom.toml");
+    fs::write(&scene, text.replace("../assets/", &format!("{}/", repo().join("scenes/assets").display()))).unwrap();
+    let s = scene.to_str().unwrap();
+    for (out, frames) in [("full/f_{frame:03}.exr", "0..3"), ("alone/f_{frame:03}.exr", "2")] {
+        let o = bake(dir.path(), &small_render_args(s, out, frames, "2", "32x24"));
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let read = |p: &str| fs::read(dir.path().join(p)).unwrap();
+    assert!(read("full/f_002.exr") == read("alone/f_002.exr"), "frame 2 alone differs from the full run's");
+    assert!(read("full/f_001.exr") != read("full/f_002.exr"), "the camera moves");
+}
+
+#[test]
 fn frames_are_bit_identical_across_thread_counts_and_subsets() {
     let dir = tempfile::tempdir().unwrap();
     let scene = repo().join("scenes/cornell-box/cornell-box.toml");

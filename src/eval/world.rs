@@ -734,33 +734,46 @@ impl World {
             }
             base += n as u32;
         }
-        let mut materials = scene.materials.clone();
-        for (mat, anim) in materials.iter_mut().zip(&pose.materials) {
-            if let Some((albedo, emission, strength)) = anim {
-                if let Some(a) = albedo {
-                    mat.kind.set_base_color(a.as_vec3());
-                }
-                let color = emission.map(|e| e.as_vec3()).unwrap_or(mat.emission_color);
-                let strength = strength.map(|s| s as f32).unwrap_or(mat.emission_strength);
-                mat.emission = color * strength;
-            }
-        }
-        let camera = camera_of(pose);
-        let lights = scene.lights.iter().map(|l| place_light(l, pose)).collect();
         World {
             triangles,
             normals,
             uv0,
             uv1,
             tangents,
-            materials,
-            camera,
+            materials: materials_at(scene, pose),
+            camera: camera_of(pose),
             environment: scene.environment.clone(),
-            lights,
+            lights: scene.lights.iter().map(|l| place_light(l, pose)).collect(),
             motion: None,
             instancing: Instancing::at(scene, pose, &instanced),
         }
     }
+
+    /// This world at another pose of a scene whose geometry does not move (node transforms
+    /// static): the camera, materials and lights of `pose`, the triangles and instances kept
+    /// (they are what `from_pose` would build again); the motion is the caller's to set.
+    pub fn repose(&mut self, scene: &Scene, pose: &Pose) {
+        self.materials = materials_at(scene, pose);
+        self.camera = camera_of(pose);
+        self.lights = scene.lights.iter().map(|l| place_light(l, pose)).collect();
+        self.motion = None;
+    }
+}
+
+/// The scene's materials with the pose's animated values applied.
+fn materials_at(scene: &Scene, pose: &Pose) -> Vec<Material> {
+    let mut materials = scene.materials.clone();
+    for (mat, anim) in materials.iter_mut().zip(&pose.materials) {
+        if let Some((albedo, emission, strength)) = anim {
+            if let Some(a) = albedo {
+                mat.kind.set_base_color(a.as_vec3());
+            }
+            let color = emission.map(|e| e.as_vec3()).unwrap_or(mat.emission_color);
+            let strength = strength.map(|s| s as f32).unwrap_or(mat.emission_strength);
+            mat.emission = color * strength;
+        }
+    }
+    materials
 }
 
 /// The camera of a pose.

@@ -262,6 +262,11 @@ impl Renderer {
         self.accel
     }
 
+    /// Gives the world and the BVH back (to render another instant of the same geometry).
+    pub(crate) fn into_parts(self) -> (World, Bvh) {
+        (self.world, self.accel)
+    }
+
     /// Renders one frame. `on_tile(samples)` is called after each tile (for progress);
     /// `cancel` stops early (the partial image is then meaningless and `None` is returned).
     /// With `aovs`, also the per-pixel mean first-hit albedo and shading normal (the guides of
