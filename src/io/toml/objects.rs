@@ -482,8 +482,7 @@ fn scatter(ctx: &Ctx, at: &[Seg], s: &ScatterSpec) -> Result<Vec<glam::DMat4>, S
     }
     let (min, max) = (DVec3::from(s.min), DVec3::from(s.max));
     let unit = |k: u64, d: u64| {
-        let x =
-            crate::render::sampler::mix64(s.seed ^ crate::render::sampler::mix64(k.wrapping_mul(8).wrapping_add(d)));
+        let x = crate::math::mix64(s.seed ^ crate::math::mix64(k.wrapping_mul(8).wrapping_add(d)));
         (x >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     };
     Ok((0..s.count as u64)

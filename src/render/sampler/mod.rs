@@ -30,13 +30,7 @@
 //! Here: the samplers' streams and the per-pixel tables; `sobol.rs`: the Sobol, Owen and
 //! permutation primitives; `avx2.rs`: the vertex batch in AVX2 lanes; `tests.rs`.
 
-/// SplitMix64's finaliser: a bijective 64-bit mix with good avalanche.
-#[inline]
-pub fn mix64(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+pub use crate::math::mix64;
 
 /// Hashes several words into one.
 #[inline]
