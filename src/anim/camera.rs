@@ -66,6 +66,9 @@ pub struct CameraRig {
     pub up: DVec3,
     pub vfov_deg: f64,
     pub vfov_track: Option<Track<f64>>,
+    /// The field of view from a keyed focal length and film height (USD cameras: both
+    /// interpolate linearly, the angle follows, `2·atan(h / 2f)`); takes precedence.
+    pub film: Option<(Track<f64>, Track<f64>)>,
     pub lens: LensRig,
 }
 
@@ -93,6 +96,7 @@ impl Default for CameraRig {
             up: DVec3::Y,
             vfov_deg: 40.0,
             vfov_track: None,
+            film: None,
             lens: LensRig::default(),
         }
     }
@@ -155,6 +159,7 @@ impl CameraRig {
         pos_static
             && aim_static
             && self.vfov_track.is_none()
+            && self.film.as_ref().is_none_or(|(f, h)| f.keys().len() == 1 && h.keys().len() == 1)
             && self.parent.is_none()
             && self.lens.aperture_track.is_none()
             && self.lens.focus_track.is_none()
@@ -177,7 +182,11 @@ impl CameraRig {
             }
             None => local,
         };
-        let vfov_deg = self.vfov_track.as_ref().map_or(self.vfov_deg, |k| k.sample(t)).clamp(1e-3, 179.0);
+        let vfov_deg = match &self.film {
+            Some((focal, height)) => 2.0 * (height.sample(t) / (2.0 * focal.sample(t))).atan().to_degrees(),
+            None => self.vfov_track.as_ref().map_or(self.vfov_deg, |k| k.sample(t)),
+        }
+        .clamp(1e-3, 179.0);
         let lens = &self.lens;
         let aperture_radius = lens.aperture_track.as_ref().map_or(lens.aperture_radius, |k| k.sample(t)).max(0.0);
         let focus_distance = lens.focus_track.as_ref().map_or(lens.focus_distance, |k| k.sample(t)).max(1e-6);

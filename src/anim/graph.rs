@@ -4,6 +4,7 @@
 use glam::{DMat4, DQuat, DVec3};
 
 use super::track::{Extrapolation, RotationTrack, Track};
+use super::xform::{StackOp, stack_matrix};
 
 /// A node's own clock: an imported clip plays at `(t - offset) × speed`, wrapped over the
 /// clip's key range (glTF instances in a scene: time offset, speed, loop mode).
@@ -44,6 +45,8 @@ pub struct Node {
     pub scale: DVec3,
     /// A fixed local matrix instead of TRS (no tracks allowed then).
     pub matrix: Option<DMat4>,
+    /// An operation stack instead of TRS (USD `xformOpOrder`; no TRS tracks then).
+    pub stack: Option<Vec<StackOp>>,
     pub translation_track: Option<Track<DVec3>>,
     pub rotation_track: Option<RotationTrack>,
     pub scale_track: Option<Track<DVec3>>,
@@ -60,6 +63,7 @@ impl Node {
             rotation: DQuat::IDENTITY,
             scale: DVec3::ONE,
             matrix: None,
+            stack: None,
             translation_track: None,
             rotation_track: None,
             scale_track: None,
@@ -72,6 +76,7 @@ impl Node {
         self.translation_track.is_none()
             && self.rotation_track.is_none()
             && self.scale_track.is_none()
+            && self.stack.as_ref().is_none_or(|s| s.iter().all(|o| o.op.is_static()))
             && self.morph.as_ref().is_none_or(|m| m.tracks.iter().chain(&m.scene_tracks).all(Option::is_none))
     }
 
@@ -92,6 +97,9 @@ impl Node {
     pub fn local(&self, t: f64) -> DMat4 {
         if let Some(m) = self.matrix {
             return m;
+        }
+        if let Some(stack) = &self.stack {
+            return stack_matrix(stack, self.clock.map_or(t, |c| c.local(t)));
         }
         let t = self.clock.map_or(t, |c| c.local(t));
         let tr = self.translation_track.as_ref().map_or(self.translation, |k| k.sample(t));

@@ -5,12 +5,14 @@
 //! - `track.rs`: keyframe tracks (step, linear, bezier easing, cubic Hermite) and rotation
 //!   tracks (slerp, nlerp, squad), with hold / loop / ping-pong outside the keys.
 //! - `graph.rs`: named nodes with parents; world = parent world × local (forward kinematics).
+//! - `xform.rs`: operation stacks (USD `xformOpOrder`), each operation keyed on its own.
 //! - `camera.rs`: the camera rig: static, keyed, or along a Bézier path at constant speed
 //!   or an eased speed profile, looking at a target or following keyed orientations.
 
 pub mod camera;
 pub(crate) mod graph;
 pub(crate) mod track;
+pub mod xform;
 
 use glam::{DMat4, DVec3};
 

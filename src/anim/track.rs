@@ -68,6 +68,7 @@ pub trait Lerp:
 }
 impl Lerp for f64 {}
 impl Lerp for DVec3 {}
+impl Lerp for glam::DMat4 {}
 
 /// Where time t falls among the keys: `Err(k)` when the value is exactly key k's (one key,
 /// or t at or past the last key), else `Ok((k, s))` with local s in [0, 1) of segment

@@ -78,18 +78,17 @@ pub(super) fn run(args: BakeArgs) -> Result<(), Error> {
     if let Some(out) = &args.export_cameras {
         use crate::output::cameras::{CameraFrame, CamerasExport, conventions};
         let (w, h) = (s.output.width, s.output.height);
-        let cams = frames
+        // With --times, one entry per time ({frame} = its index), as for geometry.
+        let cams: Vec<CameraFrame> = samples
             .iter()
-            .map(|&f| {
-                let t = s.frame_time(f);
-                CameraFrame::new(f, t, &crate::eval::pose(&s, t).camera, w, h)
-            })
+            .map(|smp| CameraFrame::new(smp.number, smp.time, &crate::eval::pose(&s, smp.time).camera, w, h))
             .collect();
+        let cams_len = cams.len();
         let export = CamerasExport { conventions: conventions(), width: w, height: h, fps: s.output.fps, frames: cams };
         let json = serde_json::to_vec_pretty(&export).expect("JSON of numbers");
         crate::output::write_atomic(out, &json)?;
         if !args.quiet {
-            eprintln!("wrote cameras of {} frames to {}", frames.len(), out.display());
+            eprintln!("wrote cameras of {} samples to {}", cams_len, out.display());
         }
     }
     if args.no_render {

@@ -16,8 +16,12 @@ pub(super) fn load(path: &Path) -> Result<Scene, Error> {
 }
 
 fn load_with_clip(path: &Path, animation: Option<&str>) -> Result<Scene, Error> {
-    let mut s = if crate::io::is_gltf(path) {
-        let d = crate::io::default_scene::for_gltf(path, animation)?;
+    let mut s = if crate::io::is_gltf(path) || crate::io::usd::is_usd(path) {
+        let d = if crate::io::is_gltf(path) {
+            crate::io::default_scene::for_gltf(path, animation)?
+        } else {
+            crate::io::default_scene::for_usd(path)?
+        };
         let mut s = d.scene;
         if let Some(f) = d.framing {
             s.animation.camera = crate::eval::framing::frame_bounds(&s, f.start, f.end, f.vfov_deg, f.direction);

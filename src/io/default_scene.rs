@@ -86,9 +86,25 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
             Some(Framing { start, end, vfov_deg: 35.0, direction: Vec3::new(0.35, 0.25, 1.0).normalize() }),
         ),
     };
+    let mut scene = base_scene(file, &stem, first, last, FPS);
+    scene.lights.extend(imp.lights.iter().copied());
+    scene.animation = Animation {
+        nodes: imp.nodes,
+        camera,
+        materials: imp.materials.iter().map(|_| MaterialTracks::default()).collect(),
+    };
+    scene.materials = imp.materials;
+    scene.objects = imp.objects;
+    scene.warnings = imp.warnings.iter().map(|w| format!("{}: {w}", abs.display())).collect();
+    Ok(DefaultScene { scene, framing })
+}
+
+/// The scene around an imported file: its output beside the working directory, a sun and a
+/// constant sky, frames `first..=last` at `fps`, nothing else yet.
+fn base_scene(file: &Path, stem: &str, first: i64, last: i64, fps: f64) -> Scene {
     let cwd = std::env::current_dir().unwrap_or_default();
     let sun = DVec3::new(0.4, 1.0, 0.6).normalize().as_vec3();
-    let scene = Scene {
+    Scene {
         source: file.to_path_buf(),
         output: OutputSettings {
             pattern: cwd.join("out").join(format!("{stem}_{{frame:04}}.png")).to_string_lossy().into_owned(),
@@ -97,7 +113,7 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
             height: 360,
             corners: None,
             frames: (first..=last).collect(),
-            fps: FPS,
+            fps,
             png_depth: 8,
             exr_precision: ExrPrecision::F32,
             aovs: Vec::new(),
@@ -130,18 +146,61 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
             node: None,
         }]
         .into_iter()
-        .chain(imp.lights.iter().copied())
         .collect(),
         post: Vec::new(),
-        animation: Animation {
-            nodes: imp.nodes,
-            camera,
-            materials: imp.materials.iter().map(|_| MaterialTracks::default()).collect(),
-        },
-        materials: imp.materials,
-        objects: imp.objects,
-        warnings: imp.warnings.iter().map(|w| format!("{}: {w}", abs.display())).collect(),
+        animation: Animation::default(),
+        materials: Vec::new(),
+        objects: Vec::new(),
+        warnings: Vec::new(),
         ik: Vec::new(),
+    }
+}
+
+/// Loads a USD stage with the default scene around it: the stage's first camera (its film
+/// aspect setting the image height) or a framing of the bounds; a sun and sky unless the
+/// stage has lights of its own; the stage's time-code range at its `framesPerSecond`.
+pub fn for_usd(file: &Path) -> Result<DefaultScene, SceneError> {
+    let imp = super::usd::import(file, 0, 0)?;
+    let abs = std::fs::canonicalize(file).unwrap_or_else(|_| file.to_path_buf());
+    let stem = sanitize(&abs.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default());
+    let fps = if imp.fps > 0.0 { imp.fps } else { FPS };
+    let first = (imp.start * fps).round() as i64;
+    let last = ((imp.end * fps).round() as i64).max(first);
+    let mut scene = base_scene(file, &stem, first, last, fps);
+    scene.output.fps = fps;
+    let has_lights = !imp.lights.is_empty()
+        || imp.environment.is_some()
+        || imp.materials.iter().any(|m| m.emission.max_element() > 0.0);
+    if has_lights {
+        scene.lights.clear();
+        scene.environment = Environment::constant(Vec3::ZERO);
+    }
+    scene.lights.extend(imp.lights.iter().copied());
+    if let Some(env) = imp.environment {
+        scene.environment = env;
+    }
+    let (camera, framing) = match imp.camera {
+        Some((rig, aspect)) => {
+            scene.output.height = ((scene.output.width as f64 / aspect).round() as u32).max(1);
+            (rig, None)
+        }
+        None => (
+            CameraRig::default(),
+            Some(Framing {
+                start: imp.start,
+                end: imp.end,
+                vfov_deg: 35.0,
+                direction: Vec3::new(0.35, 0.25, 1.0).normalize(),
+            }),
+        ),
     };
+    scene.animation = Animation {
+        nodes: imp.nodes,
+        camera,
+        materials: imp.materials.iter().map(|_| MaterialTracks::default()).collect(),
+    };
+    scene.materials = imp.materials;
+    scene.objects = imp.objects;
+    scene.warnings = imp.warnings.iter().map(|w| format!("{}: {w}", file.display())).collect();
     Ok(DefaultScene { scene, framing })
 }

@@ -29,7 +29,29 @@ fn decode(path: &Path) -> Result<image::DynamicImage, ImageError> {
 
 /// A texture from a PNG or JPEG file; `srgb` says how its colour channels are encoded.
 pub fn load_texture(path: &Path, srgb: bool) -> Result<Texture, ImageError> {
-    let img = decode(path)?;
+    texture_of(decode(path)?, srgb)
+}
+
+/// A texture a USD layer names: a file (relative paths from the layer's folder) or, as
+/// `package.usdz[inner/path.png]`, an entry of a `.usdz` package.
+pub fn load_texture_asset(layer: &Path, asset: &str, srgb: bool) -> Result<Texture, ImageError> {
+    let dir = layer.parent().unwrap_or(Path::new("."));
+    if let Some((pkg, inner)) = asset.strip_suffix(']').and_then(|a| a.split_once('[')) {
+        let pkg = dir.join(pkg);
+        let invalid = |what: String| ImageError::Invalid { path: pkg.clone(), what };
+        let file = std::fs::File::open(&pkg).map_err(|e| invalid(e.to_string()))?;
+        let mut zip = zip::ZipArchive::new(file).map_err(|e| invalid(e.to_string()))?;
+        let mut entry = zip.by_name(inner).map_err(|e| invalid(format!("{inner}: {e}")))?;
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(&mut entry, &mut bytes).map_err(|e| invalid(e.to_string()))?;
+        let img =
+            image::load_from_memory(&bytes).map_err(|source| ImageError::Decode { path: pkg.join(inner), source })?;
+        return texture_of(img, srgb);
+    }
+    load_texture(&dir.join(asset), srgb)
+}
+
+fn texture_of(img: image::DynamicImage, srgb: bool) -> Result<Texture, ImageError> {
     let (width, height) = (img.width(), img.height());
     use image::DynamicImage as D;
     let (channels, texels) = match img {

@@ -5,6 +5,7 @@
 //! - `gltf/`: glTF 2.0 import (nodes, clips, materials, primitives, skins);
 //! - `obj.rs`: Wavefront OBJ through tobj; `shapes.rs`: built-in shapes;
 //! - `points.rs`: point sets (OBJ, PLY, glTF, .npy) for registration;
+//! - `usd/`: USD (`.usda`, `.usdc`, `.usdz`) through openusd;
 //! - `default_scene.rs`: the scene around a `.glb` given in place of a scene file;
 //! - `error.rs`: the located error type.
 
@@ -17,6 +18,7 @@ pub mod points;
 pub(crate) mod shapes;
 pub(crate) mod tangents;
 mod toml;
+pub mod usd;
 
 use std::path::Path;
 

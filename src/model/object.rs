@@ -39,6 +39,10 @@ pub struct Object {
     /// Register onto a scan before baking (`align_to`): `object_to_world` is the initial
     /// guess and is replaced by the registered transform.
     pub align: Option<AlignRequest>,
+    /// Vertices past the source's own (USD points a face-varying normal or texture
+    /// coordinate split): vertex `n + k` copies source vertex `split_from[k]`, with `n` =
+    /// vertices − `split_from.len()`. Exported geometry writes the first `n` only.
+    pub split_from: Option<Arc<Vec<u32>>>,
 }
 
 /// A registration of an object onto a scan, to run before the first frame.

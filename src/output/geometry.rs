@@ -102,11 +102,19 @@ pub fn write_sample(
     let obj = pattern.to_ascii_lowercase().ends_with(".obj");
     let mut written = Vec::new();
     for (o, d) in objects.iter().zip(deformed) {
-        let bytes = if obj {
-            encode_obj(&d.positions, d.normals.as_deref(), &o.mesh.indices)
-        } else {
-            encode_ply(&d.positions, d.normals.as_deref(), &o.mesh.indices)
+        // Vertices split from the source's (USD face-varying attributes) fold back onto the
+        // vertex they copy, so rows stay the source's.
+        let remapped;
+        let (positions, normals, indices) = match &o.split_from {
+            Some(split) => {
+                let n = d.positions.len() - split.len();
+                let back = |i: u32| if (i as usize) < n { i } else { split[i as usize - n] };
+                remapped = o.mesh.indices.iter().map(|t| t.map(back)).collect::<Vec<_>>();
+                (&d.positions[..n], d.normals.as_deref().map(|ns| &ns[..n]), &remapped[..])
+            }
+            None => (&d.positions[..], d.normals.as_deref(), &o.mesh.indices[..]),
         };
+        let bytes = if obj { encode_obj(positions, normals, indices) } else { encode_ply(positions, normals, indices) };
         let path = PathBuf::from(mesh_path(pattern, &o.name, number)?);
         super::write_atomic(&path, &bytes)?;
         written.push(path);

@@ -168,6 +168,7 @@ impl SharedPrimitive {
             tangents: self.tangents.clone(),
             deform: None,
             align: None,
+            split_from: None,
         }
     }
 }

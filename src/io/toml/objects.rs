@@ -320,6 +320,7 @@ pub(super) fn meshes(
             tangents,
             deform: None,
             align,
+            split_from: None,
         });
     }
     Ok(objects)

@@ -1,0 +1,487 @@
+//! USD import (`.usda`, `.usdc`, `.usdz`) through the `openusd` crate, which parses and
+//! composes the stage (sublayers, references with layer offsets, payloads, variants,
+//! inherits, instanceable prims); this module reads the composed prims into bake's model:
+//!
+//! - the stage's `upAxis` and `metersPerUnit` become one root node that brings the stage
+//!   into bake's +Y-up metres; time codes become seconds by `timeCodesPerSecond`;
+//! - every Xformable prim is a node whose local transform is its `xformOpOrder` stack
+//!   (`anim::xform`), each operation keyed on its own samples; `!resetXformStack!` parents
+//!   the prim to the root node;
+//! - meshes (`mesh.rs`), materials (`shading.rs`), cameras and UsdLux lights (`lux.rs`),
+//!   point instancers (`instancer.rs`).
+//!
+//! Problems are located by prim path (`<file>: </World/Box.points>: ...`): openusd reports
+//! no line or column for a text file's syntax errors, so those name the file and the parser's
+//! message.
+
+mod instancer;
+mod lux;
+mod mesh;
+mod shading;
+mod values;
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use glam::{DMat4, Vec3};
+use openusd::usd::{Prim, Stage};
+
+use super::SceneError;
+use crate::anim::camera::CameraRig;
+use crate::anim::track::{Extrapolation, Interp, Key, Track};
+use crate::anim::xform::{Axis, StackOp, XformOp};
+use crate::anim::{MorphWeights, Node};
+use crate::model::rig::{Deformer, MorphTargets};
+use crate::model::{Light, Material, Object, TriMesh};
+use values::{Problem, Sampled};
+
+/// Whether a path names a USD file (`.usd`, `.usda`, `.usdc`, `.usdz`, any case).
+pub fn is_usd(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| ["usd", "usda", "usdc", "usdz"].iter().any(|x| e.eq_ignore_ascii_case(x)))
+}
+
+/// What a USD stage holds, in bake's model (node and material indices start at the bases
+/// given to [`import`]).
+pub struct Imported {
+    pub nodes: Vec<Node>,
+    pub materials: Vec<Material>,
+    pub objects: Vec<Object>,
+    pub lights: Vec<Light>,
+    /// The stage's first camera, its rig and film aspect (width / height).
+    pub camera: Option<(CameraRig, f64)>,
+    pub environment: Option<crate::model::Environment>,
+    pub warnings: Vec<String>,
+    /// `startTimeCode` and `endTimeCode` in seconds (0, 0 when not authored).
+    pub start: f64,
+    pub end: f64,
+    /// `framesPerSecond`.
+    pub fps: f64,
+}
+
+/// The reader's state over one stage.
+pub(super) struct Reader<'s> {
+    stage: &'s Stage,
+    pub file: PathBuf,
+    pub tcps: f64,
+    /// Stage units to metres.
+    pub meters_per_unit: f64,
+    pub z_up: bool,
+    pub node_base: usize,
+    pub root: usize,
+    pub nodes: Vec<Node>,
+    pub objects: Vec<Object>,
+    pub lights: Vec<Light>,
+    pub camera: Option<(CameraRig, f64)>,
+    pub environment: Option<crate::model::Environment>,
+    pub warnings: Vec<String>,
+    pub materials: shading::Materials,
+    /// Meshes already read, by prim path (prototypes placed many times are read once).
+    meshes: HashMap<String, Arc<Vec<MeshPart>>>,
+}
+
+/// One material group of a mesh, ready to place.
+#[derive(Clone)]
+pub(super) struct MeshPart {
+    pub name: String,
+    pub mesh: Arc<TriMesh>,
+    pub uvs: Option<Arc<Vec<glam::Vec2>>>,
+    pub tangents: Option<Arc<Vec<glam::Vec4>>>,
+    pub material: u32,
+    pub split_from: Option<Arc<Vec<u32>>>,
+    pub morph: Option<(Arc<Deformer>, MorphWeights)>,
+}
+
+/// Imports the stage at `path`.
+pub fn import(path: &Path, node_base: usize, material_base: u32) -> Result<Imported, SceneError> {
+    let fail = |m: String| SceneError::whole_file(path, m);
+    let name = path.to_str().ok_or_else(|| fail("the path is not valid UTF-8".into()))?;
+    if !path.is_file() {
+        return Err(fail("cannot read USD file: no such file".into()));
+    }
+    // The crate's parsers index into what they read; a file that trips one must not take
+    // the process down with it.
+    let opened = std::panic::catch_unwind(|| Stage::open(name));
+    let stage = match opened {
+        Ok(Ok(s)) => s,
+        Ok(Err(e)) => return Err(fail(format!("cannot read USD: {e:#}"))),
+        Err(_) => return Err(fail("cannot read USD: the file is malformed (the parser gave up)".into())),
+    };
+    let mut r = Reader::new(&stage, path, node_base, material_base);
+    let walked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| r.read_stage()));
+    match walked {
+        Ok(Ok(())) => {}
+        Ok(Err(p)) => return Err(fail(p.0)),
+        Err(_) => return Err(fail("cannot read USD: the file is malformed (the reader gave up)".into())),
+    }
+    let tcps = r.tcps;
+    let (start, end) = if stage.has_authored_time_code_range() {
+        (stage.start_time_code() / tcps, stage.end_time_code() / tcps)
+    } else {
+        (0.0, 0.0)
+    };
+    for e in stage.composition_errors() {
+        r.warnings.push(format!("composition: {e}"));
+    }
+    let materials = r.materials.finish();
+    Ok(Imported {
+        nodes: r.nodes,
+        materials,
+        objects: r.objects,
+        lights: r.lights,
+        camera: r.camera,
+        environment: r.environment,
+        warnings: r.warnings,
+        start,
+        end,
+        fps: stage.frames_per_second(),
+    })
+}
+
+fn type_of(prim: &Prim) -> String {
+    prim.type_name().ok().flatten().map(|t| t.as_str().to_string()).unwrap_or_default()
+}
+
+/// Prim types that carry no transform of their own and place nothing.
+const NOT_XFORMABLE: &[&str] =
+    &["", "Scope", "Material", "Shader", "NodeGraph", "GeomSubset", "BlendShape", "SkelAnimation"];
+
+impl<'s> Reader<'s> {
+    fn new(stage: &'s Stage, file: &Path, node_base: usize, material_base: u32) -> Reader<'s> {
+        let tcps = stage.time_codes_per_second();
+        let meta = |k: &str| stage.stage_metadata(k).ok().flatten();
+        let meters_per_unit =
+            meta("metersPerUnit").and_then(|v| values::f64_of(&v)).filter(|m| *m > 0.0).unwrap_or(0.01);
+        let z_up = meta("upAxis").and_then(|v| values::token_of(&v)).is_some_and(|a| a == "Z");
+        // The stage in bake's frame: metres, and for a Z-up stage (x, y, z) → (x, z, -y).
+        let axes = if z_up { DMat4::from_rotation_x(-std::f64::consts::FRAC_PI_2) } else { DMat4::IDENTITY };
+        let mut root = Node::new(format!("usd:{}", file.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default()));
+        root.matrix = Some(DMat4::from_scale(glam::DVec3::splat(meters_per_unit)) * axes);
+        Reader {
+            stage,
+            file: file.to_path_buf(),
+            tcps,
+            meters_per_unit,
+            z_up,
+            node_base,
+            root: node_base,
+            nodes: vec![root],
+            objects: Vec::new(),
+            lights: Vec::new(),
+            camera: None,
+            environment: None,
+            warnings: Vec::new(),
+            materials: shading::Materials::new(file, material_base),
+            meshes: HashMap::new(),
+        }
+    }
+
+    fn read_stage(&mut self) -> Result<(), Problem> {
+        let top = self.stage.prim("/");
+        for child in top.children().map_err(|e| Problem(format!("{e:#}")))? {
+            self.walk(&child, self.root, None)?;
+        }
+        Ok(())
+    }
+
+    /// Whether traversal goes into `prim`: active, defined, not a class, not invisible.
+    fn drawn(&self, prim: &Prim) -> bool {
+        let ok = prim.is_active().unwrap_or(false)
+            && prim.is_defined().unwrap_or(false)
+            && !prim.is_abstract().unwrap_or(true);
+        if !ok {
+            return false;
+        }
+        let vis = values::first(&prim.attribute("visibility"), self.tcps, "token", values::token_of).ok().flatten();
+        let purpose = values::first(&prim.attribute("purpose"), self.tcps, "token", values::token_of).ok().flatten();
+        vis.as_deref() != Some("invisible") && !matches!(purpose.as_deref(), Some("guide") | Some("proxy"))
+    }
+
+    /// Reads `prim` and its subtree under node `parent` (a scene index); `binding` is the
+    /// material bound on an ancestor.
+    fn walk(&mut self, prim: &Prim, parent: usize, binding: Option<&str>) -> Result<(), Problem> {
+        if !self.drawn(prim) {
+            return Ok(());
+        }
+        let ty = type_of(prim);
+        let own = prim.relationship("material:binding").targets().ok().and_then(|t| t.first().map(|p| p.to_string()));
+        let binding = own.as_deref().or(binding);
+        if matches!(ty.as_str(), "Material" | "Shader" | "NodeGraph" | "GeomSubset") {
+            return Ok(());
+        }
+        let node = if NOT_XFORMABLE.contains(&ty.as_str()) { parent } else { self.node_for(prim, parent)? };
+        match ty.as_str() {
+            "Mesh" => self.place_mesh(prim, node, binding)?,
+            "Camera" if self.camera.is_none() => self.camera = Some(lux::camera(self, prim, node)?),
+            "PointInstancer" => {
+                instancer::read(self, prim, node, binding)?;
+                return Ok(()); // prototypes are placed by the instancer only
+            }
+            t if lux::is_light(t) => lux::light(self, prim, node, t)?,
+            "Sphere" | "Cube" => self.place_implicit(prim, node, binding, &ty)?,
+            "Cylinder" | "Cone" | "Capsule" | "Plane" => {
+                self.warnings.push(format!("<{}>: implicit {ty} prims are not imported yet", prim.path()));
+            }
+            "BasisCurves" | "NurbsCurves" | "Points" | "NurbsPatch" | "Volume" => {
+                self.warnings.push(format!("<{}>: {ty} prims are not rendered", prim.path()));
+            }
+            _ => {}
+        }
+        for child in prim.children().map_err(|e| Problem::prim(prim, format!("{e:#}")))? {
+            self.walk(&child, node, binding)?;
+        }
+        Ok(())
+    }
+
+    /// A node for `prim` under `parent`, its local transform the prim's xformOp stack.
+    pub fn node_for(&mut self, prim: &Prim, parent: usize) -> Result<usize, Problem> {
+        let (stack, reset) = self.xform_stack(prim)?;
+        let mut node = Node::new(prim.path().to_string());
+        node.parent = Some(if reset { self.root } else { parent });
+        node.stack = Some(stack);
+        self.nodes.push(node);
+        Ok(self.node_base + self.nodes.len() - 1)
+    }
+
+    /// The prim's `xformOpOrder` as an operation stack, and whether it resets the stack.
+    pub fn xform_stack(&mut self, prim: &Prim) -> Result<(Vec<StackOp>, bool), Problem> {
+        let order = values::first(&prim.attribute("xformOpOrder"), self.tcps, "token[]", values::tokens_of)?
+            .unwrap_or_default();
+        let mut stack = Vec::new();
+        let mut reset = false;
+        for (i, entry) in order.iter().enumerate() {
+            if entry == "!resetXformStack!" {
+                if i == 0 {
+                    reset = true;
+                } else {
+                    self.warnings
+                        .push(format!("<{}>: !resetXformStack! not first in xformOpOrder; ignored", prim.path()));
+                }
+                continue;
+            }
+            let (inverse, name) = match entry.strip_prefix("!invert!") {
+                Some(n) => (true, n),
+                None => (false, entry.as_str()),
+            };
+            let attr = prim.attribute(name);
+            let kind = name.strip_prefix("xformOp:").map(|k| k.split(':').next().unwrap_or(k)).unwrap_or("");
+            let t = self.tcps;
+            let missing = || Problem::at(&attr, "listed in xformOpOrder but not authored");
+            let op = match kind {
+                "translate" | "scale" => {
+                    let s = values::read(&attr, t, "a 3-vector", values::dvec3_of)?;
+                    let Some(s) = s else {
+                        self.warnings.push(missing().0);
+                        continue;
+                    };
+                    if kind == "translate" { XformOp::Translate(s.track()) } else { XformOp::Scale(s.track()) }
+                }
+                "rotateX" | "rotateY" | "rotateZ" => {
+                    let Some(s) = values::read(&attr, t, "an angle", values::f64_of)? else {
+                        self.warnings.push(missing().0);
+                        continue;
+                    };
+                    let axis = match kind {
+                        "rotateX" => Axis::X,
+                        "rotateY" => Axis::Y,
+                        _ => Axis::Z,
+                    };
+                    XformOp::Rotate(axis, s.track())
+                }
+                k if k.len() == 9 && k.starts_with("rotate") => {
+                    let axes: Option<Vec<Axis>> = k[6..]
+                        .chars()
+                        .map(|c| match c {
+                            'X' => Some(Axis::X),
+                            'Y' => Some(Axis::Y),
+                            'Z' => Some(Axis::Z),
+                            _ => None,
+                        })
+                        .collect();
+                    let Some(axes) = axes.filter(|a| a[0] != a[1] && a[1] != a[2] && a[0] != a[2]) else {
+                        return Err(Problem::at(&attr, format!("unknown transform operation `{kind}`")));
+                    };
+                    let Some(s) = values::read(&attr, t, "three angles", values::dvec3_of)? else {
+                        self.warnings.push(missing().0);
+                        continue;
+                    };
+                    XformOp::Euler([axes[0], axes[1], axes[2]], s.track())
+                }
+                "orient" => {
+                    let Some(s) = values::read(&attr, t, "a quaternion", values::quat_of)? else {
+                        self.warnings.push(missing().0);
+                        continue;
+                    };
+                    XformOp::Orient(s.rotation_track(&attr)?)
+                }
+                "transform" => {
+                    let Some(s) = values::read(&attr, t, "matrix4d", values::matrix_of)? else {
+                        self.warnings.push(missing().0);
+                        continue;
+                    };
+                    XformOp::Transform(s.track())
+                }
+                _ => return Err(Problem::at(&attr, format!("unknown transform operation `{entry}`"))),
+            };
+            stack.push(StackOp { op, inverse });
+        }
+        Ok((stack, reset))
+    }
+
+    /// The mesh at `prim`, read once and kept by path.
+    pub fn mesh_parts(&mut self, prim: &Prim, binding: Option<&str>) -> Result<Option<Arc<Vec<MeshPart>>>, Problem> {
+        let key = format!("{}|{}", prim.path(), binding.unwrap_or(""));
+        if let Some(p) = self.meshes.get(&key) {
+            return Ok(Some(p.clone()));
+        }
+        let uv_names = binding.map(|b| self.materials.uv_names(self.stage, b, self.tcps)).unwrap_or_default();
+        let data = match mesh::read(prim, self.tcps, &uv_names) {
+            Ok(d) => d,
+            // A broken mesh is skipped, the rest of the stage still loads.
+            Err(p) => {
+                self.warnings.push(format!("{} (mesh skipped)", p.0));
+                return Ok(None);
+            }
+        };
+        self.warnings.extend(data.warnings.iter().cloned());
+        let split_from = (!data.split_from.is_empty()).then(|| Arc::new(data.split_from.clone()));
+        let uvs = data.uvs.map(Arc::new);
+        let morph = data.point_samples.as_ref().map(|(s, ns)| point_morph(&data.positions, s, ns.as_deref()));
+        let mut parts = Vec::new();
+        let multi = data.groups.len() > 1;
+        for (group, indices) in data.groups {
+            let (suffix, bound) = match &group {
+                None => (None, binding.map(str::to_string)),
+                Some((path, targets)) => (
+                    Some(path.rsplit('/').next().unwrap_or("").to_string()),
+                    targets.first().cloned().or(binding.map(str::to_string)),
+                ),
+            };
+            let material = match (bound.as_deref(), self.display_color(prim)) {
+                (None, Some(c)) => self.materials.display(c, data.double_sided),
+                (b, _) => self.materials.index(self.stage, b, data.double_sided, self.tcps, &mut self.warnings),
+            };
+            let tri = TriMesh { positions: data.positions.clone(), normals: data.normals.clone(), indices };
+            let tangents = match (&uvs, self.materials.has_normal_map(material)) {
+                (Some(uv), true) => super::tangents::generate(&tri, uv).map(Arc::new),
+                _ => None,
+            };
+            let base = super::gltf::sanitize(prim.path().to_string().trim_start_matches('/'));
+            // The first group keeps the mesh's name; other subsets add theirs.
+            let name = match (suffix, multi && !parts.is_empty()) {
+                (Some(s), true) => format!("{base}.{}", super::gltf::sanitize(&s)),
+                (None, true) => format!("{base}.mesh"),
+                _ => base,
+            };
+            parts.push(MeshPart {
+                name,
+                mesh: Arc::new(tri),
+                uvs: uvs.clone(),
+                tangents,
+                material,
+                split_from: split_from.clone(),
+                morph: morph.clone(),
+            });
+        }
+        let parts = Arc::new(parts);
+        self.meshes.insert(key, parts.clone());
+        Ok(Some(parts))
+    }
+
+    /// A constant `displayColor`, if the prim has one.
+    fn display_color(&self, prim: &Prim) -> Option<Vec3> {
+        let c = values::first(&prim.attribute("primvars:displayColor"), self.tcps, "color3f[]", values::vec3s_of)
+            .ok()??;
+        c.first().copied()
+    }
+
+    fn place_implicit(&mut self, prim: &Prim, node: usize, binding: Option<&str>, ty: &str) -> Result<(), Problem> {
+        let Some(mesh) = lux::implicit(self, prim, ty)? else { return Ok(()) };
+        let material = match (binding, self.display_color(prim)) {
+            (None, Some(c)) => self.materials.display(c, false),
+            (b, _) => self.materials.index(self.stage, b, false, self.tcps, &mut self.warnings),
+        };
+        let part = MeshPart::rigid(&prim.path().to_string(), mesh, material);
+        self.objects.push(part.object(node, DMat4::IDENTITY));
+        Ok(())
+    }
+
+    fn place_mesh(&mut self, prim: &Prim, node: usize, binding: Option<&str>) -> Result<(), Problem> {
+        let Some(parts) = self.mesh_parts(prim, binding)? else { return Ok(()) };
+        for p in parts.iter() {
+            let mut o = p.object(node, DMat4::IDENTITY);
+            if let Some((_, w)) = &p.morph {
+                let n = node - self.node_base;
+                self.nodes[n].morph = Some(w.clone());
+            }
+            o.name = p.name.clone();
+            self.objects.push(o);
+        }
+        Ok(())
+    }
+}
+
+impl MeshPart {
+    /// A mesh with no texture coordinates or deformation (implicit prims, area lights),
+    /// named after its prim path.
+    pub fn rigid(path: &str, mesh: TriMesh, material: u32) -> MeshPart {
+        MeshPart {
+            name: super::gltf::sanitize(path.trim_start_matches('/')),
+            mesh: Arc::new(mesh),
+            uvs: None,
+            tangents: None,
+            material,
+            split_from: None,
+            morph: None,
+        }
+    }
+
+    pub fn object(&self, node: usize, object_to_world: DMat4) -> Object {
+        Object {
+            name: self.name.clone(),
+            mesh: self.mesh.clone(),
+            material: self.material,
+            node: Some(node),
+            object_to_world: object_to_world.as_mat4(),
+            flip_normals: false,
+            uvs: self.uvs.clone(),
+            uvs1: None,
+            tangents: self.tangents.clone(),
+            deform: self.morph.as_ref().map(|(d, _)| d.clone()),
+            align: None,
+            split_from: self.split_from.clone(),
+        }
+    }
+}
+
+/// Time-sampled points as blend shapes: target k is sample k's offset from sample 0, its
+/// weight a tent that is 1 at sample k and 0 at its neighbours, so the blend is exactly the
+/// linear interpolation between samples that USD does.
+fn point_morph(base: &[Vec3], s: &Sampled<Vec<Vec3>>, normals: Option<&[Vec<Vec3>]>) -> (Arc<Deformer>, MorphWeights) {
+    let p0 = &s.samples[0].1;
+    let n = s.samples.len();
+    let mut positions = Vec::new();
+    let mut tracks = Vec::new();
+    for k in 1..n {
+        positions.push(s.samples[k].1.iter().zip(p0).map(|(a, b)| *a - *b).collect::<Vec<_>>());
+        let t = |i: usize| s.samples[i].0;
+        let mut keys = vec![(t(k - 1), 0.0), (t(k), 1.0)];
+        if k + 1 < n {
+            keys.push((t(k + 1), 0.0));
+        }
+        let keys = keys
+            .into_iter()
+            .map(|(time, value)| Key { time, value, interp: Interp::Linear, in_tangent: 0.0, out_tangent: 0.0 })
+            .collect();
+        tracks.push(Some(Track::new(keys, Extrapolation::Hold).expect("sample times increase")));
+    }
+    debug_assert_eq!(base.len(), p0.len());
+    let normals = match normals {
+        Some(ns) => (1..n).map(|k| Some(ns[k].iter().zip(&ns[0]).map(|(a, b)| *a - *b).collect())).collect(),
+        None => vec![None; positions.len()],
+    };
+    let weights = MorphWeights { defaults: vec![0.0; tracks.len()], tracks, scene_tracks: Vec::new() };
+    (Arc::new(Deformer { morph: Some(MorphTargets { positions, normals }), skin: None }), weights)
+}

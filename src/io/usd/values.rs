@@ -1,0 +1,258 @@
+//! Attribute values as bake needs them: every authored sample of an attribute (or its
+//! default), converted by the attribute's declared type rather than by how the text wrote
+//! the number (`.usda` writes a whole float sample as `45`, which openusd 0.6 reads as an
+//! integer), with USD's value resolution: samples win over the default at numeric times;
+//! between samples numbers, vectors and matrices are linear and quaternions slerp.
+
+use glam::{DMat4, DQuat, DVec3, Vec2, Vec3};
+use openusd::sdf::Value;
+use openusd::usd::{Attribute, Prim};
+
+use crate::anim::track::{Extrapolation, Interp, Key, Lerp, RotationMode, RotationTrack, Track};
+
+/// A located problem: the prim (and attribute) and what was wrong.
+#[derive(Debug, Clone)]
+pub struct Problem(pub String);
+
+impl Problem {
+    pub fn at(attr: &Attribute, what: impl std::fmt::Display) -> Problem {
+        Problem(format!("<{}>: {what}", attr.path()))
+    }
+    pub fn prim(prim: &Prim, what: impl std::fmt::Display) -> Problem {
+        Problem(format!("<{}>: {what}", prim.path()))
+    }
+}
+
+/// The authored values of one attribute: its time samples in seconds (when it has any), else
+/// its default as a single sample at time 0. Never empty.
+pub struct Sampled<T> {
+    pub samples: Vec<(f64, T)>,
+}
+
+impl<T: Clone> Sampled<T> {
+    pub fn first(&self) -> &T {
+        &self.samples[0].1
+    }
+    pub fn is_animated(&self) -> bool {
+        self.samples.len() > 1
+    }
+}
+
+impl<T: Lerp> Sampled<T> {
+    /// A linear track through the samples (ends held).
+    pub fn track(&self) -> Track<T> {
+        let keys = self
+            .samples
+            .iter()
+            .map(|&(time, value)| Key { time, value, interp: Interp::Linear, in_tangent: value, out_tangent: value })
+            .collect();
+        Track::new(keys, Extrapolation::Hold).expect("sample times increase strictly")
+    }
+}
+
+impl Sampled<DQuat> {
+    /// A slerp track through the samples along the shorter arc, as USD interpolates.
+    pub fn rotation_track(&self, attr: &Attribute) -> Result<RotationTrack, Problem> {
+        let keys = self
+            .samples
+            .iter()
+            .map(|&(time, value)| Key { time, value, interp: Interp::Linear, in_tangent: value, out_tangent: value })
+            .collect();
+        RotationTrack::new(keys, RotationMode::Slerp, Extrapolation::Hold)
+            .map_err(|(i, m)| Problem::at(attr, format!("sample {i}: {m}")))
+    }
+}
+
+/// Reads `attr` at every authored time (`tcps` time codes per second), converting each value
+/// with `conv`; `None` when nothing is authored (or the value is blocked).
+pub fn read<T>(
+    attr: &Attribute,
+    tcps: f64,
+    expected: &str,
+    conv: impl Fn(&Value) -> Option<T>,
+) -> Result<Option<Sampled<T>>, Problem> {
+    let convert =
+        |v: &Value| conv(v).ok_or_else(|| Problem::at(attr, format!("expected {expected}, found {}", kind(v))));
+    let err = |e: &dyn std::fmt::Display| Problem::at(attr, format!("{e:#}"));
+    let samples = attr.time_samples().map_err(|e| err(&e))?;
+    let default = attr.get::<Value>().map_err(|e| err(&e))?;
+    // A default in a stronger layer beats samples in a weaker one (an instance's own
+    // default over its reference's animation). openusd's composed samples do not say which
+    // layer they came from; its resolved value does: if the value at the first and the
+    // last sample time is the default and not those samples, the default wins.
+    let samples = match (samples, &default) {
+        (Some(ts), Some(d)) if !ts.is_empty() => {
+            let at = |t: f64| attr.get_at::<Value>(openusd::usd::TimeCode::new(t)).ok().flatten();
+            let (first, last) = (&ts[0], &ts[ts.len() - 1]);
+            let default_wins = [first, last].iter().all(|(t, _)| at(*t).as_ref() == Some(d))
+                && ts.iter().any(|(_, v)| conv(v).is_some() && v != d);
+            if default_wins { None } else { Some(ts) }
+        }
+        (s, _) => s,
+    };
+    if let Some(ts) = samples.filter(|s| !s.is_empty()) {
+        let mut out: Vec<(f64, T)> = Vec::with_capacity(ts.len());
+        for (t, v) in ts.iter() {
+            if matches!(v, Value::ValueBlock | Value::None) {
+                continue;
+            }
+            if !t.is_finite() {
+                return Err(Problem::at(attr, format!("time sample at {t}")));
+            }
+            out.push((t / tcps, convert(v)?));
+        }
+        out.sort_by(|a, b| a.0.total_cmp(&b.0));
+        out.dedup_by(|b, a| a.0 == b.0);
+        if !out.is_empty() {
+            return Ok(Some(Sampled { samples: out }));
+        }
+    }
+    match default {
+        None | Some(Value::ValueBlock) | Some(Value::None) => Ok(None),
+        Some(v) => Ok(Some(Sampled { samples: vec![(0.0, convert(&v)?)] })),
+    }
+}
+
+/// The value at the earliest authored time (`startTimeCode`-like: Blender writes some
+/// values only as a time sample), or the default.
+pub fn first<T: Clone>(
+    attr: &Attribute,
+    tcps: f64,
+    expected: &str,
+    conv: impl Fn(&Value) -> Option<T>,
+) -> Result<Option<T>, Problem> {
+    Ok(read(attr, tcps, expected, conv)?.map(|s| s.first().clone()))
+}
+
+/// A short name of a value's type, for messages.
+pub fn kind(v: &Value) -> String {
+    let s = format!("{v:?}");
+    s.split(['(', ' ', '{']).next().unwrap_or("?").to_string()
+}
+
+pub fn f64_of(v: &Value) -> Option<f64> {
+    Some(match v {
+        Value::Float(x) => *x as f64,
+        Value::Double(x) => *x,
+        Value::Half(x) => x.to_f64(),
+        Value::Int(x) => *x as f64,
+        Value::Int64(x) => *x as f64,
+        Value::Uint(x) => *x as f64,
+        Value::Uint64(x) => *x as f64,
+        Value::Uchar(x) => *x as f64,
+        Value::Bool(b) => *b as u8 as f64,
+        _ => return None,
+    })
+}
+
+pub fn dvec3_of(v: &Value) -> Option<DVec3> {
+    Some(match v {
+        Value::Vec3f(a) => DVec3::new(a.x as f64, a.y as f64, a.z as f64),
+        Value::Vec3d(a) => DVec3::new(a.x, a.y, a.z),
+        Value::Vec3h(a) => DVec3::new(a.x.to_f64(), a.y.to_f64(), a.z.to_f64()),
+        Value::Vec3i(a) => DVec3::new(a.x as f64, a.y as f64, a.z as f64),
+        Value::FloatVec(a) if a.len() == 3 => DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64),
+        Value::DoubleVec(a) if a.len() == 3 => DVec3::new(a[0], a[1], a[2]),
+        Value::IntVec(a) if a.len() == 3 => DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64),
+        _ => return None,
+    })
+}
+
+/// A quaternion; USD stores the real part first.
+pub fn quat_of(v: &Value) -> Option<DQuat> {
+    Some(match v {
+        Value::Quatf(q) => DQuat::from_xyzw(q.x as f64, q.y as f64, q.z as f64, q.w as f64),
+        Value::Quatd(q) => DQuat::from_xyzw(q.x, q.y, q.z, q.w),
+        Value::Quath(q) => DQuat::from_xyzw(q.x.to_f64(), q.y.to_f64(), q.z.to_f64(), q.w.to_f64()),
+        _ => return None,
+    })
+}
+
+/// A `matrix4d` as bake's column-vector matrix (USD's row-major row-vector layout read as
+/// column-major is the same transform).
+pub fn matrix_of(v: &Value) -> Option<DMat4> {
+    match v {
+        Value::Matrix4d(m) => Some(DMat4::from_cols_array(&m.0)),
+        _ => None,
+    }
+}
+
+pub fn vec3s_of(v: &Value) -> Option<Vec<Vec3>> {
+    Some(match v {
+        Value::Vec3fVec(a) => a.iter().map(|p| Vec3::new(p.x, p.y, p.z)).collect(),
+        Value::Vec3hVec(a) => a.iter().map(|p| Vec3::new(p.x.to_f32(), p.y.to_f32(), p.z.to_f32())).collect(),
+        _ => return None,
+    })
+}
+
+pub fn dvec3s_of(v: &Value) -> Option<Vec<DVec3>> {
+    Some(match v {
+        Value::Vec3fVec(a) => a.iter().map(|p| DVec3::new(p.x as f64, p.y as f64, p.z as f64)).collect(),
+        Value::Vec3dVec(a) => a.iter().map(|p| DVec3::new(p.x, p.y, p.z)).collect(),
+        Value::Vec3hVec(a) => a.iter().map(|p| DVec3::new(p.x.to_f64(), p.y.to_f64(), p.z.to_f64())).collect(),
+        _ => return None,
+    })
+}
+
+pub fn quats_of(v: &Value) -> Option<Vec<DQuat>> {
+    Some(match v {
+        Value::QuatfVec(a) => {
+            a.iter().map(|q| DQuat::from_xyzw(q.x as f64, q.y as f64, q.z as f64, q.w as f64)).collect()
+        }
+        Value::QuathVec(a) => {
+            a.iter().map(|q| DQuat::from_xyzw(q.x.to_f64(), q.y.to_f64(), q.z.to_f64(), q.w.to_f64())).collect()
+        }
+        Value::QuatdVec(a) => a.iter().map(|q| DQuat::from_xyzw(q.x, q.y, q.z, q.w)).collect(),
+        _ => return None,
+    })
+}
+
+pub fn vec2s_of(v: &Value) -> Option<Vec<Vec2>> {
+    Some(match v {
+        Value::Vec2fVec(a) => a.iter().map(|p| Vec2::new(p.x, p.y)).collect(),
+        Value::Vec2dVec(a) => a.iter().map(|p| Vec2::new(p.x as f32, p.y as f32)).collect(),
+        Value::Vec2hVec(a) => a.iter().map(|p| Vec2::new(p.x.to_f32(), p.y.to_f32())).collect(),
+        _ => return None,
+    })
+}
+
+pub fn ints_of(v: &Value) -> Option<Vec<i64>> {
+    Some(match v {
+        Value::IntVec(a) => a.iter().map(|&x| x as i64).collect(),
+        Value::Int64Vec(a) => a.clone(),
+        Value::UintVec(a) => a.iter().map(|&x| x as i64).collect(),
+        Value::UcharVec(a) => a.iter().map(|&x| x as i64).collect(),
+        _ => return None,
+    })
+}
+
+pub fn token_of(v: &Value) -> Option<String> {
+    match v {
+        Value::Token(t) => Some(t.as_str().to_string()),
+        Value::String(s) => Some(s.clone()),
+        _ => None,
+    }
+}
+
+pub fn tokens_of(v: &Value) -> Option<Vec<String>> {
+    match v {
+        Value::TokenVec(t) => Some(t.iter().map(|t| t.as_str().to_string()).collect()),
+        Value::StringVec(s) => Some(s.clone()),
+        _ => None,
+    }
+}
+
+pub fn asset_of(v: &Value) -> Option<String> {
+    match v {
+        Value::AssetPath(a) => Some(a.resolved_path().unwrap_or(&a.authored_path).to_string()),
+        Value::String(s) => Some(s.clone()),
+        _ => None,
+    }
+}
+
+pub fn bool_of(v: &Value) -> Option<bool> {
+    match v {
+        Value::Bool(b) => Some(*b),
+        _ => f64_of(v).map(|x| x != 0.0),
+    }
+}

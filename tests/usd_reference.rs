@@ -1,0 +1,401 @@
+//! USD stages read by bake against Pixar's own library (usd-core 26.11): world-space points
+//! of every mesh and every point-instancer instance at every reference time, and camera
+//! matrices and intrinsics, through the real command (`bake FILE --no-render --times ...
+//! --export-geometry / --export-cameras`). References and tolerances:
+//! tests/data/usd/refs/README.md (copied from ../shared/references/usd), stages from
+//! ../shared/assets/usd. The references are in stage units and axes; bake's output is in
+//! metres, +Y up: a reference point maps by `mpu · p`, and for a Z-up stage
+//! `(x, y, z) → (x, z, −y)` (that README's "Conventions").
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{bake, repo, stderr};
+use glam::{DMat4, DVec3};
+
+fn npy(path: &Path) -> (Vec<usize>, Vec<f64>) {
+    let b = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(&b[..6] == b"\x93NUMPY", "npy expected");
+    let (h, start) = if b[6] == 1 {
+        (u16::from_le_bytes([b[8], b[9]]) as usize, 10)
+    } else {
+        (u32::from_le_bytes([b[8], b[9], b[10], b[11]]) as usize, 12)
+    };
+    let header = std::str::from_utf8(&b[start..start + h]).unwrap();
+    assert!(header.contains("'fortran_order': False"));
+    let s = &header[header.find("'shape': (").unwrap() + 10..];
+    let shape: Vec<usize> = s[..s.find(')').unwrap()].split(',').filter_map(|x| x.trim().parse().ok()).collect();
+    let body = &b[start + h..];
+    let data = if header.contains("'<f8'") {
+        body.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect()
+    } else {
+        assert!(header.contains("'<f4'"));
+        body.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64).collect()
+    };
+    (shape, data)
+}
+
+fn sanitize(s: &str) -> String {
+    s.chars().map(|c| if c.is_ascii_alphanumeric() || "_-.".contains(c) { c } else { '_' }).collect()
+}
+
+fn data() -> PathBuf {
+    repo().join("tests/data/usd")
+}
+
+/// The stage's frame mapped into bake's (metres, +Y up).
+fn to_bake(meta: &serde_json::Value) -> DMat4 {
+    let mpu = meta["stage"]["metersPerUnit"].as_f64().unwrap_or(0.01);
+    let axes = if meta["stage"]["upAxis"] == "Z" {
+        DMat4::from_rotation_x(-std::f64::consts::FRAC_PI_2)
+    } else {
+        DMat4::IDENTITY
+    };
+    DMat4::from_scale(DVec3::splat(mpu)) * axes
+}
+
+struct Run {
+    meta: serde_json::Value,
+    dir: tempfile::TempDir,
+    times: Vec<f64>,
+    root: DMat4,
+}
+
+/// Exports every mesh of `file` at the reference times of `refs`.
+fn export(file: &str, refs: &str, extra: &[&str]) -> Run {
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data().join("refs").join(refs).join("meta.json")).unwrap())
+            .unwrap();
+    let times: Vec<f64> =
+        meta["times"].as_array().unwrap().iter().map(|t| t["seconds"].as_f64().unwrap_or(0.0)).collect();
+    let dir = tempfile::tempdir().unwrap();
+    let stage = data().join("assets").join(file);
+    let times_arg = times.iter().map(|t| format!("{t:?}")).collect::<Vec<_>>().join(",");
+    let mut args = vec![
+        stage.to_str().unwrap(),
+        "--no-render",
+        "--quiet",
+        "--times",
+        &times_arg,
+        "--export-geometry",
+        "g/{mesh}_{frame}.ply",
+    ];
+    args.extend_from_slice(extra);
+    let out = bake(dir.path(), &args);
+    assert!(out.status.success(), "{file}: {}", stderr(&out));
+    let root = to_bake(&meta);
+    Run { meta, dir, times, root }
+}
+
+impl Run {
+    fn ply(&self, mesh: &str, ti: usize) -> Option<Vec<glam::Vec3>> {
+        let f = self.dir.path().join(format!("g/{mesh}_{ti}.ply"));
+        let bytes = std::fs::read(&f).ok()?;
+        Some(bake::output::geometry::read_ply_positions(&bytes).expect("a PLY bake wrote"))
+    }
+}
+
+/// Largest |difference| per coordinate over `rows` (reference rows `offset..`) at time `ti`,
+/// and the bounding-box diagonal of the reference (in metres) over all times.
+fn diagonal(p: &[f64], root: DMat4) -> f64 {
+    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+    for c in p.chunks_exact(3) {
+        let v = root.transform_point3(DVec3::new(c[0], c[1], c[2]));
+        if v.is_finite() {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    (hi - lo).length()
+}
+
+/// Checks every drawn mesh's points against `points.npy`; returns the report line.
+fn check_points(file: &str, refs: &str, skipped: &[&str]) -> String {
+    let run = export(file, refs, &[]);
+    let (shape, p) = npy(&data().join("refs").join(refs).join("points.npy"));
+    let (nt, nv) = (shape[0], shape[1]);
+    assert_eq!(nt, run.times.len());
+    let diag = diagonal(&p, run.root);
+    let tol = 1e-5 * diag;
+    let mut worst = 0.0f64;
+    let mut meshes = 0;
+    for m in run.meta["meshes"].as_array().unwrap() {
+        let path = m["path"].as_str().unwrap();
+        let name = sanitize(path.trim_start_matches('/'));
+        let (offset, count) = (m["offset"].as_u64().unwrap() as usize, m["count"].as_u64().unwrap() as usize);
+        if skipped.contains(&path) {
+            assert!(run.ply(&name, 0).is_none(), "{file}: {path} should have been skipped as broken");
+            continue;
+        }
+        meshes += 1;
+        for ti in 0..nt {
+            let got = run.ply(&name, ti).unwrap_or_else(|| panic!("{file}: no export of {path} ({name})"));
+            // A point count that changes over time: bake keeps the first sample's topology
+            // (and says so); compare the time where the reference has that count.
+            let varying = m
+                .get("count_per_time")
+                .and_then(|c| c.as_array())
+                .map(|c| c.iter().map(|v| v.as_u64().unwrap() as usize).collect::<Vec<_>>());
+            match &varying {
+                Some(c) if c[ti] != got.len() => continue,
+                Some(_) => {}
+                None => assert_eq!(got.len(), count, "{file}: {path} point count"),
+            }
+            for (i, g) in got.iter().enumerate() {
+                let r = &p[(ti * nv + offset + i) * 3..][..3];
+                let e = run.root.transform_point3(DVec3::new(r[0], r[1], r[2]));
+                if !e.is_finite() {
+                    continue;
+                }
+                let d = (g.as_dvec3() - e).abs().max_element();
+                assert!(
+                    d <= tol,
+                    "{file}: {path} point {i} at t = {} s: {g} vs usd-core {e} (|diff| {d:.3e} > {tol:.3e})",
+                    run.times[ti]
+                );
+                worst = worst.max(d);
+            }
+        }
+    }
+    assert!(meshes > 0, "{file}: no mesh compared");
+    format!("{file:<40} {meshes:>3} meshes x {nt:>2} times: max {worst:.2e} m = {:.2e} x diagonal", worst / diag)
+}
+
+#[test]
+fn points_match_usd_core_on_rigid_and_baked_stages() {
+    let cases: &[(&str, &str, &[&str])] = &[
+        ("handmade/xform_ops.usda", "xform_ops", &[]),
+        ("handmade/units_zup_cm.usda", "units_zup_cm", &[]),
+        ("handmade/camera_lights.usda", "camera_lights", &[]),
+        ("handmade/composition.usda", "composition", &[]),
+        ("handmade/composition_part.usda", "composition_part", &[]),
+        ("handmade/composition_sublayer.usda", "composition_sublayer", &[]),
+        ("handmade/materials_subsets.usda", "materials_subsets", &[]),
+        // Meshes that cannot be drawn are skipped with a warning; the rest load (bad
+        // primvars dropped, short faces skipped, a missing op or material reported).
+        (
+            "handmade/invalid_mesh.usda",
+            "invalid_mesh",
+            &[
+                "/World/Bad/IndexOutOfRange",
+                "/World/Bad/CountMismatch",
+                "/World/Bad/NegativeIndex",
+                "/World/Bad/NanPoint",
+            ],
+        ),
+        ("blender/BoxAnimated/BoxAnimated.usdc", "BoxAnimated", &[]),
+        ("blender/RiggedFigure/RiggedFigure_baked.usdc", "RiggedFigure_baked", &[]),
+        ("blender/EmissiveStrengthTest/EmissiveStrengthTest.usdc", "EmissiveStrengthTest", &[]),
+        ("blender/TextureTransformTest/TextureTransformTest.usdc", "TextureTransformTest", &[]),
+        ("blender/WaterBottle/WaterBottle.usdz", "WaterBottle", &[]),
+    ];
+    let mut report = String::new();
+    for (file, refs, skipped) in cases {
+        report += &check_points(file, refs, skipped);
+        report.push('\n');
+    }
+    eprintln!("{report}");
+}
+
+#[test]
+#[ignore = "UsdSkel (skeletons, joint animation, blend shapes) is not imported yet: issue 38"]
+fn skinned_points_match_usd_core() {
+    for (file, refs) in [
+        ("blender/CesiumMan/CesiumMan.usdc", "CesiumMan"),
+        ("blender/RiggedFigure/RiggedFigure.usda", "RiggedFigure"),
+        ("blender/RiggedSimple/RiggedSimple.usdc", "RiggedSimple"),
+        ("blender/AnimatedMorphCube/AnimatedMorphCube.usdc", "AnimatedMorphCube"),
+        ("handmade/skel_handmade.usda", "skel_handmade"),
+    ] {
+        eprintln!("{}", check_points(file, refs, &[]));
+    }
+}
+
+#[test]
+fn point_instancer_instances_match_usd_core() {
+    let run = export("handmade/instancer.usdc", "instancer", &[]);
+    let (shape, p) = npy(&data().join("refs/instancer/instance_points.npy"));
+    let (nt, nv) = (shape[0], shape[1]);
+    let diag = diagonal(&p, run.root);
+    let mut worst = [0.0f64; 2];
+    let mut compared = 0;
+    for inst in run.meta["instancers"].as_array().unwrap() {
+        let base = sanitize(inst["path"].as_str().unwrap().trim_start_matches('/'));
+        let protos: Vec<Vec<String>> = inst["prototype_meshes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|m| {
+                m.as_array().unwrap().iter().map(|s| sanitize(s.as_str().unwrap().trim_start_matches('/'))).collect()
+            })
+            .collect();
+        let n = inst["n_instances"].as_u64().unwrap() as usize;
+        for ti in 0..nt {
+            let sample = &inst["samples"][ti];
+            let proto: Vec<usize> =
+                sample["protoIndices"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as usize).collect();
+            // An empty mask: every instance visible (the Ring has no invisibleIds).
+            let mut mask: Vec<bool> = sample["mask"].as_array().unwrap().iter().map(|v| v.as_bool().unwrap()).collect();
+            if mask.is_empty() {
+                mask = vec![true; n];
+            }
+            assert_eq!(mask.len(), n);
+            let authored = run.meta["times"][ti]["authored"].as_bool().unwrap();
+            // Half-precision orientations interpolate to within 5e-3 of the diagonal at the
+            // midpoints (README "Tolerances"); 1e-5 at authored times.
+            let tol = if authored { 1e-5 } else { 5e-3 } * diag;
+            let mut row = inst["point_offset"].as_u64().unwrap() as usize;
+            for i in 0..n {
+                for mesh in &protos[proto[i]] {
+                    let name = format!("{base}.{i}.{mesh}");
+                    let got = run.ply(&name, ti);
+                    let count = match (&got, mask[i]) {
+                        (Some(g), true) => g.len(),
+                        (None, false) => {
+                            // Invisible: not placed; its rows are skipped by the count of a
+                            // visible instance of the same prototype.
+                            let other = (0..n).find(|&j| mask[j] && proto[j] == proto[i]).expect("a visible twin");
+                            run.ply(&format!("{base}.{other}.{mesh}"), ti).unwrap().len()
+                        }
+                        (g, m) => panic!("{name}: exported {} but visible {m}", g.is_some()),
+                    };
+                    if let Some(g) = got {
+                        for (k, v) in g.iter().enumerate() {
+                            let r = &p[(ti * nv + row + k) * 3..][..3];
+                            let e = run.root.transform_point3(DVec3::new(r[0], r[1], r[2]));
+                            let d = (v.as_dvec3() - e).abs().max_element();
+                            assert!(
+                                d <= tol,
+                                "{name} point {k} at t = {}: {v} vs {e} ({d:.3e} > {tol:.3e})",
+                                run.times[ti]
+                            );
+                            worst[authored as usize] = worst[authored as usize].max(d / diag);
+                            compared += 1;
+                        }
+                    }
+                    row += count;
+                }
+            }
+            assert_eq!(
+                row,
+                inst["point_offset"].as_u64().unwrap() as usize + inst["n_instance_points"].as_u64().unwrap() as usize
+            );
+        }
+    }
+    eprintln!(
+        "instancer: {compared} points, max {:.2e} x diagonal at authored times, {:.2e} between",
+        worst[1], worst[0]
+    );
+}
+
+/// Rows of a row-major 4x4 as bake's column-vector matrix.
+fn mat(rows: &serde_json::Value) -> DMat4 {
+    let r: Vec<f64> = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|row| row.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()))
+        .collect();
+    DMat4::from_cols_array(&r.try_into().unwrap()).transpose()
+}
+
+#[test]
+fn cameras_match_usd_core() {
+    for (file, refs) in
+        [("handmade/camera_lights.usda", "camera_lights"), ("handmade/units_zup_cm.usda", "units_zup_cm")]
+    {
+        let run = export(file, refs, &["--export-cameras", "cams.json"]);
+        let cams: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run.dir.path().join("cams.json")).unwrap()).unwrap();
+        // The stage's first camera is the one bake renders through.
+        let cam = &run.meta["cameras"][0];
+        let samples = cam["samples"].as_array().unwrap();
+        let h = cams["height"].as_f64().unwrap();
+        let mut worst = (0.0f64, 0.0f64);
+        for (ti, t) in run.times.iter().enumerate() {
+            let code = run.meta["times"][ti]["time_code"].as_f64().unwrap_or(0.0);
+            let Some(s) = samples.iter().find(|s| s["time_code"].as_f64().unwrap_or(0.0) == code) else { continue };
+            assert!((cams["frames"][ti]["time"].as_f64().unwrap() - t).abs() < 1e-12);
+            let frame = &cams["frames"][ti];
+            // camera-to-world: the reference's rotation and its translation in metres.
+            let w = DMat4::from_cols_array(
+                &s["world"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect::<Vec<_>>()
+                    .try_into()
+                    .unwrap(),
+            );
+            let m = run.root * w;
+            let (_, rot, tr) = m.to_scale_rotation_translation();
+            let expect = DMat4::from_rotation_translation(rot, tr);
+            let got = mat(&frame["camera_to_world_opengl"]);
+            let d = (0..16).map(|k| (got.to_cols_array()[k] - expect.to_cols_array()[k]).abs()).fold(0.0, f64::max);
+            assert!(d <= 1e-6 * (1.0 + tr.length()), "{file} at {t} s: camera-to-world\n{got}\nvs usd-core\n{expect}");
+            worst.0 = worst.0.max(d);
+            // Vertical focal length in pixels: focalLength · H / verticalAperture.
+            let fy_ref = s["focalLength"].as_f64().unwrap() * h / s["verticalAperture"].as_f64().unwrap();
+            let fy = frame["fy"].as_f64().unwrap();
+            let rel = (fy - fy_ref).abs() / fy_ref;
+            assert!(rel <= 1e-6, "{file} at {t} s: fy {fy} vs usd-core {fy_ref}");
+            worst.1 = worst.1.max(rel);
+            // The thin lens: aperture radius = focal length (scene units) / fStop / 2, metres.
+            if let Some(dia) = s["lens_aperture_diameter_scene_units"].as_f64() {
+                let mpu = run.meta["stage"]["metersPerUnit"].as_f64().unwrap();
+                let r = frame["aperture_radius"].as_f64().unwrap();
+                assert!(
+                    (r - dia / 2.0 * mpu).abs() <= 1e-6 * r.max(1e-9),
+                    "{file}: aperture radius {r} vs {}",
+                    dia / 2.0 * mpu
+                );
+                let fd = frame["focus_distance"].as_f64().unwrap();
+                let fd_ref = s["focusDistance"].as_f64().unwrap() * mpu;
+                assert!((fd - fd_ref).abs() <= 1e-6 * fd_ref, "{file}: focus distance {fd} vs {fd_ref}");
+            }
+        }
+        eprintln!("{file}: camera-to-world max {:.2e}, fy max relative {:.2e}", worst.0, worst.1);
+    }
+}
+
+#[test]
+fn malformed_files_exit_2_naming_the_file() {
+    for f in ["handmade/malformed_syntax.usda", "handmade/malformed_truncated.usdc"] {
+        let dir = tempfile::tempdir().unwrap();
+        let path = data().join("assets").join(f);
+        let out = bake(dir.path(), &[path.to_str().unwrap(), "--no-render", "--export-geometry", "g/{mesh}.ply"]);
+        assert_eq!(out.status.code(), Some(2), "{f}: {}", stderr(&out));
+        let err = stderr(&out);
+        assert!(err.contains(Path::new(f).file_name().unwrap().to_str().unwrap()), "{f}: {err}");
+        assert!(!err.contains("panicked"), "{f}: {err}");
+    }
+}
+
+/// A glTF model exported to USD by Blender renders like the glTF itself: the same default
+/// camera (framing the same animated bounds), sun and sky, through each loader. Metric: the
+/// golden one (`bake::compare`: a pixel fails beyond 0.016 in any sRGB channel; at most 1 %
+/// may fail), here with the same seed so only the scenes can differ.
+#[test]
+fn a_blender_usd_export_renders_like_its_gltf() {
+    for (usd, gltf, frames) in
+        [("blender/BoxAnimated/BoxAnimated.usdc", "tests/data/gltf/BoxAnimated/BoxAnimated.gltf", "10..=10")]
+    {
+        let dir = tempfile::tempdir().unwrap();
+        let mut images = Vec::new();
+        for (k, f) in [data().join("assets").join(usd), repo().join(gltf)].iter().enumerate() {
+            let out = format!("r{k}_{{frame}}.png");
+            let o = bake(
+                dir.path(),
+                &[f.to_str().unwrap(), "--frames", frames, "--resolution", "96x54", "--spp", "16", "--output", &out],
+            );
+            assert!(o.status.success(), "{}: {}", f.display(), stderr(&o));
+            let frame = frames.split("..=").next().unwrap();
+            images.push(bake::output::read_png(&dir.path().join(format!("r{k}_{frame}.png"))).unwrap());
+        }
+        let d = bake::compare::diff(&images[0], &images[1], 0.016).unwrap();
+        eprintln!("{usd}: {:.3}% of pixels beyond 0.016, mean |diff| {:.5}", d.failing_fraction * 100.0, d.mean_abs);
+        assert!(d.failing_fraction <= 0.01, "{usd} vs {gltf}: {:.2}% of pixels differ", d.failing_fraction * 100.0);
+    }
+}
