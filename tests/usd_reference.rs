@@ -111,14 +111,16 @@ fn diagonal(p: &[f64], root: DMat4) -> f64 {
 }
 
 /// Checks every drawn mesh's points against `points.npy`; returns the report line.
-fn check_points(file: &str, refs: &str, skipped: &[&str]) -> String {
+/// `between` is the tolerance (times the diagonal) at the rows between authored times.
+fn check_points(file: &str, refs: &str, skipped: &[&str], between: f64) -> String {
     let run = export(file, refs, &[]);
     let (shape, p) = npy(&data().join("refs").join(refs).join("points.npy"));
     let (nt, nv) = (shape[0], shape[1]);
     assert_eq!(nt, run.times.len());
     let diag = diagonal(&p, run.root);
     let tol = 1e-5 * diag;
-    let mut worst = 0.0f64;
+    // Worst |diff| at rows between authored times and at authored rows.
+    let mut worst = [0.0f64; 2];
     let mut meshes = 0;
     for m in run.meta["meshes"].as_array().unwrap() {
         let path = m["path"].as_str().unwrap();
@@ -130,6 +132,8 @@ fn check_points(file: &str, refs: &str, skipped: &[&str]) -> String {
         }
         meshes += 1;
         for ti in 0..nt {
+            let authored = run.meta["times"][ti]["authored"].as_bool().unwrap_or(true);
+            let tol = if authored { tol } else { between * diag };
             let got = run.ply(&name, ti).unwrap_or_else(|| panic!("{file}: no export of {path} ({name})"));
             // A point count that changes over time: bake keeps the first sample's topology
             // (and says so); compare the time where the reference has that count.
@@ -154,12 +158,16 @@ fn check_points(file: &str, refs: &str, skipped: &[&str]) -> String {
                     "{file}: {path} point {i} at t = {} s: {g} vs usd-core {e} (|diff| {d:.3e} > {tol:.3e})",
                     run.times[ti]
                 );
-                worst = worst.max(d);
+                worst[authored as usize] = worst[authored as usize].max(d);
             }
         }
     }
     assert!(meshes > 0, "{file}: no mesh compared");
-    format!("{file:<40} {meshes:>3} meshes x {nt:>2} times: max {worst:.2e} m = {:.2e} x diagonal", worst / diag)
+    format!(
+        "{file:<40} {meshes:>3} meshes x {nt:>2} times: max {:.2e} x diagonal at authored times, {:.2e} between",
+        worst[1] / diag,
+        worst[0] / diag
+    )
 }
 
 #[test]
@@ -192,23 +200,25 @@ fn points_match_usd_core_on_rigid_and_baked_stages() {
     ];
     let mut report = String::new();
     for (file, refs, skipped) in cases {
-        report += &check_points(file, refs, skipped);
+        report += &check_points(file, refs, skipped, 1e-5);
         report.push('\n');
     }
     eprintln!("{report}");
 }
 
 #[test]
-#[ignore = "UsdSkel (skeletons, joint animation, blend shapes) is not imported yet: issue 38"]
 fn skinned_points_match_usd_core() {
-    for (file, refs) in [
-        ("blender/CesiumMan/CesiumMan.usdc", "CesiumMan"),
-        ("blender/RiggedFigure/RiggedFigure.usda", "RiggedFigure"),
-        ("blender/RiggedSimple/RiggedSimple.usdc", "RiggedSimple"),
-        ("blender/AnimatedMorphCube/AnimatedMorphCube.usdc", "AnimatedMorphCube"),
-        ("handmade/skel_handmade.usda", "skel_handmade"),
+    // skel_handmade's SkelAnimation scales are half3: between samples USD rounds the
+    // interpolated value to half precision, bake does not (the references' README allows
+    // 1e-4 of the diagonal there).
+    for (file, refs, between) in [
+        ("blender/CesiumMan/CesiumMan.usdc", "CesiumMan", 1e-5),
+        ("blender/RiggedFigure/RiggedFigure.usda", "RiggedFigure", 1e-5),
+        ("blender/RiggedSimple/RiggedSimple.usdc", "RiggedSimple", 1e-5),
+        ("blender/AnimatedMorphCube/AnimatedMorphCube.usdc", "AnimatedMorphCube", 1e-5),
+        ("handmade/skel_handmade.usda", "skel_handmade", 1e-4),
     ] {
-        eprintln!("{}", check_points(file, refs, &[]));
+        eprintln!("{}", check_points(file, refs, &[], between));
     }
 }
 
@@ -379,9 +389,16 @@ fn malformed_files_exit_2_naming_the_file() {
 /// may fail), here with the same seed so only the scenes can differ.
 #[test]
 fn a_blender_usd_export_renders_like_its_gltf() {
-    for (usd, gltf, frames) in
-        [("blender/BoxAnimated/BoxAnimated.usdc", "tests/data/gltf/BoxAnimated/BoxAnimated.gltf", "10..=10")]
-    {
+    for (usd, gltf, frames) in [
+        ("blender/BoxAnimated/BoxAnimated.usdc", "tests/data/gltf/BoxAnimated/BoxAnimated.gltf", "10..=10"),
+        ("blender/CesiumMan/CesiumMan.usdc", "tests/data/gltf/CesiumMan/CesiumMan.glb", "12..=12"),
+        ("blender/RiggedFigure/RiggedFigure.usda", "tests/data/gltf/RiggedFigure/RiggedFigure.glb", "10..=10"),
+        (
+            "blender/AnimatedMorphCube/AnimatedMorphCube.usdc",
+            "tests/data/gltf/AnimatedMorphCube/AnimatedMorphCube.gltf",
+            "24..=24",
+        ),
+    ] {
         let dir = tempfile::tempdir().unwrap();
         let mut images = Vec::new();
         for (k, f) in [data().join("assets").join(usd), repo().join(gltf)].iter().enumerate() {
@@ -397,5 +414,49 @@ fn a_blender_usd_export_renders_like_its_gltf() {
         let d = bake::compare::diff(&images[0], &images[1], 0.016).unwrap();
         eprintln!("{usd}: {:.3}% of pixels beyond 0.016, mean |diff| {:.5}", d.failing_fraction * 100.0, d.mean_abs);
         assert!(d.failing_fraction <= 0.01, "{usd} vs {gltf}: {:.2}% of pixels differ", d.failing_fraction * 100.0);
+    }
+}
+
+/// `[[usd]]` in a TOML scene: the same skinned stage twice, once as is and once moved and
+/// retimed (`time_offset`, `speed`, `loop`), gives the points `bake CesiumMan.usdc` gives at
+/// the mapped times (checked above against usd-core), moved.
+#[test]
+fn a_toml_scene_places_and_retimes_a_usd_stage() {
+    let dir = tempfile::tempdir().unwrap();
+    let stage = data().join("assets/blender/CesiumMan/CesiumMan.usdc");
+    let scene = format!(
+        "[camera]\nposition = [0, 1, 5]\nlook_at = [0, 0.5, 0]\n\
+         [[usd]]\nfile = {stage:?}\n\
+         [[usd]]\nname = \"late\"\nfile = {stage:?}\ntransform = {{ translation = [2, 0, 0.5] }}\n\
+         time_offset = 0.5\nspeed = 2.0\nloop = \"loop\"\n"
+    );
+    std::fs::write(dir.path().join("s.toml"), scene).unwrap();
+    let run = |args: &[&str]| {
+        let out = bake(dir.path(), args);
+        assert!(out.status.success(), "{}", stderr(&out));
+    };
+    // Scene times, and where the late copy is in its 0..2 s walk: (t − 0.5) × 2 wrapped.
+    let (scene_t, late_t) = ("0.75,1.5,2.0", "0.5,0.0,1.0");
+    run(&["s.toml", "--no-render", "--quiet", "--times", scene_t, "--export-geometry", "s/{mesh}_{frame}.ply"]);
+    let st = stage.to_str().unwrap();
+    run(&[st, "--no-render", "--quiet", "--times", scene_t, "--export-geometry", "d/{mesh}_{frame}.ply"]);
+    run(&[st, "--no-render", "--quiet", "--times", late_t, "--export-geometry", "l/{mesh}_{frame}.ply"]);
+    let read = |f: String| {
+        let bytes = std::fs::read(dir.path().join(&f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        bake::output::geometry::read_ply_positions(&bytes).unwrap()
+    };
+    let mesh = "root_Node_0_Armature_Cesium_Man_Cesium_Man";
+    let shift = glam::Vec3::new(2.0, 0.0, 0.5);
+    for k in 0..3 {
+        let (a, b) = (read(format!("s/CesiumMan.{mesh}_{k}.ply")), read(format!("d/{mesh}_{k}.ply")));
+        let (c, d) = (read(format!("s/late.{mesh}_{k}.ply")), read(format!("l/{mesh}_{k}.ply")));
+        assert!(a.len() == b.len() && c.len() == d.len() && !a.is_empty());
+        let worst_a = a.iter().zip(&b).map(|(p, q)| (*p - *q).abs().max_element()).fold(0.0, f32::max);
+        let worst_c = c.iter().zip(&d).map(|(p, q)| (*p - (*q + shift)).abs().max_element()).fold(0.0, f32::max);
+        assert!(worst_a == 0.0, "time {k}: the unplaced stage is the stage itself ({worst_a})");
+        assert!(worst_c < 1e-5, "time {k}: the placed, retimed stage is off by {worst_c} m");
+        // The walk moves: the two copies differ at the same scene time beyond the shift.
+        let apart = a.iter().zip(&c).map(|(p, q)| (*q - *p - shift).abs().max_element()).fold(0.0, f32::max);
+        assert!(apart > 1e-2, "time {k}: the copies should be at different poses");
     }
 }

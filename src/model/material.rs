@@ -175,7 +175,7 @@ pub enum ColorSpace {
     Linear,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum TextureWrap {
     Repeat,
     Mirror,

@@ -98,11 +98,7 @@ pub(super) fn ease(ctx: &Ctx, path: &[Seg], e: &EaseSpec) -> Result<[f64; 4], Sc
 }
 
 fn extrapolation(e: Option<ExtrapolationSpec>) -> Extrapolation {
-    match e {
-        None | Some(ExtrapolationSpec::Hold) => Extrapolation::Hold,
-        Some(ExtrapolationSpec::Loop) => Extrapolation::Loop,
-        Some(ExtrapolationSpec::PingPong) => Extrapolation::PingPong,
-    }
+    e.map_or(Extrapolation::Hold, Into::into)
 }
 
 /// Describes a track for messages: `node "arm" track "rotation"`.

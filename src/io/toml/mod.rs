@@ -7,7 +7,7 @@
 //! - `settings.rs`: `[output]`, `[render]`; `objects.rs`: `[[material]]`, `[[mesh]]`;
 //! - `transform.rs`: transform and rotation tables; `environment.rs`: `[environment]`;
 //! - `animation.rs`: `[[node]]`, `[camera]` and every track; `rigging.rs`: `[[gltf]]`,
-//!   `[[rig]]`, `[[ik]]`; `post.rs`: `[[post]]`.
+//!   `[[rig]]`, `[[ik]]`; `usd.rs`: `[[usd]]`; `post.rs`: `[[post]]`.
 
 mod animation;
 mod doc;
@@ -18,6 +18,7 @@ mod rigging;
 pub(crate) mod schema;
 mod settings;
 mod transform;
+mod usd;
 
 use std::path::Path;
 
@@ -80,21 +81,18 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
     }
     let mut gltf_objects = Vec::new();
     let mut gltf_lights = Vec::new();
-    let warnings = rigging::gltf_instances(
-        ctx,
-        dir,
-        &f.gltf,
-        output.fps,
-        rigging::Parts {
-            nodes: &mut nodes,
-            node_by_name: &mut node_by_name,
-            materials: &mut materials,
-            material_tracks: &mut material_tracks,
-            material_by_name: &by_name,
-            objects: &mut gltf_objects,
-            lights: &mut gltf_lights,
-        },
-    )?;
+    let mut parts = rigging::Parts {
+        nodes: &mut nodes,
+        node_by_name: &mut node_by_name,
+        materials: &mut materials,
+        material_tracks: &mut material_tracks,
+        material_by_name: &by_name,
+        objects: &mut gltf_objects,
+        lights: &mut gltf_lights,
+    };
+    let mut warnings = rigging::gltf_instances(ctx, dir, &f.gltf, output.fps, &mut parts)?;
+    let (usd_warnings, usd_environment) = usd::usd_stages(ctx, dir, &f.usd, &mut parts)?;
+    warnings.extend(usd_warnings);
     let camera = animation::camera(ctx, &f.camera, &node_by_name, output.fps)?;
     let node_ref = |at: &[doc::Seg], name: &str| animation::node_ref(ctx, at, name, &node_by_name);
     let mut objects = objects::meshes(ctx, dir, &f.meshes, &f.materials, &by_name, &node_ref)?;
@@ -102,7 +100,11 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
     objects::instances(ctx, &f.instances, &f.meshes, &f.materials, &mut objects, &by_name, &node_ref)?;
     objects.extend(gltf_objects);
     let ik = rigging::ik_chains(ctx, &f.ik, &nodes, &node_by_name)?;
-    let (environment, mut lights) = environment::environment(ctx, dir, &f.environment)?;
+    let (mut environment, mut lights) = environment::environment(ctx, dir, &f.environment)?;
+    let has_environment = ctx.doc.get_ref().iter().any(|(k, _)| k.get_ref() == "environment");
+    if let (Some(env), false) = (usd_environment, has_environment) {
+        environment = env;
+    }
     lights.extend(environment::lights(ctx, &f.lights, &node_ref)?);
     lights.extend(gltf_lights);
     Ok(Scene {

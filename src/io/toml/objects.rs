@@ -226,6 +226,14 @@ pub(super) fn meshes(
                         ),
                     ));
                 }
+                if crate::io::usd::is_usd(Path::new(file)) {
+                    return Err(ctx.err(
+                        &p("file"),
+                        format!(
+                            "\"{file}\" is a USD stage: place it with a [[usd]] table (file = \"{file}\"), which also imports its skeletons, instancers and lights"
+                        ),
+                    ));
+                }
                 let key = (full.clone(), m.smooth);
                 match cache.get(&key) {
                     Some((mesh, u)) => {

@@ -35,30 +35,92 @@ pub(super) struct Parts<'a> {
     pub lights: &'a mut Vec<crate::model::Light>,
 }
 
+/// Where a file instance (`[[gltf]]`, `[[usd]]`) goes, checked: its file, unique name,
+/// timing, placement, parent node and material override.
+pub(super) struct Placement {
+    pub full: std::path::PathBuf,
+    pub name: String,
+    pub transform: DMat4,
+    pub parent: Option<usize>,
+    pub material_override: Option<u32>,
+}
+
+/// The keys every file instance table shares, as written.
+pub(super) struct PlacementSpec<'a> {
+    /// The table (`"gltf"`, `"usd"`) and the kind of file, for messages.
+    pub table: &'static str,
+    pub what: &'static str,
+    pub file: &'a str,
+    pub name: Option<&'a str>,
+    pub transform: &'a TransformSpec,
+    pub node: Option<&'a str>,
+    pub material: Option<&'a str>,
+    pub time_offset: f64,
+    pub speed: f64,
+}
+
+pub(super) fn placement(
+    ctx: &Ctx,
+    dir: &Path,
+    i: usize,
+    s: &PlacementSpec,
+    parts: &Parts,
+    names: &mut std::collections::HashSet<String>,
+) -> Result<Placement, SceneError> {
+    let p = |k: &'static str| vec![K(s.table), I(i), K(k)];
+    let full = dir.join(s.file);
+    if !full.is_file() {
+        return Err(ctx.err(
+            &p("file"),
+            format!("{} file not found: {} (paths are relative to the scene file)", s.what, full.display()),
+        ));
+    }
+    let name = sanitize(&s.name.map(str::to_string).unwrap_or_else(|| {
+        full.file_stem().map(|f| f.to_string_lossy().into_owned()).unwrap_or_else(|| format!("{}{i}", s.table))
+    }));
+    if !names.insert(name.clone()) {
+        return Err(ctx.err(&p("name"), format!("two {} instances are named \"{name}\"; give each a `name`", s.what)));
+    }
+    ctx.finite(&p("time_offset"), &[s.time_offset])?;
+    ctx.finite(&p("speed"), &[s.speed])?;
+    let transform = super::transform::transform_matrix(ctx, &p("transform"), s.transform)?;
+    let parent = match s.node {
+        Some(n) => Some(super::animation::node_ref(ctx, &p("node"), n, parts.node_by_name)?),
+        None => None,
+    };
+    let material_override = match s.material {
+        Some(m) => Some(*parts.material_by_name.get(m).ok_or_else(|| {
+            ctx.err(&p("material"), format!("unknown material \"{m}\" (see the [[material]] tables)"))
+        })?),
+        None => None,
+    };
+    Ok(Placement { full, name, transform, parent, material_override })
+}
+
 pub(super) fn gltf_instances(
     ctx: &Ctx,
     dir: &Path,
     specs: &[GltfSpec],
     fps: f64,
-    parts: Parts,
+    parts: &mut Parts,
 ) -> Result<Vec<String>, SceneError> {
     let mut warnings = Vec::new();
     let mut names = std::collections::HashSet::new();
     for (i, g) in specs.iter().enumerate() {
         let p = |k: &'static str| vec![K("gltf"), I(i), K(k)];
-        let full = dir.join(&g.file);
-        if !full.is_file() {
-            return Err(ctx.err(
-                &p("file"),
-                format!("glTF file not found: {} (paths are relative to the scene file)", full.display()),
-            ));
-        }
-        let name = sanitize(&g.name.clone().unwrap_or_else(|| {
-            full.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| format!("gltf{i}"))
-        }));
-        if !names.insert(name.clone()) {
-            return Err(ctx.err(&p("name"), format!("two glTF instances are named \"{name}\"; give each a `name`")));
-        }
+        let spec = PlacementSpec {
+            table: "gltf",
+            what: "glTF",
+            file: &g.file,
+            name: g.name.as_deref(),
+            transform: &g.transform,
+            node: g.node.as_deref(),
+            material: g.material.as_deref(),
+            time_offset: g.time_offset,
+            speed: g.speed,
+        };
+        let Placement { full, name, transform, parent, material_override } =
+            placement(ctx, dir, i, &spec, parts, &mut names)?;
         let clip = match &g.animation {
             None | Some(toml::Value::Boolean(true)) => ClipChoice::First,
             Some(toml::Value::Boolean(false)) => ClipChoice::None,
@@ -70,19 +132,6 @@ pub(super) fn gltf_instances(
                 );
             }
         };
-        ctx.finite(&p("time_offset"), &[g.time_offset])?;
-        ctx.finite(&p("speed"), &[g.speed])?;
-        let transform = super::transform::transform_matrix(ctx, &p("transform"), &g.transform)?;
-        let parent = match &g.node {
-            Some(n) => Some(super::animation::node_ref(ctx, &p("node"), n, parts.node_by_name)?),
-            None => None,
-        };
-        let material_override = match &g.material {
-            Some(m) => Some(*parts.material_by_name.get(m).ok_or_else(|| {
-                ctx.err(&p("material"), format!("unknown material \"{m}\" (see the [[material]] tables)"))
-            })?),
-            None => None,
-        };
         let opts = InstanceOptions {
             name: name.clone(),
             transform,
@@ -90,11 +139,7 @@ pub(super) fn gltf_instances(
             clip,
             time_offset: g.time_offset,
             speed: g.speed,
-            mode: match g.loop_mode {
-                None | Some(ExtrapolationSpec::Hold) => Extrapolation::Hold,
-                Some(ExtrapolationSpec::Loop) => Extrapolation::Loop,
-                Some(ExtrapolationSpec::PingPong) => Extrapolation::PingPong,
-            },
+            mode: g.loop_mode.map_or(Extrapolation::Hold, Into::into),
             rotation: match g.rotation_interpolation {
                 Some(RotationInterpSpec::Nlerp) => RotationMode::Nlerp,
                 Some(RotationInterpSpec::Squad) => {

@@ -12,19 +12,15 @@ use openusd::usd::Prim;
 use super::Reader;
 use super::values::{self, Problem, Sampled};
 use crate::anim::Node;
-use crate::anim::track::{Extrapolation, Interp, Key, RotationMode, RotationTrack, Track};
+use crate::anim::track::Track;
 use crate::anim::xform::{StackOp, XformOp, stack_matrix};
 
 fn per_instance<T: Copy>(s: &Sampled<Vec<T>>, i: usize) -> Option<Vec<(f64, T)>> {
     s.samples.iter().map(|(t, v)| v.get(i).map(|x| (*t, *x))).collect()
 }
 
-fn linear<T: crate::anim::track::Lerp>(k: Vec<(f64, T)>) -> Track<T> {
-    let keys = k
-        .into_iter()
-        .map(|(time, value)| Key { time, value, interp: Interp::Linear, in_tangent: value, out_tangent: value })
-        .collect();
-    Track::new(keys, Extrapolation::Hold).expect("sample times increase")
+fn linear<T: crate::anim::track::Lerp + Copy>(k: Vec<(f64, T)>) -> Track<T> {
+    values::linear_track(k).expect("sample times increase")
 }
 
 pub fn read(r: &mut Reader, prim: &Prim, node: usize, binding: Option<&str>) -> Result<(), Problem> {
@@ -86,17 +82,7 @@ pub fn read(r: &mut Reader, prim: &Prim, node: usize, binding: Option<&str>) -> 
             let unit = q.iter().all(|(_, q)| (q.length_squared() - 1.0).abs() < 1e-9);
             inst.rotation = q[0].1.normalize();
             if q.len() > 1 || !unit {
-                let keys = q
-                    .iter()
-                    .map(|&(time, value)| Key {
-                        time,
-                        value,
-                        interp: Interp::Linear,
-                        in_tangent: value,
-                        out_tangent: value,
-                    })
-                    .collect();
-                let track = RotationTrack::new(keys, RotationMode::Slerp, Extrapolation::Hold)
+                let track = values::slerp_track(q.iter().copied())
                     .map_err(|(_, m)| Problem::prim(prim, format!("orientations of instance {i}: {m}")))?;
                 if unit {
                     inst.rotation_track = Some(track);

@@ -16,7 +16,7 @@ use openusd::usd::Prim;
 use super::values::{self, Problem};
 use super::{MeshPart, Reader};
 use crate::anim::camera::{Aim, CameraRig, LensRig, Position};
-use crate::anim::track::{Extrapolation, Interp, Key, Track};
+use crate::anim::track::Track;
 use crate::model::{Environment, Light, LightKind, Material, TriMesh};
 
 pub fn is_light(ty: &str) -> bool {
@@ -34,19 +34,11 @@ fn track(times: Vec<(f64, f64)>) -> Option<Track<f64>> {
     if times.len() < 2 {
         return None;
     }
-    let keys = times
-        .into_iter()
-        .map(|(time, value)| Key { time, value, interp: Interp::Linear, in_tangent: 0.0, out_tangent: 0.0 })
-        .collect();
-    Track::new(keys, Extrapolation::Hold).ok()
+    values::linear_track(times).ok()
 }
 
 fn constant(v: f64) -> Track<f64> {
-    Track::new(
-        vec![Key { time: 0.0, value: v, interp: Interp::Linear, in_tangent: 0.0, out_tangent: 0.0 }],
-        Extrapolation::Hold,
-    )
-    .expect("one key")
+    values::linear_track([(0.0, v)]).expect("one key")
 }
 
 /// The camera at `prim` (on scene node `node`) and its film aspect (width / height).

@@ -18,6 +18,7 @@ mod instancer;
 mod lux;
 mod mesh;
 mod shading;
+mod skel;
 mod values;
 
 use std::collections::HashMap;
@@ -29,7 +30,6 @@ use openusd::usd::{Prim, Stage};
 
 use super::SceneError;
 use crate::anim::camera::CameraRig;
-use crate::anim::track::{Extrapolation, Interp, Key, Track};
 use crate::anim::xform::{Axis, StackOp, XformOp};
 use crate::anim::{MorphWeights, Node};
 use crate::model::rig::{Deformer, MorphTargets};
@@ -63,7 +63,7 @@ pub struct Imported {
 
 /// The reader's state over one stage.
 pub(super) struct Reader<'s> {
-    stage: &'s Stage,
+    pub stage: &'s Stage,
     pub file: PathBuf,
     pub tcps: f64,
     /// Stage units to metres.
@@ -80,6 +80,17 @@ pub(super) struct Reader<'s> {
     pub materials: shading::Materials,
     /// Meshes already read, by prim path (prototypes placed many times are read once).
     meshes: HashMap<String, Arc<Vec<MeshPart>>>,
+    pub skeletons: HashMap<String, skel::Skeleton>,
+    /// Skinned meshes, bound once every skeleton is read.
+    pending: Vec<skel::Pending>,
+}
+
+/// What a prim inherits from its ancestors: bound material, skeleton, animation source.
+#[derive(Clone, Copy, Default)]
+struct Inherited<'a> {
+    material: Option<&'a str>,
+    skeleton: Option<&'a str>,
+    animation: Option<&'a str>,
 }
 
 /// One material group of a mesh, ready to place.
@@ -175,15 +186,18 @@ impl<'s> Reader<'s> {
             warnings: Vec::new(),
             materials: shading::Materials::new(file, material_base),
             meshes: HashMap::new(),
+            skeletons: HashMap::new(),
+            pending: Vec::new(),
         }
     }
 
     fn read_stage(&mut self) -> Result<(), Problem> {
         let top = self.stage.prim("/");
         for child in top.children().map_err(|e| Problem(format!("{e:#}")))? {
-            self.walk(&child, self.root, None)?;
+            self.walk(&child, self.root, Inherited::default())?;
         }
-        Ok(())
+        let pending = std::mem::take(&mut self.pending);
+        skel::bind_all(self, pending)
     }
 
     /// Whether traversal goes into `prim`: active, defined, not a class, not invisible.
@@ -195,25 +209,45 @@ impl<'s> Reader<'s> {
             return false;
         }
         let vis = values::first(&prim.attribute("visibility"), self.tcps, "token", values::token_of).ok().flatten();
-        let purpose = values::first(&prim.attribute("purpose"), self.tcps, "token", values::token_of).ok().flatten();
+        let purpose = values::uniform(&prim.attribute("purpose"), "token", values::token_of).ok().flatten();
         vis.as_deref() != Some("invisible") && !matches!(purpose.as_deref(), Some("guide") | Some("proxy"))
     }
 
     /// Reads `prim` and its subtree under node `parent` (a scene index); `binding` is the
     /// material bound on an ancestor.
-    fn walk(&mut self, prim: &Prim, parent: usize, binding: Option<&str>) -> Result<(), Problem> {
+    fn walk(&mut self, prim: &Prim, parent: usize, inherited: Inherited) -> Result<(), Problem> {
         if !self.drawn(prim) {
             return Ok(());
         }
         let ty = type_of(prim);
-        let own = prim.relationship("material:binding").targets().ok().and_then(|t| t.first().map(|p| p.to_string()));
-        let binding = own.as_deref().or(binding);
-        if matches!(ty.as_str(), "Material" | "Shader" | "NodeGraph" | "GeomSubset") {
+        let rel = |name: &str| prim.relationship(name).targets().ok().and_then(|t| t.first().map(|p| p.to_string()));
+        let (own, own_skel, own_anim) = (rel("material:binding"), rel("skel:skeleton"), rel("skel:animationSource"));
+        let inherited = Inherited {
+            material: own.as_deref().or(inherited.material),
+            skeleton: own_skel.as_deref().or(inherited.skeleton),
+            animation: own_anim.as_deref().or(inherited.animation),
+        };
+        let binding = inherited.material;
+        if matches!(ty.as_str(), "Material" | "Shader" | "NodeGraph" | "GeomSubset" | "BlendShape" | "SkelAnimation") {
             return Ok(());
         }
         let node = if NOT_XFORMABLE.contains(&ty.as_str()) { parent } else { self.node_for(prim, parent)? };
         match ty.as_str() {
-            "Mesh" => self.place_mesh(prim, node, binding)?,
+            "Mesh" => {
+                let first = self.objects.len();
+                self.place_mesh(prim, node, binding)?;
+                let skinned =
+                    prim.attribute("primvars:skel:jointIndices").get::<openusd::sdf::Value>().ok().flatten().is_some();
+                if let (Some(skeleton), true, true) = (inherited.skeleton, skinned, self.objects.len() > first) {
+                    self.pending.push(skel::Pending {
+                        objects: first..self.objects.len(),
+                        mesh: prim.path().to_string(),
+                        node,
+                        skeleton: skeleton.to_string(),
+                    });
+                }
+            }
+            "Skeleton" => skel::skeleton(self, prim, node, inherited.animation)?,
             "Camera" if self.camera.is_none() => self.camera = Some(lux::camera(self, prim, node)?),
             "PointInstancer" => {
                 instancer::read(self, prim, node, binding)?;
@@ -230,7 +264,7 @@ impl<'s> Reader<'s> {
             _ => {}
         }
         for child in prim.children().map_err(|e| Problem::prim(prim, format!("{e:#}")))? {
-            self.walk(&child, node, binding)?;
+            self.walk(&child, node, inherited)?;
         }
         Ok(())
     }
@@ -247,8 +281,7 @@ impl<'s> Reader<'s> {
 
     /// The prim's `xformOpOrder` as an operation stack, and whether it resets the stack.
     pub fn xform_stack(&mut self, prim: &Prim) -> Result<(Vec<StackOp>, bool), Problem> {
-        let order = values::first(&prim.attribute("xformOpOrder"), self.tcps, "token[]", values::tokens_of)?
-            .unwrap_or_default();
+        let order = values::uniform(&prim.attribute("xformOpOrder"), "token[]", values::tokens_of)?.unwrap_or_default();
         let mut stack = Vec::new();
         let mut reset = false;
         for (i, entry) in order.iter().enumerate() {
@@ -471,11 +504,7 @@ fn point_morph(base: &[Vec3], s: &Sampled<Vec<Vec3>>, normals: Option<&[Vec<Vec3
         if k + 1 < n {
             keys.push((t(k + 1), 0.0));
         }
-        let keys = keys
-            .into_iter()
-            .map(|(time, value)| Key { time, value, interp: Interp::Linear, in_tangent: 0.0, out_tangent: 0.0 })
-            .collect();
-        tracks.push(Some(Track::new(keys, Extrapolation::Hold).expect("sample times increase")));
+        tracks.push(Some(values::linear_track(keys).expect("sample times increase")));
     }
     debug_assert_eq!(base.len(), p0.len());
     let normals = match normals {

@@ -22,7 +22,7 @@ pub struct Materials {
     base: u32,
     list: Vec<Material>,
     by_key: HashMap<(String, bool), u32>,
-    textures: HashMap<(String, bool), Option<Arc<Texture>>>,
+    textures: HashMap<(String, bool, [TextureWrap; 2]), Option<Arc<Texture>>>,
 }
 
 /// A texture input: which file and how it is read.
@@ -44,8 +44,8 @@ enum Input {
     Other(String),
 }
 
-fn id_of(prim: &Prim, tcps: f64) -> Option<String> {
-    values::first(&prim.attribute("info:id"), tcps, "token", values::token_of).ok().flatten()
+fn id_of(prim: &Prim) -> Option<String> {
+    values::uniform(&prim.attribute("info:id"), "token", values::token_of).ok().flatten()
 }
 
 /// The prim and output an attribute connects to (`/Mat/Tex.outputs:rgb` → (prim, "rgb")).
@@ -92,12 +92,12 @@ impl Materials {
     }
 
     /// The surface shader of a material prim.
-    fn surface(stage: &Stage, material: &str, tcps: f64) -> Option<Prim> {
+    fn surface(stage: &Stage, material: &str) -> Option<Prim> {
         let m = stage.prim(material);
         if let Some((p, _)) = source(stage, &m, "outputs:surface") {
             return Some(p);
         }
-        m.children().ok()?.into_iter().find(|c| id_of(c, tcps).as_deref() == Some("UsdPreviewSurface"))
+        m.children().ok()?.into_iter().find(|c| id_of(c).as_deref() == Some("UsdPreviewSurface"))
     }
 
     /// The primvar names the material's texture readers ask for.
@@ -105,7 +105,7 @@ impl Materials {
         let m = stage.prim(material);
         let mut names = Vec::new();
         for c in m.children().unwrap_or_default() {
-            if id_of(&c, tcps).as_deref() == Some("UsdPrimvarReader_float2")
+            if id_of(&c).as_deref() == Some("UsdPrimvarReader_float2")
                 && let Ok(Some(v)) = values::first(&c.attribute("inputs:varname"), tcps, "token", values::token_of)
                 && !names.contains(&v)
             {
@@ -118,7 +118,7 @@ impl Materials {
     fn input(&self, stage: &Stage, shader: &Prim, name: &str, tcps: f64) -> Option<Input> {
         let full = format!("inputs:{name}");
         if let Some((src, out)) = source(stage, shader, &full) {
-            return Some(match id_of(&src, tcps).as_deref() {
+            return Some(match id_of(&src).as_deref() {
                 Some("UsdUVTexture") => Input::Texture(Box::new(self.tex_input(stage, &src, &out, tcps))),
                 other => Input::Other(other.unwrap_or("?").to_string()),
             });
@@ -151,7 +151,7 @@ impl Materials {
         // inputs:st ← UsdTransform2d ← primvar reader, or ← the reader directly.
         let mut transform = UvTransform::IDENTITY;
         if let Some((t2d, _)) = source(stage, tex, "inputs:st")
-            && id_of(&t2d, tcps).as_deref() == Some("UsdTransform2d")
+            && id_of(&t2d).as_deref() == Some("UsdTransform2d")
         {
             let v2 = |n: &str, d: Vec2| {
                 t2d.attribute(n)
@@ -196,21 +196,26 @@ impl Materials {
             "sRGB" => true,
             _ => srgb_default,
         };
-        let key = (t.file.clone(), srgb);
+        // Keyed by wrap mode too: a texture is shared (one decode, one copy of its texels)
+        // by every use with the same sampling.
+        let key = (t.file.clone(), srgb, t.wrap);
         if !self.textures.contains_key(&key) {
-            let loaded = match super::super::images::load_texture_asset(&self.file, &t.file, srgb) {
-                Ok(tex) => Some(Arc::new(tex)),
-                Err(e) => {
-                    warnings.push(format!("texture {}: {e}", t.file));
-                    None
-                }
+            let plain = self.textures.iter().find(|((f, s, _), _)| *f == t.file && *s == srgb).map(|(_, v)| v.clone());
+            let loaded = match plain {
+                Some(Some(tex)) => Some(Arc::new(Texture { wrap: t.wrap, ..(*tex).clone() })),
+                Some(None) => None,
+                None => match super::super::images::load_texture_asset(&self.file, &t.file, srgb) {
+                    Ok(tex) => Some(Arc::new(Texture { wrap: t.wrap, ..tex })),
+                    Err(e) => {
+                        warnings.push(format!("texture {}: {e}", t.file));
+                        None
+                    }
+                },
             };
             self.textures.insert(key.clone(), loaded);
         }
         let tex = self.textures[&key].clone()?;
-        let mut tex = (*tex).clone();
-        tex.wrap = t.wrap;
-        Some(TextureRef { texture: Arc::new(tex), tex_coord: 0, transform: t.transform })
+        Some(TextureRef { texture: tex, tex_coord: 0, transform: t.transform })
     }
 
     /// The scene index of the material at `path` (a default grey without one).
@@ -251,7 +256,7 @@ impl Materials {
             warnings.push(format!("material binding to <{path}>, which does not exist; a grey material is used"));
             return m;
         }
-        let Some(shader) = Self::surface(stage, path, tcps) else {
+        let Some(shader) = Self::surface(stage, path) else {
             warnings.push(format!("<{path}>: no UsdPreviewSurface; a grey material is used"));
             return m;
         };

@@ -38,28 +38,36 @@ impl<T: Clone> Sampled<T> {
     }
 }
 
-impl<T: Lerp> Sampled<T> {
+/// Keys of a linear track through `(time, value)` samples.
+fn linear_keys<T: Copy>(samples: impl IntoIterator<Item = (f64, T)>) -> Vec<Key<T>> {
+    samples
+        .into_iter()
+        .map(|(time, value)| Key { time, value, interp: Interp::Linear, in_tangent: value, out_tangent: value })
+        .collect()
+}
+
+/// A track through `(time, value)` samples, linear between them and held at the ends, as USD
+/// interpolates; `Err((key, why))` when the times do not increase.
+pub fn linear_track<T: Lerp + Copy>(samples: impl IntoIterator<Item = (f64, T)>) -> Result<Track<T>, (usize, String)> {
+    Track::new(linear_keys(samples), Extrapolation::Hold)
+}
+
+/// Rotation samples slerped along the shorter arc (USD's quaternion interpolation).
+pub fn slerp_track(samples: impl IntoIterator<Item = (f64, DQuat)>) -> Result<RotationTrack, (usize, String)> {
+    RotationTrack::new(linear_keys(samples), RotationMode::Slerp, Extrapolation::Hold)
+}
+
+impl<T: Lerp + Copy> Sampled<T> {
     /// A linear track through the samples (ends held).
     pub fn track(&self) -> Track<T> {
-        let keys = self
-            .samples
-            .iter()
-            .map(|&(time, value)| Key { time, value, interp: Interp::Linear, in_tangent: value, out_tangent: value })
-            .collect();
-        Track::new(keys, Extrapolation::Hold).expect("sample times increase strictly")
+        linear_track(self.samples.iter().copied()).expect("sample times increase strictly")
     }
 }
 
 impl Sampled<DQuat> {
     /// A slerp track through the samples along the shorter arc, as USD interpolates.
     pub fn rotation_track(&self, attr: &Attribute) -> Result<RotationTrack, Problem> {
-        let keys = self
-            .samples
-            .iter()
-            .map(|&(time, value)| Key { time, value, interp: Interp::Linear, in_tangent: value, out_tangent: value })
-            .collect();
-        RotationTrack::new(keys, RotationMode::Slerp, Extrapolation::Hold)
-            .map_err(|(i, m)| Problem::at(attr, format!("sample {i}: {m}")))
+        slerp_track(self.samples.iter().copied()).map_err(|(i, m)| Problem::at(attr, format!("sample {i}: {m}")))
     }
 }
 
@@ -78,14 +86,14 @@ pub fn read<T>(
     let default = attr.get::<Value>().map_err(|e| err(&e))?;
     // A default in a stronger layer beats samples in a weaker one (an instance's own
     // default over its reference's animation). openusd's composed samples do not say which
-    // layer they came from; its resolved value does: if the value at the first and the
-    // last sample time is the default and not those samples, the default wins.
+    // layer they came from; its resolved value does: if the value at the first
+    // sample time whose sample differs from the default is the default, the default wins
+    // (a cyclic animation's first and last samples may both equal the default).
     let samples = match (samples, &default) {
         (Some(ts), Some(d)) if !ts.is_empty() => {
             let at = |t: f64| attr.get_at::<Value>(openusd::usd::TimeCode::new(t)).ok().flatten();
-            let (first, last) = (&ts[0], &ts[ts.len() - 1]);
-            let default_wins = [first, last].iter().all(|(t, _)| at(*t).as_ref() == Some(d))
-                && ts.iter().any(|(_, v)| conv(v).is_some() && v != d);
+            let differing = ts.iter().find(|(_, v)| conv(v).is_some() && v != d);
+            let default_wins = differing.is_some_and(|(t, _)| at(*t).as_ref() == Some(d));
             if default_wins { None } else { Some(ts) }
         }
         (s, _) => s,
@@ -122,6 +130,17 @@ pub fn first<T: Clone>(
     conv: impl Fn(&Value) -> Option<T>,
 ) -> Result<Option<T>, Problem> {
     Ok(read(attr, tcps, expected, conv)?.map(|s| s.first().clone()))
+}
+
+/// The default of a `uniform` attribute (the schema says it has no time samples: `info:id`,
+/// `purpose`, `xformOpOrder`), read with one composed lookup instead of `first`'s two or three.
+pub fn uniform<T>(attr: &Attribute, expected: &str, conv: impl Fn(&Value) -> Option<T>) -> Result<Option<T>, Problem> {
+    match attr.get::<Value>().map_err(|e| Problem::at(attr, format!("{e:#}")))? {
+        None | Some(Value::ValueBlock) | Some(Value::None) => Ok(None),
+        Some(v) => {
+            conv(&v).map(Some).ok_or_else(|| Problem::at(attr, format!("expected {expected}, found {}", kind(&v))))
+        }
+    }
 }
 
 /// A short name of a value's type, for messages.

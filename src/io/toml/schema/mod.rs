@@ -30,6 +30,9 @@ pub struct SceneFile {
     /// glTF 2.0 instances (`.glb` / `.gltf`): nodes, skinned and morphing meshes, clips.
     #[serde(default)]
     pub gltf: Vec<GltfSpec>,
+    /// USD stages (`.usd`, `.usda`, `.usdc`, `.usdz`): prims, skeletons, instancers, lights.
+    #[serde(default)]
+    pub usd: Vec<UsdSpec>,
     /// Skeletons over `[[node]]`s that skin a `[[mesh]]` with automatic weights.
     #[serde(default)]
     pub rig: Vec<RigSpec>,
@@ -539,6 +542,39 @@ pub struct GltfSpec {
     pub tracks: Vec<TrackSpec>,
 }
 
+/// `[[usd]]`: a USD stage placed in the scene. Its prims become nodes named
+/// `<name>/<prim path>` (`<name>` the stage root); its lights join the scene's; its cameras are not used (the scene's
+/// `[camera]` is; `bake shot.usdc` renders through the stage's own camera).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UsdSpec {
+    /// Instance name (default: the file stem); prefixes its nodes, materials and objects.
+    pub name: Option<String>,
+    /// `.usd`, `.usda`, `.usdc` or `.usdz`, relative to the scene file.
+    pub file: String,
+    /// Placement of the whole stage (after its `metersPerUnit` and `upAxis` are applied).
+    #[serde(default)]
+    pub transform: TransformSpec,
+    /// A `[[node]]` the stage rides on.
+    pub node: Option<String>,
+    /// Scene time (seconds) at which the stage's time code 0 plays.
+    #[serde(default)]
+    pub time_offset: f64,
+    /// Stage seconds per scene second.
+    #[serde(default = "one")]
+    pub speed: f64,
+    /// Outside the stage's start..end time codes: "hold" (default: each attribute holds its
+    /// first and last samples, as USD does), "loop" or "ping-pong" over start..end.
+    #[serde(rename = "loop")]
+    pub loop_mode: Option<ExtrapolationSpec>,
+    /// Import the stage's lights (default true); a dome light becomes the environment
+    /// unless the scene has an `[environment]` table.
+    #[serde(default = "yes")]
+    pub lights: bool,
+    /// A scene material for every mesh instead of the stage's.
+    pub material: Option<String>,
+}
+
 /// `[[rig]]`: skins an OBJ `[[mesh]]` to a chain of `[[node]]`s with automatic weights.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -611,6 +647,7 @@ pub const TOP_LEVEL_KEYS: &[&str] = &[
     "instance",
     "node",
     "gltf",
+    "usd",
     "rig",
     "ik",
     "environment",
@@ -630,6 +667,7 @@ macro_rules! into_model {
     };
 }
 into_model!(FormatSpec => crate::model::ImageFormat { Png, Exr });
+into_model!(ExtrapolationSpec => crate::anim::Extrapolation { Hold, Loop, PingPong });
 into_model!(ExrPrecisionSpec => crate::model::ExrPrecision { F32, F16 });
 into_model!(ToneMapSpec => crate::model::ToneMap { Clamp, Aces });
 into_model!(AovSpec => crate::model::Aov { Albedo, Normal, Depth, Position, ObjectId, MaterialId, Alpha, Motion, Samples, Denoise });
