@@ -5,6 +5,7 @@ use clap::Parser;
 fn main() {
     keep_freed_memory();
     die_quietly_on_a_closed_pipe();
+    bake::io::guard::install_panic_hook();
     let cli = match bake::cli::Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {

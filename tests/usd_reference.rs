@@ -372,14 +372,23 @@ fn cameras_match_usd_core() {
 
 #[test]
 fn malformed_files_exit_2_naming_the_file() {
-    for f in ["handmade/malformed_syntax.usda", "handmade/malformed_truncated.usdc"] {
+    // The last two: what the usd_loader fuzz target found (openusd sizes an array by a count
+    // read from the file, and indexes its token table by an index read from it, and panics);
+    // an error like the others, no panic message.
+    for f in [
+        "handmade/malformed_syntax.usda",
+        "handmade/malformed_truncated.usdc",
+        "../fuzz/capacity_overflow.usdc",
+        "../fuzz/token_index_in_metadata.usdc",
+    ] {
         let dir = tempfile::tempdir().unwrap();
         let path = data().join("assets").join(f);
         let out = bake(dir.path(), &[path.to_str().unwrap(), "--no-render", "--export-geometry", "g/{mesh}.ply"]);
         assert_eq!(out.status.code(), Some(2), "{f}: {}", stderr(&out));
         let err = stderr(&out);
         assert!(err.contains(Path::new(f).file_name().unwrap().to_str().unwrap()), "{f}: {err}");
-        assert!(!err.contains("panicked"), "{f}: {err}");
+        assert!(!err.contains("panicked") && !err.contains("backtrace"), "{f}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{f}: one located error: {err}");
     }
 }
 
@@ -459,4 +468,32 @@ fn a_toml_scene_places_and_retimes_a_usd_stage() {
         let apart = a.iter().zip(&c).map(|(p, q)| (*q - *p - shift).abs().max_element()).fold(0.0, f32::max);
         assert!(apart > 1e-2, "time {k}: the copies should be at different poses");
     }
+}
+
+/// Found by the usd_loader fuzz target: a `.usdc` whose TOKENS section declares an
+/// uncompressed size of 7.9e18 bytes. openusd 0.6 allocates that size before checking it
+/// against the file, and a failed allocation aborts the process (it cannot be caught as a
+/// panic can); `io/usd/crate_check.rs` refuses the header first.
+#[test]
+fn a_usdc_declaring_more_memory_than_exists_exits_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = data().join("fuzz/alloc_from_token_count.usdc");
+    let out = bake(dir.path(), &[path.to_str().unwrap(), "--no-render"]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let err = stderr(&out);
+    assert!(err.contains("alloc_from_token_count.usdc") && err.contains("section TOKENS"), "{err}");
+}
+
+/// Also found by the fuzz target, and not yet handled: an array value (read when its field
+/// is asked for, long after the headers) whose count asks for 1.1e15 bytes. openusd 0.6's
+/// `read_vec` allocates the count before reading; the failed allocation aborts. Checking it
+/// from outside means decoding every field's value representation; the fix belongs in the
+/// crate's reader (a count larger than the bytes left is an error).
+#[test]
+#[ignore = "known defect: openusd 0.6 aborts on an array count larger than memory (usdc/reader.rs read_vec); needs a bounds check in the crate"]
+fn a_usdc_array_larger_than_memory_exits_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = data().join("fuzz/alloc_from_array_count.usdc");
+    let out = bake(dir.path(), &[path.to_str().unwrap(), "--no-render"]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
 }

@@ -12,6 +12,7 @@
 pub(crate) mod default_scene;
 mod error;
 pub mod gltf;
+pub mod guard;
 pub(crate) mod images;
 pub(crate) mod obj;
 pub mod points;

@@ -130,7 +130,7 @@ pub fn import(
 ) -> Result<Imported, GltfError> {
     // The gltf crate reads with bounds-checked slices; this guard is for what it may still
     // miss: a malformed file must be an error, never a crash of the whole bake.
-    std::panic::catch_unwind(|| {
+    crate::io::guard::guarded(|| {
         let (doc, buffers, images) = gltf::import(path)?;
         build(&doc, &buffers, &images, opts, node_base, material_base)
     })

@@ -14,6 +14,7 @@
 //! no line or column for a text file's syntax errors, so those name the file and the parser's
 //! message.
 
+mod crate_check;
 mod instancer;
 mod lux;
 mod mesh;
@@ -112,43 +113,60 @@ pub fn import(path: &Path, node_base: usize, material_base: u32) -> Result<Impor
     if !path.is_file() {
         return Err(fail("cannot read USD file: no such file".into()));
     }
-    // The crate's parsers index into what they read; a file that trips one must not take
-    // the process down with it.
-    let opened = std::panic::catch_unwind(|| Stage::open(name));
-    let stage = match opened {
-        Ok(Ok(s)) => s,
-        Ok(Err(e)) => return Err(fail(format!("cannot read USD: {e:#}"))),
-        Err(_) => return Err(fail("cannot read USD: the file is malformed (the parser gave up)".into())),
-    };
-    let mut r = Reader::new(&stage, path, node_base, material_base);
-    let walked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| r.read_stage()));
-    match walked {
-        Ok(Ok(())) => {}
-        Ok(Err(p)) => return Err(fail(p.0)),
-        Err(_) => return Err(fail("cannot read USD: the file is malformed (the reader gave up)".into())),
+    // openusd allocates what a crate file's headers declare: check them first (an allocation
+    // failure aborts; it cannot be caught).
+    if let Some(bytes) = root_crate_bytes(path) {
+        crate_check::check(&bytes).map_err(|e| fail(format!("cannot read USD: the file is malformed: {e}")))?;
     }
-    let tcps = r.tcps;
-    let (start, end) = if stage.has_authored_time_code_range() {
-        (stage.start_time_code() / tcps, stage.end_time_code() / tcps)
-    } else {
-        (0.0, 0.0)
-    };
-    for e in stage.composition_errors() {
-        r.warnings.push(format!("composition: {e}"));
+    // The crate's parsers index into what they read, when opening and on every field read
+    // after: everything that touches the stage runs guarded, so a file that trips one is an
+    // error, not the end of the process.
+    let read = crate::io::guard::guarded(|| -> Result<Imported, String> {
+        let stage = Stage::open(name).map_err(|e| format!("cannot read USD: {e:#}"))?;
+        let mut r = Reader::new(&stage, path, node_base, material_base);
+        r.read_stage().map_err(|p| p.0)?;
+        let tcps = r.tcps;
+        let (start, end) = if stage.has_authored_time_code_range() {
+            (stage.start_time_code() / tcps, stage.end_time_code() / tcps)
+        } else {
+            (0.0, 0.0)
+        };
+        for e in stage.composition_errors() {
+            r.warnings.push(format!("composition: {e}"));
+        }
+        Ok(Imported {
+            nodes: r.nodes,
+            materials: r.materials.finish(),
+            objects: r.objects,
+            lights: r.lights,
+            camera: r.camera,
+            environment: r.environment,
+            warnings: r.warnings,
+            start,
+            end,
+            fps: stage.frames_per_second(),
+        })
+    });
+    match read {
+        Ok(imported) => imported.map_err(fail),
+        Err(why) => Err(fail(format!("cannot read USD: the file is malformed (the reader gave up: {why})"))),
     }
-    let materials = r.materials.finish();
-    Ok(Imported {
-        nodes: r.nodes,
-        materials,
-        objects: r.objects,
-        lights: r.lights,
-        camera: r.camera,
-        environment: r.environment,
-        warnings: r.warnings,
-        start,
-        end,
-        fps: stage.frames_per_second(),
-    })
+}
+
+/// The bytes of the stage's root layer when it is a crate (`.usdc`) file: the file itself, or
+/// a `.usdz`'s first entry (the package's root layer, by the usdz rules).
+fn root_crate_bytes(path: &Path) -> Option<Vec<u8>> {
+    let file = std::fs::File::open(path).ok()?;
+    let mut head = [0u8; 8];
+    std::io::Read::read_exact(&mut &file, &mut head).ok()?;
+    if crate_check::is_crate(&head) {
+        return std::fs::read(path).ok();
+    }
+    let mut zip = zip::ZipArchive::new(file).ok()?;
+    let mut first = zip.by_index(0).ok()?;
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(&mut first, &mut bytes).ok()?;
+    crate_check::is_crate(&bytes).then_some(bytes)
 }
 
 fn type_of(prim: &Prim) -> String {
