@@ -2,8 +2,8 @@
 //! of every mesh and every point-instancer instance at every reference time, and camera
 //! matrices and intrinsics, through the real command (`bake FILE --no-render --times ...
 //! --export-geometry / --export-cameras`). References and tolerances:
-//! tests/data/usd/refs/README.md (copied from ../shared/references/usd), stages from
-//! ../shared/assets/usd. The references are in stage units and axes; bake's output is in
+//! tests/data/usd/refs/README.md (copied from the shared references/usd beside the repository), stages from
+//! the shared assets/usd (copied to tests/data/usd/assets). The references are in stage units and axes; bake's output is in
 //! metres, +Y up: a reference point maps by `mpu · p`, and for a Z-up stage
 //! `(x, y, z) → (x, z, −y)` (that README's "Conventions").
 
