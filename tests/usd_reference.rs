@@ -372,9 +372,9 @@ fn cameras_match_usd_core() {
 
 #[test]
 fn malformed_files_exit_2_naming_the_file() {
-    // The last two: what the usd_loader fuzz target found (openusd sizes an array by a count
-    // read from the file, and indexes its token table by an index read from it, and panics);
-    // an error like the others, no panic message.
+    // The last two: what the usd_loader fuzz target found (time samples whose count runs past
+    // the file, which openusd 0.6 allocated before reading; a token index read from the file
+    // that openusd indexes with, and panics); an error like the others, no panic message.
     for f in [
         "handmade/malformed_syntax.usda",
         "handmade/malformed_truncated.usdc",
@@ -383,7 +383,8 @@ fn malformed_files_exit_2_naming_the_file() {
     ] {
         let dir = tempfile::tempdir().unwrap();
         let path = data().join("assets").join(f);
-        let out = bake(dir.path(), &[path.to_str().unwrap(), "--no-render", "--export-geometry", "g/{mesh}.ply"]);
+        let out =
+            bake(dir.path(), &[path.to_str().unwrap(), "--no-render", "--export-geometry", "g/{mesh}_{frame}.ply"]);
         assert_eq!(out.status.code(), Some(2), "{f}: {}", stderr(&out));
         let err = stderr(&out);
         assert!(err.contains(Path::new(f).file_name().unwrap().to_str().unwrap()), "{f}: {err}");
@@ -471,29 +472,30 @@ fn a_toml_scene_places_and_retimes_a_usd_stage() {
 }
 
 /// Found by the usd_loader fuzz target: a `.usdc` whose TOKENS section declares an
-/// uncompressed size of 7.9e18 bytes. openusd 0.6 allocates that size before checking it
+/// uncompressed size of 7.9e18 bytes. openusd 0.6 allocated that size before checking it
 /// against the file, and a failed allocation aborts the process (it cannot be caught as a
 /// panic can); `io/usd/crate_check.rs` refuses the header first.
 #[test]
 fn a_usdc_declaring_more_memory_than_exists_exits_2() {
     let dir = tempfile::tempdir().unwrap();
     let path = data().join("fuzz/alloc_from_token_count.usdc");
-    let out = bake(dir.path(), &[path.to_str().unwrap(), "--no-render"]);
+    let out = bake(dir.path(), &[path.to_str().unwrap(), "--no-render", "--export-geometry", "g/{mesh}_{frame}.ply"]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     let err = stderr(&out);
     assert!(err.contains("alloc_from_token_count.usdc") && err.contains("section TOKENS"), "{err}");
 }
 
-/// Also found by the fuzz target, and not yet handled: an array value (read when its field
-/// is asked for, long after the headers) whose count asks for 1.1e15 bytes. openusd 0.6's
-/// `read_vec` allocates the count before reading; the failed allocation aborts. Checking it
-/// from outside means decoding every field's value representation; the fix belongs in the
-/// crate's reader (a count larger than the bytes left is an error).
+/// Also found by the fuzz target: a relationship's target list (read when it is asked for,
+/// long after the headers) whose count asks for 1.1e15 bytes. The vendored openusd's
+/// `read_vec` grows as elements arrive instead of allocating the count
+/// (vendor/openusd/PATCHES.md), so the short read is an error naming the relationship.
 #[test]
-#[ignore = "known defect: openusd 0.6 aborts on an array count larger than memory (usdc/reader.rs read_vec); needs a bounds check in the crate"]
 fn a_usdc_array_larger_than_memory_exits_2() {
     let dir = tempfile::tempdir().unwrap();
     let path = data().join("fuzz/alloc_from_array_count.usdc");
-    let out = bake(dir.path(), &[path.to_str().unwrap(), "--no-render"]);
+    let out = bake(dir.path(), &[path.to_str().unwrap(), "--no-render", "--export-geometry", "g/{mesh}_{frame}.ply"]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let err = stderr(&out);
+    assert!(err.contains("alloc_from_array_count.usdc") && err.contains("</root/All/All.material:binding>"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
 }

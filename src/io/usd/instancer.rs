@@ -25,8 +25,7 @@ fn linear<T: crate::anim::track::Lerp + Copy>(k: Vec<(f64, T)>) -> Track<T> {
 
 pub fn read(r: &mut Reader, prim: &Prim, node: usize, binding: Option<&str>) -> Result<(), Problem> {
     let t = r.tcps;
-    let protos: Vec<String> =
-        prim.relationship("prototypes").targets().unwrap_or_default().iter().map(|p| p.to_string()).collect();
+    let protos = values::targets(prim, "prototypes")?;
     let indices = values::read(&prim.attribute("protoIndices"), t, "int[]", values::ints_of)?
         .ok_or_else(|| Problem::prim(prim, "a PointInstancer without protoIndices"))?;
     if indices.is_animated() && indices.samples.iter().any(|(_, v)| v != indices.first()) {

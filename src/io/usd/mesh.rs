@@ -200,9 +200,9 @@ pub fn read(prim: &Prim, tcps: f64, uv_names: &[String]) -> Result<MeshData, Pro
             continue;
         }
         let ix = values::first(&child.attribute("indices"), tcps, "int[]", values::ints_of)?.unwrap_or_default();
-        let binding = child.relationship("material:binding").targets().unwrap_or_default();
+        let binding = values::targets(&child, "material:binding")?;
         let g = groups.len();
-        groups.push(Some((child.path().to_string(), binding.iter().map(|p| p.to_string()).collect())));
+        groups.push(Some((child.path().to_string(), binding)));
         for f in ix {
             match usize::try_from(f).ok().filter(|&f| f < faces) {
                 Some(f) => group_of[f] = g,

@@ -211,7 +211,7 @@ impl<'s> Reader<'s> {
 
     fn read_stage(&mut self) -> Result<(), Problem> {
         let top = self.stage.prim("/");
-        for child in top.children().map_err(|e| Problem(format!("{e:#}")))? {
+        for child in top.children().map_err(|e| Problem::unreadable("/", &format_args!("{e:#}")))? {
             self.walk(&child, self.root, Inherited::default())?;
         }
         let pending = std::mem::take(&mut self.pending);
@@ -219,27 +219,28 @@ impl<'s> Reader<'s> {
     }
 
     /// Whether traversal goes into `prim`: active, defined, not a class, not invisible.
-    fn drawn(&self, prim: &Prim) -> bool {
+    /// A visibility or purpose of the wrong type counts as unauthored, as usd-core reads it.
+    fn drawn(&self, prim: &Prim) -> Result<bool, Problem> {
         let ok = prim.is_active().unwrap_or(false)
             && prim.is_defined().unwrap_or(false)
             && !prim.is_abstract().unwrap_or(true);
         if !ok {
-            return false;
+            return Ok(false);
         }
-        let vis = values::first(&prim.attribute("visibility"), self.tcps, "token", values::token_of).ok().flatten();
-        let purpose = values::uniform(&prim.attribute("purpose"), "token", values::token_of).ok().flatten();
-        vis.as_deref() != Some("invisible") && !matches!(purpose.as_deref(), Some("guide") | Some("proxy"))
+        let vis = values::lenient(values::first(&prim.attribute("visibility"), self.tcps, "token", values::token_of))?;
+        let purpose = values::lenient(values::uniform(&prim.attribute("purpose"), "token", values::token_of))?;
+        Ok(vis.as_deref() != Some("invisible") && !matches!(purpose.as_deref(), Some("guide") | Some("proxy")))
     }
 
     /// Reads `prim` and its subtree under node `parent` (a scene index); `binding` is the
     /// material bound on an ancestor.
     fn walk(&mut self, prim: &Prim, parent: usize, inherited: Inherited) -> Result<(), Problem> {
-        if !self.drawn(prim) {
+        if !self.drawn(prim)? {
             return Ok(());
         }
         let ty = type_of(prim);
-        let rel = |name: &str| prim.relationship(name).targets().ok().and_then(|t| t.first().map(|p| p.to_string()));
-        let (own, own_skel, own_anim) = (rel("material:binding"), rel("skel:skeleton"), rel("skel:animationSource"));
+        let rel = |name: &str| values::first_target(prim, name);
+        let (own, own_skel, own_anim) = (rel("material:binding")?, rel("skel:skeleton")?, rel("skel:animationSource")?);
         let inherited = Inherited {
             material: own.as_deref().or(inherited.material),
             skeleton: own_skel.as_deref().or(inherited.skeleton),
@@ -254,8 +255,11 @@ impl<'s> Reader<'s> {
             "Mesh" => {
                 let first = self.objects.len();
                 self.place_mesh(prim, node, binding)?;
-                let skinned =
-                    prim.attribute("primvars:skel:jointIndices").get::<openusd::sdf::Value>().ok().flatten().is_some();
+                let joint_indices = prim.attribute("primvars:skel:jointIndices");
+                let skinned = joint_indices
+                    .get::<openusd::sdf::Value>()
+                    .map_err(|e| Problem::unreadable(joint_indices.path(), &format_args!("{e:#}")))?
+                    .is_some();
                 if let (Some(skeleton), true, true) = (inherited.skeleton, skinned, self.objects.len() > first) {
                     self.pending.push(skel::Pending {
                         objects: first..self.objects.len(),
@@ -390,11 +394,13 @@ impl<'s> Reader<'s> {
         let uv_names = binding.map(|b| self.materials.uv_names(self.stage, b, self.tcps)).unwrap_or_default();
         let data = match mesh::read(prim, self.tcps, &uv_names) {
             Ok(d) => d,
-            // A broken mesh is skipped, the rest of the stage still loads.
-            Err(p) => {
+            // A broken mesh is skipped, the rest of the stage still loads; a corrupt file is
+            // an error.
+            Err(p) if p.1 == values::Unreadable(false) => {
                 self.warnings.push(format!("{} (mesh skipped)", p.0));
                 return Ok(None);
             }
+            Err(p) => return Err(p),
         };
         self.warnings.extend(data.warnings.iter().cloned());
         let split_from = (!data.split_from.is_empty()).then(|| Arc::new(data.split_from.clone()));

@@ -73,7 +73,7 @@ pub fn skeleton(r: &mut Reader, prim: &Prim, node: usize, anim_source: Option<&s
     let bind = mats("bindTransforms")?.unwrap_or_else(|| vec![DMat4::IDENTITY; n]);
     let rest = mats("restTransforms")?;
     // The animation: own `skel:animationSource`, else the one inherited from the SkelRoot.
-    let own = prim.relationship("skel:animationSource").targets().ok().and_then(|t| t.first().map(|p| p.to_string()));
+    let own = values::first_target(prim, "skel:animationSource")?;
     let anim_path = own.as_deref().or(anim_source).map(str::to_string);
     let anim = anim_path.as_ref().map(|p| r.stage.prim(p.as_str())).filter(|a| a.is_valid().unwrap_or(false));
     let (mut tr, mut rot, mut sc, mut anim_joints) = (None, None, None, Vec::new());
@@ -265,7 +265,7 @@ fn bind(
     // Blend shapes, dense over the vertices (copies follow their points).
     let names =
         values::first(&prim.attribute("skel:blendShapes"), t, "token[]", values::tokens_of)?.unwrap_or_default();
-    let targets = prim.relationship("skel:blendShapeTargets").targets().unwrap_or_default();
+    let targets = values::targets(prim, "skel:blendShapeTargets")?;
     let mut morph = None;
     let mut mw = None;
     if !names.is_empty() {

@@ -10,16 +10,26 @@ use openusd::usd::{Attribute, Prim};
 
 use crate::anim::track::{Extrapolation, Interp, Key, Lerp, RotationMode, RotationTrack, Track};
 
-/// A located problem: the prim (and attribute) and what was wrong.
+/// A located problem: the prim (and attribute) and what was wrong. `unreadable` marks a value
+/// the reader could not decode (a corrupt file), which no caller may skip over as it may skip
+/// a mesh whose data is merely inconsistent.
 #[derive(Debug, Clone)]
-pub struct Problem(pub String);
+pub struct Problem(pub String, pub Unreadable);
+
+/// Whether a [`Problem`] is a value that could not be decoded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Unreadable(pub bool);
 
 impl Problem {
     pub fn at(attr: &Attribute, what: impl std::fmt::Display) -> Problem {
-        Problem(format!("<{}>: {what}", attr.path()))
+        Problem(format!("<{}>: {what}", attr.path()), Unreadable(false))
     }
     pub fn prim(prim: &Prim, what: impl std::fmt::Display) -> Problem {
-        Problem(format!("<{}>: {what}", prim.path()))
+        Problem(format!("<{}>: {what}", prim.path()), Unreadable(false))
+    }
+    /// A value at `path` that the reader failed to decode.
+    pub fn unreadable(path: impl std::fmt::Display, e: &dyn std::fmt::Display) -> Problem {
+        Problem(format!("<{path}>: {e:#}"), Unreadable(true))
     }
 }
 
@@ -71,6 +81,30 @@ impl Sampled<DQuat> {
     }
 }
 
+/// The targets of relationship `name` on `prim` (empty when none are authored); a value the
+/// reader cannot decode is a located problem, not an absent binding.
+pub fn targets(prim: &Prim, name: &str) -> Result<Vec<String>, Problem> {
+    let rel = prim.relationship(name);
+    rel.targets()
+        .map(|t| t.iter().map(|p| p.to_string()).collect())
+        .map_err(|e| Problem::unreadable(rel.path(), &format_args!("{e:#}")))
+}
+
+/// The first target of relationship `name` on `prim`, if any.
+pub fn first_target(prim: &Prim, name: &str) -> Result<Option<String>, Problem> {
+    Ok(targets(prim, name)?.into_iter().next())
+}
+
+/// `read`'s result with a value of the wrong type taken as unauthored; a value that cannot
+/// be decoded stays an error.
+pub fn lenient<T>(read: Result<Option<T>, Problem>) -> Result<Option<T>, Problem> {
+    match read {
+        Err(p) if p.1 == Unreadable(true) => Err(p),
+        Err(_) => Ok(None),
+        ok => ok,
+    }
+}
+
 /// Reads `attr` at every authored time (`tcps` time codes per second), converting each value
 /// with `conv`; `None` when nothing is authored (or the value is blocked).
 pub fn read<T>(
@@ -81,7 +115,7 @@ pub fn read<T>(
 ) -> Result<Option<Sampled<T>>, Problem> {
     let convert =
         |v: &Value| conv(v).ok_or_else(|| Problem::at(attr, format!("expected {expected}, found {}", kind(v))));
-    let err = |e: &dyn std::fmt::Display| Problem::at(attr, format!("{e:#}"));
+    let err = |e: &dyn std::fmt::Display| Problem::unreadable(attr.path(), &format_args!("{e:#}"));
     let samples = attr.time_samples().map_err(|e| err(&e))?;
     let default = attr.get::<Value>().map_err(|e| err(&e))?;
     // A default in a stronger layer beats samples in a weaker one (an instance's own
@@ -135,7 +169,7 @@ pub fn first<T: Clone>(
 /// The default of a `uniform` attribute (the schema says it has no time samples: `info:id`,
 /// `purpose`, `xformOpOrder`), read with one composed lookup instead of `first`'s two or three.
 pub fn uniform<T>(attr: &Attribute, expected: &str, conv: impl Fn(&Value) -> Option<T>) -> Result<Option<T>, Problem> {
-    match attr.get::<Value>().map_err(|e| Problem::at(attr, format!("{e:#}")))? {
+    match attr.get::<Value>().map_err(|e| Problem::unreadable(attr.path(), &format_args!("{e:#}")))? {
         None | Some(Value::ValueBlock) | Some(Value::None) => Ok(None),
         Some(v) => {
             conv(&v).map(Some).ok_or_else(|| Problem::at(attr, format!("expected {expected}, found {}", kind(&v))))
