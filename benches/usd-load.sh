@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Loading a USD stage against loading the same model from glTF, in one run: Blender 5.3's
 # USD exports of the shared glTF models (tests/data/usd/assets/blender) beside the glTF files
-# they were exported from. `bake bench memory --json`'s `load_s` (parse, meshes, materials,
-# textures decoded; not the world or the trees), each file's best of ROUNDS alternating rounds
-# (the machine is shared: compare the ratios). Blender's .usdz export downscales textures
+# they were exported from, all loaded by one `bake bench load` process (parse, meshes,
+# materials, textures decoded; not the world or the trees), ROUNDS rounds with the files in
+# turn: the first load of each (what a one-off `bake FILE` pays) and the best of all (the
+# steady state). The machine is shared: compare the ratios. Blender's .usdz export downscales textures
 # (WaterBottle's four 2048² maps arrive as 512²), so that row is not like for like; the
 # texture bytes column says so.
 #
@@ -12,7 +13,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q
 bin=$PWD/target/release/bake
-rounds=${ROUNDS:-7}
+rounds=${ROUNDS:-50}
 table=benches/results/usd-load-$(date +%F).md
 usd=tests/data/usd/assets/blender
 pbr=../shared/assets/gltf-pbr
@@ -26,26 +27,38 @@ pairs=(
     "$usd/TextureTransformTest/TextureTransformTest.usdc $pbr/TextureTransformTest/TextureTransformTest.gltf"
     "$usd/EmissiveStrengthTest/EmissiveStrengthTest.usdc $pbr/EmissiveStrengthTest/EmissiveStrengthTest.glb"
 )
-load() { "$bin" bench memory --json "$1" 2>/dev/null | python3 -c "import json,sys; print(json.load(sys.stdin)['load_s'])"; }
 tris() { "$bin" bench memory --json "$1" 2>/dev/null | python3 -c "import json,sys; d=json.load(sys.stdin); print(d['triangles'], round(d['texture_bytes'] / 2**20, 1))"; }
+files=()
+for pair in "${pairs[@]}"; do
+    read -r u g <<<"$pair"
+    files+=("$u" "$g")
+done
+report=$(mktemp)
+trap 'rm -f "$report"' EXIT
+# One unmeasured load of everything first: the process's own start-up (thread pool, page
+# faults on the binary) is not the first file's.
+"$bin" bench load --rounds 1 "${files[@]}" >/dev/null
+"$bin" bench load --rounds "$rounds" --json "${files[@]}" >"$report"
 {
     echo "# USD against glTF loading, $(date +%F) at $(git rev-parse --short HEAD)"
     echo
-    echo "\`bash benches/usd-load.sh\`: \`bake bench memory\`'s load time, best of $rounds alternating rounds, $(nproc) cores."
+    echo "\`bash benches/usd-load.sh\`: one \`bake bench load --rounds $rounds\` over all files in turn, $(nproc) cores; ms."
     echo
-    echo "| model | USD file | triangles (USD / glTF) | texture MB (USD / glTF) | USD load ms | glTF load ms | USD / glTF |"
-    echo "|---|---|---:|---:|---:|---:|---:|"
+    echo "| model | USD file | triangles (USD / glTF) | texture MB (USD / glTF) | USD first | glTF first | first ratio | USD best | glTF best | best ratio |"
+    echo "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"
 } >"$table"
 for pair in "${pairs[@]}"; do
     read -r u g <<<"$pair"
-    bu=1e9 bg=1e9
-    for _ in $(seq "$rounds"); do
-        bu=$(python3 -c "print(min($bu, $(load "$u")))")
-        bg=$(python3 -c "print(min($bg, $(load "$g")))")
-    done
     name=$(basename "$(dirname "$u")")
     read -r tu mu <<<"$(tris "$u")"
     read -r tg mg <<<"$(tris "$g")"
-    python3 -c "print(f'| $name | $(basename "$u") | $tu / $tg | $mu / $mg | {$bu*1e3:.2f} | {$bg*1e3:.2f} | {$bu/$bg:.2f}x |')" >>"$table"
+    python3 - "$report" "$u" "$g" "$name" "$tu / $tg" "$mu / $mg" >>"$table" <<'PY'
+import json, os, sys
+report, u, g, name, tris, mb = sys.argv[1:]
+by = {s["scene"]: s for s in json.load(open(report))["scenes"]}
+a, b = by[u], by[g]
+print(f"| {name} | {os.path.basename(u)} | {tris} | {mb} | {a['first_s']*1e3:.2f} | {b['first_s']*1e3:.2f} | "
+      f"{a['first_s']/b['first_s']:.2f}x | {a['best_s']*1e3:.3f} | {b['best_s']*1e3:.3f} | {a['best_s']/b['best_s']:.2f}x |")
+PY
 done
 cat "$table"

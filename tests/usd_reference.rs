@@ -471,6 +471,37 @@ fn a_toml_scene_places_and_retimes_a_usd_stage() {
     }
 }
 
+/// Nesting is file data: dictionaries 100,000 deep overflowed the stack of openusd 0.6's
+/// recursive-descent `.usda` parser (an abort); the vendored parser stops at 256 open blocks
+/// (vendor/openusd/PATCHES.md), while a prim hierarchy 200 deep still loads.
+#[test]
+fn deeply_nested_usda_is_an_error_not_a_stack_overflow() {
+    let dir = tempfile::tempdir().unwrap();
+    let n = 100_000;
+    let dict = format!("{}{{}}{}", "{ dictionary a = ".repeat(n), " }".repeat(n));
+    std::fs::write(dir.path().join("deep.usda"), format!("#usda 1.0\n(\n    customLayerData = {dict}\n)\n")).unwrap();
+    let out = bake(dir.path(), &["deep.usda", "--no-render", "--export-transforms", "t.json"]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("nested deeper than 256"), "{}", stderr(&out));
+
+    let depth = 200;
+    let mut tall = String::from("#usda 1.0\n");
+    for i in 0..depth {
+        tall += &format!(
+            "def Xform \"P{i}\" {{\n double3 xformOp:translate = (0, 1, 0)\n uniform token[] xformOpOrder = [\"xformOp:translate\"]\n"
+        );
+    }
+    tall += "def Mesh \"M\" { int[] faceVertexCounts = [3]\n int[] faceVertexIndices = [0, 1, 2]\n point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)] }\n";
+    tall += &"}\n".repeat(depth);
+    std::fs::write(dir.path().join("tall.usda"), tall).unwrap();
+    let out = bake(dir.path(), &["tall.usda", "--no-render", "--export-geometry", "m_{frame}.ply"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let points =
+        bake::output::geometry::read_ply_positions(&std::fs::read(dir.path().join("m_0.ply")).unwrap()).unwrap();
+    // 200 translations of one unit in Y, in centimetres (no metersPerUnit: USD's 0.01).
+    assert!((points[0] - glam::Vec3::new(0.0, 2.0, 0.0)).abs().max_element() < 1e-5, "{:?}", points[0]);
+}
+
 /// Found by the usd_loader fuzz target: a `.usdc` whose TOKENS section declares an
 /// uncompressed size of 7.9e18 bytes. openusd 0.6 allocated that size before checking it
 /// against the file, and a failed allocation aborts the process (it cannot be caught as a

@@ -7,12 +7,14 @@
 //!   primary and incoherent rays), identical to the Embree peer script so the numbers compare;
 //! - `render.rs`: samples/s and wall time of a scene, optionally RMSE against a reference;
 //! - `memory.rs`: what a scene's frame holds, part by part, and the peak resident set;
+//! - `load.rs`: scene loading times, several scenes in turn in one process;
 //! - `post.rs`: the post filters and the denoiser; `anim.rs`: animation evaluation;
 //!   `skin.rs`: skinning and the per-frame split of a skinned scene; `align.rs`: kd-tree
 //!   and ICP.
 
 pub mod align;
 pub mod anim;
+pub mod load;
 pub mod memory;
 pub mod post;
 pub mod rays;

@@ -365,6 +365,16 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Load scenes (any format bake reads) ROUNDS times each, in turn, in one process: the
+    /// first load's time and the best and median of all.
+    Load {
+        #[arg(required = true)]
+        scenes: Vec<PathBuf>,
+        #[arg(long, default_value_t = 20)]
+        rounds: usize,
+        #[arg(long)]
+        json: bool,
+    },
     /// Build a scene's frame 0 and report its memory by part (meshes, textures, world,
     /// instances, trees, film), the peak resident set and the load and build times.
     Memory {

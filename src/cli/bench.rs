@@ -104,6 +104,13 @@ pub(super) fn run(b: BenchCommand) -> Result<(), Error> {
             print(&r, json);
             Ok(())
         }
+        BenchCommand::Load { scenes, rounds, json } => {
+            if rounds == 0 {
+                return Err(usage("--rounds must be at least 1"));
+            }
+            print(&bench::load::run(&scenes, rounds, load)?, json);
+            Ok(())
+        }
         BenchCommand::Memory { scene, engine, json } => {
             let baseline = bench::memory::rss().0;
             let t0 = std::time::Instant::now();

@@ -92,7 +92,13 @@ struct Inherited<'a> {
     material: Option<&'a str>,
     skeleton: Option<&'a str>,
     animation: Option<&'a str>,
+    /// How many prims above this one (the walk recurses: see `MAX_DEPTH`).
+    depth: usize,
 }
+
+/// The deepest prim hierarchy read; deeper is a malformed file rather than a stack overflow
+/// (the text parser stops at 256 nested blocks; a crate file's paths are not bounded).
+const MAX_DEPTH: usize = 1000;
 
 /// One material group of a mesh, ready to place.
 #[derive(Clone)]
@@ -162,6 +168,9 @@ fn root_crate_bytes(path: &Path) -> Option<Vec<u8>> {
     if crate_check::is_crate(&head) {
         return std::fs::read(path).ok();
     }
+    if !head.starts_with(b"PK\x03\x04") {
+        return None; // text: no crate to check
+    }
     let mut zip = zip::ZipArchive::new(file).ok()?;
     let mut first = zip.by_index(0).ok()?;
     let mut bytes = Vec::new();
@@ -218,13 +227,16 @@ impl<'s> Reader<'s> {
         skel::bind_all(self, pending)
     }
 
-    /// Whether traversal goes into `prim`: active, defined, not a class, not invisible.
-    /// A visibility or purpose of the wrong type counts as unauthored, as usd-core reads it.
+    /// Whether traversal goes into `prim`, a child of a drawn prim (or of the root): active,
+    /// defined (`def`: an `over` defines nothing, a `class` is abstract), not invisible. The
+    /// ancestors passed the same test on the way down, so only the prim's own fields are
+    /// asked (openusd's `is_active`/`is_defined`/`is_abstract` ask every ancestor again). A
+    /// visibility or purpose of the wrong type counts as unauthored, as usd-core reads it.
     fn drawn(&self, prim: &Prim) -> Result<bool, Problem> {
-        let ok = prim.is_active().unwrap_or(false)
-            && prim.is_defined().unwrap_or(false)
-            && !prim.is_abstract().unwrap_or(true);
-        if !ok {
+        let unreadable = |e: &dyn std::fmt::Display| Problem::unreadable(prim.path(), &format_args!("{e:#}"));
+        let active = prim.active().map_err(|e| unreadable(&e))?.unwrap_or(true);
+        let def = prim.specifier().map_err(|e| unreadable(&e))? == Some(openusd::sdf::Specifier::Def);
+        if !(active && def) {
             return Ok(false);
         }
         let vis = values::lenient(values::first(&prim.attribute("visibility"), self.tcps, "token", values::token_of))?;
@@ -241,10 +253,14 @@ impl<'s> Reader<'s> {
         let ty = type_of(prim);
         let rel = |name: &str| values::first_target(prim, name);
         let (own, own_skel, own_anim) = (rel("material:binding")?, rel("skel:skeleton")?, rel("skel:animationSource")?);
+        if inherited.depth >= MAX_DEPTH {
+            return Err(Problem::prim(prim, format!("prims nested deeper than {MAX_DEPTH}")));
+        }
         let inherited = Inherited {
             material: own.as_deref().or(inherited.material),
             skeleton: own_skel.as_deref().or(inherited.skeleton),
             animation: own_anim.as_deref().or(inherited.animation),
+            depth: inherited.depth + 1,
         };
         let binding = inherited.material;
         if matches!(ty.as_str(), "Material" | "Shader" | "NodeGraph" | "GeomSubset" | "BlendShape" | "SkelAnimation") {
