@@ -14,8 +14,17 @@ use std::path::{Path, PathBuf};
 use common::{bake, repo, stderr};
 use glam::{DMat4, DVec3};
 
+/// Reads `path`, or `path.gz` where the reference is stored compressed (the larger arrays).
 fn npy(path: &Path) -> (Vec<usize>, Vec<f64>) {
-    let b = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let gz = path.with_extension("npy.gz");
+    let b = if !path.exists() && gz.exists() {
+        let mut b = Vec::new();
+        let file = std::fs::File::open(&gz).unwrap_or_else(|e| panic!("{}: {e}", gz.display()));
+        std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(file), &mut b).unwrap();
+        b
+    } else {
+        std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    };
     assert!(&b[..6] == b"\x93NUMPY", "npy expected");
     let (h, start) = if b[6] == 1 {
         (u16::from_le_bytes([b[8], b[9]]) as usize, 10)
@@ -469,6 +478,40 @@ fn a_toml_scene_places_and_retimes_a_usd_stage() {
         let apart = a.iter().zip(&c).map(|(p, q)| (*q - *p - shift).abs().max_element()).fold(0.0, f32::max);
         assert!(apart > 1e-2, "time {k}: the copies should be at different poses");
     }
+}
+
+/// Found by the fuzz target: an inherits path literal ending in `}` (malformed: no variant
+/// selection opens it). openusd 0.6 gave such a path itself as parent, and composition's
+/// ancestor walk grew a list until memory ran out; the vendored `Path::parent` always
+/// shortens. The stage loads with its transform; the run is killed (and the test fails)
+/// if it has not finished in a minute.
+#[test]
+fn a_malformed_path_literal_does_not_hang_composition() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = data().join("fuzz/path_ending_in_brace.usda");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_bake"))
+        .args([path.to_str().unwrap(), "--no-render", "--export-transforms", "t.json"])
+        .current_dir(dir.path())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if start.elapsed() > std::time::Duration::from_secs(60) {
+            child.kill().unwrap();
+            panic!("still composing after a minute");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    assert!(status.success());
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("t.json")).unwrap()).unwrap();
+    let world = &json["frames"][0]["nodes"]["/World/A"]["world"];
+    let t: Vec<f64> = (12..15).map(|i| world[i].as_f64().unwrap()).collect();
+    assert!((t[0] - 0.01).abs() < 1e-9 && (t[1] - 0.02).abs() < 1e-9 && (t[2] - 0.03).abs() < 1e-9, "{t:?}");
 }
 
 /// Nesting is file data: dictionaries 100,000 deep overflowed the stack of openusd 0.6's

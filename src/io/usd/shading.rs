@@ -23,6 +23,8 @@ pub struct Materials {
     list: Vec<Material>,
     by_key: HashMap<(String, bool), u32>,
     textures: HashMap<(String, bool, [TextureWrap; 2]), Option<Arc<Texture>>>,
+    /// `uv_names` by material path (every mesh bound to a material asks).
+    uv_names: HashMap<String, Vec<String>>,
 }
 
 /// A texture input: which file and how it is read.
@@ -58,7 +60,14 @@ fn source(stage: &Stage, prim: &Prim, name: &str) -> Option<(Prim, String)> {
 
 impl Materials {
     pub fn new(file: &Path, base: u32) -> Materials {
-        Materials { file: file.to_path_buf(), base, list: Vec::new(), by_key: HashMap::new(), textures: HashMap::new() }
+        Materials {
+            file: file.to_path_buf(),
+            base,
+            list: Vec::new(),
+            by_key: HashMap::new(),
+            textures: HashMap::new(),
+            uv_names: HashMap::new(),
+        }
     }
 
     pub fn finish(self) -> Vec<Material> {
@@ -101,7 +110,10 @@ impl Materials {
     }
 
     /// The primvar names the material's texture readers ask for.
-    pub fn uv_names(&self, stage: &Stage, material: &str, tcps: f64) -> Vec<String> {
+    pub fn uv_names(&mut self, stage: &Stage, material: &str, tcps: f64) -> Vec<String> {
+        if let Some(names) = self.uv_names.get(material) {
+            return names.clone();
+        }
         let m = stage.prim(material);
         let mut names = Vec::new();
         for c in m.children().unwrap_or_default() {
@@ -112,6 +124,7 @@ impl Materials {
                 names.push(v);
             }
         }
+        self.uv_names.insert(material.to_string(), names.clone());
         names
     }
 
