@@ -399,6 +399,10 @@ fn malformed_files_exit_2_naming_the_file() {
         assert!(err.contains(Path::new(f).file_name().unwrap().to_str().unwrap()), "{f}: {err}");
         assert!(!err.contains("panicked") && !err.contains("backtrace"), "{f}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{f}: one located error: {err}");
+        if f.ends_with(".usda") {
+            // The unclosed array of line 12 is found at the next line's first token.
+            assert!(err.contains("line 13 column 9"), "{f}: where: {err}");
+        }
     }
 }
 
