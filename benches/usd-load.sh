@@ -34,31 +34,48 @@ for pair in "${pairs[@]}"; do
     files+=("$u" "$g")
 done
 report=$(mktemp)
-trap 'rm -f "$report"' EXIT
 # One unmeasured load of everything first: the process's own start-up (thread pool, page
 # faults on the binary) is not the first file's.
 "$bin" bench load --rounds 1 "${files[@]}" >/dev/null
 "$bin" bench load --rounds "$rounds" --json "${files[@]}" >"$report"
+# Pixar's usd-core on the same USD files, when installed (sh ../shared/peers/setup.sh usd).
+peer_py=${BAKE_PEERS_HOME:-$HOME/.cache/bake-peers}/usd/venv/bin/python
+peer=$(mktemp)
+trap 'rm -f "$report" "$peer"' EXIT
+if [ -x "$peer_py" ]; then
+    usd_files=()
+    for pair in "${pairs[@]}"; do read -r u _ <<<"$pair"; usd_files+=("$u"); done
+    "$peer_py" benches/usd_core_load.py "$rounds" "${usd_files[@]}" >"$peer"
+    peer_note="usd-core $("$peer_py" -c 'from pxr import Usd; print(".".join(map(str, Usd.GetVersion())))')"
+else
+    echo '{}' >"$peer"
+    peer_note="usd-core not installed (sh ../shared/peers/setup.sh usd): its columns are empty"
+fi
 {
     echo "# USD against glTF loading, $(date +%F) at $(git rev-parse --short HEAD)"
     echo
     echo "\`bash benches/usd-load.sh\`: one \`bake bench load --rounds $rounds\` over all files in turn, $(nproc) cores; ms."
+    echo "bake's load is the whole scene (parse, compose, meshes, materials, textures decoded). Beside it,"
+    echo "$peer_note in the same run, best of $rounds: \`Usd.Stage.Open\` alone, and open + every"
+    echo "attribute and relationship read (benches/usd_core_load.py; through Python; no meshes built, no textures)."
     echo
-    echo "| model | USD file | triangles (USD / glTF) | texture MB (USD / glTF) | USD first | glTF first | first ratio | USD best | glTF best | best ratio |"
-    echo "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"
+    echo "| model | USD file | triangles (USD / glTF) | texture MB (USD / glTF) | USD first | glTF first | first ratio | USD best | glTF best | best ratio | usd-core open | usd-core open + read all |"
+    echo "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
 } >"$table"
 for pair in "${pairs[@]}"; do
     read -r u g <<<"$pair"
     name=$(basename "$(dirname "$u")")
     read -r tu mu <<<"$(tris "$u")"
     read -r tg mg <<<"$(tris "$g")"
-    python3 - "$report" "$u" "$g" "$name" "$tu / $tg" "$mu / $mg" >>"$table" <<'PY'
+    python3 - "$report" "$peer" "$u" "$g" "$name" "$tu / $tg" "$mu / $mg" >>"$table" <<'PY'
 import json, os, sys
-report, u, g, name, tris, mb = sys.argv[1:]
+report, peer, u, g, name, tris, mb = sys.argv[1:]
 by = {s["scene"]: s for s in json.load(open(report))["scenes"]}
+p = json.load(open(peer)).get(u)
 a, b = by[u], by[g]
+pc = f"{p['open_best_s']*1e3:.3f} | {p['read_all_best_s']*1e3:.3f}" if p else " | "
 print(f"| {name} | {os.path.basename(u)} | {tris} | {mb} | {a['first_s']*1e3:.2f} | {b['first_s']*1e3:.2f} | "
-      f"{a['first_s']/b['first_s']:.2f}x | {a['best_s']*1e3:.3f} | {b['best_s']*1e3:.3f} | {a['best_s']/b['best_s']:.2f}x |")
+      f"{a['first_s']/b['first_s']:.2f}x | {a['best_s']*1e3:.3f} | {b['best_s']*1e3:.3f} | {a['best_s']/b['best_s']:.2f}x | {pc} |")
 PY
 done
 cat "$table"

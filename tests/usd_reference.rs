@@ -552,7 +552,8 @@ fn deeply_nested_usda_is_an_error_not_a_stack_overflow() {
 /// Found by the usd_loader fuzz target: a `.usdc` whose TOKENS section declares an
 /// uncompressed size of 7.9e18 bytes. openusd 0.6 allocated that size before checking it
 /// against the file, and a failed allocation aborts the process (it cannot be caught as a
-/// panic can); `io/usd/crate_check.rs` refuses the header first.
+/// panic can); the vendored openusd bounds it by the block's size and LZ4's largest ratio
+/// (vendor/openusd/PATCHES.md), so it is an error naming the section.
 #[test]
 fn a_usdc_declaring_more_memory_than_exists_exits_2() {
     let dir = tempfile::tempdir().unwrap();
@@ -560,7 +561,7 @@ fn a_usdc_declaring_more_memory_than_exists_exits_2() {
     let out = bake(dir.path(), &[path.to_str().unwrap(), "--no-render", "--export-geometry", "g/{mesh}_{frame}.ply"]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     let err = stderr(&out);
-    assert!(err.contains("alloc_from_token_count.usdc") && err.contains("section TOKENS"), "{err}");
+    assert!(err.contains("alloc_from_token_count.usdc") && err.contains("TOKENS section"), "{err}");
 }
 
 /// Also found by the fuzz target: a relationship's target list (read when it is asked for,

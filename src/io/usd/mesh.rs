@@ -324,12 +324,16 @@ pub fn read(prim: &Prim, tcps: f64, uv_names: &[String]) -> Result<MeshData, Pro
 /// The mesh's only `texCoord2f[]` primvar, if it has exactly one.
 fn only_texcoord(prim: &Prim, tcps: f64) -> Result<Option<Primvar<Vec2>>, Problem> {
     let attrs = prim.attributes().map_err(|e| Problem::prim(prim, format!("{e:#}")))?;
+    // Names first: each type name is a composed lookup, and most attributes are not primvars.
     let found: Vec<String> = attrs
         .iter()
-        .filter(|a| a.type_name().ok().flatten().is_some_and(|t| t.as_str() == "texCoord2f[]"))
-        .map(|a| a.path().to_string())
-        .filter_map(|p| p.rsplit_once('.').map(|(_, n)| n.to_string()))
-        .filter(|n| n.starts_with("primvars:") && !n.ends_with(":indices"))
+        .filter_map(|a| {
+            let path = a.path().to_string();
+            let name = path.rsplit_once('.')?.1;
+            (name.starts_with("primvars:") && !name.ends_with(":indices")).then(|| name.to_string()).map(|n| (a, n))
+        })
+        .filter(|(a, _)| a.type_name().ok().flatten().is_some_and(|t| t.as_str() == "texCoord2f[]"))
+        .map(|(_, n)| n)
         .collect();
     match found.as_slice() {
         [one] => primvar(prim, one, tcps, "texCoord2f[]", values::vec2s_of),

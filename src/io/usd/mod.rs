@@ -14,7 +14,6 @@
 //! no line or column for a text file's syntax errors, so those name the file and the parser's
 //! message.
 
-mod crate_check;
 mod instancer;
 mod lux;
 mod mesh;
@@ -119,11 +118,6 @@ pub fn import(path: &Path, node_base: usize, material_base: u32) -> Result<Impor
     if !path.is_file() {
         return Err(fail("cannot read USD file: no such file".into()));
     }
-    // openusd allocates what a crate file's headers declare: check them first (an allocation
-    // failure aborts; it cannot be caught).
-    if let Some(bytes) = root_crate_bytes(path) {
-        crate_check::check(&bytes).map_err(|e| fail(format!("cannot read USD: the file is malformed: {e}")))?;
-    }
     // The crate's parsers index into what they read, when opening and on every field read
     // after: everything that touches the stage runs guarded, so a file that trips one is an
     // error, not the end of the process.
@@ -157,25 +151,6 @@ pub fn import(path: &Path, node_base: usize, material_base: u32) -> Result<Impor
         Ok(imported) => imported.map_err(fail),
         Err(why) => Err(fail(format!("cannot read USD: the file is malformed (the reader gave up: {why})"))),
     }
-}
-
-/// The bytes of the stage's root layer when it is a crate (`.usdc`) file: the file itself, or
-/// a `.usdz`'s first entry (the package's root layer, by the usdz rules).
-fn root_crate_bytes(path: &Path) -> Option<Vec<u8>> {
-    let file = std::fs::File::open(path).ok()?;
-    let mut head = [0u8; 8];
-    std::io::Read::read_exact(&mut &file, &mut head).ok()?;
-    if crate_check::is_crate(&head) {
-        return std::fs::read(path).ok();
-    }
-    if !head.starts_with(b"PK\x03\x04") {
-        return None; // text: no crate to check
-    }
-    let mut zip = zip::ZipArchive::new(file).ok()?;
-    let mut first = zip.by_index(0).ok()?;
-    let mut bytes = Vec::new();
-    std::io::Read::read_to_end(&mut first, &mut bytes).ok()?;
-    crate_check::is_crate(&bytes).then_some(bytes)
 }
 
 fn type_of(prim: &Prim) -> String {
