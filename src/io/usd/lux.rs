@@ -1,8 +1,8 @@
 //! `UsdGeomCamera` to bake's camera rig, UsdLux lights to bake's lights, and implicit gprims
 //! (`Sphere`, `Cube`) to meshes.
 //!
-//! Radiance of a light = `color × intensity × 2^exposure` (÷ area with `normalize`), in the
-//! UsdLux sense. Distant lights are suns (irradiance = that value, disc of `angle`); sphere
+//! Radiance of a light = `color × intensity × 2^exposure` (÷ area with `normalize`; × the
+//! blackbody colour of `colorTemperature` when `enableColorTemperature`), in the UsdLux sense. Distant lights are suns (irradiance = that value, disc of `angle`); sphere
 //! lights points (intensity = radiance × π r², the power of the sphere over 4π; a
 //! `ShapingAPI` cone makes a spot); rect, disk and cylinder lights emissive meshes (one-sided
 //! along local −Z for rect and disk); a dome light the environment (its texture a lat-long
@@ -105,9 +105,17 @@ pub fn light(r: &mut Reader, prim: &Prim, node: usize, ty: &str) -> Result<(), P
     let color = values::first(&prim.attribute("inputs:color"), t, "color3f", values::dvec3_of)?.unwrap_or(DVec3::ONE);
     let intensity = f(r, prim, "inputs:intensity", 1.0)?;
     let exposure = f(r, prim, "inputs:exposure", 0.0)?;
-    if values::first(&prim.attribute("inputs:enableColorTemperature"), t, "bool", values::bool_of)?.unwrap_or(false) {
-        r.warnings.push(format!("<{}>: colour temperature is left out", prim.path()));
-    }
+    let color = if values::first(&prim.attribute("inputs:enableColorTemperature"), t, "bool", values::bool_of)?
+        .unwrap_or(false)
+    {
+        let kelvin = f(r, prim, "inputs:colorTemperature", 6500.0)?;
+        if !kelvin.is_finite() {
+            return Err(Problem::at(&prim.attribute("inputs:colorTemperature"), format!("{kelvin} K")));
+        }
+        color * blackbody_rgb(kelvin)
+    } else {
+        color
+    };
     if values::read(&prim.attribute("inputs:intensity"), t, "a number", values::f64_of)?
         .is_some_and(|s| s.is_animated())
     {
@@ -170,6 +178,46 @@ pub fn light(r: &mut Reader, prim: &Prim, node: usize, ty: &str) -> Result<(), P
         _ => dome(r, prim, node, radiance)?,
     }
     Ok(())
+}
+
+/// The colour of a blackbody at `kelvin`, scaled to Rec. 709 luminance 1, as UsdLux defines
+/// it (`UsdLuxBlackbodyTemperatureAsRgb`): a Catmull-Rom spline through the Rec. 709
+/// chromaticities of John Walker's `specrend` at 1000-10000 K in 500 K steps, held beyond
+/// the ends, negative lobes of the spline clamped to 0 after the scaling.
+pub fn blackbody_rgb(kelvin: f64) -> DVec3 {
+    // 1000 K, 1500 K, ... 10000 K (the first two extrapolated by specrend's author).
+    const KNOTS: [[f64; 3]; 19] = [
+        [1.0, 0.027490, 0.0],
+        [1.0, 0.149664, 0.0],
+        [1.0, 0.256644, 0.008095],
+        [1.0, 0.372033, 0.067450],
+        [1.0, 0.476725, 0.153601],
+        [1.0, 0.570376, 0.259196],
+        [1.0, 0.653480, 0.377155],
+        [1.0, 0.726878, 0.501606],
+        [1.0, 0.791543, 0.628050],
+        [1.0, 0.848462, 0.753228],
+        [1.0, 0.898581, 0.874905],
+        [1.0, 0.942771, 0.991642],
+        [0.906947, 0.890456, 1.0],
+        [0.828247, 0.841838, 1.0],
+        [0.765791, 0.801896, 1.0],
+        [0.715255, 0.768579, 1.0],
+        [0.673683, 0.740423, 1.0],
+        [0.638992, 0.716359, 1.0],
+        [0.609681, 0.695588, 1.0],
+    ];
+    let knot = |i: isize| DVec3::from(KNOTS[i.clamp(0, KNOTS.len() as isize - 1) as usize]);
+    // Segment i runs from knot i to knot i + 1; 10000 K and above is the end knot.
+    let x = ((kelvin - 1000.0) / 500.0).clamp(0.0, (KNOTS.len() - 1) as f64);
+    let i = (x.floor() as isize).min(KNOTS.len() as isize - 1);
+    let u = x - i as f64;
+    let (p0, p1, p2, p3) = (knot(i - 1), knot(i), knot(i + 1), knot(i + 2));
+    let rgb = 0.5
+        * (((-p0 + 3.0 * p1 - 3.0 * p2 + p3) * u + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3)) * u * u
+            + (p2 - p0) * u
+            + 2.0 * p1);
+    (rgb / rgb.dot(DVec3::new(0.2126, 0.7152, 0.0722))).max(DVec3::ZERO)
 }
 
 fn dome(r: &mut Reader, prim: &Prim, node: usize, radiance: Vec3) -> Result<(), Problem> {
@@ -271,4 +319,67 @@ pub fn implicit(r: &Reader, prim: &Prim, ty: &str) -> Result<Option<TriMesh>, Pr
     };
     mesh.normals = None;
     Ok(Some(mesh))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    /// `UsdLux.BlackbodyTemperatureAsRgb` of usd-core 26.11 (Pixar's library), printed at these
+    /// temperatures: below the table, on and between knots, past its end.
+    #[test]
+    fn blackbody_matches_usd_core() {
+        let usd_core: [(f64, [f64; 3]); 8] = [
+            (800.0, [4.305504322052002, 0.1183583065867424, 0.0]),
+            (1000.0, [4.305504322052002, 0.1183583065867424, 0.0]),
+            (1300.0, [3.5557541847229004, 0.34143778681755066, 0.0]),
+            (3200.0, [1.6799052953720093, 0.865968644618988, 0.3256422281265259]),
+            (6500.0, [1.0433334112167358, 0.9836244583129883, 1.0346132516860962]),
+            (7777.0, [0.9585786461830139, 0.9910702705383301, 1.2104252576828003]),
+            (10000.0, [0.871841311454773, 0.9946879148483276, 1.4299958944320679]),
+            (12000.0, [0.871841311454773, 0.9946879148483276, 1.4299958944320679]),
+        ];
+        for (k, want) in usd_core {
+            let got = blackbody_rgb(k);
+            for c in 0..3 {
+                // usd-core evaluates in f32.
+                assert!((got[c] - want[c]).abs() <= 1e-6 * want[c].max(1.0), "{k} K: {got} vs {want:?}");
+            }
+        }
+    }
+
+    /// The point-like lights of the hand-made lights stage against usd-core's radiance for each
+    /// (`emission_rgb` = color x intensity x 2^exposure, x the blackbody colour where enabled:
+    /// tests/data/usd/refs/camera_lights/meta.json), including the one at 3200 K.
+    #[test]
+    fn light_radiance_matches_usd_core() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/usd");
+        let stage = super::super::import(&root.join("assets/handmade/camera_lights.usda"), 0, 0).unwrap();
+        let meta: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(root.join("refs/camera_lights/meta.json")).unwrap()).unwrap();
+        let mut checked = 0;
+        for l in meta["lights"].as_array().unwrap() {
+            let path = l["path"].as_str().unwrap();
+            let s = &l["samples"][0];
+            let want: Vec<f32> =
+                s["emission_rgb"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap() as f32).collect();
+            let want = Vec3::new(want[0], want[1], want[2]);
+            let Some(light) = stage.lights.iter().find(|x| x.node.is_some_and(|n| stage.nodes[n].name.ends_with(path)))
+            else {
+                continue;
+            };
+            let radius = s["inputs:radius"].as_f64().unwrap_or(0.5) as f32;
+            let point = s["treatAsPoint"].as_bool().unwrap_or(false);
+            // Sphere lights carry power: radiance x the disc the sphere shows (metres here).
+            let disc = if point { 1.0 } else { std::f32::consts::PI * radius * radius };
+            let got = match light.kind {
+                LightKind::Distant { irradiance, .. } => irradiance,
+                LightKind::Point { intensity, .. } | LightKind::Spot { intensity, .. } => intensity / disc,
+            };
+            assert!((got - want).abs().max_element() <= 1e-5 * want.max_element(), "{path}: {got} vs {want}");
+            checked += 1;
+        }
+        assert_eq!(checked, 4, "the sun, the point, the 3200 K sphere and the spot");
+    }
 }
