@@ -170,7 +170,8 @@ pub fn for_usd(file: &Path) -> Result<DefaultScene, SceneError> {
     scene.output.fps = fps;
     let has_lights = !imp.lights.is_empty()
         || imp.environment.is_some()
-        || imp.materials.iter().any(|m| m.emission.max_element() > 0.0);
+        || imp.materials.iter().any(|m| m.emission.max_element() > 0.0)
+        || imp.material_tracks.iter().any(|t| t.emission.is_some());
     if has_lights {
         scene.lights.clear();
         scene.environment = Environment::constant(Vec3::ZERO);
@@ -194,11 +195,7 @@ pub fn for_usd(file: &Path) -> Result<DefaultScene, SceneError> {
             }),
         ),
     };
-    scene.animation = Animation {
-        nodes: imp.nodes,
-        camera,
-        materials: imp.materials.iter().map(|_| MaterialTracks::default()).collect(),
-    };
+    scene.animation = Animation { nodes: imp.nodes, camera, materials: imp.material_tracks };
     scene.materials = imp.materials;
     scene.objects = imp.objects;
     scene.warnings = imp.warnings.iter().map(|w| format!("{}: {w}", file.display())).collect();

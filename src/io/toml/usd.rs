@@ -8,7 +8,10 @@ use std::path::Path;
 use super::doc::{Ctx, Seg};
 use super::rigging::{Parts, Placement, PlacementSpec, placement};
 use super::schema::UsdSpec;
-use crate::anim::{Clock, Extrapolation, MaterialTracks};
+use glam::DVec3;
+
+use crate::anim::track::{Interp, Key, Track};
+use crate::anim::{Clock, Extrapolation};
 use crate::io::error::SceneError;
 use crate::model::Environment;
 use Seg::{I, K};
@@ -88,7 +91,19 @@ pub(super) fn usd_stages(
         }
         warnings.extend(imp.warnings.iter().map(|w| format!("{}: {w}", full.display())));
         parts.nodes.extend(imp.nodes);
-        parts.material_tracks.extend(imp.materials.iter().map(|_| MaterialTracks::default()));
+        // Material tracks run on scene time, not on a node's clock: a retimed stage's keys move
+        // with it (a loop plays once, with a warning).
+        for tracks in &mut imp.material_tracks {
+            if let Some(track) = tracks.emission.as_mut().filter(|_| retimed) {
+                if mode != Extrapolation::Hold {
+                    warnings.push(format!("{}: an animated light's emission plays once, not looped", full.display()));
+                }
+                *track = retime(track, u.time_offset, u.speed).map_err(|(i, m)| {
+                    ctx.err(&p("time_offset"), format!("the retimed emission of a light, key {i}: {m}"))
+                })?;
+            }
+        }
+        parts.material_tracks.extend(imp.material_tracks);
         parts.materials.extend(imp.materials);
         parts.objects.extend(imp.objects);
         if u.lights {
@@ -99,6 +114,21 @@ pub(super) fn usd_stages(
         }
     }
     Ok((warnings, environment))
+}
+
+/// `track`, on stage time, on scene time for a stage whose time 0 plays at `offset` at `speed`
+/// stage seconds per scene second (stage time = (t - offset) × speed); constant at speed 0.
+fn retime(track: &Track<DVec3>, offset: f64, speed: f64) -> Result<Track<DVec3>, (usize, String)> {
+    if speed == 0.0 {
+        let value = track.sample(0.0);
+        let key = Key { time: offset, value, interp: Interp::Linear, in_tangent: value, out_tangent: value };
+        return Track::new(vec![key], track.extrapolation);
+    }
+    let mut keys: Vec<Key<DVec3>> = track.keys().iter().map(|k| Key { time: offset + k.time / speed, ..*k }).collect();
+    if speed < 0.0 {
+        keys.reverse();
+    }
+    Track::new(keys, track.extrapolation)
 }
 
 #[cfg(test)]
@@ -113,6 +143,29 @@ mod tests {
     fn load(body: &str) -> Result<Scene, String> {
         let at = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/usd/assets/handmade/t.toml");
         crate::io::toml::load_scene_str(&at, &format!("{CAM}{body}")).map_err(|e| e.to_string())
+    }
+
+    /// A retimed stage's animated light emission is on the stage's clock: scene time t shows
+    /// stage time (t - time_offset) x speed, forwards and backwards.
+    #[test]
+    fn a_retimed_stage_retimes_its_light_emission() {
+        let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/usd/assets/handmade");
+        let direct = crate::io::usd::import(&dir.join("camera_lights.usda"), 0, 0).unwrap();
+        let m = direct.materials.iter().position(|m| m.name.ends_with("/World/Lights/Rect")).unwrap();
+        let stage_track = direct.material_tracks[m].emission.as_ref().unwrap();
+        for (offset, speed) in [(1.5, 2.0), (0.5, -0.5), (2.0, 0.0)] {
+            let s = load(&format!("[[usd]]\nfile = \"camera_lights.usda\"\ntime_offset = {offset}\nspeed = {speed}\n"))
+                .unwrap();
+            let sm = s.materials.iter().position(|m| m.name.ends_with("/World/Lights/Rect")).unwrap();
+            let track = s.animation.materials[sm].emission.as_ref().expect("the emission still animates");
+            for t in [0.0, 1.0, 1.6, 2.0, 2.5, 3.0, 5.0] {
+                let (got, want) = (track.sample(t), stage_track.sample((t - offset) * speed));
+                assert!(
+                    (got - want).abs().max_element() < 1e-9,
+                    "offset {offset} speed {speed} t {t}: {got} vs {want}"
+                );
+            }
+        }
     }
 
     #[test]

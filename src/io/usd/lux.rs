@@ -13,7 +13,7 @@ use std::sync::Arc;
 use glam::{DMat4, DVec3, Vec3};
 use openusd::usd::Prim;
 
-use super::values::{self, Problem};
+use super::values::{self, Problem, Sampled};
 use super::{MeshPart, Reader};
 use crate::anim::camera::{Aim, CameraRig, LensRig, Position};
 use crate::anim::track::Track;
@@ -102,26 +102,14 @@ pub fn camera(r: &mut Reader, prim: &Prim, node: usize) -> Result<(CameraRig, f6
 /// A UsdLux light on scene node `node`.
 pub fn light(r: &mut Reader, prim: &Prim, node: usize, ty: &str) -> Result<(), Problem> {
     let t = r.tcps;
-    let color = values::first(&prim.attribute("inputs:color"), t, "color3f", values::dvec3_of)?.unwrap_or(DVec3::ONE);
-    let intensity = f(r, prim, "inputs:intensity", 1.0)?;
-    let exposure = f(r, prim, "inputs:exposure", 0.0)?;
-    let color = if values::first(&prim.attribute("inputs:enableColorTemperature"), t, "bool", values::bool_of)?
-        .unwrap_or(false)
-    {
-        let kelvin = f(r, prim, "inputs:colorTemperature", 6500.0)?;
-        if !kelvin.is_finite() {
-            return Err(Problem::at(&prim.attribute("inputs:colorTemperature"), format!("{kelvin} K")));
-        }
-        color * blackbody_rgb(kelvin)
-    } else {
-        color
-    };
-    if values::read(&prim.attribute("inputs:intensity"), t, "a number", values::f64_of)?
-        .is_some_and(|s| s.is_animated())
-    {
-        r.warnings.push(format!("<{}>: animated intensity is held at its first value", prim.path()));
+    let terms = Terms::read(r, prim)?;
+    let radiance = terms.first().as_vec3();
+    // Mesh lights animate through their material's emission; the others hold.
+    let animated = terms.is_animated();
+    if animated && !matches!(ty, "RectLight" | "DiskLight" | "CylinderLight") {
+        r.warnings
+            .push(format!("<{}>: animated intensity, exposure or colour is held at its first value", prim.path()));
     }
-    let radiance = (color * intensity * exposure.exp2()).as_vec3();
     let normalize = values::first(&prim.attribute("inputs:normalize"), t, "bool", values::bool_of)?.unwrap_or(false);
     let radius = f(r, prim, "inputs:radius", 0.5)? as f32;
     let path = prim.path().to_string();
@@ -168,16 +156,112 @@ pub fn light(r: &mut Reader, prim: &Prim, node: usize, ty: &str) -> Result<(), P
                     (cylinder(radius, len, 32), 2.0 * std::f32::consts::PI * radius * len)
                 }
             };
-            let l = if normalize && area > 0.0 { radiance / area } else { radiance };
+            let per_area = if normalize && area > 0.0 { 1.0 / area as f64 } else { 1.0 };
+            let l = radiance * per_area as f32;
             let mut m = Material::diffuse(path.clone(), Vec3::ZERO, l);
             m.emission_two_sided = false;
             let material = r.materials.push(m);
+            if animated {
+                let track =
+                    terms.track(r.tcps, per_area).map_err(|(i, m)| Problem::prim(prim, format!("sample {i}: {m}")))?;
+                r.emission_tracks.push((material, track));
+            }
             let part = MeshPart::rigid(&path, mesh, material);
             r.objects.push(part.object(node, DMat4::IDENTITY));
         }
         _ => dome(r, prim, node, radiance)?,
     }
     Ok(())
+}
+
+/// What a light's radiance is made of (`color × blackbody(colorTemperature) × intensity ×
+/// 2^exposure`), each term as authored: a default or time samples (seconds).
+struct Terms {
+    color: Option<Sampled<DVec3>>,
+    intensity: Option<Sampled<f64>>,
+    exposure: Option<Sampled<f64>>,
+    /// Only when `enableColorTemperature`.
+    kelvin: Option<Sampled<f64>>,
+}
+
+impl Terms {
+    fn read(r: &Reader, prim: &Prim) -> Result<Terms, Problem> {
+        let t = r.tcps;
+        let num = |name: &str| values::read(&prim.attribute(name), t, "a number", values::f64_of);
+        let enabled = values::first(&prim.attribute("inputs:enableColorTemperature"), t, "bool", values::bool_of)?
+            .unwrap_or(false);
+        let kelvin = if enabled { num("inputs:colorTemperature")? } else { None };
+        if let Some((_, k)) = kelvin.iter().flat_map(|s| &s.samples).find(|(_, k)| !k.is_finite()) {
+            return Err(Problem::at(&prim.attribute("inputs:colorTemperature"), format!("{k} K")));
+        }
+        Ok(Terms {
+            color: values::read(&prim.attribute("inputs:color"), t, "color3f", values::dvec3_of)?,
+            intensity: num("inputs:intensity")?,
+            exposure: num("inputs:exposure")?,
+            kelvin: if enabled { Some(kelvin.unwrap_or(Sampled { samples: vec![(0.0, 6500.0)] })) } else { None },
+        })
+    }
+
+    fn is_animated(&self) -> bool {
+        self.color.as_ref().is_some_and(Sampled::is_animated)
+            || [&self.intensity, &self.exposure, &self.kelvin]
+                .iter()
+                .any(|s| s.as_ref().is_some_and(Sampled::is_animated))
+    }
+
+    fn radiance(color: DVec3, intensity: f64, exposure: f64, kelvin: Option<f64>) -> DVec3 {
+        color * kelvin.map_or(DVec3::ONE, blackbody_rgb) * intensity * exposure.exp2()
+    }
+
+    /// Each term at its first authored time (what a light that cannot animate holds).
+    fn first(&self) -> DVec3 {
+        Terms::radiance(
+            self.color.as_ref().map_or(DVec3::ONE, |s| *s.first()),
+            self.intensity.as_ref().map_or(1.0, |s| *s.first()),
+            self.exposure.as_ref().map_or(0.0, |s| *s.first()),
+            self.kelvin.as_ref().map(|s| *s.first()),
+        )
+    }
+
+    /// The radiance (× `scale`) over time: keys at every term's sample times, each term
+    /// interpolated linearly between its own samples as USD does, so the product is exact at
+    /// the keys; where exposure or colour temperature (which do not enter linearly) move,
+    /// also at every time code between their first and last samples.
+    fn track(&self, tcps: f64, scale: f64) -> Result<Track<DVec3>, (usize, String)> {
+        let times_of =
+            |s: &Option<Sampled<f64>>| s.iter().flat_map(|s| s.samples.iter().map(|(t, _)| *t)).collect::<Vec<_>>();
+        let mut times: Vec<f64> = self.color.iter().flat_map(|s| s.samples.iter().map(|(t, _)| *t)).collect();
+        times.extend(times_of(&self.intensity));
+        for nonlinear in [&self.exposure, &self.kelvin] {
+            let own = times_of(nonlinear);
+            if let (Some(a), Some(b)) = (own.iter().copied().reduce(f64::min), own.iter().copied().reduce(f64::max)) {
+                // At most 100,000 codes: a longer range keeps the samples only.
+                let codes = ((b - a) * tcps).floor();
+                if codes <= 1e5 {
+                    times.extend((0..=codes as u64).map(|k| a + k as f64 / tcps));
+                }
+            }
+            times.extend(own);
+        }
+        times.sort_by(f64::total_cmp);
+        times.dedup();
+        let track = |s: &Option<Sampled<f64>>| s.as_ref().map(Sampled::track);
+        let (color, intensity, exposure, kelvin) = (
+            self.color.as_ref().map(Sampled::track),
+            track(&self.intensity),
+            track(&self.exposure),
+            track(&self.kelvin),
+        );
+        values::linear_track(times.into_iter().map(|time| {
+            let radiance = Terms::radiance(
+                color.as_ref().map_or(DVec3::ONE, |c| c.sample(time)),
+                intensity.as_ref().map_or(1.0, |c| c.sample(time)),
+                exposure.as_ref().map_or(0.0, |c| c.sample(time)),
+                kelvin.as_ref().map(|c| c.sample(time)),
+            );
+            (time, radiance * scale)
+        }))
+    }
 }
 
 /// The colour of a blackbody at `kelvin`, scaled to Rec. 709 luminance 1, as UsdLux defines
@@ -381,5 +465,47 @@ mod tests {
             checked += 1;
         }
         assert_eq!(checked, 4, "the sun, the point, the 3200 K sphere and the spot");
+
+        // The rect light's intensity goes 8 -> 16 over its time codes (normalize on: the
+        // emission is the radiance over its 2 x 1 area), sampled by usd-core at 7 times.
+        let tcps = meta["stage"]["timeCodesPerSecond"].as_f64().unwrap();
+        let l = meta["lights"].as_array().unwrap().iter().find(|l| l["path"] == "/World/Lights/Rect").unwrap();
+        let m = stage.materials.iter().position(|m| m.name.ends_with("/World/Lights/Rect")).unwrap();
+        let track = stage.material_tracks[m].emission.as_ref().expect("an animated emission");
+        for s in l["samples"].as_array().unwrap() {
+            let time = s["time_code"].as_f64().unwrap() / tcps;
+            let want = s["emission_rgb"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap());
+            let area = s["inputs:width"].as_f64().unwrap() * s["inputs:height"].as_f64().unwrap();
+            for (c, w) in want.enumerate() {
+                let got = track.sample(time)[c] * area;
+                assert!((got - w).abs() <= 1e-6 * w, "rect at {time} s: {got} vs {w}");
+            }
+        }
+    }
+
+    /// An exposure animated 0 -> 2 over 4 time codes is exact at each time code (2^x does not
+    /// interpolate linearly between the samples), and a static light has no track.
+    #[test]
+    fn an_animated_exposure_is_keyed_per_time_code() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("exposure.usda");
+        std::fs::write(
+            &file,
+            "#usda 1.0\n(\n    timeCodesPerSecond = 4\n)\n\ndef DiskLight \"Fade\"\n{\n    float inputs:intensity = 3\n    \
+             float inputs:exposure.timeSamples = {\n        0: 0,\n        4: 2,\n    }\n}\n\ndef DiskLight \"Still\"\n{\n}\n",
+        )
+        .unwrap();
+        let stage = super::super::import(&file, 0, 0).unwrap();
+        let track = |name: &str| {
+            let m = stage.materials.iter().position(|m| m.name.ends_with(name)).unwrap();
+            stage.material_tracks[m].emission.clone()
+        };
+        assert!(track("Still").is_none());
+        let fade = track("Fade").expect("the fading light animates");
+        for code in 0..=4 {
+            let want = 3.0 * (code as f64 * 0.5).exp2();
+            let got = fade.sample(code as f64 / 4.0);
+            assert!((got - DVec3::splat(want)).abs().max_element() < 1e-12, "code {code}: {got} vs {want}");
+        }
     }
 }

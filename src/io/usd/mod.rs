@@ -30,8 +30,9 @@ use openusd::usd::{Prim, Stage};
 
 use super::SceneError;
 use crate::anim::camera::CameraRig;
+use crate::anim::track::Track;
 use crate::anim::xform::{Axis, StackOp, XformOp};
-use crate::anim::{MorphWeights, Node};
+use crate::anim::{MaterialTracks, MorphWeights, Node};
 use crate::model::rig::{Deformer, MorphTargets};
 use crate::model::{Light, Material, Object, TriMesh};
 use values::{Problem, Sampled};
@@ -48,6 +49,9 @@ pub fn is_usd(path: &Path) -> bool {
 pub struct Imported {
     pub nodes: Vec<Node>,
     pub materials: Vec<Material>,
+    /// Per material (same order), what animates it: the emission of a mesh light whose
+    /// intensity, exposure or colour is time-sampled (on stage time, in seconds).
+    pub material_tracks: Vec<MaterialTracks>,
     pub objects: Vec<Object>,
     pub lights: Vec<Light>,
     /// The stage's first camera, its rig and film aspect (width / height).
@@ -78,6 +82,8 @@ pub(super) struct Reader<'s> {
     pub environment: Option<crate::model::Environment>,
     pub warnings: Vec<String>,
     pub materials: shading::Materials,
+    /// Animated emission of mesh lights: (material index, radiance track in seconds).
+    pub emission_tracks: Vec<(u32, Track<glam::DVec3>)>,
     /// Meshes already read, by prim path (prototypes placed many times are read once).
     meshes: HashMap<String, Arc<Vec<MeshPart>>>,
     pub skeletons: HashMap<String, skel::Skeleton>,
@@ -134,9 +140,15 @@ pub fn import(path: &Path, node_base: usize, material_base: u32) -> Result<Impor
         for e in stage.composition_errors() {
             r.warnings.push(format!("composition: {e}"));
         }
+        let materials = r.materials.finish();
+        let mut material_tracks: Vec<MaterialTracks> = materials.iter().map(|_| MaterialTracks::default()).collect();
+        for (m, track) in r.emission_tracks {
+            material_tracks[(m - material_base) as usize].emission = Some(track);
+        }
         Ok(Imported {
             nodes: r.nodes,
-            materials: r.materials.finish(),
+            materials,
+            material_tracks,
             objects: r.objects,
             lights: r.lights,
             camera: r.camera,
@@ -187,6 +199,7 @@ impl<'s> Reader<'s> {
             environment: None,
             warnings: Vec::new(),
             materials: shading::Materials::new(file, material_base),
+            emission_tracks: Vec::new(),
             meshes: HashMap::new(),
             skeletons: HashMap::new(),
             pending: Vec::new(),
