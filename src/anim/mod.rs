@@ -42,6 +42,9 @@ pub struct Animation {
     pub camera: CameraRig,
     /// Parallel to the scene's materials.
     pub materials: Vec<MaterialTracks>,
+    /// Parallel to the scene's lights (shorter: the rest do not animate): a track of a point
+    /// or spot light's intensity, or a distant light's irradiance, replacing the light's own.
+    pub lights: Vec<Option<Track<DVec3>>>,
 }
 
 /// Animated material values at one time: (albedo, emission colour, emission strength).
@@ -59,6 +62,8 @@ pub struct Pose {
     pub camera: CameraState,
     /// Per material: (albedo, emission radiance after strength) where animated.
     pub materials: Vec<Option<MaterialPose>>,
+    /// Per light (shorter: the rest hold their own): the intensity or irradiance where animated.
+    pub lights: Vec<Option<DVec3>>,
 }
 
 impl Animation {
@@ -67,6 +72,7 @@ impl Animation {
         self.nodes.iter().all(|n| n.is_static())
             && self.camera.is_static()
             && self.materials.iter().all(|m| m.is_empty())
+            && self.lights.iter().all(Option::is_none)
     }
 
     /// Whether geometry (node transforms) depends on time; the BVH must then be rebuilt per frame.
@@ -94,6 +100,7 @@ impl Animation {
                 }
             })
             .collect();
-        Pose { time: t, node_local, node_world, weights, camera, materials }
+        let lights = self.lights.iter().map(|l| l.as_ref().map(|tr| tr.sample(t))).collect();
+        Pose { time: t, node_local, node_world, weights, camera, materials, lights }
     }
 }

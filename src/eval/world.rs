@@ -448,7 +448,7 @@ impl World {
             materials: materials_at(scene, pose),
             camera: camera_of(pose),
             environment: scene.environment.clone(),
-            lights: scene.lights.iter().map(|l| place_light(l, pose)).collect(),
+            lights: scene.lights.iter().enumerate().map(|(i, l)| place_light(l, i, pose)).collect(),
             motion: None,
             instancing: Instancing::at(scene, pose, &instanced),
         }
@@ -460,7 +460,7 @@ impl World {
     pub fn repose(&mut self, scene: &Scene, pose: &Pose) {
         self.materials = materials_at(scene, pose);
         self.camera = camera_of(pose);
-        self.lights = scene.lights.iter().map(|l| place_light(l, pose)).collect();
+        self.lights = scene.lights.iter().enumerate().map(|(i, l)| place_light(l, i, pose)).collect();
         self.motion = None;
     }
 }
@@ -577,8 +577,10 @@ pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
         }
         cameras.push(camera_of(pose));
     }
-    let mut lights: Vec<Vec<WorldLight>> =
-        poses.iter().map(|pose| scene.lights.iter().map(|l| place_light(l, pose)).collect()).collect();
+    let mut lights: Vec<Vec<WorldLight>> = poses
+        .iter()
+        .map(|pose| scene.lights.iter().enumerate().map(|(i, l)| place_light(l, i, pose)).collect())
+        .collect();
     if lights.windows(2).all(|w| w[0] == w[1]) {
         lights.clear();
     }
@@ -668,11 +670,19 @@ pub fn shutter_motion(scene: &Scene, frame: i64) -> Option<Motion> {
 }
 
 /// A light in world space at the pose: its node's transform applied.
-fn place_light(l: &Light, pose: &Pose) -> WorldLight {
-    let Some(n) = l.node else { return WorldLight(l.kind) };
+/// Light `i` of the scene in `pose`: on its node, with its animated intensity.
+fn place_light(l: &Light, i: usize, pose: &Pose) -> WorldLight {
+    let mut kind = l.kind;
+    if let Some(Some(v)) = pose.lights.get(i) {
+        match &mut kind {
+            LightKind::Point { intensity, .. } | LightKind::Spot { intensity, .. } => *intensity = v.as_vec3(),
+            LightKind::Distant { irradiance, .. } => *irradiance = v.as_vec3(),
+        }
+    }
+    let Some(n) = l.node else { return WorldLight(kind) };
     let m = pose.node_world[n].as_mat4();
     let dir = |d: Vec3| m.transform_vector3(d).normalize_or_zero();
-    WorldLight(match l.kind {
+    WorldLight(match kind {
         LightKind::Point { position, intensity } => {
             LightKind::Point { position: m.transform_point3(position), intensity }
         }
@@ -707,4 +717,28 @@ pub fn deform_flat(scene: &Scene, pose: &Pose, instanced: &[bool]) -> Vec<Deform
 /// Transforms tangents (xyz, w the handedness) by the linear part `m`.
 pub fn transform_tangents(m: Mat3, t: &[Vec4]) -> Vec<Vec4> {
     t.iter().map(|t| (m * t.truncate()).normalize_or_zero().extend(t.w)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A pose's animated intensity replaces the light's own, and only that light's.
+    #[test]
+    fn an_animated_intensity_replaces_the_lights_own() {
+        let point = Light { kind: LightKind::Point { position: Vec3::ONE, intensity: Vec3::splat(2.0) }, node: None };
+        let sun = Light {
+            kind: LightKind::Distant { direction: Vec3::Y, irradiance: Vec3::splat(1.0), angle: 0.0 },
+            node: None,
+        };
+        let mut pose = crate::anim::Animation::default().evaluate(0.0);
+        pose.lights = vec![None, Some(glam::DVec3::new(1.0, 2.0, 3.0))];
+        assert_eq!(place_light(&point, 0, &pose), WorldLight(point.kind));
+        let WorldLight(LightKind::Distant { irradiance, direction, .. }) = place_light(&sun, 1, &pose) else {
+            panic!("a distant light stays distant")
+        };
+        assert_eq!((irradiance, direction), (Vec3::new(1.0, 2.0, 3.0), Vec3::Y));
+        // A light past the end of the pose's list holds its own.
+        assert_eq!(place_light(&point, 5, &pose), WorldLight(point.kind));
+    }
 }

@@ -92,6 +92,7 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
         nodes: imp.nodes,
         camera,
         materials: imp.materials.iter().map(|_| MaterialTracks::default()).collect(),
+        lights: Vec::new(),
     };
     scene.materials = imp.materials;
     scene.objects = imp.objects;
@@ -176,6 +177,9 @@ pub fn for_usd(file: &Path) -> Result<DefaultScene, SceneError> {
         scene.lights.clear();
         scene.environment = Environment::constant(Vec3::ZERO);
     }
+    // Light tracks are parallel to the scene's lights: none for the defaults kept before the stage's.
+    let mut lights: Vec<_> = scene.lights.iter().map(|_| None).collect();
+    lights.extend(imp.light_tracks);
     scene.lights.extend(imp.lights.iter().copied());
     if let Some(env) = imp.environment {
         scene.environment = env;
@@ -195,7 +199,7 @@ pub fn for_usd(file: &Path) -> Result<DefaultScene, SceneError> {
             }),
         ),
     };
-    scene.animation = Animation { nodes: imp.nodes, camera, materials: imp.material_tracks };
+    scene.animation = Animation { nodes: imp.nodes, camera, materials: imp.material_tracks, lights };
     scene.materials = imp.materials;
     scene.objects = imp.objects;
     scene.warnings = imp.warnings.iter().map(|w| format!("{}: {w}", file.display())).collect();

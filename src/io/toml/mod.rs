@@ -81,6 +81,7 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
     }
     let mut gltf_objects = Vec::new();
     let mut gltf_lights = Vec::new();
+    let mut gltf_light_tracks = Vec::new();
     let mut parts = rigging::Parts {
         nodes: &mut nodes,
         node_by_name: &mut node_by_name,
@@ -89,6 +90,7 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
         material_by_name: &by_name,
         objects: &mut gltf_objects,
         lights: &mut gltf_lights,
+        light_tracks: &mut gltf_light_tracks,
     };
     let mut warnings = rigging::gltf_instances(ctx, dir, &f.gltf, output.fps, &mut parts)?;
     let (usd_warnings, usd_environment) = usd::usd_stages(ctx, dir, &f.usd, &mut parts)?;
@@ -106,6 +108,9 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
         environment = env;
     }
     lights.extend(environment::lights(ctx, &f.lights, &node_ref)?);
+    // Light tracks are parallel to the lights: the scene's own do not animate.
+    let mut light_tracks: Vec<_> = lights.iter().map(|_| None).collect();
+    light_tracks.extend(gltf_light_tracks);
     lights.extend(gltf_lights);
     Ok(Scene {
         warnings,
@@ -117,7 +122,7 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
         objects,
         environment,
         post: post::post_passes(ctx, &f.post)?,
-        animation: crate::anim::Animation { nodes, camera, materials: material_tracks },
+        animation: crate::anim::Animation { nodes, camera, materials: material_tracks, lights: light_tracks },
         ik,
     })
 }

@@ -33,6 +33,8 @@ pub(super) struct Parts<'a> {
     pub material_by_name: &'a HashMap<String, u32>,
     pub objects: &'a mut Vec<Object>,
     pub lights: &'a mut Vec<crate::model::Light>,
+    /// Parallel to `lights`: each one's animated intensity or irradiance.
+    pub light_tracks: &'a mut Vec<Option<crate::anim::track::Track<glam::DVec3>>>,
 }
 
 /// Where a file instance (`[[gltf]]`, `[[usd]]`) goes, checked: its file, unique name,
@@ -167,6 +169,7 @@ pub(super) fn gltf_instances(
         parts.material_tracks.extend(imp.materials.iter().map(|_| MaterialTracks::default()));
         parts.materials.extend(imp.materials);
         parts.objects.extend(imp.objects);
+        parts.light_tracks.extend(imp.lights.iter().map(|_| None));
         parts.lights.extend(imp.lights);
         // Scene-file weight tracks: `weight:<target>` on every mesh node with that target.
         for (j, tr) in g.tracks.iter().enumerate() {

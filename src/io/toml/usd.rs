@@ -91,12 +91,13 @@ pub(super) fn usd_stages(
         }
         warnings.extend(imp.warnings.iter().map(|w| format!("{}: {w}", full.display())));
         parts.nodes.extend(imp.nodes);
-        // Material tracks run on scene time, not on a node's clock: a retimed stage's keys move
-        // with it (a loop plays once, with a warning).
-        for tracks in &mut imp.material_tracks {
-            if let Some(track) = tracks.emission.as_mut().filter(|_| retimed) {
+        // Material and light tracks run on scene time, not on a node's clock: a retimed stage's
+        // keys move with it (a loop plays once, with a warning).
+        let light_tracks = imp.light_tracks.iter_mut().flatten();
+        for track in imp.material_tracks.iter_mut().filter_map(|t| t.emission.as_mut()).chain(light_tracks) {
+            if retimed {
                 if mode != Extrapolation::Hold {
-                    warnings.push(format!("{}: an animated light's emission plays once, not looped", full.display()));
+                    warnings.push(format!("{}: an animated light's intensity plays once, not looped", full.display()));
                 }
                 *track = retime(track, u.time_offset, u.speed).map_err(|(i, m)| {
                     ctx.err(&p("time_offset"), format!("the retimed emission of a light, key {i}: {m}"))
@@ -108,6 +109,7 @@ pub(super) fn usd_stages(
         parts.objects.extend(imp.objects);
         if u.lights {
             parts.lights.extend(imp.lights);
+            parts.light_tracks.extend(imp.light_tracks);
             if imp.environment.is_some() {
                 environment = imp.environment;
             }

@@ -104,12 +104,14 @@ pub fn light(r: &mut Reader, prim: &Prim, node: usize, ty: &str) -> Result<(), P
     let t = r.tcps;
     let terms = Terms::read(r, prim)?;
     let radiance = terms.first().as_vec3();
-    // Mesh lights animate through their material's emission; the others hold.
+    // Mesh lights animate through their material's emission, the others by a light track
+    // (each the static value's factor times the radiance over time).
     let animated = terms.is_animated();
-    if animated && !matches!(ty, "RectLight" | "DiskLight" | "CylinderLight") {
-        r.warnings
-            .push(format!("<{}>: animated intensity, exposure or colour is held at its first value", prim.path()));
-    }
+    let track = |r: &Reader, factor: f64| -> Result<Option<Track<DVec3>>, Problem> {
+        animated
+            .then(|| terms.track(r.tcps, factor).map_err(|(i, m)| Problem::prim(prim, format!("sample {i}: {m}"))))
+            .transpose()
+    };
     let normalize = values::first(&prim.attribute("inputs:normalize"), t, "bool", values::bool_of)?.unwrap_or(false);
     let radius = f(r, prim, "inputs:radius", 0.5)? as f32;
     let path = prim.path().to_string();
@@ -120,6 +122,7 @@ pub fn light(r: &mut Reader, prim: &Prim, node: usize, ty: &str) -> Result<(), P
                 kind: LightKind::Distant { direction: Vec3::Z, irradiance: radiance, angle },
                 node: Some(node),
             });
+            r.light_tracks.push(track(r, 1.0)?);
         }
         "SphereLight" => {
             let point = values::first(&prim.attribute("treatAsPoint"), t, "bool", values::bool_of)?.unwrap_or(false);
@@ -143,6 +146,15 @@ pub fn light(r: &mut Reader, prim: &Prim, node: usize, ty: &str) -> Result<(), P
                 None => LightKind::Point { position: Vec3::ZERO, intensity },
             };
             r.lights.push(Light { kind, node: Some(node) });
+            // The same factors as `intensity`'s, in f64.
+            let (radius, area) = (radius as f64, area as f64);
+            let per_area = if normalize && area > 0.0 && !point { 1.0 / area } else { 1.0 };
+            let disc = if point || radius <= 0.0 {
+                1.0
+            } else {
+                std::f64::consts::PI * radius * radius * r.meters_per_unit.powi(2)
+            };
+            r.light_tracks.push(track(r, per_area * disc)?);
         }
         "RectLight" | "DiskLight" | "CylinderLight" => {
             let (mesh, area) = match ty {
@@ -161,15 +173,21 @@ pub fn light(r: &mut Reader, prim: &Prim, node: usize, ty: &str) -> Result<(), P
             let mut m = Material::diffuse(path.clone(), Vec3::ZERO, l);
             m.emission_two_sided = false;
             let material = r.materials.push(m);
-            if animated {
-                let track =
-                    terms.track(r.tcps, per_area).map_err(|(i, m)| Problem::prim(prim, format!("sample {i}: {m}")))?;
+            if let Some(track) = track(r, per_area)? {
                 r.emission_tracks.push((material, track));
             }
             let part = MeshPart::rigid(&path, mesh, material);
             r.objects.push(part.object(node, DMat4::IDENTITY));
         }
-        _ => dome(r, prim, node, radiance)?,
+        _ => {
+            if animated {
+                r.warnings.push(format!(
+                    "<{}>: a dome's animated intensity, exposure or colour is held at its first value",
+                    prim.path()
+                ));
+            }
+            dome(r, prim, node, radiance)?
+        }
     }
     Ok(())
 }
@@ -481,6 +499,32 @@ mod tests {
                 assert!((got - w).abs() <= 1e-6 * w, "rect at {time} s: {got} vs {w}");
             }
         }
+    }
+
+    /// A point light's intensity and a sun's exposure, time-sampled, animate those lights
+    /// through the scene's animation (a point light's intensity is its radiance: treatAsPoint).
+    #[test]
+    fn animated_point_and_distant_lights_have_tracks() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("lights.usda");
+        std::fs::write(
+            &file,
+            "#usda 1.0\n(\n    timeCodesPerSecond = 24\n)\n\ndef SphereLight \"Bulb\"\n{\n    \
+             float inputs:intensity.timeSamples = {\n        0: 2,\n        24: 6,\n    }\n    bool treatAsPoint = 1\n}\n\n\
+             def DistantLight \"Sun\"\n{\n    float inputs:intensity = 3\n    \
+             float inputs:exposure.timeSamples = {\n        0: 0,\n        48: 1,\n    }\n}\n\n\
+             def DistantLight \"Still\"\n{\n}\n",
+        )
+        .unwrap();
+        let scene = crate::io::default_scene::for_usd(&file).unwrap().scene;
+        assert_eq!(scene.lights.len(), 3);
+        assert!(scene.warnings.iter().all(|w| !w.contains("held")), "{:?}", scene.warnings);
+        let at = |t: f64, i: usize| scene.animation.evaluate(t).lights.get(i).copied().flatten();
+        assert_eq!(at(0.5, 0), Some(DVec3::splat(4.0)), "halfway from 2 to 6");
+        let sun = at(1.0, 1).expect("the sun animates");
+        assert!((sun - DVec3::splat(3.0 * 0.5f64.exp2())).abs().max_element() < 1e-12, "{sun}");
+        assert_eq!(at(1.0, 2), None, "a static light has no track");
+        assert!(!scene.animation.is_static());
     }
 
     /// An exposure animated 0 -> 2 over 4 time codes is exact at each time code (2^x does not

@@ -54,6 +54,9 @@ pub struct Imported {
     pub material_tracks: Vec<MaterialTracks>,
     pub objects: Vec<Object>,
     pub lights: Vec<Light>,
+    /// Parallel to `lights`: a point or spot light's intensity, or a distant light's
+    /// irradiance, over stage time (seconds) where time-sampled.
+    pub light_tracks: Vec<Option<Track<glam::DVec3>>>,
     /// The stage's first camera, its rig and film aspect (width / height).
     pub camera: Option<(CameraRig, f64)>,
     pub environment: Option<crate::model::Environment>,
@@ -84,6 +87,8 @@ pub(super) struct Reader<'s> {
     pub materials: shading::Materials,
     /// Animated emission of mesh lights: (material index, radiance track in seconds).
     pub emission_tracks: Vec<(u32, Track<glam::DVec3>)>,
+    /// Parallel to `lights`: each one's animated intensity or irradiance.
+    pub light_tracks: Vec<Option<Track<glam::DVec3>>>,
     /// Meshes already read, by prim path (prototypes placed many times are read once).
     meshes: HashMap<String, Arc<Vec<MeshPart>>>,
     pub skeletons: HashMap<String, skel::Skeleton>,
@@ -151,6 +156,7 @@ pub fn import(path: &Path, node_base: usize, material_base: u32) -> Result<Impor
             material_tracks,
             objects: r.objects,
             lights: r.lights,
+            light_tracks: r.light_tracks,
             camera: r.camera,
             environment: r.environment,
             warnings: r.warnings,
@@ -200,6 +206,7 @@ impl<'s> Reader<'s> {
             warnings: Vec::new(),
             materials: shading::Materials::new(file, material_base),
             emission_tracks: Vec::new(),
+            light_tracks: Vec::new(),
             meshes: HashMap::new(),
             skeletons: HashMap::new(),
             pending: Vec::new(),
