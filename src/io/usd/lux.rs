@@ -501,21 +501,25 @@ mod tests {
         }
     }
 
+    /// A `.usda` stage of `text` in a temporary folder (kept while the first value lives).
+    fn stage_file(text: &str) -> (tempfile::TempDir, std::path::PathBuf) {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("stage.usda");
+        std::fs::write(&file, text).unwrap();
+        (dir, file)
+    }
+
     /// A point light's intensity and a sun's exposure, time-sampled, animate those lights
     /// through the scene's animation (a point light's intensity is its radiance: treatAsPoint).
     #[test]
     fn animated_point_and_distant_lights_have_tracks() {
-        let dir = tempfile::tempdir().unwrap();
-        let file = dir.path().join("lights.usda");
-        std::fs::write(
-            &file,
+        let (_dir, file) = stage_file(
             "#usda 1.0\n(\n    timeCodesPerSecond = 24\n)\n\ndef SphereLight \"Bulb\"\n{\n    \
              float inputs:intensity.timeSamples = {\n        0: 2,\n        24: 6,\n    }\n    bool treatAsPoint = 1\n}\n\n\
              def DistantLight \"Sun\"\n{\n    float inputs:intensity = 3\n    \
              float inputs:exposure.timeSamples = {\n        0: 0,\n        48: 1,\n    }\n}\n\n\
              def DistantLight \"Still\"\n{\n}\n",
-        )
-        .unwrap();
+        );
         let scene = crate::io::default_scene::for_usd(&file).unwrap().scene;
         assert_eq!(scene.lights.len(), 3);
         assert!(scene.warnings.iter().all(|w| !w.contains("held")), "{:?}", scene.warnings);
@@ -531,14 +535,10 @@ mod tests {
     /// interpolate linearly between the samples), and a static light has no track.
     #[test]
     fn an_animated_exposure_is_keyed_per_time_code() {
-        let dir = tempfile::tempdir().unwrap();
-        let file = dir.path().join("exposure.usda");
-        std::fs::write(
-            &file,
+        let (_dir, file) = stage_file(
             "#usda 1.0\n(\n    timeCodesPerSecond = 4\n)\n\ndef DiskLight \"Fade\"\n{\n    float inputs:intensity = 3\n    \
              float inputs:exposure.timeSamples = {\n        0: 0,\n        4: 2,\n    }\n}\n\ndef DiskLight \"Still\"\n{\n}\n",
-        )
-        .unwrap();
+        );
         let stage = super::super::import(&file, 0, 0).unwrap();
         let track = |name: &str| {
             let m = stage.materials.iter().position(|m| m.name.ends_with(name)).unwrap();
