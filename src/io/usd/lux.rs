@@ -2,11 +2,12 @@
 //! (`Sphere`, `Cube`) to meshes.
 //!
 //! Radiance of a light = `color × intensity × 2^exposure` (÷ area with `normalize`; × the
-//! blackbody colour of `colorTemperature` when `enableColorTemperature`), in the UsdLux sense. Distant lights are suns (irradiance = that value, disc of `angle`); sphere
-//! lights points (intensity = radiance × π r², the power of the sphere over 4π; a
-//! `ShapingAPI` cone makes a spot); rect, disk and cylinder lights emissive meshes (one-sided
-//! along local −Z for rect and disk); a dome light the environment (its texture a lat-long
-//! map, turned about the vertical by the light's transform).
+//! blackbody colour of `colorTemperature` when `enableColorTemperature`), in the UsdLux
+//! sense, animated where any term is time-sampled. Distant lights are suns (irradiance = that
+//! value, disc of `angle`); sphere lights points (intensity = radiance × π r², the power of
+//! the sphere over 4π; a `ShapingAPI` cone makes a spot); rect, disk and cylinder lights
+//! emissive meshes (one-sided along local −Z for rect and disk); a dome light the environment
+//! (its texture a lat-long map, turned about the vertical by the light's transform).
 
 use std::sync::Arc;
 
@@ -168,8 +169,8 @@ pub fn light(r: &mut Reader, prim: &Prim, node: usize, ty: &str) -> Result<(), P
                     (cylinder(radius, len, 32), 2.0 * std::f32::consts::PI * radius * len)
                 }
             };
+            let l = if normalize && area > 0.0 { radiance / area } else { radiance };
             let per_area = if normalize && area > 0.0 { 1.0 / area as f64 } else { 1.0 };
-            let l = radiance * per_area as f32;
             let mut m = Material::diffuse(path.clone(), Vec3::ZERO, l);
             m.emission_two_sided = false;
             let material = r.materials.push(m);
@@ -231,7 +232,7 @@ impl Terms {
         color * kelvin.map_or(DVec3::ONE, blackbody_rgb) * intensity * exposure.exp2()
     }
 
-    /// Each term at its first authored time (what a light that cannot animate holds).
+    /// Each term at its first authored time: a static light's radiance (and what a dome holds).
     fn first(&self) -> DVec3 {
         Terms::radiance(
             self.color.as_ref().map_or(DVec3::ONE, |s| *s.first()),

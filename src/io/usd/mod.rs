@@ -10,9 +10,8 @@
 //! - meshes (`mesh.rs`), materials (`shading.rs`), cameras and UsdLux lights (`lux.rs`),
 //!   point instancers (`instancer.rs`).
 //!
-//! Problems are located by prim path (`<file>: </World/Box.points>: ...`): openusd reports
-//! no line or column for a text file's syntax errors, so those name the file and the parser's
-//! message.
+//! Problems are located by prim path (`<file>: </World/Box.points>: ...`); a text file's
+//! syntax errors by line and column (the vendored openusd's `usda::parse` adds them).
 
 mod instancer;
 mod lux;
