@@ -93,15 +93,18 @@ pub(super) fn usd_stages(
         parts.nodes.extend(imp.nodes);
         // Material and light tracks run on scene time, not on a node's clock: a retimed stage's
         // keys move with it (a loop plays once, with a warning).
-        let light_tracks = imp.light_tracks.iter_mut().flatten();
-        for track in imp.material_tracks.iter_mut().filter_map(|t| t.emission.as_mut()).chain(light_tracks) {
-            if retimed {
-                if mode != Extrapolation::Hold {
-                    warnings.push(format!("{}: an animated light's intensity plays once, not looped", full.display()));
-                }
+        if retimed {
+            // The stage's lights are only retimed when they are imported.
+            let light_tracks = imp.light_tracks.iter_mut().flatten().filter(|_| u.lights);
+            let mut any = false;
+            for track in imp.material_tracks.iter_mut().filter_map(|t| t.emission.as_mut()).chain(light_tracks) {
                 *track = retime(track, u.time_offset, u.speed).map_err(|(i, m)| {
-                    ctx.err(&p("time_offset"), format!("the retimed emission of a light, key {i}: {m}"))
+                    ctx.err(&p("time_offset"), format!("the retimed intensity of a light, key {i}: {m}"))
                 })?;
+                any = true;
+            }
+            if any && mode != Extrapolation::Hold {
+                warnings.push(format!("{}: an animated light's intensity plays once, not looped", full.display()));
             }
         }
         parts.material_tracks.extend(imp.material_tracks);
