@@ -290,8 +290,19 @@ impl Bvh {
 
     /// Closest hit with t in [0, tmax) on a ray at `time` in the shutter (0 = open, 1 =
     /// closed; ignored by still trees).
-    #[inline]
+    #[inline(always)]
     pub fn intersect_at(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32) -> Option<Hit> {
+        // A still 8-wide tree is asked from the caller's own code, so that the ray reaches
+        // the traversal in registers: through a call, a `Vec3` is passed in memory, and the
+        // traversal's wide loads of it would stall on the caller's narrow stores.
+        if let (Tree::Eight(t), None) = (&self.tree, &self.instances) {
+            return t.intersect(origin, dir, tmax).map(|(t, triangle, u, v)| Hit { t, triangle, u, v, instance: FLAT });
+        }
+        self.intersect_in_any_tree(origin, dir, tmax, time)
+    }
+
+    #[inline(never)]
+    fn intersect_in_any_tree(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32) -> Option<Hit> {
         let flat = self.flat_intersect_at(origin, dir, tmax, time);
         match &self.instances {
             None => flat,
@@ -300,8 +311,17 @@ impl Bvh {
     }
 
     /// Whether anything lies on the segment origin + t dir, t in [0, tmax], at `time`.
-    #[inline]
+    #[inline(always)]
     pub fn occluded_at(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32) -> bool {
+        // As in `intersect_at`.
+        if let (Tree::Eight(t), None) = (&self.tree, &self.instances) {
+            return t.occluded(origin, dir, tmax);
+        }
+        self.occluded_in_any_tree(origin, dir, tmax, time)
+    }
+
+    #[inline(never)]
+    fn occluded_in_any_tree(&self, origin: Vec3, dir: Vec3, tmax: f32, time: f32) -> bool {
         self.flat_occluded_at(origin, dir, tmax, time)
             || self.instances.as_ref().is_some_and(|i| i.occluded(origin, dir, tmax, time))
     }
@@ -393,6 +413,18 @@ impl Bvh {
                 t.intersect8(o, d, tmax).map(|h| h.map(|(t, triangle, u, v)| Hit { t, triangle, u, v, instance: FLAT }))
             }
             _ => std::array::from_fn(|r| self.intersect(o[r], d[r], tmax)),
+        }
+    }
+
+    /// Which rays `active` of eight are blocked on their segments at `time`: bit r exactly as
+    /// `occluded_at(o[r], d[r], tmax[r], time)` answers. A still tree without instances traces
+    /// them as a packet (`Bvh8::occluded8`), the others a ray at a time.
+    pub fn occluded8(&self, o: &[Vec3; 8], d: &[Vec3; 8], tmax: &[f32; 8], active: u32, time: &[f32; 8]) -> u32 {
+        match &self.tree {
+            Tree::Eight(t) if self.instances.is_none() => t.occluded8(o, d, tmax, active),
+            _ => (0..8)
+                .filter(|r| active >> r & 1 != 0)
+                .fold(0, |m, r| m | u32::from(self.occluded_at(o[r], d[r], tmax[r], time[r])) << r),
         }
     }
 

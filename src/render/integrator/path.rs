@@ -162,6 +162,9 @@ struct Nee<F: Real> {
     pmf: F,
     u: (F, F),
     live: u32,
+    /// The lanes' vertices lie close together (a pixel's first hits), so that their shadow
+    /// rays to one light are alike.
+    alike: bool,
 }
 
 /// The stages of the path loop compiled as functions of their own at each width (the loop
@@ -424,9 +427,16 @@ impl Renderer {
             // samples (each with the same numbers: their estimates need not be independent),
             // then the pick (`LightSampler::pick`), each added in that order.
             let nee = live & !bsdfs.delta;
+            let alike = depth == 0;
             if nee != 0 {
                 for &k in self.light_sampler.every() {
-                    l = l + F::direct(self, &ctx, &at, &Nee { ks: [k; MAX], pmf: one, u: (ulx, uly), live: nee }, time);
+                    l = l + F::direct(
+                        self,
+                        &ctx,
+                        &at,
+                        &Nee { ks: [k; MAX], pmf: one, u: (ulx, uly), live: nee, alike },
+                        time,
+                    );
                 }
                 if !self.light_sampler.is_empty() {
                     let (mut ks, mut pmf, mut u0) = ([0u32; MAX], [0f32; MAX], [0f32; MAX]);
@@ -435,7 +445,7 @@ impl Renderer {
                         let (k, p, u) = self.light_sampler.pick(ux[j]);
                         (ks[j], pmf[j], u0[j]) = (k as u32, p, u);
                     }
-                    let nee = Nee { ks, pmf: F::from_array(&pmf), u: (F::from_array(&u0), uly), live: nee };
+                    let nee = Nee { ks, pmf: F::from_array(&pmf), u: (F::from_array(&u0), uly), live: nee, alike };
                     l = l + F::direct(self, &ctx, &at, &nee, time);
                 }
             }
@@ -499,7 +509,7 @@ impl Renderer {
     /// lane is not live).
     #[inline(always)]
     fn direct<F: Real>(&self, ctx: &LightCtx, at: &Vertex<F>, nee: &Nee<F>, time: &[f32; MAX]) -> V3<F> {
-        let Nee { ks, pmf, u, live } = nee;
+        let Nee { ks, pmf, u, live, alike } = nee;
         let (ks, pmf, u, live) = (ks, *pmf, *u, *live);
         let zero = F::zero();
         let ls = self.lights.sample::<F>(ctx, ks, at.p, u, live, time);
@@ -512,16 +522,30 @@ impl Renderer {
         // Shadow rays leave from the side they go to (transmission: the other side).
         let ng = at.frame.ng;
         let from = lanes::offset_ray_origin(at.p, V3::select(ls.wi.dot(ng).ge(zero), ng, -ng));
-        let (o, d, t) = (from.soa(), ls.wi.soa(), tmax.to_array());
+        let t = tmax.to_array();
         let mut tr = [0f32; MAX];
-        for j in lanes_of(ok.bits()) {
-            tr[j] = if self.has_alpha {
-                self.transmittance(o.get(j), d.get(j), t[j], time[j])
-            } else if self.accel.occluded_at(o.get(j), d.get(j), t[j], time[j]) {
-                0.0
-            } else {
-                1.0
-            };
+        if self.has_alpha {
+            let (o, d) = (from.soa(), ls.wi.soa());
+            for j in lanes_of(ok.bits()) {
+                tr[j] = self.transmittance(o.get(j), d.get(j), t[j], time[j]);
+            }
+        } else {
+            // The lanes that sample one light together (their rays are alike: from one
+            // pixel's points to one light), as packets where that pays (`Bvh::occluded8`).
+            let (o, d) = (from.lanes(), ls.wi.lanes());
+            let (mut left, mut blocked) = (ok.bits(), 0u32);
+            while left != 0 {
+                let k = ks[left.trailing_zeros() as usize];
+                let group = match *alike && self.lights.all[k as usize].focused() {
+                    true => lanes_of(left).filter(|&j| ks[j] == k).fold(0u32, |m, j| m | 1 << j),
+                    false => 1 << left.trailing_zeros(),
+                };
+                blocked |= self.accel.occluded8(&o, &d, &t, group, time);
+                left &= !group;
+            }
+            for j in lanes_of(ok.bits() & !blocked) {
+                tr[j] = 1.0;
+            }
         }
         let tr = F::from_array(&tr);
         let pdf_l = pmf * ls.pdf;

@@ -163,6 +163,16 @@ impl Light {
         }
     }
 
+    /// Shadow rays from points close together towards it point nearly the same way (it is a
+    /// point, an emitting triangle or a sun), so that they may be traced as a packet; an
+    /// environment's samples go every way.
+    pub fn focused(&self) -> bool {
+        match self.kind() {
+            Kind::Area | Kind::Point | Kind::Spot | Kind::Distant | Kind::Sun => true,
+            Kind::Constant | Kind::Image => false,
+        }
+    }
+
     /// The constant environment, which the light sampler never picks.
     pub fn is_constant(&self) -> bool {
         match self.kind() {

@@ -43,6 +43,91 @@ pub(super) fn slabs_scalar(
     mask
 }
 
+/// Which rays of a packet enter one child box before their own `tmax`: bit r as ray r's
+/// `slabs_scalar` sets that child's bit. `plane(axis, row, r)` is ray r's distance to the
+/// child's bounds row; `near` the packet's near rows (its rays share their signs).
+#[inline(always)]
+pub(super) fn rays_slab_scalar(plane: impl Fn(usize, usize, usize) -> f32, near: &[usize; 3], tmax: &[f32; 8]) -> u32 {
+    let mut mask = 0;
+    for (r, &tmax) in tmax.iter().enumerate() {
+        let (mut n, mut f) = (0.0f32, tmax);
+        for (k, &row) in near.iter().enumerate() {
+            n = n.max(plane(k, row, r));
+            f = f.min(plane(k, row ^ 1, r));
+        }
+        if n <= f {
+            mask |= 1 << r;
+        }
+    }
+    mask
+}
+
+/// `rays_slab_scalar` for a float node's child `c`.
+#[inline(always)]
+pub(super) fn node_rays_scalar(node: &Node, c: usize, p: &Packet8, org_rdir: &[[f32; 8]; 3], tmax: &[f32; 8]) -> u32 {
+    let plane = |k: usize, row: usize, r: usize| node.bounds[row][c].mul_add(p.rdir[k][r], -org_rdir[k][r]);
+    rays_slab_scalar(plane, &p.span.near, tmax)
+}
+
+/// `rays_slab_scalar` for a quantised node's child `c` (the arithmetic of `qnode_affine`).
+#[inline(always)]
+pub(super) fn qnode_rays_scalar(node: &QNode, c: usize, p: &Packet8, org_rdir: &[[f32; 8]; 3], tmax: &[f32; 8]) -> u32 {
+    let plane = |k: usize, row: usize, r: usize| {
+        let (m, b) = (node.scale[k] * p.rdir[k][r], node.lo[k].mul_add(p.rdir[k][r], -org_rdir[k][r]));
+        (node.q[row][c] as f32).mul_add(m, b)
+    };
+    rays_slab_scalar(plane, &p.span.near, tmax)
+}
+
+/// `rays_slab_scalar` with the rays in AVX2 lanes, `slab_lanes_avx2`'s operations in its
+/// order; `plane(axis, row)` gives the 8 rays' distances.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn rays_slab_avx2(
+    plane: impl Fn(usize, usize) -> std::arch::x86_64::__m256,
+    near: &[usize; 3],
+    tmax: &[f32; 8],
+) -> u32 {
+    use std::arch::x86_64::*;
+    let (nx, fx) = (plane(0, near[0]), plane(0, near[0] ^ 1));
+    let (ny, fy) = (plane(1, near[1]), plane(1, near[1] ^ 1));
+    let (nz, fz) = (plane(2, near[2]), plane(2, near[2] ^ 1));
+    // SAFETY: tmax holds 8 f32s, the 32 bytes an unaligned load reads.
+    let t = unsafe { _mm256_loadu_ps(tmax.as_ptr()) };
+    let n = _mm256_max_ps(_mm256_max_ps(nx, ny), _mm256_max_ps(nz, _mm256_setzero_ps()));
+    let f = _mm256_min_ps(_mm256_min_ps(fx, fy), _mm256_min_ps(fz, t));
+    _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(n, f)) as u32
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn node_rays_avx2(node: &Node, c: usize, p: &Packet8, org_rdir: &[[f32; 8]; 3], tmax: &[f32; 8]) -> u32 {
+    use std::arch::x86_64::*;
+    let plane = |k: usize, row: usize| {
+        // SAFETY: the rows are 8 f32s, the 32 bytes an unaligned load reads.
+        let (rd, or) = unsafe { (_mm256_loadu_ps(p.rdir[k].as_ptr()), _mm256_loadu_ps(org_rdir[k].as_ptr())) };
+        _mm256_fmsub_ps(_mm256_set1_ps(node.bounds[row][c]), rd, or)
+    };
+    rays_slab_avx2(plane, &p.span.near, tmax)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn qnode_rays_avx2(node: &QNode, c: usize, p: &Packet8, org_rdir: &[[f32; 8]; 3], tmax: &[f32; 8]) -> u32 {
+    use std::arch::x86_64::*;
+    let plane = |k: usize, row: usize| {
+        // SAFETY: the rows are 8 f32s, the 32 bytes an unaligned load reads.
+        let (rd, or) = unsafe { (_mm256_loadu_ps(p.rdir[k].as_ptr()), _mm256_loadu_ps(org_rdir[k].as_ptr())) };
+        let m = _mm256_mul_ps(_mm256_set1_ps(node.scale[k]), rd);
+        let b = _mm256_fmsub_ps(_mm256_set1_ps(node.lo[k]), rd, or);
+        _mm256_fmadd_ps(_mm256_set1_ps(node.q[row][c] as f32), m, b)
+    };
+    rays_slab_avx2(plane, &p.span.near, tmax)
+}
+
 /// `slabs_scalar` 8 children at a time; `plane(axis, row)` gives the 8 distances.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
@@ -378,6 +463,14 @@ pub(super) trait Kernels: Copy {
     fn qnode_span(self, node: &QNode, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
         qnode_span_scalar(node, s, tmax, dist)
     }
+    /// Which rays of a packet enter child `c` before their own `tmax` (`org_rdir`: each
+    /// ray's o × rdir), bit r as ray r's own `node_hits` sets bit c.
+    fn node_rays(self, node: &Node, c: usize, p: &Packet8, org_rdir: &[[f32; 8]; 3], tmax: &[f32; 8]) -> u32 {
+        node_rays_scalar(node, c, p, org_rdir, tmax)
+    }
+    fn qnode_rays(self, node: &QNode, c: usize, p: &Packet8, org_rdir: &[[f32; 8]; 3], tmax: &[f32; 8]) -> u32 {
+        qnode_rays_scalar(node, c, p, org_rdir, tmax)
+    }
 }
 
 /// The portable kernels (any CPU).
@@ -449,5 +542,15 @@ impl Kernels for Avx2 {
     fn qnode_span(self, node: &QNode, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
         // SAFETY: as in node_hits.
         unsafe { qnode_span_avx2(node, s, tmax, dist) }
+    }
+    #[inline(always)]
+    fn node_rays(self, node: &Node, c: usize, p: &Packet8, org_rdir: &[[f32; 8]; 3], tmax: &[f32; 8]) -> u32 {
+        // SAFETY: as in node_hits.
+        unsafe { node_rays_avx2(node, c, p, org_rdir, tmax) }
+    }
+    #[inline(always)]
+    fn qnode_rays(self, node: &QNode, c: usize, p: &Packet8, org_rdir: &[[f32; 8]; 3], tmax: &[f32; 8]) -> u32 {
+        // SAFETY: as in node_hits.
+        unsafe { qnode_rays_avx2(node, c, p, org_rdir, tmax) }
     }
 }

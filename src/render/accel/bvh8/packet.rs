@@ -25,13 +25,15 @@ use glam::Vec3;
 
 use super::kernels::Kernels;
 use super::layout::*;
-use super::traverse::{WideNode, descend, pop_before, prefetch_child};
+use super::traverse::{WideNode, descend, pop_before, prefetch_child, read};
 use super::{Bvh8, Isa, RawHit};
 
 /// The packet: the origins and directions across the rays, and their bounds.
 pub(super) struct Packet8 {
     pub(super) o: [[f32; 8]; 3],
     pub(super) d: [[f32; 8]; 3],
+    /// Each ray's `Ray8::rdir` (the reciprocals its single-ray test uses).
+    pub(super) rdir: [[f32; 8]; 3],
     pub(super) span: Span,
 }
 
@@ -70,7 +72,7 @@ impl Packet8 {
         let lo = |v: &[f32; 8]| v.iter().fold(f32::INFINITY, |a, &b| a.min(b));
         let hi = |v: &[f32; 8]| v.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
         let bounds = [0, 1, 2].map(|k| [lo(&rdir[k]), hi(&rdir[k]), lo(&o3[k]), hi(&o3[k])]);
-        Some(Packet8 { o: o3, d: d3, span: Span::new(bounds, [0, 1, 2].map(negative), extent) })
+        Some(Packet8 { o: o3, d: d3, rdir, span: Span::new(bounds, [0, 1, 2].map(negative), extent) })
     }
 
     /// `new` in AVX2 registers, the same bits: the rays' components transposed by permutes
@@ -137,18 +139,20 @@ impl Packet8 {
         };
         let mut o3 = [[0f32; 8]; 3];
         let mut d3 = [[0f32; 8]; 3];
+        let mut r3 = [[0f32; 8]; 3];
         for k in 0..3 {
             // SAFETY: each row is 8 f32s, the 32 bytes an unaligned store writes.
             unsafe {
                 _mm256_storeu_ps(o3[k].as_mut_ptr(), ov[k]);
                 _mm256_storeu_ps(d3[k].as_mut_ptr(), dv[k]);
+                _mm256_storeu_ps(r3[k].as_mut_ptr(), rv[k]);
             }
         }
         let bounds = [0, 1, 2].map(|k| {
             let (min, max) = (_mm256_min_ps, _mm256_max_ps);
             [fold(rv[k], min), fold(rv[k], max), fold(ov[k], min), fold(ov[k], max)]
         });
-        Some(Packet8 { o: o3, d: d3, span: Span::new(bounds, negative, extent) })
+        Some(Packet8 { o: o3, d: d3, rdir: r3, span: Span::new(bounds, negative, extent) })
     }
 }
 
@@ -300,6 +304,129 @@ impl Bvh8 {
     }
 }
 
+impl Bvh8 {
+    /// Which rays `active` of eight are blocked at t in [0, tmax[r]]: bit r exactly as
+    /// `occluded(o[r], d[r], tmax[r])` answers (unlike `intersect8`, with no exception).
+    /// Rays that share their directions' signs go as a packet: the span test picks the
+    /// children some ray may enter, and of those each ray enters what its own box test enters
+    /// (`Kernels::node_rays`, the single-ray arithmetic lane by lane), so a ray tests a
+    /// triangle only where its own traversal would. An any-hit answer does not depend on
+    /// the order leaves are met in, so the result is the single ray's, bit for bit.
+    pub fn occluded8(&self, o: &[Vec3; 8], d: &[Vec3; 8], tmax: &[f32; 8], active: u32) -> u32 {
+        let each = || {
+            let mut m = 0;
+            for r in (0..8).filter(|r| active >> r & 1 != 0) {
+                m |= u32::from(self.occluded(o[r], d[r], tmax[r])) << r;
+            }
+            m
+        };
+        if active.count_ones() < 2 {
+            return each();
+        }
+        // Idle lanes repeat the first active ray (their answers are dropped), so that they do
+        // not widen the packet's span.
+        let f = active.trailing_zeros() as usize;
+        let (o2, d2) = (
+            std::array::from_fn(|r| if active >> r & 1 != 0 { o[r] } else { o[f] }),
+            std::array::from_fn(|r| if active >> r & 1 != 0 { d[r] } else { d[f] }),
+        );
+        let p = match self.isa {
+            // SAFETY: the token proves the CPU has AVX2.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2(_) => unsafe { Packet8::new_avx2(&o2, &d2, self.extent) },
+            Isa::Portable => Packet8::new(&o2, &d2, self.extent),
+        };
+        let Some(p) = p else { return each() };
+        // As `occluded`: t == tmax blocks.
+        let tmax = tmax.map(f32::next_up);
+        match self.isa {
+            // SAFETY: the token proves the CPU has AVX2 and FMA.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2(k) => unsafe { self.any8_avx2(k, &p, &tmax, active) },
+            Isa::Portable => self.any8_with(super::kernels::Portable, &p, &tmax, active),
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn any8_avx2(&self, k: super::kernels::Avx2, p: &Packet8, tmax: &[f32; 8], active: u32) -> u32 {
+        self.any8_with(k, p, tmax, active)
+    }
+
+    #[inline(always)]
+    fn any8_with<K: Kernels>(&self, k: K, p: &Packet8, tmax: &[f32; 8], active: u32) -> u32 {
+        let n = self.depth * 7 + 1;
+        let (nodes, qnodes, packs) = (&*self.nodes, &*self.qnodes, &*self.packs);
+        let stack = &mut [const { MaybeUninit::uninit() }; STACK];
+        match (qnodes.is_empty(), n <= STACK) {
+            (true, true) => any8(k, nodes, packs, p, tmax, active, stack),
+            (false, true) => any8(k, qnodes, packs, p, tmax, active, stack),
+            (true, false) => any8(k, nodes, packs, p, tmax, active, &mut vec![MaybeUninit::uninit(); n]),
+            (false, false) => any8(k, qnodes, packs, p, tmax, active, &mut vec![MaybeUninit::uninit(); n]),
+        }
+    }
+}
+
+/// The blocked rays among `active`: each stack entry carries the rays that entered its node.
+#[inline(always)]
+fn any8<K: Kernels, N: WideNode>(
+    k: K,
+    nodes: &[N],
+    packs: &[Tri4],
+    p: &Packet8,
+    tmax: &[f32; 8],
+    active: u32,
+    stack: &mut [MaybeUninit<(u32, u32)>],
+) -> u32 {
+    // Each ray's o × rdir, as `Ray8::new` computes it.
+    let org: [[f32; 8]; 3] = std::array::from_fn(|k| std::array::from_fn(|r| p.o[k][r] * p.rdir[k][r]));
+    let far = (0..8).filter(|r| active >> r & 1 != 0).fold(f32::NEG_INFINITY, |a, r| a.max(tmax[r]));
+    let (mut live, mut blocked) = (active, 0u32);
+    let (mut sp, mut cur, mut rays) = (0usize, 0u32, active);
+    loop {
+        if cur & LEAF == 0 {
+            let node = &nodes[cur as usize];
+            let mut tn = [0f32; 8];
+            let mut m = node.hits_span(k, &p.span, far, &mut tn);
+            while m != 0 {
+                let c = m.trailing_zeros() as usize;
+                m &= m - 1;
+                let entered = node.rays(k, c, p, &org, tmax) & rays;
+                if entered != 0 {
+                    prefetch_child(nodes, packs, node.child(c));
+                    stack[sp].write((node.child(c), entered));
+                    sp += 1;
+                }
+            }
+        } else {
+            // Rays that did not enter the leaf get a tmax no hit is below.
+            let mut best = Best8::new(std::array::from_fn(|r| if rays >> r & 1 != 0 { tmax[r] } else { -1.0 }));
+            let (first, count) = leaf_range(cur);
+            for pack in &packs[first..first + count] {
+                k.tri4_closest8(pack, p, &mut best);
+            }
+            let hit = (0..8).fold(0u32, |m, r| m | u32::from(best.id[r] != u32::MAX) << r) & rays;
+            blocked |= hit;
+            live &= !hit;
+            if live == 0 {
+                return blocked;
+            }
+        }
+        loop {
+            if sp == 0 {
+                return blocked;
+            }
+            sp -= 1;
+            // SAFETY: sp < the count of pushed (written) slots.
+            let (c, r) = unsafe { read(stack, sp) };
+            if r & live != 0 {
+                (cur, rays) = (c, r & live);
+                break;
+            }
+        }
+    }
+}
+
 /// The largest of the rays' current tmax: an entry at or beyond it is no ray's to visit.
 #[inline(always)]
 fn widest(best: &Best8) -> f32 {
@@ -386,7 +513,7 @@ mod tests {
     fn set_up_bits(p: Option<Packet8>) -> Option<Vec<u32>> {
         p.map(|p| {
             let s = &p.span;
-            let f = p.o.iter().chain(&p.d).flatten().chain(s.rdir.iter().flatten());
+            let f = p.o.iter().chain(&p.d).chain(&p.rdir).flatten().chain(s.rdir.iter().flatten());
             let f = f.chain(&s.o_near).chain(&s.o_far).chain(&s.margin);
             f.map(|x| x.to_bits()).chain(s.near.iter().map(|&n| n as u32)).collect()
         })
@@ -464,6 +591,87 @@ mod tests {
             assert!(hits > 2000, "{hits}");
             // The coherent two kinds of packet (and some of the others) take the span test.
             assert!(spans >= 350, "{spans}");
+        }
+    }
+
+    #[test]
+    fn a_packets_blocked_rays_are_each_rays_own_answer() {
+        let tris = soup(3000, 83);
+        let mut r = rng(89);
+        for (quantised, portable) in [(false, false), (true, false), (false, true), (true, true)] {
+            let mut bvh = build(&tris, quantised);
+            if portable {
+                bvh.isa = Isa::Portable;
+            }
+            let (mut blocked, mut free, mut packets_formed) = (0, 0, 0);
+            for (i, (o, d)) in packets(600, 97).into_iter().enumerate() {
+                // Segments of every length (some ending on or just past a surface), some
+                // rays idle.
+                let tmax: [f32; 8] = std::array::from_fn(|j| match (i + j) % 4 {
+                    0 => f32::INFINITY,
+                    1 => bvh.intersect(o[j], d[j], f32::INFINITY).map_or(3.0, |h| h.0),
+                    _ => r() * 8.0,
+                });
+                let active = if i % 5 == 0 { (mix64(i as u64) & 0xFF) as u32 } else { 0xFF };
+                packets_formed += usize::from(active.count_ones() > 1 && Packet8::new(&o, &d, bvh.extent).is_some());
+                let got = bvh.occluded8(&o, &d, &tmax, active);
+                assert_eq!(got & !active, 0, "an idle ray was answered");
+                for j in (0..8).filter(|j| active >> j & 1 != 0) {
+                    let want = bvh.occluded(o[j], d[j], tmax[j]);
+                    assert_eq!(got >> j & 1 != 0, want, "ray {j} of {o:?} {d:?} tmax {tmax:?}");
+                    (blocked, free) = if want { (blocked + 1, free) } else { (blocked, free + 1) };
+                }
+            }
+            assert!(blocked > 500 && free > 500, "{blocked} blocked, {free} free");
+            assert!(packets_formed > 300, "{packets_formed}");
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx2_per_ray_box_test_is_the_scalar_ones() {
+        let Some(k) = Avx2::detect_cpu() else {
+            eprintln!("the_avx2_per_ray_box_test_is_the_scalar_ones: skipped, this CPU has no AVX2 + FMA");
+            return;
+        };
+        let tris = soup(1500, 101);
+        let mut r = rng(103);
+        for quantised in [false, true] {
+            let bvh = build(&tris, quantised);
+            for (o, d) in packets(120, 107) {
+                let Some(p) = Packet8::new(&o, &d, bvh.extent) else { continue };
+                let org: [[f32; 8]; 3] = std::array::from_fn(|k| std::array::from_fn(|j| p.o[k][j] * p.rdir[k][j]));
+                let tmax: [f32; 8] = std::array::from_fn(|_| r() * 12.0);
+                for n in bvh.nodes.iter() {
+                    each_rays_own_test(k, n, &p, &org, &o, &d, &tmax);
+                }
+                for n in bvh.qnodes.iter() {
+                    each_rays_own_test(k, n, &p, &org, &o, &d, &tmax);
+                }
+            }
+        }
+    }
+
+    /// Every child's per-ray test of `n` with AVX2 is the portable one, and bit j of it is
+    /// ray j's own test of the child.
+    #[cfg(target_arch = "x86_64")]
+    fn each_rays_own_test<N: WideNode>(
+        k: Avx2,
+        n: &N,
+        p: &Packet8,
+        org: &[[f32; 8]; 3],
+        o: &[Vec3; 8],
+        d: &[Vec3; 8],
+        tmax: &[f32; 8],
+    ) {
+        for c in 0..8 {
+            let want = n.rays(Portable, c, p, org, tmax);
+            assert_eq!(n.rays(k, c, p, org, tmax), want);
+            for j in 0..8 {
+                let mut tn = [0f32; 8];
+                let m = n.hits(Portable, &Ray8::new(o[j], d[j]), tmax[j], &mut tn);
+                assert_eq!(want >> j & 1, m >> c & 1, "ray {j}, child {c}");
+            }
         }
     }
 

@@ -9,24 +9,25 @@ use glam::Vec3;
 use super::kernels::Avx2;
 use super::kernels::{Kernels, Portable};
 use super::layout::*;
-use super::packet::Span;
+use super::packet::{Packet8, Span};
 use super::{Bvh8, Isa, LINEAR, MotionBvh8, RawHit};
 use crate::eval::world::ArcSegment;
 
 impl Bvh8 {
-    /// Closest hit with t in [0, tmax).
-    #[inline]
+    /// Closest hit with t in [0, tmax). (Inlined into the caller, with the traversals
+    /// not: the ray goes on in registers.)
+    #[inline(always)]
     pub fn intersect(&self, o: Vec3, d: Vec3, tmax: f32) -> Option<RawHit> {
         match self.isa {
             // SAFETY: the token proves the CPU has AVX2 and FMA.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2(k) => unsafe { self.intersect_avx2(k, o.x, o.y, o.z, d.x, d.y, d.z, tmax) },
-            Isa::Portable => self.intersect_with(Portable, &Ray8::new(o, d), tmax),
+            Isa::Portable => self.intersect_portable(o, d, tmax),
         }
     }
 
     /// Whether any triangle lies at t in [0, tmax].
-    #[inline]
+    #[inline(always)]
     pub fn occluded(&self, o: Vec3, d: Vec3, tmax: f32) -> bool {
         // Accept t == tmax, as obvhs's miss query does.
         let tmax = tmax.next_up();
@@ -34,8 +35,18 @@ impl Bvh8 {
             // SAFETY: the token proves the CPU has AVX2 and FMA.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2(k) => unsafe { self.occluded_avx2(k, o.x, o.y, o.z, d.x, d.y, d.z, tmax) },
-            Isa::Portable => self.occluded_with(Portable, &Ray8::new(o, d), tmax),
+            Isa::Portable => self.occluded_portable(o, d, tmax),
         }
+    }
+
+    #[inline(never)]
+    fn intersect_portable(&self, o: Vec3, d: Vec3, tmax: f32) -> Option<RawHit> {
+        self.intersect_with(Portable, &Ray8::new(o, d), tmax)
+    }
+
+    #[inline(never)]
+    fn occluded_portable(&self, o: Vec3, d: Vec3, tmax: f32) -> bool {
+        self.occluded_with(Portable, &Ray8::new(o, d), tmax)
     }
 
     /// The traversal compiled for AVX2, so that its kernels inline. The ray comes as scalars,
@@ -45,6 +56,7 @@ impl Bvh8 {
     #[cfg(target_arch = "x86_64")]
     #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
+    #[inline(never)]
     fn intersect_avx2(
         &self,
         k: Avx2,
@@ -62,6 +74,7 @@ impl Bvh8 {
     #[cfg(target_arch = "x86_64")]
     #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
+    #[inline(never)]
     fn occluded_avx2(&self, k: Avx2, ox: f32, oy: f32, oz: f32, dx: f32, dy: f32, dz: f32, tmax: f32) -> bool {
         self.occluded_with(k, &Ray8::new(Vec3::new(ox, oy, oz), Vec3::new(dx, dy, dz)), tmax)
     }
@@ -497,6 +510,9 @@ pub(super) trait WideNode {
     /// The lanes some ray of a packet within `s` may enter before `tmax` (every lane one of
     /// its rays enters, perhaps more), and the least entry distance.
     fn hits_span<K: Kernels>(&self, k: K, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32;
+    /// The rays of packet `p` that enter child `c` before their own `tmax`, bit r as ray r's
+    /// `hits` sets bit c (`Kernels::node_rays`).
+    fn rays<K: Kernels>(&self, k: K, c: usize, p: &Packet8, org_rdir: &[[f32; 8]; 3], tmax: &[f32; 8]) -> u32;
     fn child(&self, s: usize) -> u32;
 }
 
@@ -508,6 +524,10 @@ impl WideNode for Node {
     #[inline(always)]
     fn hits_span<K: Kernels>(&self, k: K, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
         k.node_span(self, s, tmax, dist)
+    }
+    #[inline(always)]
+    fn rays<K: Kernels>(&self, k: K, c: usize, p: &Packet8, org_rdir: &[[f32; 8]; 3], tmax: &[f32; 8]) -> u32 {
+        k.node_rays(self, c, p, org_rdir, tmax)
     }
     #[inline(always)]
     fn child(&self, s: usize) -> u32 {
@@ -525,6 +545,10 @@ impl<T: WideNode> WideNode for &T {
         (**self).hits_span(k, s, tmax, dist)
     }
     #[inline(always)]
+    fn rays<K: Kernels>(&self, k: K, c: usize, p: &Packet8, org_rdir: &[[f32; 8]; 3], tmax: &[f32; 8]) -> u32 {
+        (**self).rays(k, c, p, org_rdir, tmax)
+    }
+    #[inline(always)]
     fn child(&self, s: usize) -> u32 {
         (**self).child(s)
     }
@@ -538,6 +562,10 @@ impl WideNode for QNode {
     #[inline(always)]
     fn hits_span<K: Kernels>(&self, k: K, s: &Span, tmax: f32, dist: &mut [f32; 8]) -> u32 {
         k.qnode_span(self, s, tmax, dist)
+    }
+    #[inline(always)]
+    fn rays<K: Kernels>(&self, k: K, c: usize, p: &Packet8, org_rdir: &[[f32; 8]; 3], tmax: &[f32; 8]) -> u32 {
+        k.qnode_rays(self, c, p, org_rdir, tmax)
     }
     #[inline(always)]
     fn child(&self, s: usize) -> u32 {
