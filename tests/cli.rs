@@ -216,15 +216,17 @@ fn every_width_renders_the_same_bits() {
     }
     for (name, scene, spp) in &scenes {
         let mut files = Vec::new();
-        for lanes in ["1", "8"] {
-            let out = format!("{name}-{lanes}.exr");
+        // (And the traversal compiled for AVX2 where the CPU's best is AVX-512.)
+        for (lanes, simd) in [("1", "auto"), ("8", "auto"), ("8", "avx2")] {
+            let out = format!("{name}-{lanes}-{simd}.exr");
             let args =
                 [scene.to_str().unwrap(), "--spp", spp, "--resolution", "64x48", "--frames", "5", "-o", &out, "-q"];
-            let o = bake(dir.path(), &[&args[..], &["--lanes", lanes]].concat());
+            let o = bake(dir.path(), &[&args[..], &["--lanes", lanes, "--simd", simd]].concat());
             assert!(o.status.success(), "{name}: {}", stderr(&o));
             files.push(fs::read(dir.path().join(&out)).unwrap());
         }
         assert!(files[0] == files[1], "{name}: 8 lanes render other bits than 1");
+        assert!(files[1] == files[2], "{name}: the AVX2 build of the traversal renders other bits");
     }
     // bake bench says which width ran: 8 where the CPU can, whatever the scene.
     for scene in ["scenes/cornell-box/cornell-box.toml", "scenes/materials/spheres-envmap/spheres-envmap.toml"] {

@@ -113,18 +113,26 @@ impl MotionBvh8 {
     }
 }
 
-/// Which kernels a traversal uses.
+/// Which kernels a traversal uses, and what its loops are compiled for.
 #[derive(Clone, Copy)]
 enum Isa {
     Portable,
     #[cfg(target_arch = "x86_64")]
     Avx2(kernels::Avx2),
+    /// The AVX2 kernels in traversals compiled for AVX-512 (F, VL, BW, DQ): the same
+    /// operations, so the same bits, with the 32 vector registers and the mask registers
+    /// that spare the loops' spills. Made only where the level is AVX-512 (`detect`).
+    #[cfg(target_arch = "x86_64")]
+    Avx512(kernels::Avx2),
 }
 
 impl Isa {
     fn detect() -> Isa {
         #[cfg(target_arch = "x86_64")]
         if let Some(k) = kernels::Avx2::detect() {
+            if crate::simd::level() >= crate::simd::Level::Avx512 {
+                return Isa::Avx512(k);
+            }
             return Isa::Avx2(k);
         }
         Isa::Portable
@@ -217,6 +225,54 @@ mod tests {
             bvh.refit(&moved);
             assert_eq!(bvh.qnodes.is_empty(), !quantised);
             check_against_brute_force(&bvh, &moved, 13);
+        }
+    }
+
+    /// Every instruction set the CPU has, whatever the process's level cap.
+    fn every_isa() -> Vec<Isa> {
+        let mut all = vec![Isa::Portable];
+        #[cfg(target_arch = "x86_64")]
+        if let Some(k) = Avx2::detect_cpu() {
+            all.push(Isa::Avx2(k));
+            if crate::simd::cpu_level() >= crate::simd::Level::Avx512 {
+                all.push(Isa::Avx512(k));
+            } else {
+                eprintln!("the AVX-512 traversal is not compared: this CPU has no AVX-512");
+            }
+        }
+        all
+    }
+
+    #[test]
+    fn every_instruction_set_traces_the_same_bits() {
+        let tris = soup(3000, 19);
+        for quantised in [false, true] {
+            let mut bvh = build(&tris, quantised);
+            let mut runs = Vec::new();
+            for isa in every_isa() {
+                bvh.isa = isa;
+                let mut bits = Vec::new();
+                for (i, r) in soup(1500, 23).into_iter().enumerate() {
+                    let o = r[0] * 1.5 - Vec3::splat(2.0);
+                    let d = (r[1] - r[0] + Vec3::new(0.3, -0.2, 0.1)).normalize();
+                    let h = bvh.intersect(o, d, 1e30);
+                    bits.push(h.map_or([u32::MAX; 4], |h| [h.0.to_bits(), h.1, h.2.to_bits(), h.3.to_bits()]));
+                    let t = [1e30, 0.5, 2.0, h.map_or(1.0, |h| h.0)][i % 4];
+                    bits.push([u32::from(bvh.occluded(o, d, t)), 0, 0, 0]);
+                }
+                // Packets: eight rays from one small patch, nearly parallel.
+                for r in soup(150, 29) {
+                    let o: [Vec3; 8] =
+                        std::array::from_fn(|j| r[0] * 1.5 - Vec3::splat(2.0) + r[1] * (j as f32 * 1e-3));
+                    let d: [Vec3; 8] = std::array::from_fn(|j| (r[2] - r[0] + r[1] * (j as f32 * 1e-2)).normalize());
+                    for h in bvh.intersect8(&o, &d, 1e30) {
+                        bits.push(h.map_or([u32::MAX; 4], |h| [h.0.to_bits(), h.1, h.2.to_bits(), h.3.to_bits()]));
+                    }
+                    bits.push([bvh.occluded8(&o, &d, &[2.0; 8], 0xFF), 0, 0, 0]);
+                }
+                runs.push(bits);
+            }
+            assert!(runs.windows(2).all(|w| w[0] == w[1]), "the instruction sets disagree");
         }
     }
 

@@ -263,7 +263,7 @@ impl Bvh8 {
         let p = match self.isa {
             // SAFETY: the token proves the CPU has AVX2.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2(_) => unsafe { Packet8::new_avx2(o, d, self.extent) },
+            Isa::Avx2(_) | Isa::Avx512(_) => unsafe { Packet8::new_avx2(o, d, self.extent) },
             Isa::Portable => Packet8::new(o, d, self.extent),
         };
         let Some(p) = p else {
@@ -281,6 +281,9 @@ impl Bvh8 {
             // SAFETY: the token proves the CPU has AVX2 and FMA.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2(k) => unsafe { self.run_avx2(k, p, best) },
+            // SAFETY: `Isa::Avx512` is made only where the CPU has AVX-512 (F, VL, BW, DQ).
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512(k) => unsafe { self.run_avx512(k, p, best) },
             Isa::Portable => self.run_with(super::kernels::Portable, p, best),
         }
     }
@@ -288,6 +291,13 @@ impl Bvh8 {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn run_avx2(&self, k: super::kernels::Avx2, p: &Packet8, best: &mut Best8) {
+        self.run_with(k, p, best)
+    }
+
+    /// `run_avx2` compiled for AVX-512 (`Isa::Avx512`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq")]
+    fn run_avx512(&self, k: super::kernels::Avx2, p: &Packet8, best: &mut Best8) {
         self.run_with(k, p, best)
     }
 
@@ -333,7 +343,7 @@ impl Bvh8 {
         let p = match self.isa {
             // SAFETY: the token proves the CPU has AVX2.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2(_) => unsafe { Packet8::new_avx2(&o2, &d2, self.extent) },
+            Isa::Avx2(_) | Isa::Avx512(_) => unsafe { Packet8::new_avx2(&o2, &d2, self.extent) },
             Isa::Portable => Packet8::new(&o2, &d2, self.extent),
         };
         let Some(p) = p else { return each() };
@@ -343,6 +353,9 @@ impl Bvh8 {
             // SAFETY: the token proves the CPU has AVX2 and FMA.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2(k) => unsafe { self.any8_avx2(k, &p, &tmax, active) },
+            // SAFETY: `Isa::Avx512` is made only where the CPU has AVX-512 (F, VL, BW, DQ).
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512(k) => unsafe { self.any8_avx512(k, &p, &tmax, active) },
             Isa::Portable => self.any8_with(super::kernels::Portable, &p, &tmax, active),
         }
     }
@@ -350,6 +363,13 @@ impl Bvh8 {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn any8_avx2(&self, k: super::kernels::Avx2, p: &Packet8, tmax: &[f32; 8], active: u32) -> u32 {
+        self.any8_with(k, p, tmax, active)
+    }
+
+    /// `any8_avx2` compiled for AVX-512 (`Isa::Avx512`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq")]
+    fn any8_avx512(&self, k: super::kernels::Avx2, p: &Packet8, tmax: &[f32; 8], active: u32) -> u32 {
         self.any8_with(k, p, tmax, active)
     }
 

@@ -13,6 +13,20 @@ use super::packet::{Packet8, Span};
 use super::{Bvh8, Isa, LINEAR, MotionBvh8, RawHit};
 use crate::eval::world::ArcSegment;
 
+/// A traversal's entry compiled with the target features `$features`: the ray as scalars,
+/// passed on to `$with` as a `Ray8`.
+macro_rules! ray_entry {
+    ($name:ident, $features:literal, $with:ident -> $out:ty) => {
+        #[cfg(target_arch = "x86_64")]
+        #[allow(clippy::too_many_arguments)]
+        #[target_feature(enable = $features)]
+        #[inline(never)]
+        fn $name(&self, k: Avx2, ox: f32, oy: f32, oz: f32, dx: f32, dy: f32, dz: f32, tmax: f32) -> $out {
+            self.$with(k, &Ray8::new(Vec3::new(ox, oy, oz), Vec3::new(dx, dy, dz)), tmax)
+        }
+    };
+}
+
 impl Bvh8 {
     /// Closest hit with t in [0, tmax). (Inlined into the caller, with the traversals
     /// not: the ray goes on in registers.)
@@ -22,6 +36,9 @@ impl Bvh8 {
             // SAFETY: the token proves the CPU has AVX2 and FMA.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2(k) => unsafe { self.intersect_avx2(k, o.x, o.y, o.z, d.x, d.y, d.z, tmax) },
+            // SAFETY: `Isa::Avx512` is made only where the CPU has AVX-512 (F, VL, BW, DQ).
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512(k) => unsafe { self.intersect_avx512(k, o.x, o.y, o.z, d.x, d.y, d.z, tmax) },
             Isa::Portable => self.intersect_portable(o, d, tmax),
         }
     }
@@ -35,6 +52,9 @@ impl Bvh8 {
             // SAFETY: the token proves the CPU has AVX2 and FMA.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2(k) => unsafe { self.occluded_avx2(k, o.x, o.y, o.z, d.x, d.y, d.z, tmax) },
+            // SAFETY: as in `intersect`.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512(k) => unsafe { self.occluded_avx512(k, o.x, o.y, o.z, d.x, d.y, d.z, tmax) },
             Isa::Portable => self.occluded_portable(o, d, tmax),
         }
     }
@@ -49,35 +69,14 @@ impl Bvh8 {
         self.occluded_with(Portable, &Ray8::new(o, d), tmax)
     }
 
-    /// The traversal compiled for AVX2, so that its kernels inline. The ray comes as scalars,
-    /// in registers: a `Vec3` is passed through memory, and its wide loads here stalled on
-    /// a caller's narrow stores of the components (store forwarding; the lanes of
-    /// `integrator/lanes` keep rays a component per array).
-    #[cfg(target_arch = "x86_64")]
-    #[allow(clippy::too_many_arguments)]
-    #[target_feature(enable = "avx2,fma")]
-    #[inline(never)]
-    fn intersect_avx2(
-        &self,
-        k: Avx2,
-        ox: f32,
-        oy: f32,
-        oz: f32,
-        dx: f32,
-        dy: f32,
-        dz: f32,
-        tmax: f32,
-    ) -> Option<RawHit> {
-        self.intersect_with(k, &Ray8::new(Vec3::new(ox, oy, oz), Vec3::new(dx, dy, dz)), tmax)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[allow(clippy::too_many_arguments)]
-    #[target_feature(enable = "avx2,fma")]
-    #[inline(never)]
-    fn occluded_avx2(&self, k: Avx2, ox: f32, oy: f32, oz: f32, dx: f32, dy: f32, dz: f32, tmax: f32) -> bool {
-        self.occluded_with(k, &Ray8::new(Vec3::new(ox, oy, oz), Vec3::new(dx, dy, dz)), tmax)
-    }
+    // The traversals compiled for AVX2, so that its kernels inline, and again for AVX-512
+    // (`Isa::Avx512`). The ray comes as scalars, in registers: a `Vec3` is passed through
+    // memory, and its wide loads here stalled on a caller's narrow stores of the components
+    // (store forwarding; the path loop keeps rays a component per array).
+    ray_entry!(intersect_avx2, "avx2,fma", intersect_with -> Option<RawHit>);
+    ray_entry!(occluded_avx2, "avx2,fma", occluded_with -> bool);
+    ray_entry!(intersect_avx512, "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq", intersect_with -> Option<RawHit>);
+    ray_entry!(occluded_avx512, "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq", occluded_with -> bool);
 
     #[inline(always)]
     fn intersect_with<K: Kernels>(&self, k: K, ray: &Ray8, tmax: f32) -> Option<RawHit> {
@@ -121,6 +120,9 @@ impl MotionBvh8 {
             // SAFETY: the token proves the CPU has AVX2 and FMA.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2(k) => unsafe { self.intersect_avx2(k, o, d, tmax, time) },
+            // SAFETY: `Isa::Avx512` is made only where the CPU has AVX-512 (F, VL, BW, DQ).
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512(k) => unsafe { self.intersect_avx512(k, o, d, tmax, time) },
             Isa::Portable => self.closest_with(Portable, &Ray8::new(o, d), tmax, time),
         }
     }
@@ -133,6 +135,9 @@ impl MotionBvh8 {
             // SAFETY: the token proves the CPU has AVX2 and FMA.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2(k) => unsafe { self.occluded_avx2(k, o, d, tmax, time) },
+            // SAFETY: as in `intersect`.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512(k) => unsafe { self.occluded_avx512(k, o, d, tmax, time) },
             Isa::Portable => self.any_with(Portable, &Ray8::new(o, d), tmax, time),
         }
     }
@@ -146,6 +151,19 @@ impl MotionBvh8 {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn occluded_avx2(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32, time: f32) -> bool {
+        self.any_with(k, &Ray8::new(o, d), tmax, time)
+    }
+
+    /// `intersect_avx2` compiled for AVX-512 (`Isa::Avx512`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq")]
+    fn intersect_avx512(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32, time: f32) -> Option<RawHit> {
+        self.closest_with(k, &Ray8::new(o, d), tmax, time)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq")]
+    fn occluded_avx512(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32, time: f32) -> bool {
         self.any_with(k, &Ray8::new(o, d), tmax, time)
     }
 
