@@ -536,9 +536,10 @@ impl Renderer {
             let (mut left, mut blocked) = (ok.bits(), 0u32);
             while left != 0 {
                 let k = ks[left.trailing_zeros() as usize];
-                let group = match *alike && self.lights.all[k as usize].focused() {
-                    true => lanes_of(left).filter(|&j| ks[j] == k).fold(0u32, |m, j| m | 1 << j),
-                    false => 1 << left.trailing_zeros(),
+                let group = if *alike && self.lights.all[k as usize].focused() {
+                    lanes_of(left).filter(|&j| ks[j] == k).fold(0u32, |m, j| m | 1 << j)
+                } else {
+                    1 << left.trailing_zeros()
                 };
                 blocked |= self.accel.occluded8(&o, &d, &t, group, time);
                 left &= !group;

@@ -330,7 +330,10 @@ impl Bvh8 {
             }
             m
         };
-        if active.count_ones() < 2 {
+        // (A ray with a NaN or infinite component goes alone: its own slab test ignores a NaN
+        // axis, which the packet's span would not.)
+        let finite = (0..8).all(|r| active >> r & 1 == 0 || (o[r].is_finite() && d[r].is_finite()));
+        if active.count_ones() < 2 || !finite {
             return each();
         }
         // Idle lanes repeat the first active ray (their answers are dropped), so that they do
