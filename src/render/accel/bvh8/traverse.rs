@@ -69,7 +69,7 @@ impl Bvh8 {
         self.occluded_with(Portable, &Ray8::new(o, d), tmax)
     }
 
-    // The traversals compiled for AVX2, so that its kernels inline, and again for AVX-512
+    // The traversals compiled for AVX2, so that their kernels inline, and again for AVX-512
     // (`Isa::Avx512`). The ray comes as scalars, in registers: a `Vec3` is passed through
     // memory, and its wide loads here stalled on a caller's narrow stores of the components
     // (store forwarding; the path loop keeps rays a component per array).
