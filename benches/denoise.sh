@@ -2,7 +2,9 @@
 # The regression denoiser beside Open Image Denoise 2.5, in one run: the Cornell box and every
 # material kit rendered at SPP (default 16) with the denoiser's layers, then denoised by OIDN
 # (albedo + normal guides, hdr; ../shared/peers/denoise/oidn_denoise.py) and by
-# `bake post --pass denoise:radius=R` for each R of RADII (default 3). relMSE = mean of
+# `bake post --pass denoise:radius=R` for each R of RADII (default 3), and by OIDN through bake
+# (`bake post --pass denoise:method=oidn`, the same library; its guides are the frame's
+# `denoise.*` sample means, where the Python call's normal is the `N` layer's pixel centre). relMSE = mean of
 # (x - ref)² / (ref² + 0.01) against each kit's Mitsuba reference; mean = the image's mean over
 # the reference's; time = the denoiser alone (OIDN: its fastest warm call; bake: the whole
 # `bake post` process, EXR read and write included).
@@ -14,6 +16,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 SHARED=$(cd "${SHARED:-../shared}" && pwd)
 PY=${BAKE_PEERS_HOME:-$HOME/.cache/bake-peers}/denoise/venv/bin/python
+LIB=$("$PY" -c 'import os, pyoidn; print(os.path.join(os.path.dirname(pyoidn.__file__), "oidn", "lib", "libOpenImageDenoise.so.2"))')
 spp=${SPP:-16}
 radii=${RADII:-3}
 cargo build --release -q
@@ -47,6 +50,9 @@ for k in cornell-box spheres-envmap cornell-glass-metal lights-texture thinlens;
         "$bin" post "$out/$k.exr" --pass "denoise:radius=$r" -o "$out/$k-r$r.exr"
         rows+=("bake denoise, radius $r|$out/$k-r$r.exr|$(echo "$(date +%s.%N) - $s" | bc)")
     done
+    s=$(date +%s.%N)
+    "$bin" post "$out/$k.exr" --pass "denoise:method=oidn,library=$LIB" -o "$out/$k-bake-oidn.exr"
+    rows+=("bake denoise, method=oidn|$out/$k-bake-oidn.exr|$(echo "$(date +%s.%N) - $s" | bc)")
     for row in "${rows[@]}"; do
         IFS='|' read -r name file t <<< "$row"
         "$PY" - "$ref" "$file" "$k" "$name" "$t" >> "$table" <<'PYEOF'

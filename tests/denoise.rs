@@ -114,3 +114,99 @@ fn bake_post_guides_the_joint_bilateral_with_an_exrs_layers() {
     );
     assert_ne!(a, b, "the pass left the image as it was");
 }
+
+/// pyoidn's own call on a bake EXR (colour, `albedo.*` and `N.*` as guides, hdr): the result's
+/// RGB as raw little-endian f32, row-major.
+const PYOIDN: &str = r#"
+import sys, numpy as np, OpenEXR, pyoidn
+with OpenEXR.File(sys.argv[1], separate_channels=True) as f:
+    ch = f.channels()
+    get = lambda names: np.ascontiguousarray(np.stack([ch[n].pixels.astype(np.float32) for n in names], -1))
+    y = pyoidn.denoise(get("RGB"), hdr=True, albedo=get(["albedo.R", "albedo.G", "albedo.B"]), normal=get(["N.X", "N.Y", "N.Z"]))
+open(sys.argv[2], "wb").write(np.ascontiguousarray(y, dtype="<f4").tobytes())
+"#;
+
+/// Open Image Denoise's library, as `tests/run.sh` installs it (the pyoidn wheel in its
+/// virtual environment, named by BAKE_OIDN_LIBRARY; the Python there by BAKE_PYTHON).
+fn oidn_library() -> String {
+    let lib = std::env::var("BAKE_OIDN_LIBRARY").unwrap_or_default();
+    assert!(
+        std::path::Path::new(&lib).is_file(),
+        "BAKE_OIDN_LIBRARY={lib:?} is not a file: run bash tests/run.sh, which installs pyoidn and sets it"
+    );
+    lib
+}
+
+#[test]
+#[ignore = "needs Open Image Denoise's library: bash tests/run.sh installs it (pyoidn) and runs this"]
+fn open_image_denoise_through_bake_is_the_librarys_own_call() {
+    let lib = oidn_library();
+    let python = std::env::var("BAKE_PYTHON").unwrap_or_else(|_| "python3".into());
+    let dir = tempfile::tempdir().unwrap();
+    let frame = |sc: &std::path::Path, out: &str| {
+        let args = [sc.to_str().unwrap(), "--spp", "16", "--resolution", "128x128", "--threads", "2", "-o", out, "-q"];
+        let o = bake(dir.path(), &args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        bake::output::read_exr(&dir.path().join(out)).unwrap()
+    };
+    let noisy = frame(&scene(dir.path(), "cornell.toml", r#"["albedo", "normal"]"#, ""), "noisy.exr");
+    // `bake post` on the stored frame, on one thread and on two.
+    let pass = format!("denoise:method=oidn,library={lib}");
+    let post = |out: &str, threads: &str| {
+        let o = bake(dir.path(), &["post", "noisy.exr", "--pass", &pass, "-o", out, "--threads", threads]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        bake::output::read_exr(&dir.path().join(out)).unwrap()
+    };
+    let (one, two) = (post("post1.exr", "1"), post("post2.exr", "2"));
+    assert_eq!(one, two, "the thread count changed the denoised frame");
+    // The library called by its own Python binding on the same file gives the same bits: bake
+    // hands it the buffers and the settings it should.
+    let raw = dir.path().join("pyoidn.f32");
+    let o = std::process::Command::new(&python)
+        .args(["-c", PYOIDN, dir.path().join("noisy.exr").to_str().unwrap(), raw.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{python}: {}", String::from_utf8_lossy(&o.stderr));
+    let theirs: Vec<u32> =
+        std::fs::read(&raw).unwrap().chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+    let ours: Vec<u32> = two.pixels.iter().flat_map(|p| p.to_array()).map(f32::to_bits).collect();
+    assert_eq!(ours.len(), theirs.len());
+    let differ = ours.iter().zip(&theirs).filter(|(a, b)| a != b).count();
+    assert_eq!(differ, 0, "{differ} of {} values differ from pyoidn's", ours.len());
+
+    // In a bake, `[[post]]` denoises with the film's sample-averaged guides.
+    let baked = frame(
+        &scene(
+            dir.path(),
+            "cornell-oidn.toml",
+            "[]",
+            &format!("[[post]]\npass = \"denoise\"\nmethod = \"oidn\"\nlibrary = {lib:?}\n"),
+        ),
+        "baked.exr",
+    );
+    let reference = half_size(&bake::output::read_exr(&repo().join("tests/data/reference.exr")).unwrap());
+    let before = relmse(&noisy, &reference);
+    for (what, img) in [("bake post", &two), ("[[post]]", &baked)] {
+        let after = relmse(img, &reference);
+        eprintln!("relMSE: noisy {before:.6}, Open Image Denoise ({what}) {after:.6}");
+        // Measured: about 0.0065 undenoised, 0.0006 denoised.
+        assert!(after < before / 6.0, "{what}: relMSE {after} denoised against {before} before");
+    }
+}
+
+#[test]
+fn open_image_denoise_where_it_is_not_installed_is_an_error_that_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = scene(
+        dir.path(),
+        "cornell.toml",
+        "[]",
+        "[[post]]\npass = \"denoise\"\nmethod = \"oidn\"\nlibrary = \"nowhere/libOpenImageDenoise.so.2\"\n",
+    );
+    let o = bake(dir.path(), &[sc.to_str().unwrap(), "--spp", "1", "--resolution", "16x16", "-o", "out.exr", "-q"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    // The path is the scene folder's, as every file a scene names.
+    let expected = dir.path().join("nowhere/libOpenImageDenoise.so.2");
+    assert!(stderr(&o).contains(&expected.display().to_string()) && stderr(&o).contains("pyoidn"), "{}", stderr(&o));
+    assert!(!dir.path().join("out.exr").exists(), "a frame was written");
+}

@@ -4,7 +4,7 @@
 //! | code | meaning |
 //! | --- | --- |
 //! | 0 | success |
-//! | 1 | a render, I/O or system error: a file that cannot be written or read (an output, an image to compare or post-process, a point file), a bake that failed, a farm job that failed |
+//! | 1 | a render, I/O or system error: a file that cannot be written or read (an output, an image to compare or post-process, a point file), a bake that failed, a farm job that failed, Open Image Denoise's library missing or failing |
 //! | 2 | a usage or scene error: bad arguments, a scene (or a file it references) that does not load, an input whose content is invalid, a registration the inputs do not allow |
 //! | 130 | interrupted (Ctrl-C, SIGTERM) |
 
@@ -55,6 +55,8 @@ impl Error {
     /// The process exit code: the one place it is chosen.
     pub fn exit_code(&self) -> i32 {
         match self {
+            // Open Image Denoise not installed, or failing: the system's, as a thread pool's.
+            Error::PostSpec(PostError::Oidn(_)) => 1,
             Error::Usage(_)
             | Error::Scene(_)
             | Error::Align(_)

@@ -122,8 +122,7 @@ pub(super) fn run(a: PostArgs) -> Result<(), Error> {
             let out = match &aux {
                 Some(a) => pipeline::process(&passes, &film, a.borrow(), disp),
                 None => pipeline::process(&passes, &film, pipeline::Aux::default(), disp),
-            }
-            .map_err(|e| usage(e.to_string()))?;
+            }?;
             let bytes = match (out_fmt, &out.display) {
                 (ImageFormat::Exr, _) => crate::output::encode_exr(&out.film, ExrPrecision::F32)?,
                 (ImageFormat::Png, Some(d)) => crate::output::encode_png_u8(d)?,

@@ -52,10 +52,39 @@ pub enum Pass {
         high: f64,
         overlay: Option<[f32; 3]>,
     },
-    /// The regression denoiser (`post::denoise`) with a (2 radius + 1)² window.
+    /// A denoiser of the linear film.
     Denoise {
-        radius: usize,
+        method: Denoiser,
     },
+}
+
+/// The `denoise` pass's method.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Denoiser {
+    /// The regression denoiser (`post::denoise`) with a (2 radius + 1)² window.
+    Nfor { radius: usize },
+    /// Open Image Denoise (`post::oidn`), loaded at run time: `None` asks the dynamic loader
+    /// for it by name.
+    Oidn { guides: OidnGuides, quality: OidnQuality, library: Option<std::path::PathBuf> },
+}
+
+/// The guides Open Image Denoise reads besides the colour (it takes a normal only with an
+/// albedo).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OidnGuides {
+    None,
+    Albedo,
+    AlbedoNormal,
+}
+
+/// Open Image Denoise's quality setting.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OidnQuality {
+    /// The library's default (high on the CPU).
+    Default,
+    Fast,
+    Balanced,
+    High,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -65,11 +94,26 @@ pub struct PostPass {
 }
 
 impl PostPass {
+    /// The pass's name (as `--pass` and `[[post]] pass` spell it).
+    pub fn name(&self) -> &'static str {
+        match &self.pass {
+            Pass::Gaussian { .. } => "gaussian",
+            Pass::Bilateral { .. } => "bilateral",
+            Pass::JointBilateral { .. } => "joint-bilateral",
+            Pass::Harris { overlay: None, .. } => "harris",
+            Pass::Harris { overlay: Some(_), .. } => "harris-overlay",
+            Pass::Canny { overlay: None, .. } => "canny",
+            Pass::Canny { overlay: Some(_), .. } => "edges-overlay",
+            Pass::Denoise { .. } => "denoise",
+        }
+    }
+
     /// Whether the pass needs the renderer's buffers: first-hit albedo and normal, and the
     /// denoiser's half buffers.
     pub fn needs_guides(&self) -> bool {
-        match self.pass {
-            Pass::JointBilateral { .. } | Pass::Denoise { .. } => true,
+        match &self.pass {
+            Pass::JointBilateral { .. } | Pass::Denoise { method: Denoiser::Nfor { .. } } => true,
+            Pass::Denoise { method: Denoiser::Oidn { guides, .. } } => *guides != OidnGuides::None,
             Pass::Gaussian { .. } | Pass::Bilateral { .. } | Pass::Harris { .. } | Pass::Canny { .. } => false,
         }
     }

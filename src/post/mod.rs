@@ -17,6 +17,7 @@ pub mod denoise;
 pub mod display;
 pub mod features;
 pub mod filters;
+pub mod oidn;
 pub(crate) mod overlay;
 pub(crate) mod pipeline;
 

@@ -11,7 +11,7 @@ use super::denoise::{self, Input};
 use super::display::{DisplaySettings, from_f32, to_display_u8, to_f32};
 use super::overlay::{draw_marks, paint_mask};
 use super::{ImageF32, ImageU8, features, filters};
-pub use crate::model::post::{Guide, Mark, Pass, PostPass, Stage};
+pub use crate::model::post::{Denoiser, Guide, Mark, OidnGuides, OidnQuality, Pass, PostPass, Stage};
 use crate::render::film::Image;
 use crate::suggest::closest as closest_key;
 
@@ -32,13 +32,15 @@ pub enum PostError {
     #[error("--pass {spec}: expected key=value, found \"{item}\"")]
     Syntax { spec: String, item: String },
     #[error(
-        "joint-bilateral needs the renderer's albedo/normal buffers (it runs in a bake, or on an EXR with albedo.* and N.* or denoise.* channels)"
+        "{0} needs the renderer's albedo/normal buffers (it runs in a bake, or on an EXR with albedo.* and N.* or denoise.* channels)"
     )]
-    MissingGuides,
+    MissingGuides(&'static str),
     #[error(
         "denoise needs the renderer's half buffers (it runs in a bake, or on an EXR rendered with [output] aovs = [\"denoise\"]): {0}"
     )]
     MissingDenoiseData(String),
+    #[error(transparent)]
+    Oidn(#[from] super::oidn::OidnError),
 }
 
 /// Builds a pass from its name and (key, value) parameters.
@@ -51,7 +53,7 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, PostEr
         "joint-bilateral" => &["d", "sigma_color", "sigma_space", "guide", "sigma_value"],
         "harris" => &["block", "ksize", "k", "threshold"],
         "harris-overlay" => &["block", "ksize", "k", "threshold", "mark", "size", "color"],
-        "denoise" => &["radius"],
+        "denoise" => &["method", "radius", "guides", "quality", "library"],
         "canny" => &["low", "high"],
         "edges-overlay" => &["low", "high", "color"],
         _ => {
@@ -145,10 +147,43 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, PostEr
                 Pass::JointBilateral { d, sigma_color, sigma_space, guide, sigma_value }
             }
         }
-        "denoise" => Pass::Denoise {
-            radius: num("radius", 3.0, &|x| x.fract() == 0.0 && (1.0..=20.0).contains(&x), "a whole radius 1..20")?
-                as usize,
-        },
+        "denoise" => {
+            let only = |keys: &[&str], method: &str| match keys.iter().find(|k| get(k).is_some()) {
+                Some(k) => Err(bad(format!("`{k}` is not a parameter of method={method}"))),
+                None => Ok(()),
+            };
+            let method = match get("method").unwrap_or("nfor") {
+                "nfor" => {
+                    only(&["guides", "quality", "library"], "nfor")?;
+                    let radius =
+                        num("radius", 3.0, &|x| x.fract() == 0.0 && (1.0..=20.0).contains(&x), "a whole radius 1..20")?;
+                    Denoiser::Nfor { radius: radius as usize }
+                }
+                "oidn" => {
+                    only(&["radius"], "oidn")?;
+                    let guides = match get("guides").unwrap_or("albedo-normal") {
+                        "albedo-normal" => OidnGuides::AlbedoNormal,
+                        "albedo" => OidnGuides::Albedo,
+                        "none" => OidnGuides::None,
+                        g => return Err(bad(format!("guides={g}: expected albedo-normal, albedo or none"))),
+                    };
+                    let quality = match get("quality").unwrap_or("default") {
+                        "default" => OidnQuality::Default,
+                        "fast" => OidnQuality::Fast,
+                        "balanced" => OidnQuality::Balanced,
+                        "high" => OidnQuality::High,
+                        q => return Err(bad(format!("quality={q}: expected default, fast, balanced or high"))),
+                    };
+                    Denoiser::Oidn { guides, quality, library: get("library").map(std::path::PathBuf::from) }
+                }
+                m => {
+                    let hint =
+                        closest_key(m, &["nfor", "oidn"]).map(|s| format!(" (did you mean {s}?)")).unwrap_or_default();
+                    return Err(bad(format!("method={m}: expected nfor or oidn{hint}")));
+                }
+            };
+            Pass::Denoise { method }
+        }
         "harris" | "harris-overlay" => {
             num("ksize", 3.0, &|x| x == 3.0, "3 (the Sobel aperture supported)")?;
             let block = num(
@@ -228,7 +263,7 @@ pub fn apply_linear(passes: &[PostPass], img: &ImageF32, guides: &Guides) -> Res
                 filters::bilateral_f32(&img, *d, *sigma_color, *sigma_space)
             }
             Pass::JointBilateral { d, sigma_color, sigma_space, guide, sigma_value } => {
-                let missing = || PostError::MissingGuides;
+                let missing = || PostError::MissingGuides("joint-bilateral");
                 let g = match guide {
                     Guide::Albedo => guides.albedo.ok_or_else(missing)?.clone(),
                     Guide::Normal => guides.normal.ok_or_else(missing)?.clone(),
@@ -244,7 +279,26 @@ pub fn apply_linear(passes: &[PostPass], img: &ImageF32, guides: &Guides) -> Res
                 };
                 filters::joint_bilateral(&img, &g, *d, *sigma_color, *sigma_space, *sigma_value)
             }
-            Pass::Denoise { radius } => {
+            Pass::Denoise { method: Denoiser::Oidn { guides: which, quality, library } } => {
+                let oidn = super::oidn::Oidn::load(library.as_deref())?;
+                let missing = || PostError::MissingGuides("denoise with method=oidn");
+                let albedo = match which {
+                    OidnGuides::None => None,
+                    OidnGuides::Albedo | OidnGuides::AlbedoNormal => Some(guides.albedo.ok_or_else(missing)?),
+                };
+                let normal = match which {
+                    OidnGuides::None | OidnGuides::Albedo => None,
+                    OidnGuides::AlbedoNormal => Some(guides.normal.ok_or_else(missing)?),
+                };
+                if img.channels != 3 {
+                    return Err(PostError::BadParameter {
+                        pass: "denoise".into(),
+                        message: format!("method=oidn denoises RGB, not {} channels", img.channels),
+                    });
+                }
+                oidn.denoise(&img, albedo, normal, *quality, rayon::current_num_threads())?
+            }
+            Pass::Denoise { method: Denoiser::Nfor { radius } } => {
                 let input = guides.denoise.ok_or_else(|| PostError::MissingDenoiseData("none given".into()))?;
                 if img.channels != 3 || (input.width, input.height) != (img.width, img.height) {
                     return Err(PostError::MissingDenoiseData(format!(
@@ -309,10 +363,17 @@ pub fn process(passes: &[PostPass], film: &Image, aux: Aux, display: DisplaySett
 }
 
 /// Runs `passes` on an 8-bit image with OpenCV's 8-bit semantics (every pass at the display
-/// stage; grey stays grey). The joint bilateral needs a render's guides and is refused.
+/// stage; grey stays grey). The guided passes need a render's buffers, and the denoisers the
+/// linear film: both are refused.
 pub fn process_u8(passes: &[PostPass], img: &ImageU8) -> Result<(ImageU8, Findings), PostError> {
-    if passes.iter().any(|p| p.needs_guides()) {
-        return Err(PostError::MissingGuides);
+    if let Some(p) = passes.iter().find(|p| p.needs_guides()) {
+        return Err(PostError::MissingGuides(p.name()));
+    }
+    if let Some(p) = passes.iter().find(|p| matches!(p.pass, Pass::Denoise { .. })) {
+        return Err(PostError::BadParameter {
+            pass: p.name().into(),
+            message: "it denoises the linear HDR film, not an 8-bit image: give it an EXR".into(),
+        });
     }
     let as_display: Vec<PostPass> = passes.iter().map(|p| PostPass { stage: Stage::Display, ..p.clone() }).collect();
     Ok(apply_display(&as_display, img))
@@ -395,6 +456,35 @@ mod tests {
         assert!(parse("canny:lo=3").unwrap_err().to_string().contains("did you mean `low`"));
         assert!(parse("canny:low=200,high=100").unwrap_err().to_string().contains(">= low"));
         assert_eq!(parse("harris-overlay:color=0;1;0").unwrap().stage, Stage::Display);
+    }
+
+    #[test]
+    fn denoise_parses_each_method_with_its_own_parameters() {
+        assert_eq!(parse("denoise").unwrap().pass, Pass::Denoise { method: Denoiser::Nfor { radius: 3 } });
+        assert_eq!(
+            parse("denoise:method=oidn,guides=albedo,quality=high,library=/l/libOpenImageDenoise.so.2").unwrap().pass,
+            Pass::Denoise {
+                method: Denoiser::Oidn {
+                    guides: OidnGuides::Albedo,
+                    quality: OidnQuality::High,
+                    library: Some("/l/libOpenImageDenoise.so.2".into())
+                }
+            }
+        );
+        let p = parse("denoise:method=oidn,guides=none").unwrap();
+        assert!(!p.needs_guides(), "no guide asked for, none needed");
+        assert!(parse("denoise:method=oidn").unwrap().needs_guides());
+        assert!(parse("denoise:method=oidn,radius=2").unwrap_err().to_string().contains("`radius` is not a parameter"));
+        assert!(parse("denoise:library=x").unwrap_err().to_string().contains("method=nfor"));
+        assert!(parse("denoise:method=oidm").unwrap_err().to_string().contains("did you mean oidn"));
+        assert!(parse("denoise:method=oidn,guides=normal").unwrap_err().to_string().contains("albedo-normal"));
+        // An 8-bit image has no guides to give.
+        let img = ImageU8 { width: 1, height: 1, channels: 3, data: vec![0; 3] };
+        let e = process_u8(&[parse("denoise:method=oidn").unwrap()], &img).unwrap_err();
+        assert!(e.to_string().starts_with("denoise needs"), "{e}");
+        // Nor has it a linear film, which a denoiser without guides still needs.
+        let e = process_u8(&[parse("denoise:method=oidn,guides=none").unwrap()], &img).unwrap_err();
+        assert!(e.to_string().contains("give it an EXR"), "{e}");
     }
 
     #[test]

@@ -121,7 +121,7 @@ fn build(ctx: &Ctx, dir: &Path, f: SceneFile) -> Result<Scene, SceneError> {
         materials,
         objects,
         environment,
-        post: post::post_passes(ctx, &f.post)?,
+        post: post::post_passes(ctx, dir, &f.post)?,
         animation: crate::anim::Animation { nodes, camera, materials: material_tracks, lights: light_tracks },
         ik,
     })
