@@ -135,9 +135,7 @@ pub(super) fn run(a: PostArgs) -> Result<(), Error> {
                 return Err(usage("an 8-bit PNG input gives a PNG output"));
             }
             let img = crate::output::read_png_u8(&input)?;
-            let (img, found) = pipeline::process_u8(&passes, &img).map_err(|_| {
-                usage("joint-bilateral needs the renderer's albedo/normal buffers; it runs in a bake's [[post]]")
-            })?;
+            let (img, found) = pipeline::process_u8(&passes, &img)?;
             (crate::output::encode_png_u8(&img)?, found)
         };
         crate::output::write_atomic(&output, &bytes)?;
