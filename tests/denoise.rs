@@ -210,3 +210,112 @@ fn open_image_denoise_where_it_is_not_installed_is_an_error_that_says_so() {
     assert!(stderr(&o).contains(&expected.display().to_string()) && stderr(&o).contains("pyoidn"), "{}", stderr(&o));
     assert!(!dir.path().join("out.exr").exists(), "a frame was written");
 }
+
+/// The flythrough's frames `frames` at `spp` and `res`, with the layers a temporal window
+/// reads, as `{prefix}_{frame:04}.exr` in `dir`.
+fn flythrough(dir: &std::path::Path, prefix: &str, frames: &str, spp: &str, res: &str) {
+    let src = repo().join("scenes/flythrough/flythrough.toml");
+    let text = std::fs::read_to_string(&src)
+        .unwrap()
+        .replace("[output]", "[output]\naovs = [\"albedo\", \"normal\", \"depth\", \"object_id\", \"motion\"]");
+    let sc = src.with_file_name(format!(".test-{}-{prefix}.toml", std::process::id()));
+    std::fs::write(&sc, text).unwrap();
+    let out = dir.join(format!("{prefix}_{{frame:04}}.exr"));
+    let args = [
+        sc.to_str().unwrap(),
+        "--frames",
+        frames,
+        "--spp",
+        spp,
+        "--resolution",
+        res,
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ];
+    let o = bake(dir, &args);
+    std::fs::remove_file(&sc).unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+fn temporal_frame(path: &std::path::Path) -> bake::post::temporal::Frame {
+    let (w, h, ch) = bake::output::read_exr_channels(path).unwrap();
+    let get = |n: &str| ch.iter().find(|(c, _)| c == n).map(|(_, v)| v.as_slice());
+    bake::post::temporal::Frame::from_channels(w as usize, h as usize, get).unwrap()
+}
+
+#[test]
+fn gathering_a_frame_with_its_neighbours_brings_it_closer_to_the_converged_frame() {
+    // The flythrough moves its camera, turns a turntable and bounces a ball: the flows,
+    // the rejection and the clamp all take part. Frame 2 at 4 spp, gathered with frames 0..5,
+    // against the same frame at 256 spp.
+    let dir = tempfile::tempdir().unwrap();
+    flythrough(dir.path(), "noisy", "0..5", "4", "96x54");
+    flythrough(dir.path(), "ref", "2", "256", "96x54");
+    let f: Vec<_> = (0..5).map(|i| temporal_frame(&dir.path().join(format!("noisy_{i:04}.exr")))).collect();
+    let reference = bake::output::read_exr(&dir.path().join("ref_0002.exr")).unwrap();
+    let as_image = |data: &[f32]| {
+        let mut img = Image::new(96, 54);
+        for (p, c) in img.pixels.iter_mut().zip(data.chunks(3)) {
+            *p = glam::Vec3::new(c[0], c[1], c[2]);
+        }
+        img
+    };
+    let alone = relmse(&as_image(&bake::post::temporal::gather(&f[2], &[], &[]).0.data), &reference);
+    let (img, stats) = bake::post::temporal::gather(&f[2], &[&f[1], &f[0]], &[&f[3], &f[4]]);
+    let gathered = relmse(&as_image(&img.data), &reference);
+    eprintln!("relMSE: alone {alone:.5}, gathered over 5 frames {gathered:.5}; {stats:?}");
+    // Most neighbours show the same surface (the camera moves a few pixels a frame).
+    assert!(stats.taken as f64 > 0.6 * stats.offered as f64, "{stats:?}");
+    assert!(gathered < 0.5 * alone, "relMSE {gathered} gathered against {alone} alone");
+}
+
+#[test]
+#[ignore = "needs Open Image Denoise's library: bash tests/run.sh installs it (pyoidn) and runs this"]
+fn a_temporal_window_denoises_a_frame_alone_as_in_the_whole_sequence() {
+    let lib = oidn_library();
+    let dir = tempfile::tempdir().unwrap();
+    flythrough(dir.path(), "noisy", "0..4", "4", "64x36");
+    let pass = format!("denoise:method=oidn,window=1,library={lib}");
+    let post = |frames: &str, out: &str, threads: &str| {
+        let args = [
+            "post",
+            "noisy_{frame:04}.exr",
+            "--frames",
+            frames,
+            "--pass",
+            &pass,
+            "-o",
+            out,
+            "--threads",
+            threads,
+            "-q",
+        ];
+        let o = bake(dir.path(), &args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    post("0..4", "all_{frame:04}.exr", "2");
+    post("2", "alone_{frame:04}.exr", "1");
+    let read = |name: &str| bake::output::read_exr(&dir.path().join(name)).unwrap();
+    assert_eq!(read("alone_0002.exr"), read("all_0002.exr"), "frame 2 alone differs from frame 2 of the run");
+    // The window is a frame's neighbours, not its own colour only.
+    let o = bake(
+        dir.path(),
+        &["post", "noisy_0002.exr", "--pass", &format!("denoise:method=oidn,library={lib}"), "-o", "w0.exr", "-q"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_ne!(read("w0.exr"), read("all_0002.exr"), "the window changed nothing");
+    // Without a sequence a window is a usage error.
+    let o = bake(dir.path(), &["post", "noisy_0002.exr", "--pass", &pass, "-o", "x.exr"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
+fn a_bake_refuses_a_temporal_window_before_it_renders() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = scene(dir.path(), "cornell.toml", "[]", "[[post]]\npass = \"denoise\"\nmethod = \"oidn\"\nwindow = 1\n");
+    let o = bake(dir.path(), &[sc.to_str().unwrap(), "--spp", "1", "--resolution", "16x16", "-o", "out.exr", "-q"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("bake post on the EXR sequence"), "{}", stderr(&o));
+    assert!(!dir.path().join("out.exr").exists(), "a frame was written");
+}
