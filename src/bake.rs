@@ -266,12 +266,7 @@ fn post_and_encode(
 ) -> Result<Vec<(PathBuf, Encode)>, BakeError> {
     let (w, h) = (frame.image.width, frame.image.height);
     let denoise = frame.denoise.as_ref().map(|l| pipeline::denoise_input(l, w, h)).transpose()?;
-    let aux = pipeline::Aux {
-        albedo: frame.albedo.as_ref(),
-        normal: frame.normal.as_ref(),
-        denoise: denoise.as_ref(),
-        neighbours: None,
-    };
+    let aux = pipeline::Aux { albedo: frame.albedo.as_ref(), normal: frame.normal.as_ref(), denoise: denoise.as_ref() };
     let out = pipeline::process(&scene.post, &frame.image, aux, display)?;
     if let Some(pat) = &scene.output.corners {
         let json =
@@ -344,10 +339,6 @@ pub fn run(scene: &Scene, opts: &BakeOptions) -> Result<BakeSummary, BakeError> 
     let mut summary = BakeSummary::default();
     if opts.frames.len() > 1 && !output::pattern::has_frame(&scene.output.pattern) {
         return Err(BakeError::NoFramePlaceholder { pattern: scene.output.pattern.clone(), frames: opts.frames.len() });
-    }
-    // A temporal window needs the frames around each: a bake renders a frame at a time.
-    if scene.post.iter().any(|p| p.window() > 0) {
-        return Err(BakeError::Post(PostError::MissingNeighbours));
     }
     let todo = pending_frames(scene, opts);
     summary.skipped = opts.frames.len() - todo.len();

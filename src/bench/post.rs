@@ -135,8 +135,7 @@ pub fn run(
         let r = Renderer::new(World::at_frame(cornell, 0), settings);
         let f = r.render_frame(0, true, &|_| {}, &AtomicBool::new(false)).ok_or(BenchError::Cancelled)?;
         let disp = DisplaySettings { tonemap: cornell.render.tonemap, exposure: cornell.render.exposure };
-        let aux =
-            pipeline::Aux { albedo: f.albedo.as_ref(), normal: f.normal.as_ref(), denoise: None, neighbours: None };
+        let aux = pipeline::Aux { albedo: f.albedo.as_ref(), normal: f.normal.as_ref(), denoise: None };
         let out = pipeline::process(std::slice::from_ref(&p), &f.image, aux, disp)?;
         let before = crate::compare::rmse(&f.image, reference)?;
         let after = crate::compare::rmse(&out.film, reference)?;

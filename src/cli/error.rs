@@ -57,8 +57,6 @@ impl Error {
         match self {
             // Open Image Denoise not installed, or failing: the system's, as a thread pool's.
             Error::PostSpec(PostError::Oidn(_)) => 1,
-            // A scene whose passes a bake cannot run.
-            Error::Bake(BakeError::Post(PostError::MissingNeighbours)) => 2,
             Error::Usage(_)
             | Error::Scene(_)
             | Error::Align(_)

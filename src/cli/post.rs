@@ -1,16 +1,13 @@
 //! `bake post`: a post chain on existing images (PNG or EXR, one file or a numbered
 //! sequence), with the same pass code a bake's `[[post]]` runs.
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::rc::Rc;
 
 use super::args::PostArgs;
 use super::error::{Error, usage};
 use crate::model::{ExrPrecision, ImageFormat, ToneMap};
 use crate::post::display::DisplaySettings;
 use crate::post::pipeline::{self, Stage};
-use crate::post::temporal;
 use crate::render::film::Image;
 
 /// The renderer's buffers an EXR carries, for the guided passes: `albedo.*` and `N.*` (or,
@@ -69,70 +66,7 @@ impl Aux {
     }
 
     fn borrow(&self) -> pipeline::Aux<'_> {
-        pipeline::Aux {
-            albedo: self.albedo.as_ref(),
-            normal: self.normal.as_ref(),
-            denoise: self.denoise.as_ref(),
-            neighbours: None,
-        }
-    }
-}
-
-/// A frame, the frames before it (nearest first) and the frames after it.
-type Around = (Rc<temporal::Frame>, Vec<Rc<temporal::Frame>>, Vec<Rc<temporal::Frame>>);
-
-/// The frames of a sequence a temporal window reads, each read once while the window passes
-/// over it.
-struct Sequence {
-    pattern: String,
-    window: usize,
-    frames: BTreeMap<i64, Rc<temporal::Frame>>,
-}
-
-impl Sequence {
-    /// Frame `f`, read if its file exists (`None` where it does not).
-    fn get(&mut self, f: i64) -> Result<Option<Rc<temporal::Frame>>, Error> {
-        if let Some(fr) = self.frames.get(&f) {
-            return Ok(Some(fr.clone()));
-        }
-        let path = PathBuf::from(crate::output::pattern::expand(&self.pattern, f)?);
-        if !path.is_file() {
-            return Ok(None);
-        }
-        let (w, h, channels) = crate::output::read_exr_channels(&path)?;
-        let get = |name: &str| channels.iter().find(|(c, _)| c == name).map(|(_, v)| v.as_slice());
-        let fr = temporal::Frame::from_channels(w as usize, h as usize, get)
-            .map_err(|e| usage(format!("{}: {e}", path.display())))?;
-        let fr = Rc::new(fr);
-        self.frames.insert(f, fr.clone());
-        Ok(Some(fr))
-    }
-
-    /// Frame `f` and the frames each side of it up to the window, as far as they exist
-    /// without a gap; frames the window has passed are dropped.
-    fn around(&mut self, f: i64) -> Result<Around, Error> {
-        let k = self.window as i64;
-        self.frames.retain(|&g, _| (f - k..=f + k).contains(&g));
-        let centre = self.get(f)?.ok_or_else(|| usage(format!("frame {f} of {} does not exist", self.pattern)))?;
-        let mut side = |dir: i64| -> Result<Vec<Rc<temporal::Frame>>, Error> {
-            let mut v = Vec::new();
-            for d in 1..=k {
-                match self.get(f + dir * d)? {
-                    Some(fr) if (fr.width, fr.height) == (centre.width, centre.height) => v.push(fr),
-                    Some(_) => {
-                        return Err(usage(format!(
-                            "frame {} of {} is not frame {f}'s size",
-                            f + dir * d,
-                            self.pattern
-                        )));
-                    }
-                    None => break,
-                }
-            }
-            Ok(v)
-        };
-        let (before, after) = (side(-1)?, side(1)?);
-        Ok((centre, before, after))
+        pipeline::Aux { albedo: self.albedo.as_ref(), normal: self.normal.as_ref(), denoise: self.denoise.as_ref() }
     }
 }
 
@@ -175,13 +109,6 @@ pub(super) fn run(a: PostArgs) -> Result<(), Error> {
         }))
     };
     let disp = DisplaySettings { tonemap: ToneMap::Clamp, exposure: 0.0 };
-    let window = passes.iter().map(|p| p.window()).max().unwrap_or(0);
-    if window > 0 && (!pattern_in || ImageFormat::from_path(&a.input) != Some(ImageFormat::Exr)) {
-        return Err(usage(format!(
-            "a temporal window (window = {window}) reads a sequence: give an EXR pattern with {{frame}} and --frames"
-        )));
-    }
-    let mut sequence = Sequence { pattern: a.input.clone(), window, frames: BTreeMap::new() };
     for f in frames {
         let input = expand(&a.input, f)?;
         let output = expand(&a.output, f)?;
@@ -192,18 +119,10 @@ pub(super) fn run(a: PostArgs) -> Result<(), Error> {
             }
             let film = crate::output::read_exr(&input)?;
             let aux = if passes.iter().any(|p| p.needs_guides()) { Some(Aux::from_exr(&input, &film)?) } else { None };
-            let around = match f {
-                Some(f) if window > 0 => Some(sequence.around(f)?),
-                _ => None,
-            };
-            let neighbours = around.as_ref().map(|(c, b, a)| pipeline::Neighbours {
-                centre: c,
-                before: b.iter().map(|r| &**r).collect(),
-                after: a.iter().map(|r| &**r).collect(),
-            });
-            let mut aux = aux.as_ref().map(Aux::borrow).unwrap_or_default();
-            aux.neighbours = neighbours.as_ref();
-            let out = pipeline::process(&passes, &film, aux, disp)?;
+            let out = match &aux {
+                Some(a) => pipeline::process(&passes, &film, a.borrow(), disp),
+                None => pipeline::process(&passes, &film, pipeline::Aux::default(), disp),
+            }?;
             let bytes = match (out_fmt, &out.display) {
                 (ImageFormat::Exr, _) => crate::output::encode_exr(&out.film, ExrPrecision::F32)?,
                 (ImageFormat::Png, Some(d)) => crate::output::encode_png_u8(d)?,

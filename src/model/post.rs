@@ -63,10 +63,9 @@ pub enum Pass {
 pub enum Denoiser {
     /// The regression denoiser (`post::denoise`) with a (2 radius + 1)² window.
     Nfor { radius: usize },
-    /// Open Image Denoise (`post::oidn`), loaded at run time (`library` `None`: the dynamic
-    /// loader's search), on the frame's colour gathered with `window` frames each side
-    /// (`post::temporal`; 0: the frame alone).
-    Oidn { guides: OidnGuides, quality: OidnQuality, library: Option<std::path::PathBuf>, window: usize },
+    /// Open Image Denoise (`post::oidn`), loaded at run time: `None` asks the dynamic loader
+    /// for it by name.
+    Oidn { guides: OidnGuides, quality: OidnQuality, library: Option<std::path::PathBuf> },
 }
 
 /// The guides Open Image Denoise reads besides the colour (it takes a normal only with an
@@ -95,19 +94,6 @@ pub struct PostPass {
 }
 
 impl PostPass {
-    /// The frames each side the pass reads besides its own (a temporal denoiser's window).
-    pub fn window(&self) -> usize {
-        match &self.pass {
-            Pass::Denoise { method: Denoiser::Oidn { window, .. } } => *window,
-            Pass::Denoise { method: Denoiser::Nfor { .. } }
-            | Pass::Gaussian { .. }
-            | Pass::Bilateral { .. }
-            | Pass::JointBilateral { .. }
-            | Pass::Harris { .. }
-            | Pass::Canny { .. } => 0,
-        }
-    }
-
     /// The pass's name (as `--pass` and `[[post]] pass` spell it).
     pub fn name(&self) -> &'static str {
         match &self.pass {

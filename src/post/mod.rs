@@ -20,7 +20,6 @@ pub mod filters;
 pub mod oidn;
 pub(crate) mod overlay;
 pub(crate) mod pipeline;
-pub mod temporal;
 
 /// An 8-bit image with 1 or 3 interleaved channels.
 #[derive(Debug, Clone, PartialEq)]

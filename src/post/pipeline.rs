@@ -10,7 +10,6 @@
 use super::denoise::{self, Input};
 use super::display::{DisplaySettings, from_f32, to_display_u8, to_f32};
 use super::overlay::{draw_marks, paint_mask};
-use super::temporal;
 use super::{ImageF32, ImageU8, features, filters};
 pub use crate::model::post::{Denoiser, Guide, Mark, OidnGuides, OidnQuality, Pass, PostPass, Stage};
 use crate::render::film::Image;
@@ -42,10 +41,6 @@ pub enum PostError {
     MissingDenoiseData(String),
     #[error(transparent)]
     Oidn(#[from] super::oidn::OidnError),
-    #[error(
-        "denoise with a window reads the neighbouring frames: run bake post on the EXR sequence (rendered with [output] aovs = [\"albedo\", \"normal\", \"depth\", \"object_id\", \"motion\"])"
-    )]
-    MissingNeighbours,
 }
 
 /// Builds a pass from its name and (key, value) parameters.
@@ -58,7 +53,7 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, PostEr
         "joint-bilateral" => &["d", "sigma_color", "sigma_space", "guide", "sigma_value"],
         "harris" => &["block", "ksize", "k", "threshold"],
         "harris-overlay" => &["block", "ksize", "k", "threshold", "mark", "size", "color"],
-        "denoise" => &["method", "radius", "guides", "quality", "library", "window"],
+        "denoise" => &["method", "radius", "guides", "quality", "library"],
         "canny" => &["low", "high"],
         "edges-overlay" => &["low", "high", "color"],
         _ => {
@@ -159,7 +154,7 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, PostEr
             };
             let method = match get("method").unwrap_or("nfor") {
                 "nfor" => {
-                    only(&["guides", "quality", "library", "window"], "nfor")?;
+                    only(&["guides", "quality", "library"], "nfor")?;
                     let radius =
                         num("radius", 3.0, &|x| x.fract() == 0.0 && (1.0..=20.0).contains(&x), "a whole radius 1..20")?;
                     Denoiser::Nfor { radius: radius as usize }
@@ -179,13 +174,7 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, PostEr
                         "high" => OidnQuality::High,
                         q => return Err(bad(format!("quality={q}: expected default, fast, balanced or high"))),
                     };
-                    let window = num("window", 0.0, &|x| x.fract() == 0.0 && (0.0..=4.0).contains(&x), "0..4 frames")?;
-                    Denoiser::Oidn {
-                        guides,
-                        quality,
-                        library: get("library").map(std::path::PathBuf::from),
-                        window: window as usize,
-                    }
+                    Denoiser::Oidn { guides, quality, library: get("library").map(std::path::PathBuf::from) }
                 }
                 m => {
                     let hint =
@@ -262,15 +251,6 @@ pub struct Guides<'a> {
     pub albedo: Option<&'a ImageF32>,
     pub normal: Option<&'a ImageF32>,
     pub denoise: Option<&'a Input>,
-    pub neighbours: Option<&'a Neighbours<'a>>,
-}
-
-/// A frame and its neighbours in a sequence, for a temporal window: `before` = f − 1, f − 2,
-/// ..., `after` = f + 1, ..., each as long as the frames that exist (up to the window).
-pub struct Neighbours<'a> {
-    pub centre: &'a temporal::Frame,
-    pub before: Vec<&'a temporal::Frame>,
-    pub after: Vec<&'a temporal::Frame>,
 }
 
 /// Runs the linear-stage passes on film (f32, 1 or 3 channels).
@@ -299,7 +279,7 @@ pub fn apply_linear(passes: &[PostPass], img: &ImageF32, guides: &Guides) -> Res
                 };
                 filters::joint_bilateral(&img, &g, *d, *sigma_color, *sigma_space, *sigma_value)
             }
-            Pass::Denoise { method: Denoiser::Oidn { guides: which, quality, library, window } } => {
+            Pass::Denoise { method: Denoiser::Oidn { guides: which, quality, library } } => {
                 let oidn = super::oidn::Oidn::load(library.as_deref())?;
                 let missing = || PostError::MissingGuides("denoise with method=oidn");
                 let albedo = match which {
@@ -316,15 +296,7 @@ pub fn apply_linear(passes: &[PostPass], img: &ImageF32, guides: &Guides) -> Res
                         message: format!("method=oidn denoises RGB, not {} channels", img.channels),
                     });
                 }
-                let gathered = match (*window, guides.neighbours) {
-                    (0, _) => None,
-                    (k, Some(n)) => {
-                        let (before, after) = (&n.before[..k.min(n.before.len())], &n.after[..k.min(n.after.len())]);
-                        Some(temporal::gather(n.centre, before, after).0)
-                    }
-                    (_, None) => return Err(PostError::MissingNeighbours),
-                };
-                oidn.denoise(gathered.as_ref().unwrap_or(&img), albedo, normal, *quality, rayon::current_num_threads())?
+                oidn.denoise(&img, albedo, normal, *quality, rayon::current_num_threads())?
             }
             Pass::Denoise { method: Denoiser::Nfor { radius } } => {
                 let input = guides.denoise.ok_or_else(|| PostError::MissingDenoiseData("none given".into()))?;
@@ -363,7 +335,6 @@ pub struct Aux<'a> {
     pub albedo: Option<&'a Image>,
     pub normal: Option<&'a Image>,
     pub denoise: Option<&'a Input>,
-    pub neighbours: Option<&'a Neighbours<'a>>,
 }
 
 /// The denoiser's input from a frame's `denoise` layer.
@@ -379,7 +350,7 @@ pub fn process(passes: &[PostPass], film: &Image, aux: Aux, display: DisplaySett
         return Ok(Processed { film: film.clone(), display: None, findings: Findings::default() });
     }
     let (a, n) = (aux.albedo.map(to_f32), aux.normal.map(to_f32));
-    let guides = Guides { albedo: a.as_ref(), normal: n.as_ref(), denoise: aux.denoise, neighbours: aux.neighbours };
+    let guides = Guides { albedo: a.as_ref(), normal: n.as_ref(), denoise: aux.denoise };
     let lin = apply_linear(passes, &to_f32(film), &guides)?;
     let film = from_f32(&lin);
     let (display, findings) = if passes.iter().any(|p| p.stage == Stage::Display) {
@@ -496,8 +467,7 @@ mod tests {
                 method: Denoiser::Oidn {
                     guides: OidnGuides::Albedo,
                     quality: OidnQuality::High,
-                    library: Some("/l/libOpenImageDenoise.so.2".into()),
-                    window: 0
+                    library: Some("/l/libOpenImageDenoise.so.2".into())
                 }
             }
         );
@@ -506,9 +476,6 @@ mod tests {
         assert!(parse("denoise:method=oidn").unwrap().needs_guides());
         assert!(parse("denoise:method=oidn,radius=2").unwrap_err().to_string().contains("`radius` is not a parameter"));
         assert!(parse("denoise:library=x").unwrap_err().to_string().contains("method=nfor"));
-        assert_eq!(parse("denoise:method=oidn,window=2").unwrap().window(), 2);
-        assert!(parse("denoise:method=oidn,window=9").unwrap_err().to_string().contains("0..4"));
-        assert!(parse("denoise:window=1").unwrap_err().to_string().contains("method=nfor"));
         assert!(parse("denoise:method=oidm").unwrap_err().to_string().contains("did you mean oidn"));
         assert!(parse("denoise:method=oidn,guides=normal").unwrap_err().to_string().contains("albedo-normal"));
         // An 8-bit image has no guides to give.
