@@ -57,6 +57,22 @@ pub fn rmse(a: &Image, b: &Image) -> Result<f64, SizeMismatch> {
     diff(a, b, f32::INFINITY).map(|d| d.rmse)
 }
 
+/// Relative MSE: the mean over pixels and channels of (a - b)² / (b² + 0.01), `b` the
+/// reference (the denoising literature's measure, which weighs dark pixels as bright ones).
+pub fn relmse(a: &Image, b: &Image) -> Result<f64, SizeMismatch> {
+    if (a.width, a.height) != (b.width, b.height) {
+        return Err(SizeMismatch { a: (a.width, a.height), b: (b.width, b.height) });
+    }
+    let mut s = 0f64;
+    for (x, r) in a.pixels.iter().zip(&b.pixels) {
+        for c in 0..3 {
+            let (x, r) = (x[c] as f64, r[c] as f64);
+            s += (x - r).powi(2) / (r * r + 0.01);
+        }
+    }
+    Ok(s / (3 * a.pixels.len().max(1)) as f64)
+}
+
 /// RMSE over all channels of the pixels outside the `top` fraction with the largest
 /// reference standard error (the largest of its channels): the material kits' masked RMSE
 /// (`shared/peers/render/mitsuba_cbox.py --mask-top`), which leaves out the few pixels whose
@@ -97,6 +113,18 @@ pub fn diff_image(a: &Image, b: &Image) -> Image {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn relmse_weighs_each_error_by_the_reference_squared() {
+        let mut reference = Image::new(2, 1);
+        reference.pixels = vec![Vec3::splat(0.0), Vec3::splat(1.0)];
+        let mut img = reference.clone();
+        img.pixels = vec![Vec3::splat(0.1), Vec3::splat(1.1)];
+        // (0.01 / 0.01 + 0.01 / 1.01) / 2 per channel.
+        let expected = (1.0 + 0.01 / 1.01) / 2.0;
+        assert!((relmse(&img, &reference).unwrap() - expected).abs() < 1e-6);
+        assert!(relmse(&Image::new(1, 1), &reference).is_err());
+    }
 
     #[test]
     fn the_masked_rmse_leaves_out_the_noisiest_reference_pixels() {

@@ -23,14 +23,7 @@ fn half_size(img: &Image) -> Image {
 }
 
 fn relmse(x: &Image, r: &Image) -> f64 {
-    let mut s = 0f64;
-    for (a, b) in x.pixels.iter().zip(&r.pixels) {
-        for c in 0..3 {
-            let (a, b) = (a[c] as f64, b[c] as f64);
-            s += (a - b).powi(2) / (b * b + 0.01);
-        }
-    }
-    s / (3 * x.pixels.len()) as f64
+    bake::compare::relmse(x, r).unwrap()
 }
 
 /// The Cornell box scene written into `dir` as `name`, with the EXR layers `aovs` (a TOML

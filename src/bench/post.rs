@@ -3,6 +3,7 @@
 //! Cornell box against the reference.
 
 use std::sync::atomic::AtomicBool;
+use std::time::Instant;
 
 use serde::Serialize;
 
@@ -28,6 +29,10 @@ pub struct DenoiseRun {
     pub rmse_before: f64,
     pub rmse_after: f64,
     pub reduction: f64,
+    pub relmse_before: f64,
+    pub relmse_after: f64,
+    /// The pass alone (the frame's post processing on the current thread pool).
+    pub denoise_ms: f64,
 }
 
 #[derive(Debug, Serialize)]
@@ -135,11 +140,23 @@ pub fn run(
         let r = Renderer::new(World::at_frame(cornell, 0), settings);
         let f = r.render_frame(0, true, &|_| {}, &AtomicBool::new(false)).ok_or(BenchError::Cancelled)?;
         let disp = DisplaySettings { tonemap: cornell.render.tonemap, exposure: cornell.render.exposure };
-        let aux = pipeline::Aux { albedo: f.albedo.as_ref(), normal: f.normal.as_ref(), denoise: None };
+        let (w, h) = (f.image.width, f.image.height);
+        let halves = f.denoise.as_ref().map(|l| pipeline::denoise_input(l, w, h)).transpose()?;
+        let aux = pipeline::Aux { albedo: f.albedo.as_ref(), normal: f.normal.as_ref(), denoise: halves.as_ref() };
+        let t = Instant::now();
         let out = pipeline::process(std::slice::from_ref(&p), &f.image, aux, disp)?;
+        let denoise_ms = t.elapsed().as_secs_f64() * 1e3;
         let before = crate::compare::rmse(&f.image, reference)?;
         let after = crate::compare::rmse(&out.film, reference)?;
-        denoise.push(DenoiseRun { spp, rmse_before: before, rmse_after: after, reduction: 1.0 - after / before });
+        denoise.push(DenoiseRun {
+            spp,
+            rmse_before: before,
+            rmse_after: after,
+            reduction: 1.0 - after / before,
+            relmse_before: crate::compare::relmse(&f.image, reference)?,
+            relmse_after: crate::compare::relmse(&out.film, reference)?,
+            denoise_ms,
+        });
     }
     Ok(PostReport { timings, denoise, denoise_pass: pass.to_string() })
 }
@@ -154,11 +171,14 @@ impl std::fmt::Display for PostReport {
         for d in &self.denoise {
             write!(
                 f,
-                "\n  {:3} spp: RMSE {:.5} -> {:.5} ({:.1}% lower)",
+                "\n  {:3} spp: RMSE {:.5} -> {:.5} ({:.1}% lower), relMSE {:.6} -> {:.6}, in {:.1} ms",
                 d.spp,
                 d.rmse_before,
                 d.rmse_after,
-                d.reduction * 100.0
+                d.reduction * 100.0,
+                d.relmse_before,
+                d.relmse_after,
+                d.denoise_ms
             )?;
         }
         Ok(())
