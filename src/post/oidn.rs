@@ -255,8 +255,8 @@ impl Oidn {
         // given as FLOAT3 with zero strides (tightly packed rows, as the buffers are).
         unsafe {
             let filter = (self.api.new_filter)(device, c("RT").as_ptr());
-            self.check(device)?;
             if filter.is_null() {
+                self.check(device)?;
                 return Err(OidnError::Device {
                     path: self.path.clone(),
                     code: -1,
