@@ -13,8 +13,9 @@ use super::packet::{Packet8, Span};
 use super::{Bvh8, Isa, LINEAR, MotionBvh8, RawHit};
 use crate::eval::world::ArcSegment;
 
-/// A traversal's entry compiled with the target features `$features`: the ray as scalars,
-/// passed on to `$with` as a `Ray8`.
+/// A traversal's entry compiled with the target features `$features`, passing the ray on
+/// to `$with` as a `Ray8`: a still tree's takes it as scalars (so that it arrives in
+/// registers), a motion tree's (`at time`) as vectors with the time.
 macro_rules! ray_entry {
     ($name:ident, $features:literal, $with:ident -> $out:ty) => {
         #[cfg(target_arch = "x86_64")]
@@ -23,6 +24,13 @@ macro_rules! ray_entry {
         #[inline(never)]
         fn $name(&self, k: Avx2, ox: f32, oy: f32, oz: f32, dx: f32, dy: f32, dz: f32, tmax: f32) -> $out {
             self.$with(k, &Ray8::new(Vec3::new(ox, oy, oz), Vec3::new(dx, dy, dz)), tmax)
+        }
+    };
+    ($name:ident, $features:literal, $with:ident -> $out:ty, at time) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        fn $name(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32, time: f32) -> $out {
+            self.$with(k, &Ray8::new(o, d), tmax, time)
         }
     };
 }
@@ -142,30 +150,10 @@ impl MotionBvh8 {
         }
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn intersect_avx2(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32, time: f32) -> Option<RawHit> {
-        self.closest_with(k, &Ray8::new(o, d), tmax, time)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn occluded_avx2(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32, time: f32) -> bool {
-        self.any_with(k, &Ray8::new(o, d), tmax, time)
-    }
-
-    /// `intersect_avx2` compiled for AVX-512 (`Isa::Avx512`).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq")]
-    fn intersect_avx512(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32, time: f32) -> Option<RawHit> {
-        self.closest_with(k, &Ray8::new(o, d), tmax, time)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq")]
-    fn occluded_avx512(&self, k: Avx2, o: Vec3, d: Vec3, tmax: f32, time: f32) -> bool {
-        self.any_with(k, &Ray8::new(o, d), tmax, time)
-    }
+    ray_entry!(intersect_avx2, "avx2,fma", closest_with -> Option<RawHit>, at time);
+    ray_entry!(occluded_avx2, "avx2,fma", any_with -> bool, at time);
+    ray_entry!(intersect_avx512, "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq", closest_with -> Option<RawHit>, at time);
+    ray_entry!(occluded_avx512, "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq", any_with -> bool, at time);
 
     /// The two steps around `time` and the fraction between them.
     #[inline(always)]
