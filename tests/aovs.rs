@@ -1,6 +1,8 @@
 //! The AOV layers against analytic answers: the depth of a plane seen by a tilted camera
 //! (exact to 1e-5 relative), the normals of a finely tessellated sphere against its radial
-//! directions (1e-3), object and material IDs of a known layout (exact), alpha.
+//! directions (1e-3), object and material IDs of a known layout (exact), alpha; an
+//! orthographic camera's depths, positions and exported projection (exact to 1e-5), and a
+//! sphere's size under it whatever the distance.
 
 mod common;
 use common::*;
@@ -19,6 +21,18 @@ fn channel(f: &Frame, aov: Aov, k: usize) -> &[f32] {
     &l.channels[k].1
 }
 
+/// The 2 x 2 plane y = 0 scaled to 40 x 40, seen from `eye` looking at `target` through a
+/// camera with the keys `lens`, one sample per pixel at `w` x `h`.
+fn plane_seen_from(w: u32, h: u32, eye: glam::DVec3, target: glam::DVec3, lens: &str) -> String {
+    format!(
+        "[output]\npath = \"out/d.exr\"\nresolution = [{w}, {h}]\n[render]\nspp = 1\nmax_depth = 1\n\
+         [camera]\nposition = [{}, {}, {}]\nlook_at = [{}, {}, {}]\n{lens}\n\
+         [[material]]\nname = \"g\"\nalbedo = [0.5, 0.5, 0.5]\n\
+         [[mesh]]\nshape = \"plane\"\nmaterial = \"g\"\ntransform = {{ scale = [20, 1, 20] }}\n",
+        eye.x, eye.y, eye.z, target.x, target.y, target.z
+    )
+}
+
 #[test]
 fn depth_of_a_plane_is_exact() {
     // The 2 x 2 plane y = 0 scaled to 40 x 40; the camera above it, tilted.
@@ -26,13 +40,7 @@ fn depth_of_a_plane_is_exact() {
     let eye = glam::DVec3::new(0.3, 3.0, 0.2);
     let target = glam::DVec3::new(0.1, 0.0, -0.4);
     let vfov = 50.0f64;
-    let text = format!(
-        "[output]\npath = \"out/d.exr\"\nresolution = [{w}, {h}]\n[render]\nspp = 1\nmax_depth = 1\n\
-         [camera]\nposition = [{}, {}, {}]\nlook_at = [{}, {}, {}]\nvfov = {vfov}\n\
-         [[material]]\nname = \"g\"\nalbedo = [0.5, 0.5, 0.5]\n\
-         [[mesh]]\nshape = \"plane\"\nmaterial = \"g\"\ntransform = {{ scale = [20, 1, 20] }}\n",
-        eye.x, eye.y, eye.z, target.x, target.y, target.z
-    );
+    let text = plane_seen_from(w, h, eye, target, &format!("vfov = {vfov}"));
     let f = render(&text, &[Aov::Depth, Aov::Position]);
     let z = channel(&f, Aov::Depth, 0);
     // The exported camera (--export-cameras) projects each pixel's position to its centre,
@@ -136,4 +144,64 @@ fn sphere_normals_are_radial_and_ids_and_alpha_exact() {
     assert!(worst < 1e-3, "sphere normals off the radial direction by {worst}");
     assert!(seen.iter().skip(1).all(|&n| n > 20), "each object covers pixels: {seen:?}");
     assert!(seen[0] > 0 && alpha.contains(&0.0), "some sky");
+}
+
+#[test]
+fn orthographic_depth_and_projection_are_exact_and_size_does_not_fall_off() {
+    // A tilted orthographic camera over the plane y = 0: every ray runs along the view
+    // direction from the camera's plane, so a pixel's depth is where its ray meets y = 0.
+    let (w, h) = (48u32, 32u32);
+    let eye = glam::DVec3::new(0.3, 3.0, 0.2);
+    let target = glam::DVec3::new(0.1, 0.0, -0.9);
+    let height = 4.0f64;
+    let text = plane_seen_from(w, h, eye, target, &format!("projection = \"orthographic\"\northo_height = {height}"));
+    let f = render(&text, &[Aov::Depth, Aov::Position]);
+    let z = channel(&f, Aov::Depth, 0);
+    let scene = scene_from_str(&text);
+    let pose = bake::eval::pose(&scene, 0.0);
+    let cam = bake::output::cameras::CameraFrame::new(0, 0.0, &pose.camera, w, h);
+    assert_eq!(cam.projection, "orthographic");
+    let w2c = glam::DMat4::from_cols_array_2d(&cam.world_to_camera_opencv).transpose();
+    let fwd = (target - eye).normalize();
+    let right = fwd.cross(glam::DVec3::Y).normalize();
+    let up = right.cross(fwd);
+    let half = (height / 2.0 * w as f64 / h as f64, height / 2.0);
+    for y in 0..h {
+        for x in 0..w {
+            let sx = (2.0 * (x as f64 + 0.5) / w as f64 - 1.0) * half.0;
+            let sy = (1.0 - 2.0 * (y as f64 + 0.5) / h as f64) * half.1;
+            let o = eye + right * sx + up * sy;
+            let t = o.y / -fwd.y;
+            let i = (y * w + x) as usize;
+            let got = z[i] as f64;
+            assert!(((got - t) / t).abs() < 1e-5, "pixel ({x}, {y}): depth {got} vs {t}");
+            let p = glam::DVec3::new(
+                channel(&f, Aov::Position, 0)[i] as f64,
+                channel(&f, Aov::Position, 1)[i] as f64,
+                channel(&f, Aov::Position, 2)[i] as f64,
+            );
+            assert!((p - (o + fwd * t)).length() < 1e-4, "pixel ({x}, {y}): P {p} vs {}", o + fwd * t);
+            // The exported camera's affine K projects the point to the pixel's centre.
+            let c = w2c.transform_point3(p);
+            let (u, v) = (cam.fx * c.x + cam.cx, cam.fy * c.y + cam.cy);
+            assert!((u - x as f64).abs() < 1e-3 && (v - y as f64).abs() < 1e-3, "pixel ({x}, {y}) -> ({u}, {v})");
+        }
+    }
+
+    // A sphere of radius 0.5 covers pi r^2 (h / height)^2 pixels from near and from far alike.
+    let coverage = |distance: f64| {
+        let text = format!(
+            "[output]\npath = \"out/s.exr\"\nresolution = [64, 64]\n[render]\nspp = 1\nmax_depth = 1\n\
+             [camera]\nposition = [0, 0, {distance}]\nlook_at = [0, 0, 0]\nprojection = \"orthographic\"\n\
+             ortho_height = 2\n\
+             [[material]]\nname = \"g\"\nalbedo = [0.5, 0.5, 0.5]\n\
+             [[mesh]]\nshape = \"sphere\"\nmaterial = \"g\"\ntransform = {{ scale = [0.5, 0.5, 0.5] }}\n"
+        );
+        let f = render(&text, &[Aov::ObjectId]);
+        channel(&f, Aov::ObjectId, 0).iter().filter(|&&id| id > 0.0).count()
+    };
+    let (near, far) = (coverage(1.5), coverage(40.0));
+    let expect = std::f64::consts::PI * 0.25 * (64.0f64 / 2.0).powi(2);
+    assert!(near.abs_diff(far) <= 4, "near {near} vs far {far} pixels");
+    assert!((near as f64 - expect).abs() < 0.04 * expect, "{near} pixels vs {expect:.0}");
 }

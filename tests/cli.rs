@@ -413,3 +413,53 @@ fn a_closed_output_pipe_ends_bake_without_a_panic() {
         assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{:?} {err}", out.status);
     }
 }
+
+#[test]
+fn a_gltf_orthographic_camera_is_rendered_orthographic() {
+    // One triangle and a camera node at z = 5 (looking down -Z) with an orthographic camera
+    // of ymag 1.5: a view 3 units tall.
+    let dir = tempfile::tempdir().unwrap();
+    let mut bin: Vec<u8> = Vec::new();
+    for v in [[-1.0f32, -1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 1.0, 0.0]] {
+        v.iter().for_each(|x| bin.extend(x.to_le_bytes()));
+    }
+    std::fs::write(dir.path().join("t.bin"), &bin).unwrap();
+    let gltf = r#"{"asset": {"version": "2.0"}, "buffers": [{"uri": "t.bin", "byteLength": 36}],
+  "bufferViews": [{"buffer": 0, "byteLength": 36}],
+  "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [-1, -1, 0], "max": [1, 1, 0]}],
+  "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+  "cameras": [{"type": "orthographic", "orthographic": {"xmag": 2.0, "ymag": 1.5, "znear": 0.01, "zfar": 100}}],
+  "scene": 0, "scenes": [{"nodes": [0, 1]}],
+  "nodes": [{"mesh": 0}, {"camera": 0, "translation": [0, 0, 5]}]}"#;
+    std::fs::write(dir.path().join("ortho.gltf"), gltf).unwrap();
+    let out = bake(
+        dir.path(),
+        &["ortho.gltf", "--spp", "1", "--resolution", "40x30", "-o", "o.exr", "-q", "--export-cameras", "c.json"],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let cams: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("c.json")).unwrap()).unwrap();
+    let f = &cams["frames"][0];
+    assert_eq!(f["projection"], "orthographic");
+    assert!((f["ortho_height"].as_f64().unwrap() - 3.0).abs() < 1e-6, "{}", f["ortho_height"]);
+    assert!((f["fy"].as_f64().unwrap() - 10.0).abs() < 1e-5, "30 pixels over 3 units: {}", f["fy"]);
+    assert!(dir.path().join("o.exr").exists());
+}
+
+#[test]
+fn orthographic_camera_settings_are_checked() {
+    let base = "[output]\npath = \"o.png\"\n[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n";
+    for (extra, key, msg) in [
+        ("projection = \"orthographic\"\n", "projection", "needs `ortho_height`"),
+        ("ortho_height = 2\n", "ortho_height", "set `projection = \"orthographic\"` too"),
+        ("projection = \"orthographic\"\northo_height = -1\n", "ortho_height", "expected a height > 0"),
+        ("projection = \"orthographic\"\northo_height = 2\naperture_radius = 0.1\n", "aperture_radius", "no lens"),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let scene = write(dir.path(), "s.toml", &format!("{base}{extra}"));
+        let out = bake(dir.path(), &[&scene, "--no-render", "-q"]);
+        assert_eq!(out.status.code(), Some(2), "{extra}: {}", stderr(&out));
+        let e = stderr(&out);
+        assert!(e.contains(key) && e.contains(msg), "{extra}: {e}");
+    }
+}

@@ -578,3 +578,56 @@ fn a_usdc_array_larger_than_memory_exits_2() {
     assert!(err.contains("alloc_from_array_count.usdc") && err.contains("</root/All/All.material:binding>"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn orthographic_camera_matches_usd_core() {
+    // camera_lights' "Ortho" camera (its authored values, copied), alone on a stage:
+    // looking straight down from y = 20 with apertures 100 x 56.25, i.e. a view of
+    // 10 x 5.625 scene units (usd-core's `ortho_view_size`).
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data().join("refs/camera_lights/meta.json")).unwrap()).unwrap();
+    let cam = meta["cameras"].as_array().unwrap().iter().find(|c| c["path"] == "/World/Cameras/Ortho").unwrap();
+    let s = &cam["samples"][0];
+    assert_eq!(s["projection"], "orthographic");
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("ortho.usda"),
+        "#usda 1.0\n(\n    metersPerUnit = 1\n    upAxis = \"Y\"\n)\n\
+         def Xform \"World\"\n{\n    def Camera \"Ortho\"\n    {\n\
+         float2 clippingRange = (0.1, 100)\n        float horizontalAperture = 100\n\
+         token projection = \"orthographic\"\n        float verticalAperture = 56.25\n\
+         float xformOp:rotateX = -90\n        double3 xformOp:translate = (0, 20, 0)\n\
+         uniform token[] xformOpOrder = [\"xformOp:translate\", \"xformOp:rotateX\"]\n    }\n\
+         def Cube \"Box\"\n    {\n    }\n}\n",
+    )
+    .unwrap();
+    let [w, h] = [0, 1].map(|k| s["resolution"][k].as_u64().unwrap());
+    let res = format!("{w}x{h}");
+    let out = bake(
+        dir.path(),
+        &["ortho.usda", "--no-render", "--quiet", "--resolution", &res, "--export-cameras", "cams.json"],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let cams: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("cams.json")).unwrap()).unwrap();
+    let f = &cams["frames"][0];
+    assert_eq!(f["projection"], "orthographic");
+    let view = s["ortho_view_size"][1].as_f64().unwrap();
+    assert!((f["ortho_height"].as_f64().unwrap() - view).abs() < 1e-9, "{} vs {view}", f["ortho_height"]);
+    for (k, key) in ["fx", "fy"].iter().enumerate() {
+        let want = s["ortho_pixels_per_unit"][k].as_f64().unwrap();
+        assert!((f[key].as_f64().unwrap() - want).abs() < 1e-9 * want, "{key} {} vs {want}", f[key]);
+    }
+    // usd-core's principal point is the image centre in corner coordinates; bake's cx, cy
+    // are OpenCV's (pixel centres at integers).
+    for (k, key) in ["cx", "cy"].iter().enumerate() {
+        let want = s["principal_point"][k].as_f64().unwrap() - 0.5;
+        assert!((f[key].as_f64().unwrap() - want).abs() < 1e-9, "{key} {} vs {want}", f[key]);
+    }
+    let world = DMat4::from_cols_array(
+        &s["world"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect::<Vec<_>>().try_into().unwrap(),
+    );
+    let got = mat(&f["camera_to_world_opengl"]);
+    let d = (0..16).map(|k| (got.to_cols_array()[k] - world.to_cols_array()[k]).abs()).fold(0.0, f64::max);
+    assert!(d <= 1e-6, "camera-to-world\n{got}\nvs usd-core\n{world}");
+}

@@ -70,6 +70,10 @@ pub struct CameraRig {
     /// interpolate linearly, the angle follows, `2·atan(h / 2f)`); takes precedence.
     pub film: Option<(Track<f64>, Track<f64>)>,
     pub lens: LensRig,
+    /// An orthographic camera's film height in scene units (keyed where `ortho_track` is
+    /// given); `None`: perspective.
+    pub ortho_height: Option<f64>,
+    pub ortho_track: Option<Track<f64>>,
 }
 
 /// A thin lens (depth of field): aperture radius 0 is a pinhole.
@@ -98,6 +102,8 @@ impl Default for CameraRig {
             vfov_track: None,
             film: None,
             lens: LensRig::default(),
+            ortho_height: None,
+            ortho_track: None,
         }
     }
 }
@@ -113,6 +119,8 @@ pub struct CameraState {
     pub focus_distance: f64,
     pub blades: u32,
     pub blade_rotation_deg: f64,
+    /// An orthographic camera's film height at this time (`None`: perspective).
+    pub ortho_height: Option<f64>,
 }
 
 impl CameraState {
@@ -163,6 +171,7 @@ impl CameraRig {
             && self.parent.is_none()
             && self.lens.aperture_track.is_none()
             && self.lens.focus_track.is_none()
+            && self.ortho_track.is_none()
     }
 
     /// Evaluates the rig; `node_world` are the nodes' world transforms at the same time.
@@ -197,6 +206,7 @@ impl CameraRig {
             focus_distance,
             blades: lens.blades,
             blade_rotation_deg: lens.blade_rotation_deg,
+            ortho_height: self.ortho_height.map(|h| self.ortho_track.as_ref().map_or(h, |k| k.sample(t)).max(1e-9)),
         }
     }
 }

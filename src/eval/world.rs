@@ -491,6 +491,7 @@ pub fn camera_of(pose: &Pose) -> Camera {
         focus_distance: c.focus_distance as f32,
         blades: c.blades,
         blade_rotation_deg: c.blade_rotation_deg as f32,
+        ortho_height: c.ortho_height.map(|h| h as f32),
     }
 }
 

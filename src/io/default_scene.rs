@@ -71,12 +71,19 @@ pub fn for_gltf(file: &Path, animation: Option<&str>) -> Result<DefaultScene, Sc
     let last = (end * FPS).ceil().max(0.0) as i64;
     let first = (start * FPS).floor().min(last as f64) as i64;
     let (camera, framing) = match imp.camera {
-        Some((node, yfov)) => (
+        Some((node, lens)) => (
             CameraRig {
                 parent: Some(node),
                 position: Position::Static(DVec3::ZERO),
                 aim: Aim::Fixed(DQuat::IDENTITY),
-                vfov_deg: yfov,
+                vfov_deg: match lens {
+                    super::gltf::Lens::Perspective(yfov) => yfov,
+                    super::gltf::Lens::Orthographic(_) => CameraRig::default().vfov_deg,
+                },
+                ortho_height: match lens {
+                    super::gltf::Lens::Perspective(_) => None,
+                    super::gltf::Lens::Orthographic(h) => Some(h),
+                },
                 ..CameraRig::default()
             },
             None,

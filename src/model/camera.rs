@@ -4,7 +4,7 @@
 use glam::Mat4;
 
 /// A perspective camera: camera-to-world transform (rigid; looks down local -Z, +Y up), and
-/// a thin lens when `aperture_radius` > 0.
+/// a thin lens when `aperture_radius` > 0; or an orthographic one (`ortho_height`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
     pub camera_to_world: Mat4,
@@ -16,6 +16,9 @@ pub struct Camera {
     /// 0: a round aperture; n >= 3: a regular n-gon inscribed in the aperture circle.
     pub blades: u32,
     pub blade_rotation_deg: f32,
+    /// An orthographic camera's film height in scene units (its width follows the aspect
+    /// ratio); `None`: a perspective camera of `vfov_deg`.
+    pub ortho_height: Option<f32>,
 }
 
 impl Camera {
@@ -28,6 +31,7 @@ impl Camera {
             focus_distance: 1.0,
             blades: 0,
             blade_rotation_deg: 0.0,
+            ortho_height: None,
         }
     }
 }

@@ -4,7 +4,10 @@
 //! Layout: `{"conventions": {...}, "width": W, "height": H, "frames": [{"frame", "time",
 //! "K": [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], "fx", "fy", "cx", "cy", "vfov_deg",
 //! "world_to_camera_opencv": 4x4 row-major, "world_to_camera_opengl": 4x4 row-major,
-//! "camera_to_world_opengl": 4x4 row-major, "aperture_radius", "focus_distance"}]}`.
+//! "camera_to_world_opengl": 4x4 row-major, "aperture_radius", "focus_distance",
+//! "projection": "perspective" | "orthographic", "ortho_height"}]}`. An orthographic camera's
+//! K is affine: fx = fy = pixels per scene unit (height / ortho_height), and a camera-space
+//! point (x, y, z) lands at u = cx + fx x, v = cy - fy y (OpenCV's pixel centres).
 
 use glam::{DMat4, DVec4};
 use serde::Serialize;
@@ -27,6 +30,9 @@ pub struct CameraFrame {
     pub camera_to_world_opengl: [[f64; 4]; 4],
     pub aperture_radius: f64,
     pub focus_distance: f64,
+    pub projection: &'static str,
+    /// An orthographic camera's view height in scene units (null: perspective).
+    pub ortho_height: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -46,7 +52,10 @@ fn rows(m: DMat4) -> [[f64; 4]; 4] {
 impl CameraFrame {
     /// The camera of one frame for a `width` x `height` film.
     pub fn new(frame: i64, time: f64, c: &CameraState, width: u32, height: u32) -> CameraFrame {
-        let fy = height as f64 / 2.0 / (c.vfov_deg.to_radians() / 2.0).tan();
+        let fy = match c.ortho_height {
+            Some(h) => height as f64 / h,
+            None => height as f64 / 2.0 / (c.vfov_deg.to_radians() / 2.0).tan(),
+        };
         let fx = fy; // square pixels: the horizontal field follows from the aspect ratio
         // OpenCV: pixel (i, j)'s centre is at (i, j); bake's pixel i covers [i, i + 1).
         let (cx, cy) = (width as f64 / 2.0 - 0.5, height as f64 / 2.0 - 0.5);
@@ -68,6 +77,8 @@ impl CameraFrame {
             camera_to_world_opengl: rows(gl_to_world),
             aperture_radius: c.aperture_radius,
             focus_distance: c.focus_distance,
+            projection: if c.ortho_height.is_some() { "orthographic" } else { "perspective" },
+            ortho_height: c.ortho_height,
         }
     }
 }
@@ -101,6 +112,7 @@ mod tests {
             focus_distance: 1.0,
             blades: 0,
             blade_rotation_deg: 0.0,
+            ortho_height: None,
         };
         let cam = CameraFrame::new(0, 0.0, &c, 64, 48);
         let w2c = DMat4::from_cols_array_2d(&cam.world_to_camera_opencv).transpose();

@@ -90,8 +90,15 @@ impl Shutter {
         let camera = if c.len() < 2 {
             CameraMotion::Still
         } else if c.iter().all(|x| {
-            (x.vfov_deg, x.aperture_radius, x.focus_distance, x.blades, x.blade_rotation_deg)
-                == (c[0].vfov_deg, c[0].aperture_radius, c[0].focus_distance, c[0].blades, c[0].blade_rotation_deg)
+            (x.vfov_deg, x.aperture_radius, x.focus_distance, x.blades, x.blade_rotation_deg, x.ortho_height)
+                == (
+                    c[0].vfov_deg,
+                    c[0].aperture_radius,
+                    c[0].focus_distance,
+                    c[0].blades,
+                    c[0].blade_rotation_deg,
+                    c[0].ortho_height,
+                )
         }) {
             CameraMotion::Pose {
                 segments: c.windows(2).map(|w| Segment::new(&w[0], &w[1])).collect(),
@@ -152,6 +159,8 @@ impl Shutter {
                     focus_distance: lerp(a.focus_distance, b.focus_distance),
                     blades: a.blades,
                     blade_rotation_deg: lerp(a.blade_rotation_deg, b.blade_rotation_deg),
+                    // The loaders keep an orthographic camera orthographic for the whole shot.
+                    ortho_height: a.ortho_height.zip(b.ortho_height).map(|(x, y)| lerp(x, y)),
                 };
                 Some(Camera::new(&c, self.width, self.height))
             }

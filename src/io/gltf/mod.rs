@@ -93,6 +93,15 @@ pub struct InstanceOptions {
     pub multiscatter: bool,
 }
 
+/// A glTF camera's projection.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Lens {
+    /// Vertical field of view, degrees.
+    Perspective(f64),
+    /// Height of the view, scene units (twice `ymag`).
+    Orthographic(f64),
+}
+
 /// What one instance adds to the scene (indices already global).
 #[derive(Debug, Default)]
 pub struct Imported {
@@ -104,8 +113,8 @@ pub struct Imported {
     pub clips: Vec<String>,
     /// Morph target names per object node (scene node index → names), for TOML weight tracks.
     pub target_names: Vec<(usize, Vec<String>)>,
-    /// The first perspective camera of the default scene: (scene node, yfov in degrees).
-    pub camera: Option<(usize, f64)>,
+    /// The first camera of the default scene, on its scene node.
+    pub camera: Option<(usize, Lens)>,
     /// KHR_lights_punctual lights on the default scene's nodes.
     pub lights: Vec<crate::model::Light>,
 }
@@ -280,7 +289,7 @@ fn build(
     let tree = nodes::Hierarchy::of(doc)?;
     out.nodes = nodes::scene_nodes(doc, &tree, opts, node_base)?;
     clips::apply(doc, &get, opts, &tree, node_base, &mut out)?;
-    out.camera = tree.first_camera(doc).map(|(g, yfov)| (tree.scene_index(node_base, g), yfov));
+    out.camera = tree.first_camera(doc).map(|(g, lens)| (tree.scene_index(node_base, g), lens));
 
     // KHR_lights_punctual lights, on their nodes (they shine along the node's -Z).
     for n in doc.nodes().filter(|n| tree.in_scene[n.index()]) {

@@ -81,11 +81,15 @@ impl Hierarchy {
         world
     }
 
-    /// The first node (in file order) carrying a perspective camera: (glTF node, yfov in degrees).
-    pub fn first_camera(&self, doc: &gltf::Document) -> Option<(usize, f64)> {
-        doc.nodes().find_map(|n| match n.camera()?.projection() {
-            gltf::camera::Projection::Perspective(p) => Some((n.index(), (p.yfov() as f64).to_degrees())),
-            _ => None,
+    /// The first node (in file order) carrying a camera, and the camera.
+    pub fn first_camera(&self, doc: &gltf::Document) -> Option<(usize, super::Lens)> {
+        doc.nodes().find_map(|n| {
+            let lens = match n.camera()?.projection() {
+                gltf::camera::Projection::Perspective(p) => super::Lens::Perspective((p.yfov() as f64).to_degrees()),
+                // `ymag` is half the view's height (glTF 2.0, 3.10.3).
+                gltf::camera::Projection::Orthographic(o) => super::Lens::Orthographic(2.0 * o.ymag() as f64),
+            };
+            Some((n.index(), lens))
         })
     }
 }

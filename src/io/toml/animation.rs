@@ -424,6 +424,36 @@ fn lens(ctx: &Ctx, c: &CameraSpec) -> Result<crate::anim::camera::LensRig, Scene
     })
 }
 
+/// `projection` and `ortho_height` of `[camera]`: an orthographic camera's film height, or
+/// `None` for a perspective one. An orthographic camera has no lens (`aperture_radius`).
+fn orthographic(ctx: &Ctx, c: &CameraSpec, aperture_radius: f64) -> Result<Option<f64>, SceneError> {
+    let p = |k: &'static str| vec![K("camera"), K(k)];
+    match (c.projection.unwrap_or_default(), c.ortho_height) {
+        (ProjectionSpec::Perspective, None) => Ok(None),
+        (ProjectionSpec::Perspective, Some(_)) => Err(ctx.err(
+            &p("ortho_height"),
+            "`ortho_height` is the film height of an orthographic camera: set `projection = \"orthographic\"` too",
+        )),
+        (ProjectionSpec::Orthographic, None) => Err(ctx.err(
+            &p("projection"),
+            "an orthographic camera needs `ortho_height`, the height of what it sees in scene units",
+        )),
+        (ProjectionSpec::Orthographic, Some(h)) if !(h > 0.0 && h.is_finite()) => {
+            Err(ctx.err(&p("ortho_height"), format!("expected a height > 0 (scene units), found {h}")))
+        }
+        (ProjectionSpec::Orthographic, Some(_))
+            if aperture_radius > 0.0 || c.tracks.iter().any(|t| t.property == "aperture_radius") =>
+        {
+            let key = if c.fstop.is_some() { "fstop" } else { "aperture_radius" };
+            Err(ctx.err(
+                &p(key),
+                "an orthographic camera has no lens: depth of field needs `projection = \"perspective\"`",
+            ))
+        }
+        (ProjectionSpec::Orthographic, Some(h)) => Ok(Some(h)),
+    }
+}
+
 /// The camera rig: static look-at / transform, keyed tracks, Bézier path, parent node.
 pub(super) fn camera(
     ctx: &Ctx,
@@ -440,6 +470,7 @@ pub(super) fn camera(
     }
     let mut rig = CameraRig { vfov_deg: c.vfov, ..CameraRig::default() };
     rig.lens = lens(ctx, c)?;
+    rig.ortho_height = orthographic(ctx, c, rig.lens.aperture_radius)?;
     if let Some(parent) = &c.parent {
         rig.parent = Some(node_ref(ctx, &p("parent"), parent, by_name)?);
     }
@@ -509,13 +540,40 @@ pub(super) fn camera(
                 dup(orientation_track.is_some())?;
                 orientation_track = Some(rotation_track(ctx, &tb, "camera", tr, fps, RotationMode::Squad)?);
             }
+            "ortho_height" => {
+                dup(rig.ortho_track.is_some())?;
+                if rig.ortho_height.is_none() {
+                    return Err(ctx.err(
+                        &at(&tb, &[K("property")]),
+                        "camera track \"ortho_height\": the camera is not orthographic (set `projection = \"orthographic\"`)",
+                    ));
+                }
+                let t = scalar_track(ctx, &tb, "camera", tr, fps)?;
+                if let Some((k, key)) =
+                    t.keys().iter().enumerate().find(|(_, k)| !(k.value > 0.0 && k.value.is_finite()))
+                {
+                    return Err(ctx.err(
+                        &at(&tb, &[K("keys"), I(k), K("value")]),
+                        format!("camera track \"ortho_height\", key {k}: expected a height > 0, found {}", key.value),
+                    ));
+                }
+                rig.ortho_track = Some(t);
+            }
             other => {
                 return Err(unknown_property(
                     ctx,
                     &tb,
                     "camera",
                     other,
-                    &["position", "look_at", "vfov", "orientation", "aperture_radius", "focus_distance"],
+                    &[
+                        "position",
+                        "look_at",
+                        "vfov",
+                        "orientation",
+                        "aperture_radius",
+                        "focus_distance",
+                        "ortho_height",
+                    ],
                 ));
             }
         }

@@ -50,9 +50,7 @@ pub fn camera(r: &mut Reader, prim: &Prim, node: usize) -> Result<(CameraRig, f6
     let v_ap = num("verticalAperture")?;
     let h_ap = f(r, prim, "horizontalAperture", 20.955)?;
     let projection = values::first(&prim.attribute("projection"), t, "token", values::token_of)?;
-    if projection.as_deref() == Some("orthographic") {
-        r.warnings.push(format!("<{}>: an orthographic camera is rendered as a perspective one", prim.path()));
-    }
+    let orthographic = projection.as_deref() == Some("orthographic");
     let off = (f(r, prim, "horizontalApertureOffset", 0.0)?, f(r, prim, "verticalApertureOffset", 0.0)?);
     if off != (0.0, 0.0) {
         r.warnings.push(format!("<{}>: aperture offsets are left out (the image stays centred)", prim.path()));
@@ -97,6 +95,22 @@ pub fn camera(r: &mut Reader, prim: &Prim, node: usize) -> Result<(CameraRig, f6
         lens,
         ..CameraRig::default()
     };
+    if orthographic {
+        // The view is the apertures times 0.1 scene units (GfCamera's APERTURE_UNIT), with
+        // no lens; its height follows the vertical aperture.
+        if f_stop > 0.0 {
+            r.warnings.push(format!("<{}>: an orthographic camera has no lens: fStop is left out", prim.path()));
+        }
+        let height = |time: f64| vap_at(time) * 0.1 * mpu;
+        let rig = CameraRig {
+            film: None,
+            lens: LensRig { focus_distance: 1.0, ..LensRig::default() },
+            ortho_height: Some(height(t0)),
+            ortho_track: v_ap.as_ref().and_then(|_| track(times.iter().map(|&s| (s, height(s))).collect())),
+            ..rig
+        };
+        return Ok((rig, h_ap / v_aperture0));
+    }
     Ok((rig, h_ap / v_aperture0))
 }
 

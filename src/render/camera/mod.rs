@@ -1,5 +1,6 @@
 //! Cameras: film positions (and, for a thin lens, a point on the lens) to world rays, as a
-//! closed enum.
+//! closed enum: a pinhole, a thin lens, and an orthographic camera (parallel rays from the
+//! film's own plane, as pbrt's `orthographic` and Blender's orthographic type).
 
 use glam::{Mat4, Vec3};
 
@@ -20,6 +21,10 @@ pub enum Camera {
         blades: u32,
         blade_rotation: f32,
     },
+    /// Parallel rays along the view direction, leaving the plane through the camera's
+    /// position perpendicular to it: a film `height` scene units tall (its width from the
+    /// aspect ratio) whatever the distance.
+    Orthographic(Orthographic),
 }
 
 /// Where a camera is and which way it looks: origin and unit basis.
@@ -43,9 +48,32 @@ pub struct Perspective {
     aspect: f32,
 }
 
+/// An orthographic camera: film position to an offset in its plane.
+#[derive(Debug, Clone, Copy)]
+pub struct Orthographic {
+    pose: Pose,
+    /// Film position to plane offsets: sx = fx * kx - half_width and sy = half_height - fy * ky.
+    kx: f32,
+    ky: f32,
+    half_width: f32,
+    half_height: f32,
+}
+
 impl Camera {
-    /// The camera of a frame, for a film of `width` x `height` pixels.
+    /// The camera of a frame, for a film of `width` x `height` pixels. (The loaders give an
+    /// orthographic camera no lens.)
     pub fn new(camera: &model::Camera, width: u32, height: u32) -> Camera {
+        if let Some(h) = camera.ortho_height {
+            let half_height = 0.5 * h;
+            let half_width = half_height * width as f32 / height as f32;
+            return Camera::Orthographic(Orthographic {
+                pose: Pose::of(&camera.camera_to_world),
+                kx: 2.0 * half_width / width as f32,
+                ky: 2.0 * half_height / height as f32,
+                half_width,
+                half_height,
+            });
+        }
         let base = Perspective::new(camera, width, height);
         if camera.aperture_radius > 0.0 {
             Camera::ThinLens {
@@ -65,32 +93,43 @@ impl Camera {
         let mut c = *self;
         match &mut c {
             Camera::Perspective(b) | Camera::ThinLens { base: b, .. } => b.pose = pose,
+            Camera::Orthographic(o) => o.pose = pose,
         }
         c
     }
 
-    fn base(&self) -> &Perspective {
+    fn pose(&self) -> &Pose {
         match self {
-            Camera::Perspective(c) | Camera::ThinLens { base: c, .. } => c,
+            Camera::Perspective(c) | Camera::ThinLens { base: c, .. } => &c.pose,
+            Camera::Orthographic(o) => &o.pose,
         }
     }
 
-    /// The centre of projection (of the lens).
+    /// The centre of projection (of the lens; of the film, for an orthographic camera).
     pub fn origin(&self) -> Vec3 {
-        self.base().pose.origin
+        self.pose().origin
     }
 
     /// The unit view direction (the camera's -Z).
     pub fn forward(&self) -> Vec3 {
-        self.base().pose.forward
+        self.pose().forward
     }
 
     /// Whether rays need a point on the lens (a 2D sample of their own).
     #[inline]
     pub fn has_lens(&self) -> bool {
         match self {
-            Camera::Perspective(_) => false,
+            Camera::Perspective(_) | Camera::Orthographic(_) => false,
             Camera::ThinLens { .. } => true,
+        }
+    }
+
+    /// Whether every ray leaves one point (`origin`): what `pinhole_directions8` computes.
+    #[inline]
+    pub fn is_pinhole(&self) -> bool {
+        match self {
+            Camera::Perspective(_) => true,
+            Camera::ThinLens { .. } | Camera::Orthographic(_) => false,
         }
     }
 
@@ -98,31 +137,43 @@ impl Camera {
     /// the centre of projection lands; `None` for points not in front of the camera.
     #[inline]
     pub fn project(&self, p: Vec3) -> Option<(f32, f32)> {
-        let c = self.base();
-        let d = p - c.pose.origin;
-        let z = d.dot(c.pose.forward);
+        let pose = self.pose();
+        let d = p - pose.origin;
+        let z = d.dot(pose.forward);
         if z <= 0.0 {
             return None;
         }
-        let (sx, sy) = (d.dot(c.pose.right) / z, d.dot(c.pose.up) / z);
-        Some(((sx + c.tan_half * c.aspect) / c.kx, (c.tan_half - sy) / c.ky))
+        match self {
+            Camera::Perspective(c) | Camera::ThinLens { base: c, .. } => {
+                let (sx, sy) = (d.dot(pose.right) / z, d.dot(pose.up) / z);
+                Some(((sx + c.tan_half * c.aspect) / c.kx, (c.tan_half - sy) / c.ky))
+            }
+            Camera::Orthographic(o) => {
+                let (sx, sy) = (d.dot(pose.right), d.dot(pose.up));
+                Some(((sx + o.half_width) / o.kx, (o.half_height - sy) / o.ky))
+            }
+        }
     }
 
     /// The ray (origin, unit direction) through film position (fx, fy) in pixels, (0, 0) the
     /// top-left corner; `u_lens` places it on the lens (unused by a pinhole).
     #[inline]
     pub fn generate_ray(&self, fx: f32, fy: f32, u_lens: (f32, f32)) -> (Vec3, Vec3) {
-        self.generate_ray_posed(&self.base().pose, fx, fy, u_lens)
+        self.generate_ray_posed(self.pose(), fx, fy, u_lens)
     }
 
     /// The unit directions of the eight rays through film positions (fx[j], fy[j]) and the
     /// centre of projection (a pinhole's rays, a thin lens's central ones): for the pixel
     /// loop's batches of camera rays. Where the CPU has AVX2 the eight are computed in one
     /// register per component, each operation the one `generate_ray` does (no fused
-    /// multiply-adds), so the bits are `generate_ray`'s (a test checks).
+    /// multiply-adds), so the bits are `generate_ray`'s (a test checks). An orthographic
+    /// camera's rays share no centre: it takes `generate_ray` (`is_pinhole` says which).
     #[inline]
     pub fn pinhole_directions8(&self, fx: &[f32; 8], fy: &[f32; 8]) -> [Vec3; 8] {
-        let c = self.base();
+        let c = match self {
+            Camera::Perspective(c) | Camera::ThinLens { base: c, .. } => c,
+            Camera::Orthographic(_) => return std::array::from_fn(|j| self.generate_ray(fx[j], fy[j], (0.5, 0.5)).1),
+        };
         #[cfg(target_arch = "x86_64")]
         if crate::simd::level() >= crate::simd::Level::Avx2 {
             // SAFETY: the CPU has AVX2 (`simd::level()` checked it).
@@ -148,6 +199,23 @@ impl Camera {
                 let o = pose.origin + (pose.right * lx + pose.up * ly) * *aperture_radius;
                 (o, (focus - o).normalize())
             }
+            Camera::Orthographic(c) => {
+                let sx = fx * c.kx - c.half_width;
+                let sy = c.half_height - fy * c.ky;
+                (pose.origin + sx * pose.right + sy * pose.up, pose.forward)
+            }
+        }
+    }
+}
+
+impl Pose {
+    /// The pose of a rigid camera-to-world matrix (the camera looks down its local -Z).
+    fn of(m: &Mat4) -> Pose {
+        Pose {
+            origin: m.transform_point3(Vec3::ZERO),
+            right: m.transform_vector3(Vec3::X).normalize(),
+            up: m.transform_vector3(Vec3::Y).normalize(),
+            forward: m.transform_vector3(-Vec3::Z).normalize(),
         }
     }
 }
@@ -158,12 +226,7 @@ impl Perspective {
         let tan_half = (camera.vfov_deg.to_radians() * 0.5).tan();
         let aspect = width as f32 / height as f32;
         Perspective {
-            pose: Pose {
-                origin: m.transform_point3(Vec3::ZERO),
-                right: m.transform_vector3(Vec3::X).normalize(),
-                up: m.transform_vector3(Vec3::Y).normalize(),
-                forward: m.transform_vector3(-Vec3::Z).normalize(),
-            },
+            pose: Pose::of(&m),
             kx: 2.0 * tan_half * aspect / width as f32,
             ky: 2.0 * tan_half / height as f32,
             tan_half,
@@ -277,6 +340,32 @@ mod tests {
                 assert!(spread > 0.1, "the lens samples spread over the aperture");
             }
         }
+    }
+
+    #[test]
+    fn orthographic_rays_are_parallel_from_the_film_plane_and_project_back() {
+        let m = glam::Mat4::from_rotation_translation(
+            crate::anim::camera::look_at(glam::DVec3::new(0.0, 1.0, 5.0), glam::DVec3::ZERO, glam::DVec3::Y).as_quat(),
+            Vec3::new(0.0, 1.0, 5.0),
+        );
+        let c = Camera::new(&model::Camera { ortho_height: Some(3.0), ..model::Camera::pinhole(m, 35.0) }, 64, 48);
+        assert!(!c.has_lens() && !c.is_pinhole());
+        let fwd = c.forward();
+        for (fx, fy) in [(0.0f32, 0.0f32), (31.2, 20.7), (64.0, 48.0)] {
+            let (o, d) = c.generate_ray(fx, fy, (0.5, 0.5));
+            assert_eq!(d, fwd);
+            assert!((o - c.origin()).dot(fwd).abs() < 1e-6, "the origin lies in the film plane");
+            let (x, y) = c.project(o + d * 2.5).expect("in front");
+            assert!((x - fx).abs() < 1e-3 && (y - fy).abs() < 1e-3, "({fx}, {fy}) -> ({x}, {y})");
+        }
+        // The film is 3 units tall and 4 wide (64 x 48 pixels): its corners.
+        let (a, _) = c.generate_ray(0.0, 0.0, (0.5, 0.5));
+        let (b, _) = c.generate_ray(64.0, 48.0, (0.5, 0.5));
+        let diag = b - a;
+        assert!((diag.length() - 5.0).abs() < 1e-5, "{diag}");
+        let d8 = c.pinhole_directions8(&[1.0; 8], &[2.0; 8]);
+        assert!(d8.iter().all(|&d| d == fwd));
+        assert!(c.project(c.origin() - fwd).is_none());
     }
 
     #[test]

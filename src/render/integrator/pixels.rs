@@ -43,7 +43,7 @@ type CameraNumbers = ((f32, f32), (f32, f32), Option<f32>);
 
 impl<'a> FramePixels<'a> {
     pub(crate) fn new(r: &'a Renderer, cam: Camera, shutter: Option<&'a Shutter>, fs: FrameSampler) -> Self {
-        let pinhole = !cam.has_lens() && shutter.is_none();
+        let pinhole = cam.is_pinhole() && shutter.is_none();
         FramePixels { r, cam, shutter, fs, packets: r.packets && pinhole }
     }
 
@@ -86,7 +86,7 @@ impl<'a> FramePixels<'a> {
     ) -> (CameraRays, [StreamPosition; MAX]) {
         let mut rays = CameraRays { o: [Vec3::ZERO; MAX], d: [Vec3::ZERO; MAX], time: [0.0; MAX], hits: None, n };
         let mut at = [smp.position(); MAX];
-        if !self.cam.has_lens() && self.shutter.is_none() {
+        if self.cam.is_pinhole() && self.shutter.is_none() {
             // A pinhole at a still instant: the film positions first, then the eight
             // directions at once (the bits of `generate_ray`).
             let (mut fx, mut fy) = ([0f32; MAX], [0f32; MAX]);

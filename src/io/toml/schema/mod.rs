@@ -153,7 +153,8 @@ pub struct PathSpec {
     pub extrapolation: Option<ExtrapolationSpec>,
 }
 
-/// `[camera]`: a pinhole camera, given by look-at or by a full transform.
+/// `[camera]`: a pinhole, thin-lens or orthographic camera, given by look-at or by a full
+/// transform.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraSpec {
@@ -169,7 +170,8 @@ pub struct CameraSpec {
     pub parent: Option<String>,
     /// Travel along a Bézier path (replaces `position`).
     pub path: Option<PathSpec>,
-    /// Animated position, look_at, vfov, orientation, aperture_radius or focus_distance.
+    /// Animated position, look_at, vfov, orientation, aperture_radius, focus_distance or
+    /// ortho_height.
     #[serde(default, rename = "track")]
     pub tracks: Vec<TrackSpec>,
     /// Thin lens: radius of the aperture (scene units); 0 or absent: a pinhole.
@@ -184,6 +186,19 @@ pub struct CameraSpec {
     pub blades: Option<u32>,
     /// Rotation of the aperture polygon, degrees.
     pub blade_rotation: Option<f64>,
+    /// "perspective" (default) or "orthographic".
+    pub projection: Option<ProjectionSpec>,
+    /// An orthographic camera's film height in scene units (its width follows the aspect).
+    pub ortho_height: Option<f64>,
+}
+
+/// `projection` of `[camera]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ProjectionSpec {
+    #[default]
+    Perspective,
+    Orthographic,
 }
 
 fn default_vfov() -> f64 {
