@@ -1,5 +1,5 @@
-//! The AOV layers against analytic answers: the depth of a plane seen by a tilted camera
-//! (exact to 1e-5 relative), the normals of a finely tessellated sphere against its radial
+//! The AOV layers against analytic answers: the depth of a plane seen by a tilted camera,
+//! with and without a lens shift (exact to 1e-5 relative), the normals of a finely tessellated sphere against its radial
 //! directions (1e-3), object and material IDs of a known layout (exact), alpha; an
 //! orthographic camera's depths, positions and exported projection (exact to 1e-5), and a
 //! sphere's size under it whatever the distance.
@@ -35,12 +35,18 @@ fn plane_seen_from(w: u32, h: u32, eye: glam::DVec3, target: glam::DVec3, lens: 
 
 #[test]
 fn depth_of_a_plane_is_exact() {
+    depth_of_a_plane_seen_with_shift([0.0, 0.0]);
+    // A lens shift moves the view (Blender's Shift X / Y: fractions of the larger side).
+    depth_of_a_plane_seen_with_shift([0.12, -0.07]);
+}
+
+fn depth_of_a_plane_seen_with_shift(shift: [f64; 2]) {
     // The 2 x 2 plane y = 0 scaled to 40 x 40; the camera above it, tilted.
     let (w, h) = (48u32, 32u32);
     let eye = glam::DVec3::new(0.3, 3.0, 0.2);
     let target = glam::DVec3::new(0.1, 0.0, -0.4);
     let vfov = 50.0f64;
-    let text = plane_seen_from(w, h, eye, target, &format!("vfov = {vfov}"));
+    let text = plane_seen_from(w, h, eye, target, &format!("vfov = {vfov}\nshift = [{}, {}]", shift[0], shift[1]));
     let f = render(&text, &[Aov::Depth, Aov::Position]);
     let z = channel(&f, Aov::Depth, 0);
     // The exported camera (--export-cameras) projects each pixel's position to its centre,
@@ -58,8 +64,9 @@ fn depth_of_a_plane_is_exact() {
     let mut checked = 0;
     for y in 0..h {
         for x in 0..w {
-            let sx = (2.0 * (x as f64 + 0.5) / w as f64 - 1.0) * th * w as f64 / h as f64;
-            let sy = (1.0 - 2.0 * (y as f64 + 0.5) / h as f64) * th;
+            let larger = 2.0 * th * (w as f64 / h as f64).max(1.0);
+            let sx = (2.0 * (x as f64 + 0.5) / w as f64 - 1.0) * th * w as f64 / h as f64 + shift[0] * larger;
+            let sy = (1.0 - 2.0 * (y as f64 + 0.5) / h as f64) * th + shift[1] * larger;
             let d = (fwd + right * sx + up * sy).normalize();
             if d.y >= 0.0 {
                 continue;

@@ -361,6 +361,18 @@ fn cameras_match_usd_core() {
             let rel = (fy - fy_ref).abs() / fy_ref;
             assert!(rel <= 1e-6, "{file} at {t} s: fy {fy} vs usd-core {fy_ref}");
             worst.1 = worst.1.max(rel);
+            // The principal point: the aperture offsets move the film window (usd-core's
+            // cx = W/2 - W hOffset / hAperture, cy = H/2 + H vOffset / vAperture, in corner
+            // coordinates; bake's are OpenCV's, half a pixel less).
+            let wpx = cams["width"].as_f64().unwrap();
+            let (ha, va) = (s["horizontalAperture"].as_f64().unwrap(), s["verticalAperture"].as_f64().unwrap());
+            let cx_ref = wpx / 2.0 - wpx * s["horizontalApertureOffset"].as_f64().unwrap() / ha - 0.5;
+            let cy_ref = h / 2.0 + h * s["verticalApertureOffset"].as_f64().unwrap() / va - 0.5;
+            let (cx, cy) = (frame["cx"].as_f64().unwrap(), frame["cy"].as_f64().unwrap());
+            assert!(
+                (cx - cx_ref).abs() < 1e-6 * wpx && (cy - cy_ref).abs() < 1e-6 * wpx,
+                "{file} at {t} s: principal point ({cx}, {cy}) vs usd-core ({cx_ref}, {cy_ref})"
+            );
             // The thin lens: aperture radius = focal length (scene units) / fStop / 2, metres.
             if let Some(dia) = s["lens_aperture_diameter_scene_units"].as_f64() {
                 let mpu = run.meta["stage"]["metersPerUnit"].as_f64().unwrap();

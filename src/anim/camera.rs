@@ -74,6 +74,8 @@ pub struct CameraRig {
     /// given); `None`: perspective.
     pub ortho_height: Option<f64>,
     pub ortho_track: Option<Track<f64>>,
+    /// Lens shift in fractions of the frame's larger side (`model::Camera::shift`).
+    pub shift: [f64; 2],
 }
 
 /// A thin lens (depth of field): aperture radius 0 is a pinhole.
@@ -104,6 +106,7 @@ impl Default for CameraRig {
             lens: LensRig::default(),
             ortho_height: None,
             ortho_track: None,
+            shift: [0.0, 0.0],
         }
     }
 }
@@ -121,6 +124,8 @@ pub struct CameraState {
     pub blade_rotation_deg: f64,
     /// An orthographic camera's film height at this time (`None`: perspective).
     pub ortho_height: Option<f64>,
+    /// Lens shift in fractions of the frame's larger side.
+    pub shift: [f64; 2],
 }
 
 impl CameraState {
@@ -207,6 +212,7 @@ impl CameraRig {
             blades: lens.blades,
             blade_rotation_deg: lens.blade_rotation_deg,
             ortho_height: self.ortho_height.map(|h| self.ortho_track.as_ref().map_or(h, |k| k.sample(t)).max(1e-9)),
+            shift: self.shift,
         }
     }
 }

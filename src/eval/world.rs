@@ -492,6 +492,7 @@ pub fn camera_of(pose: &Pose) -> Camera {
         blades: c.blades,
         blade_rotation_deg: c.blade_rotation_deg as f32,
         ortho_height: c.ortho_height.map(|h| h as f32),
+        shift: c.shift.map(|x| x as f32),
     }
 }
 

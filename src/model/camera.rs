@@ -19,6 +19,9 @@ pub struct Camera {
     /// An orthographic camera's film height in scene units (its width follows the aspect
     /// ratio); `None`: a perspective camera of `vfov_deg`.
     pub ortho_height: Option<f32>,
+    /// Lens shift (Blender's Shift X / Y): the view moves right and up by these fractions of
+    /// the frame's larger side, the camera staying where it is (no perspective change).
+    pub shift: [f32; 2],
 }
 
 impl Camera {
@@ -32,6 +35,7 @@ impl Camera {
             blades: 0,
             blade_rotation_deg: 0.0,
             ortho_height: None,
+            shift: [0.0, 0.0],
         }
     }
 }

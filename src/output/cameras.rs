@@ -57,8 +57,12 @@ impl CameraFrame {
             None => height as f64 / 2.0 / (c.vfov_deg.to_radians() / 2.0).tan(),
         };
         let fx = fy; // square pixels: the horizontal field follows from the aspect ratio
-        // OpenCV: pixel (i, j)'s centre is at (i, j); bake's pixel i covers [i, i + 1).
-        let (cx, cy) = (width as f64 / 2.0 - 0.5, height as f64 / 2.0 - 0.5);
+        // OpenCV: pixel (i, j)'s centre is at (i, j); bake's pixel i covers [i, i + 1). A lens
+        // shift moves the view right and up by fractions of the larger side, so the
+        // principal point moves left and down.
+        let larger = width.max(height) as f64;
+        let (cx, cy) =
+            (width as f64 / 2.0 - 0.5 - c.shift[0] * larger, height as f64 / 2.0 - 0.5 + c.shift[1] * larger);
         let gl_to_world = c.camera_to_world;
         let world_to_gl = gl_to_world.inverse();
         // OpenCV's camera axes: x right, y down, z forward = OpenGL's with y and z negated.
@@ -113,6 +117,7 @@ mod tests {
             blades: 0,
             blade_rotation_deg: 0.0,
             ortho_height: None,
+            shift: [0.0, 0.0],
         };
         let cam = CameraFrame::new(0, 0.0, &c, 64, 48);
         let w2c = DMat4::from_cols_array_2d(&cam.world_to_camera_opencv).transpose();

@@ -90,7 +90,7 @@ impl Shutter {
         let camera = if c.len() < 2 {
             CameraMotion::Still
         } else if c.iter().all(|x| {
-            (x.vfov_deg, x.aperture_radius, x.focus_distance, x.blades, x.blade_rotation_deg, x.ortho_height)
+            (x.vfov_deg, x.aperture_radius, x.focus_distance, x.blades, x.blade_rotation_deg, x.ortho_height, x.shift)
                 == (
                     c[0].vfov_deg,
                     c[0].aperture_radius,
@@ -98,6 +98,7 @@ impl Shutter {
                     c[0].blades,
                     c[0].blade_rotation_deg,
                     c[0].ortho_height,
+                    c[0].shift,
                 )
         }) {
             CameraMotion::Pose {
@@ -161,6 +162,7 @@ impl Shutter {
                     blade_rotation_deg: lerp(a.blade_rotation_deg, b.blade_rotation_deg),
                     // The loaders keep an orthographic camera orthographic for the whole shot.
                     ortho_height: a.ortho_height.zip(b.ortho_height).map(|(x, y)| lerp(x, y)),
+                    shift: a.shift,
                 };
                 Some(Camera::new(&c, self.width, self.height))
             }

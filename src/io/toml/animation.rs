@@ -471,6 +471,10 @@ pub(super) fn camera(
     let mut rig = CameraRig { vfov_deg: c.vfov, ..CameraRig::default() };
     rig.lens = lens(ctx, c)?;
     rig.ortho_height = orthographic(ctx, c, rig.lens.aperture_radius)?;
+    if let Some(shift) = c.shift {
+        ctx.finite(&p("shift"), &shift)?;
+        rig.shift = shift;
+    }
     if let Some(parent) = &c.parent {
         rig.parent = Some(node_ref(ctx, &p("parent"), parent, by_name)?);
     }

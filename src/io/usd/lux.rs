@@ -52,9 +52,6 @@ pub fn camera(r: &mut Reader, prim: &Prim, node: usize) -> Result<(CameraRig, f6
     let projection = values::first(&prim.attribute("projection"), t, "token", values::token_of)?;
     let orthographic = projection.as_deref() == Some("orthographic");
     let off = (f(r, prim, "horizontalApertureOffset", 0.0)?, f(r, prim, "verticalApertureOffset", 0.0)?);
-    if off != (0.0, 0.0) {
-        r.warnings.push(format!("<{}>: aperture offsets are left out (the image stays centred)", prim.path()));
-    }
     let (focal, v_ap) = (focal.map(|s| (s.track(), s)), v_ap.map(|s| (s.track(), s)));
     let focal_at = |time: f64| focal.as_ref().map_or(50.0, |(k, _)| k.sample(time));
     let vap_at = |time: f64| v_ap.as_ref().map_or(15.2908, |(k, _)| k.sample(time));
@@ -93,6 +90,9 @@ pub fn camera(r: &mut Reader, prim: &Prim, node: usize) -> Result<(CameraRig, f6
             )),
         },
         lens,
+        // The offsets move the film window (a lens shift), in the apertures' units: as
+        // fractions of the larger side, Blender's.
+        shift: [off.0 / h_ap.max(v_aperture0), off.1 / h_ap.max(v_aperture0)],
         ..CameraRig::default()
     };
     if orthographic {

@@ -40,23 +40,25 @@ pub struct Pose {
 #[derive(Debug, Clone, Copy)]
 pub struct Perspective {
     pose: Pose,
-    /// Film position to screen-plane offsets: sx = fx * kx - tan_half * aspect and
-    /// sy = tan_half - fy * ky (multiplications, not a division per ray).
+    /// Film position to screen-plane offsets: sx = fx * kx - x0 and sy = y0 - fy * ky
+    /// (multiplications, not a division per ray); x0 = tan(vfov / 2) * aspect and
+    /// y0 = tan(vfov / 2) for a centred film, less and more the lens shift.
     kx: f32,
     ky: f32,
-    tan_half: f32,
-    aspect: f32,
+    x0: f32,
+    y0: f32,
 }
 
 /// An orthographic camera: film position to an offset in its plane.
 #[derive(Debug, Clone, Copy)]
 pub struct Orthographic {
     pose: Pose,
-    /// Film position to plane offsets: sx = fx * kx - half_width and sy = half_height - fy * ky.
+    /// Film position to plane offsets: sx = fx * kx - x0 and sy = y0 - fy * ky; x0 and y0
+    /// are half the view's width and height, less and more the lens shift.
     kx: f32,
     ky: f32,
-    half_width: f32,
-    half_height: f32,
+    x0: f32,
+    y0: f32,
 }
 
 impl Camera {
@@ -66,12 +68,13 @@ impl Camera {
         if let Some(h) = camera.ortho_height {
             let half_height = 0.5 * h;
             let half_width = half_height * width as f32 / height as f32;
+            let (ox, oy) = shift(camera, half_width, half_height);
             return Camera::Orthographic(Orthographic {
                 pose: Pose::of(&camera.camera_to_world),
                 kx: 2.0 * half_width / width as f32,
                 ky: 2.0 * half_height / height as f32,
-                half_width,
-                half_height,
+                x0: half_width - ox,
+                y0: half_height + oy,
             });
         }
         let base = Perspective::new(camera, width, height);
@@ -146,11 +149,11 @@ impl Camera {
         match self {
             Camera::Perspective(c) | Camera::ThinLens { base: c, .. } => {
                 let (sx, sy) = (d.dot(pose.right) / z, d.dot(pose.up) / z);
-                Some(((sx + c.tan_half * c.aspect) / c.kx, (c.tan_half - sy) / c.ky))
+                Some(((sx + c.x0) / c.kx, (c.y0 - sy) / c.ky))
             }
             Camera::Orthographic(o) => {
                 let (sx, sy) = (d.dot(pose.right), d.dot(pose.up));
-                Some(((sx + o.half_width) / o.kx, (o.half_height - sy) / o.ky))
+                Some(((sx + o.x0) / o.kx, (o.y0 - sy) / o.ky))
             }
         }
     }
@@ -200,12 +203,20 @@ impl Camera {
                 (o, (focus - o).normalize())
             }
             Camera::Orthographic(c) => {
-                let sx = fx * c.kx - c.half_width;
-                let sy = c.half_height - fy * c.ky;
+                let sx = fx * c.kx - c.x0;
+                let sy = c.y0 - fy * c.ky;
                 (pose.origin + sx * pose.right + sy * pose.up, pose.forward)
             }
         }
     }
+}
+
+/// The lens shift of `camera` on a screen `half_w` x `half_h` (either side of its centre):
+/// Blender's units, fractions of the larger side, so (0.5, 0) moves the view right by half
+/// the frame's width on a landscape frame.
+fn shift(camera: &model::Camera, half_w: f32, half_h: f32) -> (f32, f32) {
+    let larger = 2.0 * half_w.max(half_h);
+    (camera.shift[0] * larger, camera.shift[1] * larger)
 }
 
 impl Pose {
@@ -225,20 +236,21 @@ impl Perspective {
         let m: Mat4 = camera.camera_to_world;
         let tan_half = (camera.vfov_deg.to_radians() * 0.5).tan();
         let aspect = width as f32 / height as f32;
+        let (ox, oy) = shift(camera, tan_half * aspect, tan_half);
         Perspective {
             pose: Pose::of(&m),
             kx: 2.0 * tan_half * aspect / width as f32,
             ky: 2.0 * tan_half / height as f32,
-            tan_half,
-            aspect,
+            x0: tan_half * aspect - ox,
+            y0: tan_half + oy,
         }
     }
 
     /// The unit direction of the pinhole ray through film position (fx, fy) at `pose`.
     #[inline(always)]
     fn direction(&self, pose: &Pose, fx: f32, fy: f32) -> Vec3 {
-        let sx = fx * self.kx - self.tan_half * self.aspect;
-        let sy = self.tan_half - fy * self.ky;
+        let sx = fx * self.kx - self.x0;
+        let sy = self.y0 - fy * self.ky;
         (pose.forward + sx * pose.right + sy * pose.up).normalize()
     }
 
@@ -255,8 +267,8 @@ impl Perspective {
         let s = _mm256_set1_ps;
         // SAFETY: `fx` and `fy` are 8 f32s each, the 32 bytes an unaligned load reads.
         let (fx, fy) = unsafe { (_mm256_loadu_ps(fx.as_ptr()), _mm256_loadu_ps(fy.as_ptr())) };
-        let sx = _mm256_sub_ps(_mm256_mul_ps(fx, s(self.kx)), s(self.tan_half * self.aspect));
-        let sy = _mm256_sub_ps(s(self.tan_half), _mm256_mul_ps(fy, s(self.ky)));
+        let sx = _mm256_sub_ps(_mm256_mul_ps(fx, s(self.kx)), s(self.x0));
+        let sy = _mm256_sub_ps(s(self.y0), _mm256_mul_ps(fy, s(self.ky)));
         let p = &self.pose;
         let axis = |f: f32, r: f32, u: f32| {
             _mm256_add_ps(_mm256_add_ps(s(f), _mm256_mul_ps(sx, s(r))), _mm256_mul_ps(sy, s(u)))

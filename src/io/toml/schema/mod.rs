@@ -190,6 +190,8 @@ pub struct CameraSpec {
     pub projection: Option<ProjectionSpec>,
     /// An orthographic camera's film height in scene units (its width follows the aspect).
     pub ortho_height: Option<f64>,
+    /// Lens shift [x, y] in fractions of the frame's larger side (Blender's Shift X / Y).
+    pub shift: Option<[f64; 2]>,
 }
 
 /// `projection` of `[camera]`.
