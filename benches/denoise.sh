@@ -2,7 +2,8 @@
 # The regression denoiser beside Open Image Denoise 2.5, in one run: the Cornell box and every
 # material kit rendered at SPP (default 16) with the denoiser's layers, then denoised by OIDN
 # (albedo + normal guides, hdr; ../shared/peers/denoise/oidn_denoise.py) and by
-# `bake post --pass denoise:radius=R` for each R of RADII (default 3), and by OIDN through bake
+# `bake post --pass denoise:radius=R` for each R of RADII (default 3), with its outlier clamping
+# (`denoise:outliers=clamp`), and by OIDN through bake
 # (`bake post --pass denoise:method=oidn`, the same library; its guides are the frame's
 # `denoise.*` sample means, where the Python call's normal is the `N` layer's pixel centre). relMSE = mean of
 # (x - ref)² / (ref² + 0.01) against each kit's Mitsuba reference; mean = the image's mean over
@@ -50,6 +51,9 @@ for k in cornell-box spheres-envmap cornell-glass-metal lights-texture thinlens;
         "$bin" post "$out/$k.exr" --pass "denoise:radius=$r" -o "$out/$k-r$r.exr"
         rows+=("bake denoise, radius $r|$out/$k-r$r.exr|$(echo "$(date +%s.%N) - $s" | bc)")
     done
+    s=$(date +%s.%N)
+    "$bin" post "$out/$k.exr" --pass "denoise:outliers=clamp" -o "$out/$k-clamp.exr"
+    rows+=("bake denoise, outliers=clamp|$out/$k-clamp.exr|$(echo "$(date +%s.%N) - $s" | bc)")
     s=$(date +%s.%N)
     "$bin" post "$out/$k.exr" --pass "denoise:method=oidn,library=$LIB" -o "$out/$k-bake-oidn.exr"
     rows+=("bake denoise, method=oidn|$out/$k-bake-oidn.exr|$(echo "$(date +%s.%N) - $s" | bc)")

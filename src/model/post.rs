@@ -61,8 +61,9 @@ pub enum Pass {
 /// The `denoise` pass's method.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Denoiser {
-    /// The regression denoiser (`post::denoise`) with a (2 radius + 1)² window.
-    Nfor { radius: usize },
+    /// The regression denoiser (`post::denoise`) with a (2 radius + 1)² window; `outliers`:
+    /// the threshold of its outlier clamping, or `None` to keep every sample's energy.
+    Nfor { radius: usize, outliers: Option<f32> },
     /// Open Image Denoise (`post::oidn`), loaded at run time: `None` asks the dynamic loader
     /// for it by name.
     Oidn { guides: OidnGuides, quality: OidnQuality, library: Option<std::path::PathBuf> },

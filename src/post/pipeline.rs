@@ -53,7 +53,7 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, PostEr
         "joint-bilateral" => &["d", "sigma_color", "sigma_space", "guide", "sigma_value"],
         "harris" => &["block", "ksize", "k", "threshold"],
         "harris-overlay" => &["block", "ksize", "k", "threshold", "mark", "size", "color"],
-        "denoise" => &["method", "radius", "guides", "quality", "library"],
+        "denoise" => &["method", "radius", "outliers", "outlier_threshold", "guides", "quality", "library"],
         "canny" => &["low", "high"],
         "edges-overlay" => &["low", "high", "color"],
         _ => {
@@ -157,10 +157,19 @@ pub fn build(name: &str, params: &[(String, String)]) -> Result<PostPass, PostEr
                     only(&["guides", "quality", "library"], "nfor")?;
                     let radius =
                         num("radius", 3.0, &|x| x.fract() == 0.0 && (1.0..=20.0).contains(&x), "a whole radius 1..20")?;
-                    Denoiser::Nfor { radius: radius as usize }
+                    let threshold = num("outlier_threshold", 4.0, &|x| x >= 1.0, "a threshold >= 1")?;
+                    let outliers = match get("outliers").unwrap_or("keep") {
+                        "keep" if get("outlier_threshold").is_some() => {
+                            return Err(bad("`outlier_threshold` is for outliers=clamp".into()));
+                        }
+                        "keep" => None,
+                        "clamp" => Some(threshold as f32),
+                        o => return Err(bad(format!("outliers={o}: expected keep or clamp"))),
+                    };
+                    Denoiser::Nfor { radius: radius as usize, outliers }
                 }
                 "oidn" => {
-                    only(&["radius"], "oidn")?;
+                    only(&["radius", "outliers", "outlier_threshold"], "oidn")?;
                     let guides = match get("guides").unwrap_or("albedo-normal") {
                         "albedo-normal" => OidnGuides::AlbedoNormal,
                         "albedo" => OidnGuides::Albedo,
@@ -298,7 +307,7 @@ pub fn apply_linear(passes: &[PostPass], img: &ImageF32, guides: &Guides) -> Res
                 }
                 oidn.denoise(&img, albedo, normal, *quality, rayon::current_num_threads())?
             }
-            Pass::Denoise { method: Denoiser::Nfor { radius } } => {
+            Pass::Denoise { method: Denoiser::Nfor { radius, outliers } } => {
                 let input = guides.denoise.ok_or_else(|| PostError::MissingDenoiseData("none given".into()))?;
                 if img.channels != 3 || (input.width, input.height) != (img.width, img.height) {
                     return Err(PostError::MissingDenoiseData(format!(
@@ -307,7 +316,7 @@ pub fn apply_linear(passes: &[PostPass], img: &ImageF32, guides: &Guides) -> Res
                     )));
                 }
                 // The denoiser reads the halves, not the image: it goes first in a chain.
-                let settings = denoise::Settings { radius: *radius, ..Default::default() };
+                let settings = denoise::Settings { radius: *radius, outliers: *outliers, ..Default::default() };
                 let [r, g, b] = denoise::denoise(input, &settings);
                 let mut out = ImageF32::new(img.width, img.height, 3);
                 for i in 0..img.width * img.height {
@@ -460,7 +469,10 @@ mod tests {
 
     #[test]
     fn denoise_parses_each_method_with_its_own_parameters() {
-        assert_eq!(parse("denoise").unwrap().pass, Pass::Denoise { method: Denoiser::Nfor { radius: 3 } });
+        assert_eq!(
+            parse("denoise").unwrap().pass,
+            Pass::Denoise { method: Denoiser::Nfor { radius: 3, outliers: None } }
+        );
         assert_eq!(
             parse("denoise:method=oidn,guides=albedo,quality=high,library=/l/libOpenImageDenoise.so.2").unwrap().pass,
             Pass::Denoise {
@@ -475,6 +487,17 @@ mod tests {
         assert!(!p.needs_guides(), "no guide asked for, none needed");
         assert!(parse("denoise:method=oidn").unwrap().needs_guides());
         assert!(parse("denoise:method=oidn,radius=2").unwrap_err().to_string().contains("`radius` is not a parameter"));
+        assert_eq!(
+            parse("denoise:outliers=clamp").unwrap().pass,
+            Pass::Denoise { method: Denoiser::Nfor { radius: 3, outliers: Some(4.0) } }
+        );
+        assert_eq!(
+            parse("denoise:outliers=clamp,outlier_threshold=2").unwrap().pass,
+            Pass::Denoise { method: Denoiser::Nfor { radius: 3, outliers: Some(2.0) } }
+        );
+        assert!(parse("denoise:outlier_threshold=2").unwrap_err().to_string().contains("outliers=clamp"));
+        assert!(parse("denoise:outliers=drop").unwrap_err().to_string().contains("expected keep or clamp"));
+        assert!(parse("denoise:method=oidn,outliers=clamp").unwrap_err().to_string().contains("not a parameter"));
         assert!(parse("denoise:library=x").unwrap_err().to_string().contains("method=nfor"));
         assert!(parse("denoise:method=oidm").unwrap_err().to_string().contains("did you mean oidn"));
         assert!(parse("denoise:method=oidn,guides=normal").unwrap_err().to_string().contains("albedo-normal"));
