@@ -5,7 +5,9 @@
 //!   count) and the bilateral filter (disc window, L1 colour distance), plus a joint
 //!   (cross) bilateral guided by other buffers;
 //! - `features.rs`: Harris-Stephens response and corner picking, Canny edges;
-//! - `overlay.rs`: drawing corners and edges onto an image.
+//! - `overlay.rs`: drawing corners and edges onto an image;
+//! - `denoise.rs`: the regression denoiser (NFOR) on the film's half buffers, with
+//!   `outliers.rs` clamping fireflies before it where asked; `oidn.rs`: Open Image Denoise.
 //!
 //! Images are interleaved channels (1 or 3), row 0 at the top, border REFLECT_101 unless
 //! stated.
@@ -18,6 +20,7 @@ pub mod display;
 pub mod features;
 pub mod filters;
 pub mod oidn;
+pub mod outliers;
 pub(crate) mod overlay;
 pub(crate) mod pipeline;
 
