@@ -1,8 +1,9 @@
 //! Baked transforms for other tools: per frame, the camera and every node's world matrix.
 //!
 //! JSON layout: `{"fps": F, "frames": [{"frame": i, "time": t, "camera": {"position": [x,y,z],
-//! "forward": [..], "up": [..], "vfov_deg": v}, "nodes": {"NAME": {"world": [16 numbers,
-//! column-major]}}}]}`.
+//! "forward": [..], "up": [..], "vfov_deg": v, "ortho_height": h or null (an orthographic
+//! camera's view height; vfov_deg then means nothing)}, "nodes": {"NAME": {"world": [16
+//! numbers, column-major]}}}]}`.
 
 use std::collections::BTreeMap;
 
@@ -16,6 +17,7 @@ pub struct CameraRecord {
     pub forward: [f64; 3],
     pub up: [f64; 3],
     pub vfov_deg: f64,
+    pub ortho_height: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -50,6 +52,7 @@ impl FrameRecord {
                 forward: c.forward().to_array(),
                 up: c.up().to_array(),
                 vfov_deg: c.vfov_deg,
+                ortho_height: c.ortho_height,
             },
             nodes: nodes
                 .iter()

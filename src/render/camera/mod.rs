@@ -136,8 +136,9 @@ impl Camera {
         }
     }
 
-    /// The film position (pixels, (0, 0) the top-left corner) where the ray from `p` through
-    /// the centre of projection lands; `None` for points not in front of the camera.
+    /// The film position (pixels, (0, 0) the top-left corner) where the camera ray that
+    /// reaches `p` starts (through the centre of projection; along the view direction for an
+    /// orthographic camera); `None` for points not in front of the camera.
     #[inline]
     pub fn project(&self, p: Vec3) -> Option<(f32, f32)> {
         let pose = self.pose();
