@@ -95,22 +95,22 @@ pub fn camera(r: &mut Reader, prim: &Prim, node: usize) -> Result<(CameraRig, f6
         shift: [off.0 / h_ap.max(v_aperture0), off.1 / h_ap.max(v_aperture0)],
         ..CameraRig::default()
     };
-    if orthographic {
-        // The view is the apertures times 0.1 scene units (GfCamera's APERTURE_UNIT), with
-        // no lens; its height follows the vertical aperture.
-        if f_stop > 0.0 {
-            r.warnings.push(format!("<{}>: an orthographic camera has no lens: fStop is left out", prim.path()));
-        }
-        let height = |time: f64| vap_at(time) * 0.1 * mpu;
-        let rig = CameraRig {
-            film: None,
-            lens: LensRig { focus_distance: 1.0, ..LensRig::default() },
-            ortho_height: Some(height(t0)),
-            ortho_track: v_ap.as_ref().and_then(|_| track(times.iter().map(|&s| (s, height(s))).collect())),
-            ..rig
-        };
+    if !orthographic {
         return Ok((rig, h_ap / v_aperture0));
     }
+    // The view is the apertures times 0.1 scene units (GfCamera's APERTURE_UNIT), with no
+    // lens; its height follows the vertical aperture.
+    if f_stop > 0.0 {
+        r.warnings.push(format!("<{}>: an orthographic camera has no lens: fStop is left out", prim.path()));
+    }
+    let height = |time: f64| vap_at(time) * 0.1 * mpu;
+    let rig = CameraRig {
+        film: None,
+        lens: LensRig { focus_distance: 1.0, ..LensRig::default() },
+        ortho_height: Some(height(t0)),
+        ortho_track: v_ap.as_ref().and_then(|_| track(times.iter().map(|&s| (s, height(s))).collect())),
+        ..rig
+    };
     Ok((rig, h_ap / v_aperture0))
 }
 
